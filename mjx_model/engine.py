@@ -1,0 +1,232 @@
+"""The MJX engine: a batch of designs + a controller + a duration -> per-variant hop metrics.
+
+One jitted, vmapped `lax.scan` per (mode, timestep, steps, controller, solver options, batch size);
+designs enter only as batched mjx.Model fields, so a whole sweep reuses one compiled function. On a
+multi-core CPU the batch is split over XLA host devices (see `mjx_model/__init__.py`) so every core
+works. The engine knows nothing of files or configs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import io
+import math
+import time
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from mjx_model import controller as ctl
+from mjx_model import hopstate, metrics, params
+from mjx_model.mjcf import FOOT_RADIUS_M, MODES, Mode
+from mjx_model.params import Design
+from mjx_model.variants import batch_model, template
+
+with contextlib.redirect_stdout(io.StringIO()):
+    from mujoco import mjx
+
+
+@dataclass(frozen=True)
+class EngineOptions:
+    """How long and how finely to simulate, and the MJX solver settings (tuned in benchmarks/)."""
+
+    mode: Mode = "vertical"
+    duration_s: float = 3.0
+    timestep_s: float = 0.0005
+    iterations: int = 2
+    ls_iterations: int = 4
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"mode = {self.mode!r} is not allowed: one of {', '.join(MODES)}")
+        if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
+            raise ValueError(f"duration_s = {self.duration_s!r} is not allowed: a time > 0")
+        if not (0 < self.timestep_s <= 0.005):
+            raise ValueError(f"timestep_s = {self.timestep_s!r} is not allowed: 0 < timestep_s <= 0.005")
+        if self.iterations < 1 or self.ls_iterations < 1:
+            raise ValueError("iterations and ls_iterations must be >= 1")
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration_s / self.timestep_s))
+
+
+@dataclass
+class SimResult:
+    """Per-variant metrics (METRIC_NAMES -> (n,)) and per-hop records (-> (n, MAX_HOPS))."""
+
+    metrics: dict[str, np.ndarray]
+    hops: dict[str, np.ndarray]
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _Static:
+    """Indices into the model that the observation needs, fixed by the structure."""
+
+    foot_geom: int
+    base_body: int
+    spring_dof: int
+    spring_jnt: int
+    spring_qpos: int
+    base_z_dof: int
+    n_limit_start: int
+    n_contact_start: int
+    is_3d: bool
+
+
+@functools.lru_cache(maxsize=8)
+def _static(mode: Mode, timestep_s: float) -> _Static:
+    m = template(mode, timestep_s)
+    d = mjx.make_data(mjx.put_model(m))
+    ne, nf, nl = d._impl.ne, d._impl.nf, d._impl.nl
+    base_z = 0 if mode == "vertical" else m.joint("base_free").dofadr[0] + 2
+    return _Static(
+        foot_geom=m.geom("foot").id,
+        base_body=m.body("base").id,
+        spring_dof=int(m.joint("spring").dofadr[0]),
+        spring_jnt=int(m.joint("spring").id),
+        spring_qpos=int(m.joint("spring").qposadr[0]),
+        base_z_dof=int(base_z),
+        n_limit_start=int(ne + nf),
+        n_contact_start=int(ne + nf + nl),
+        is_3d=mode == "3d",
+    )
+
+
+def observe(st: _Static, m, d0, d1, radius_m, damping) -> hopstate.Obs:
+    """Observation of state t (d1's forward quantities, d0's velocity) and powers over the step.
+
+    Powers use the step's mean velocity: with M constant over a step, the kinetic energy change of
+    semi-implicit Euler is then exactly the sum of force x mean velocity x dt, so the balance closes
+    to the (bounded, oscillating) error of the conservative springs instead of drifting with every
+    stiff contact.
+    """
+    v0, v1 = d0.qvel, d1.qvel
+    vm = 0.5 * (v0 + v1)
+    ke = 0.5 * jnp.dot(v0, mjx_mul_m(m, d1, v0))
+    pe = -jnp.sum(m.body_mass * (d1.xipos @ m.opt.gravity))
+    q_spring = d0.qpos[st.spring_qpos]
+    pe_spring = 0.5 * m.jnt_stiffness[st.spring_jnt] * q_spring**2
+    row_power = -d1._impl.efc_force * (d1._impl.efc_J @ vm)
+    zz = d1.xmat[st.base_body, 2, 2]
+    tilt = jnp.degrees(jnp.arccos(jnp.clip(zz, -1.0, 1.0)))
+    rim = d1.xpos[st.base_body, 2] - radius_m * jnp.sqrt(jnp.maximum(1.0 - zz**2, 0.0))
+    ten_v = d1._impl.ten_velocity
+    return hopstate.Obs(
+        t=d0.time,
+        foot_clearance_m=d1.geom_xpos[st.foot_geom, 2] - FOOT_RADIUS_M,
+        base_vz_m_per_s=v0[st.base_z_dof],
+        energy_j=ke + pe + pe_spring,
+        p_actuator_w=jnp.dot(d1.qfrc_actuator, vm),
+        p_damping_w=damping * v0[st.spring_dof] * vm[st.spring_dof],
+        p_contact_w=jnp.sum(row_power[st.n_contact_start :]),
+        p_stop_w=jnp.sum(row_power[st.n_limit_start : st.n_contact_start]),
+        actuator_force_n=jnp.max(jnp.abs(d1.actuator_force)),
+        actuator_speed_m_per_s=jnp.max(jnp.abs(ten_v)),
+        extension_m=jnp.mean(d1.ten_length - m.tendon_length0),
+        tilt_deg=tilt,
+        rim_clearance_m=rim,
+        finite=jnp.all(jnp.isfinite(d1.qpos)) & jnp.all(jnp.isfinite(v1)),
+        max_speed_m_per_s=jnp.max(jnp.abs(v1)),
+    )
+
+
+def mjx_mul_m(m, d, v):
+    """M(q) v with MJX's inertia (armature and tendon armature included)."""
+    from mujoco.mjx._src import support
+
+    return support.mul_m(m, d, v)
+
+
+def _rollout(st: _Static, c: ctl.Controller, n_steps: int, m, dz: Design):
+    """Simulate one variant (vmapped over the batch) and return its final hop carry."""
+    dt = m.opt.timestep
+    d = mjx.make_data(m)
+    speed = params.actuator_speed_m_per_s(dz)
+    stroke = dz.actuator_stroke_m
+    carry0 = (d, ctl.init(stroke, jnp), hopstate.init(jnp))
+
+    def body(carry, _):
+        d, cs, hs = carry
+        d = d.replace(ctrl=m.tendon_length0 + cs.extension_m)
+        d1 = mjx.step(m, d)
+        obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
+        hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
+        cs = ctl.command(c, cs, in_stance, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
+        # A variant that has diverged or fallen is parked at rest so it costs no NaN arithmetic.
+        park = hs.status != hopstate.STATUS_OK
+        d1 = jax.tree.map(lambda a, b: jnp.where(park, a, b), carry0[0], d1)
+        return (d1, cs, hs), None
+
+    (_, _, hs), _ = jax.lax.scan(body, carry0, None, length=n_steps)
+    return hs
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(st: _Static, c: ctl.Controller, n_steps: int, mode: Mode, timestep_s: float):
+    """The jitted batch function; jit's own cache keys it further by batch shape and solver options."""
+    _, in_axes = batch_model(Design.stack([Design()]), mode, timestep_s)
+    fn = jax.vmap(functools.partial(_rollout, st, c, n_steps), in_axes=(in_axes, 0))
+    return jax.jit(fn)
+
+
+def _designs_jax(designs: Design) -> Design:
+    return jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.float32), designs)
+
+
+def _shard(tree, in_axes, n_devices: int):
+    """Split batched leaves over the host devices along the variant axis."""
+    if n_devices <= 1:
+        return tree
+    mesh = Mesh(np.array(jax.devices()[:n_devices]), ("batch",))
+    split = NamedSharding(mesh, PartitionSpec("batch"))
+    whole = NamedSharding(mesh, PartitionSpec())
+
+    def put(x, axis):
+        if not isinstance(x, jax.Array):
+            return x
+        return jax.device_put(x, split if axis == 0 else whole)
+
+    return jax.tree.map(put, tree, in_axes, is_leaf=lambda x: x is None)
+
+
+def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions) -> SimResult:
+    """Run every variant of `designs` for options.duration_s and return its metrics.
+
+    Args:
+      designs: a batch (arrays of shape (n,)); validated before it is simulated.
+      controller: the control law, shared by the batch.
+      options: mode, duration, timestep and solver settings.
+
+    Returns:
+      SimResult with METRIC_NAMES metrics and hop records; timings_s splits model building,
+      compilation (first call of a shape) and simulation.
+    """
+    designs = designs.validated()
+    t0 = time.perf_counter()
+    st = _static(options.mode, options.timestep_s)
+    mx, in_axes = batch_model(
+        designs, options.mode, options.timestep_s, options.iterations, options.ls_iterations
+    )
+    n = len(designs)
+    n_dev = jax.local_device_count()
+    n_dev = n_dev if n % n_dev == 0 else 1
+    fn = _compiled(st, controller, options.n_steps, options.mode, options.timestep_s)
+    args = (_shard(mx, in_axes, n_dev), _shard(_designs_jax(designs), jax.tree.map(lambda _: 0, designs), n_dev))
+    t1 = time.perf_counter()
+    lowered_before = fn._cache_size()
+    out = fn(*args)
+    out = jax.tree.map(np.asarray, jax.block_until_ready(out))
+    t2 = time.perf_counter()
+    compiled_now = fn._cache_size() > lowered_before
+    result = SimResult(
+        metrics=metrics.summarise(out, designs),
+        hops=metrics.hop_table(out),
+        timings_s={"build_s": t1 - t0, ("compile_and_run_s" if compiled_now else "run_s"): t2 - t1},
+    )
+    return result

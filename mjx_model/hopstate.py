@@ -1,0 +1,164 @@
+"""Online hop metrics: phase events and energy bookkeeping carried step by step, hop records of fixed size.
+
+Memory grows with the batch, never with the number of steps: each variant carries a few scalars and
+MAX_HOPS-long hop records. Written over `xp` (numpy or jax.numpy) so both engines share it.
+
+A hop i runs from touchdown i to touchdown i+1 (stance i, then flight i). Energies at touchdowns and
+the cumulative work and losses between them give each hop's balance:
+    E(td_{i+1}) - E(td_i) = W_actuator - (damping + contact + stop) + residual.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+MAX_HOPS = 48
+"""Hops recorded per variant (hops beyond are counted but not recorded)."""
+LIFTOFF_DEBOUNCE_S = 0.004
+"""A stance ends only after the foot has been off the ground this long (ignores contact chatter)."""
+STATUS_OK, STATUS_DIVERGED, STATUS_FELL = 0, 1, 2
+STATUS_NAMES = ("ok", "diverged", "fell")
+MAX_TILT_DEG = 45.0
+"""A 3D hopper whose base tilts past this, or whose base ring touches the ground, has fallen."""
+SPEED_LIMIT_M_PER_S = 100.0
+"""A variant whose state is non-finite or moves faster than this has diverged."""
+
+HOP_FIELDS = (
+    "stance_s", "flight_s", "apex_m", "energy_td_j", "work_j", "damping_j", "contact_j", "stop_j",
+    "peak_force_n", "stroke_m",
+)
+
+
+class Obs(NamedTuple):
+    """What the hop logic needs from one step (state at t, powers over t -> t+dt)."""
+
+    t: Any
+    foot_clearance_m: Any
+    base_vz_m_per_s: Any
+    energy_j: Any
+    p_actuator_w: Any
+    p_damping_w: Any
+    p_contact_w: Any
+    p_stop_w: Any
+    actuator_force_n: Any  # max over the three actuators
+    actuator_speed_m_per_s: Any  # max over the three actuators
+    extension_m: Any  # mean extension of the three actuators beyond home
+    tilt_deg: Any
+    rim_clearance_m: Any
+    finite: Any
+    max_speed_m_per_s: Any
+
+
+class HopState(NamedTuple):
+    """Per-variant carry."""
+
+    status: Any
+    in_stance: Any
+    t_touchdown: Any
+    t_last_contact: Any
+    t_liftoff: Any
+    n_touchdowns: Any
+    n_liftoffs: Any
+    rising: Any
+    last_apex_m: Any
+    work_j: Any
+    damping_j: Any
+    contact_j: Any
+    stop_j: Any
+    stance_peak_force_n: Any
+    stance_stroke_m: Any
+    peak_force_n: Any
+    peak_speed_m_per_s: Any
+    max_stroke_m: Any
+    max_tilt_deg: Any
+    hops: dict
+
+
+def init(xp: Any, shape: tuple = ()) -> HopState:
+    """Before release: in flight, nothing recorded."""
+    z = xp.zeros(shape)
+    i = xp.zeros(shape, dtype=xp.int32)
+    hops = {k: xp.full(shape + (MAX_HOPS,), xp.nan) for k in HOP_FIELDS}
+    return HopState(
+        status=i, in_stance=xp.zeros(shape, dtype=bool), t_touchdown=z, t_last_contact=z, t_liftoff=z,
+        n_touchdowns=i, n_liftoffs=i, rising=xp.zeros(shape, dtype=bool), last_apex_m=z, work_j=z,
+        damping_j=z, contact_j=z, stop_j=z, stance_peak_force_n=z, stance_stroke_m=z, peak_force_n=z,
+        peak_speed_m_per_s=z, max_stroke_m=z, max_tilt_deg=z, hops=hops,
+    )
+
+
+def _put(xp, rec, idx, value, when):
+    """rec[..., idx] = value where `when` (and idx in range), as a one-hot select (numpy and jax alike)."""
+    hit = (xp.arange(MAX_HOPS) == idx[..., None]) & when[..., None]
+    return xp.where(hit, value[..., None], rec)
+
+
+def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopState, Any, Any]:
+    """Advance the carry by one step; returns (state, touchdown_now, in_stance)."""
+    ok = s.status == STATUS_OK
+    diverged = ok & (~o.finite | (o.max_speed_m_per_s > SPEED_LIMIT_M_PER_S))
+    fell = ok & ~diverged & ((o.tilt_deg > MAX_TILT_DEG) | (o.rim_clearance_m < 0.0)) if is_3d else False
+    status = xp.where(diverged, STATUS_DIVERGED, xp.where(fell, STATUS_FELL, s.status))
+    live = ok & ~diverged & ~(fell if is_3d else xp.zeros_like(ok))
+
+    contact = o.foot_clearance_m < 0.0
+    touchdown = live & contact & ~s.in_stance
+    liftoff = live & s.in_stance & ~contact & (o.t - s.t_last_contact > LIFTOFF_DEBOUNCE_S)
+    in_stance = xp.where(touchdown, True, xp.where(liftoff, False, s.in_stance))
+    t_last_contact = xp.where(live & contact, o.t, s.t_last_contact)
+
+    # Energy bookkeeping (cumulative), frozen once a variant is no longer live.
+    work = s.work_j + xp.where(live, o.p_actuator_w * dt, 0.0)
+    damping = s.damping_j + xp.where(live, o.p_damping_w * dt, 0.0)
+    contact_e = s.contact_j + xp.where(live, o.p_contact_w * dt, 0.0)
+    stop = s.stop_j + xp.where(live, o.p_stop_w * dt, 0.0)
+
+    hops = dict(s.hops)
+    # Touchdown i (i = number of earlier touchdowns): close flight i-1 and open hop i.
+    i_td = s.n_touchdowns
+    prev = i_td - 1
+    has_prev = touchdown & (i_td > 0)
+    hops["flight_s"] = _put(xp, hops["flight_s"], prev, o.t - s.t_liftoff, has_prev)
+    for key, val in (("energy_td_j", o.energy_j), ("work_j", work), ("damping_j", damping),
+                     ("contact_j", contact_e), ("stop_j", stop)):
+        hops[key] = _put(xp, hops[key], i_td, val, touchdown)
+    # Lift-off i: stance i ends at the last contact.
+    i_lo = s.n_liftoffs
+    hops["stance_s"] = _put(xp, hops["stance_s"], i_lo, s.t_last_contact - s.t_touchdown, liftoff)
+    hops["peak_force_n"] = _put(xp, hops["peak_force_n"], i_lo, s.stance_peak_force_n, liftoff)
+    hops["stroke_m"] = _put(xp, hops["stroke_m"], i_lo, s.stance_stroke_m, liftoff)
+    # Apex of flight i: the base stops rising (flight only, after at least one lift-off).
+    rising = o.base_vz_m_per_s > 0.0
+    apex = live & ~in_stance & s.rising & ~rising & (s.n_liftoffs > 0)
+    hops["apex_m"] = _put(xp, hops["apex_m"], s.n_liftoffs - 1, o.foot_clearance_m, apex)
+
+    stance_force = xp.where(touchdown, 0.0, s.stance_peak_force_n)
+    stance_stroke = xp.where(touchdown, 0.0, s.stance_stroke_m)
+    in_live_stance = live & in_stance
+    stance_force = xp.where(in_live_stance, xp.maximum(stance_force, o.actuator_force_n), stance_force)
+    stance_stroke = xp.where(in_live_stance, xp.maximum(stance_stroke, o.extension_m), stance_stroke)
+    new = HopState(
+        status=status,
+        in_stance=in_stance,
+        t_touchdown=xp.where(touchdown, o.t, s.t_touchdown),
+        t_last_contact=t_last_contact,
+        t_liftoff=xp.where(liftoff, s.t_last_contact, s.t_liftoff),
+        n_touchdowns=s.n_touchdowns + touchdown.astype(s.n_touchdowns.dtype),
+        n_liftoffs=s.n_liftoffs + liftoff.astype(s.n_liftoffs.dtype),
+        rising=xp.where(live, rising, s.rising),
+        last_apex_m=xp.where(apex, o.foot_clearance_m, s.last_apex_m),
+        work_j=work,
+        damping_j=damping,
+        contact_j=contact_e,
+        stop_j=stop,
+        stance_peak_force_n=stance_force,
+        stance_stroke_m=stance_stroke,
+        peak_force_n=xp.where(live, xp.maximum(s.peak_force_n, o.actuator_force_n), s.peak_force_n),
+        peak_speed_m_per_s=xp.where(
+            live, xp.maximum(s.peak_speed_m_per_s, o.actuator_speed_m_per_s), s.peak_speed_m_per_s
+        ),
+        max_stroke_m=xp.where(live, xp.maximum(s.max_stroke_m, o.extension_m), s.max_stroke_m),
+        max_tilt_deg=xp.where(live, xp.maximum(s.max_tilt_deg, o.tilt_deg), s.max_tilt_deg),
+        hops=hops,
+    )
+    return new, touchdown, in_stance

@@ -1,0 +1,193 @@
+"""MJCF of the chapter-6 tripod hopper: base ring, three actuators at 120 degrees, sprung leg with stops.
+
+`Layout` holds every model number that depends on the design, computed by one function; the XML writer
+and the batched-model builder (`mjx_model.variants`) both use it, so the two cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from mjx_model import params
+from mjx_model.params import Design
+
+Mode = Literal["vertical", "3d"]
+MODES: tuple[str, ...] = ("vertical", "3d")
+
+FOOT_RADIUS_M = 0.02
+"""Radius of the foot's contact sphere."""
+BASE_THICKNESS_M = 0.02
+SERVO_STIFFNESS_RATIO = 100.0
+"""Actuator servo stiffness along the leg, as a multiple of the leg spring: a near-rigid ball screw."""
+SERVO_DAMPING_RATIO = 1.0
+"""Servo damping as a fraction of critical for the axial mode (leg, foot and reflected inertia)."""
+IMPEDANCE = 0.99
+"""Constant MuJoCo constraint impedance (solimp d0 = dmax) for contact and stops, so solref maps linearly."""
+ANGLES_RAD = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Numbers of the MJCF derived from one scalar design."""
+
+    base_mass_kg: float
+    base_inertia_kg_m2: tuple[float, float, float]
+    leg_inertia_kg_m2: tuple[float, float, float]
+    leg_com_z_m: float
+    foot_inertia_kg_m2: tuple[float, float, float]
+    foot_z_m: float
+    base_sites: tuple[tuple[float, float, float], ...]
+    leg_sites: tuple[tuple[float, float, float], ...]
+    home_length_m: float
+    servo_kp: float
+    servo_kv: float
+    force_n: float
+    armature_kg: float
+    ground_solref: tuple[float, float]
+    stop_solref: tuple[float, float]
+    base_height_m: float
+
+
+def layout(d: Design) -> Layout:
+    """Every design-dependent model number (scalar design)."""
+    r_base, r_leg, depth = d.base_radius_m, d.leg_attach_radius_m, d.actuator_attach_depth_m
+    base_mass = d.body_mass_kg + 3.0 * d.actuator_mass_kg
+    # Base: a disk of body mass plus the three actuators as point masses on the ring.
+    ixx = d.body_mass_kg * r_base**2 / 4.0 + 1.5 * d.actuator_mass_kg * r_base**2 + 1e-6
+    izz = d.body_mass_kg * r_base**2 / 2.0 + 3.0 * d.actuator_mass_kg * r_base**2 + 1e-6
+    # Upper leg: a rod from the hip to the foot's top.
+    rod = d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M
+    il = d.leg_mass_kg * rod**2 / 12.0 + 1e-6
+    foot_i = 0.4 * d.foot_mass_kg * FOOT_RADIUS_M**2 + 1e-7
+    cos = float(params.actuator_cosine(d))
+    armature = float(params.reflected_inertia_kg(d))
+    axial_mass = d.leg_mass_kg + d.foot_mass_kg + 3.0 * armature * cos**2
+    k_axial = SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m
+    c_axial = SERVO_DAMPING_RATIO * 2.0 * math.sqrt(k_axial * axial_mass)
+    # Three tendons in parallel along the leg: axial stiffness = 3 kp cos^2.
+    servo_kp = k_axial / (3.0 * cos**2)
+    servo_kv = c_axial / (3.0 * cos**2)
+    # Negative solref = (-stiffness, -damping) in acceleration units; MuJoCo divides them by dmax^2 and dmax,
+    # and the impact then rings at sqrt(K/m): stiffness (N/m) / effective mass, times dmax.
+    reduced = d.foot_mass_kg * (d.body_mass_kg + d.leg_mass_kg + 3 * d.actuator_mass_kg)
+    reduced /= d.foot_mass_kg + d.body_mass_kg + d.leg_mass_kg + 3 * d.actuator_mass_kg
+    ground = (-d.ground_k_n_per_m * IMPEDANCE / d.foot_mass_kg, -d.ground_damping_n_s_per_m / d.foot_mass_kg)
+    stop = (-d.stop_k_n_per_m * IMPEDANCE / reduced, -d.stop_damping_n_s_per_m / reduced)
+    tilt = math.radians(d.initial_tilt_deg)
+    return Layout(
+        base_mass_kg=base_mass,
+        base_inertia_kg_m2=(ixx, ixx, izz),
+        leg_inertia_kg_m2=(il, il, 1e-6),
+        leg_com_z_m=-rod / 2.0,
+        foot_inertia_kg_m2=(foot_i, foot_i, foot_i),
+        foot_z_m=-(d.leg_rest_length_m - FOOT_RADIUS_M),
+        base_sites=tuple((r_base * math.cos(a), r_base * math.sin(a), 0.0) for a in ANGLES_RAD),
+        leg_sites=tuple((r_leg * math.cos(a), r_leg * math.sin(a), -depth) for a in ANGLES_RAD),
+        home_length_m=math.hypot(r_base - r_leg, depth),
+        servo_kp=servo_kp,
+        servo_kv=servo_kv,
+        force_n=float(params.actuator_force_n(d)),
+        armature_kg=armature,
+        ground_solref=ground,
+        stop_solref=stop,
+        base_height_m=d.drop_height_m + d.leg_rest_length_m * math.cos(tilt),
+    )
+
+
+def _v(xs) -> str:
+    return " ".join(f"{float(x):.17g}" for x in np.atleast_1d(xs))
+
+
+def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) -> str:
+    """MJCF text of one design; loads in `python -m mujoco.viewer --mjcf FILE`."""
+    if mode not in MODES:
+        raise ValueError(f"mode = {mode!r} is not allowed: one of {', '.join(MODES)}")
+    d = d.validated()
+    lay = layout(d)
+    condim = 1 if mode == "vertical" else 3
+    if mode == "vertical":
+        base_joint = '<joint name="base_z" type="slide" axis="0 0 1"/>'
+        hip = ""
+        quat = "1 0 0 0"
+    else:
+        base_joint = '<freejoint name="base_free"/>'
+        hip = (
+            '<joint name="hip_x" type="hinge" axis="1 0 0"/>\n'
+            '        <joint name="hip_y" type="hinge" axis="0 1 0"/>'
+        )
+        h = math.radians(d.initial_tilt_deg) / 2.0
+        quat = f"{math.cos(h):.17g} {math.sin(h):.17g} 0 0"
+    sites_base = "\n      ".join(
+        f'<site name="base_site{i}" pos="{_v(p)}" size="0.008"/>' for i, p in enumerate(lay.base_sites)
+    )
+    sites_leg = "\n          ".join(
+        f'<site name="leg_site{i}" pos="{_v(p)}" size="0.006"/>' for i, p in enumerate(lay.leg_sites)
+    )
+    tendons = "\n    ".join(
+        f'<spatial name="actuator{i}" armature="{lay.armature_kg:.17g}" width="0.006" rgba="0.9 0.5 0.1 1">'
+        f'<site site="base_site{i}"/><site site="leg_site{i}"/></spatial>'
+        for i in range(3)
+    )
+    actuators = "\n    ".join(
+        f'<position name="actuator{i}" tendon="actuator{i}" kp="{lay.servo_kp:.17g}" '
+        f'kv="{lay.servo_kv:.17g}" forcelimited="true" forcerange="{-lay.force_n:.17g} {lay.force_n:.17g}" '
+        f'ctrllimited="false"/>'
+        for i in range(3)
+    )
+    rod_bottom = -(d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M)
+    solimp = f"{IMPEDANCE} {IMPEDANCE} 0.001 0.5 2"
+    return f"""<mujoco model="hopsweep-tripod-{mode}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{timestep_s:.17g}" gravity="0 0 {-params.GRAVITY_M_PER_S2}" integrator="Euler"
+          cone="pyramidal" iterations="2" ls_iterations="4">
+    <flag eulerdamp="disable"/>
+  </option>
+  <size memory="1M"/>
+  <visual><global offwidth="800" offheight="600"/></visual>
+  <worldbody>
+    <geom name="ground" type="plane" size="3 3 0.1" condim="{condim}" friction="1 0.005 0.0001"
+          solref="{_v(lay.ground_solref)}" solimp="{solimp}" rgba="0.8 0.8 0.8 1"/>
+    <body name="base" pos="0 0 {lay.base_height_m:.17g}" quat="{quat}">
+      {base_joint}
+      <inertial pos="0 0 0" mass="{lay.base_mass_kg:.17g}" diaginertia="{_v(lay.base_inertia_kg_m2)}"/>
+      <geom name="base_ring" type="cylinder" size="{d.base_radius_m:.17g} {BASE_THICKNESS_M / 2}"
+            contype="0" conaffinity="0" rgba="0.3 0.4 0.7 0.6"/>
+      {sites_base}
+      <body name="leg" pos="0 0 0">
+        {hip}
+        <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/>
+        <body name="leg_upper" pos="0 0 0">
+          <joint name="leg_axial" type="slide" axis="0 0 -1"/>
+          <inertial pos="0 0 {lay.leg_com_z_m:.17g}" mass="{d.leg_mass_kg + 1e-6:.17g}"
+                    diaginertia="{_v(lay.leg_inertia_kg_m2)}"/>
+          <geom name="leg_tube" type="capsule" fromto="0 0 0 0 0 {rod_bottom:.17g}" size="0.012"
+                contype="0" conaffinity="0" rgba="0.6 0.6 0.6 1"/>
+          {sites_leg}
+          <body name="foot" pos="0 0 {lay.foot_z_m:.17g}">
+            <joint name="spring" type="slide" axis="0 0 1" stiffness="{d.spring_k_n_per_m:.17g}"
+                   springref="0" damping="{d.leg_damping_n_s_per_m:.17g}"
+                   range="0 {d.spring_travel_m:.17g}" solreflimit="{_v(lay.stop_solref)}"
+                   solimplimit="{solimp}"/>
+            <inertial pos="0 0 0" mass="{d.foot_mass_kg:.17g}" diaginertia="{_v(lay.foot_inertia_kg_m2)}"/>
+            <geom name="foot" type="sphere" size="{FOOT_RADIUS_M}" condim="{condim}" rgba="0.2 0.2 0.2 1"
+                  solref="{_v(lay.ground_solref)}" solimp="{solimp}"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <contact>
+    <exclude body1="base" body2="foot"/>
+  </contact>
+  <tendon>
+    {tendons}
+  </tendon>
+  <actuator>
+    {actuators}
+  </actuator>
+</mujoco>
+"""

@@ -1,0 +1,141 @@
+"""Designs -> one batched mjx.Model: per-variant fields on a shared structure, derived constants included.
+
+Editing `body_mass` or sizes on an mjx.Model leaves the constants MuJoCo derives from them stale
+(`body_subtreemass`, `dof_invweight0`, `tendon_length0`, `geom_rbound`, ...; google-deepmind/mujoco#1607).
+So each variant is written into one native MjModel, `mj_setConst` recomputes every derived constant,
+and the fields that differ between variants are stacked. The result equals, field for field, a model
+compiled from each variant's own XML (tests/test_variants.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import functools
+import io
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from mjx_model.mjcf import Mode, build_xml, layout
+from mjx_model.params import Design
+
+with contextlib.redirect_stdout(io.StringIO()):  # mujoco.mjx prints a notice when Warp is absent
+    from mujoco import mjx
+
+# mjx.Model fields that a design can change, directly or through mj_setConst.
+VARIED_FIELDS: tuple[str, ...] = (
+    "qpos0", "qpos_spring", "body_pos", "body_quat", "body_ipos", "body_mass", "body_inertia",
+    "body_subtreemass", "body_invweight0", "jnt_range", "jnt_solref", "jnt_stiffness", "dof_damping",
+    "dof_invweight0", "dof_M0", "geom_size", "geom_pos", "geom_rbound", "geom_aabb", "geom_solref",
+    "site_pos", "tendon_armature", "tendon_length0", "tendon_lengthspring", "tendon_invweight0", "actuator_gainprm",
+    "actuator_biasprm", "actuator_forcerange", "actuator_length0", "actuator_acc0",
+)
+
+
+@functools.lru_cache(maxsize=8)
+def template(mode: Mode, timestep_s: float) -> mujoco.MjModel:
+    """The compiled reference model whose structure every variant shares."""
+    return mujoco.MjModel.from_xml_string(build_xml(Design(), mode, timestep_s))
+
+
+def tilt_quat(tilt_deg: float) -> np.ndarray:
+    """Quaternion of a rotation by tilt_deg about the world x axis."""
+    h = math.radians(tilt_deg) / 2.0
+    return np.array([math.cos(h), math.sin(h), 0.0, 0.0])
+
+
+def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
+    """Write scalar design d into native model m in place, then recompute its derived constants."""
+    lay = layout(d)
+    base, leg, foot = m.body("base"), m.body("leg_upper"), m.body("foot")
+    base.mass[:] = lay.base_mass_kg
+    base.inertia[:] = lay.base_inertia_kg_m2
+    base.pos[:] = (0.0, 0.0, lay.base_height_m)
+    leg.mass[:] = d.leg_mass_kg + 1e-6
+    leg.inertia[:] = lay.leg_inertia_kg_m2
+    leg.ipos[:] = (0.0, 0.0, lay.leg_com_z_m)
+    foot.mass[:] = d.foot_mass_kg
+    foot.inertia[:] = lay.foot_inertia_kg_m2
+    foot.pos[:] = (0.0, 0.0, lay.foot_z_m)
+    if mode == "3d":
+        base.quat[:] = tilt_quat(d.initial_tilt_deg)
+        adr = m.joint("base_free").qposadr[0]
+        m.qpos0[adr : adr + 3] = base.pos
+        m.qpos0[adr + 3 : adr + 7] = base.quat
+        m.qpos_spring[adr : adr + 7] = m.qpos0[adr : adr + 7]
+    spring = m.joint("spring")
+    spring.stiffness[:] = d.spring_k_n_per_m
+    spring.range[:] = (0.0, d.spring_travel_m)
+    spring.solref[:] = lay.stop_solref
+    m.dof_damping[spring.dofadr[0]] = d.leg_damping_n_s_per_m
+    for name in ("ground", "foot"):
+        m.geom(name).solref[:] = lay.ground_solref
+    ring = m.geom("base_ring")
+    ring.size[0] = d.base_radius_m
+    tube = m.geom("leg_tube")
+    half = (d.leg_rest_length_m - 2.0 * 0.02) / 2.0
+    tube.size[1] = half
+    tube.pos[:] = (0.0, 0.0, -half)
+    for i in range(3):
+        m.site(f"base_site{i}").pos[:] = lay.base_sites[i]
+        m.site(f"leg_site{i}").pos[:] = lay.leg_sites[i]
+        m.tendon_armature[m.tendon(f"actuator{i}").id] = lay.armature_kg
+        act = m.actuator(f"actuator{i}")
+        act.gainprm[0] = lay.servo_kp
+        act.biasprm[1] = -lay.servo_kp
+        act.biasprm[2] = -lay.servo_kv
+        act.forcerange[:] = (-lay.force_n, lay.force_n)
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    m.tendon_lengthspring[:] = m.tendon_length0[:, None]  # the compiler's rest length; unused (no stiffness)
+
+
+def native_models(designs: Design, mode: Mode, timestep_s: float) -> list[mujoco.MjModel]:
+    """One native MjModel per variant, from the shared template (for the native engine and tests)."""
+    out = []
+    for i in range(len(designs)):
+        m = copy.deepcopy(template(mode, timestep_s))  # copy
+        apply_design(m, designs.row(i), mode)
+        out.append(m)
+    return out
+
+
+def varied_arrays(designs: Design, mode: Mode, timestep_s: float) -> dict[str, np.ndarray]:
+    """Field name -> (n_variants, ...) array for every VARIED_FIELDS entry."""
+    m = copy.deepcopy(template(mode, timestep_s))
+    n = len(designs)
+    out = {f: np.empty((n,) + getattr(m, f).shape) for f in VARIED_FIELDS}
+    for i in range(n):
+        apply_design(m, designs.row(i), mode)
+        for f in VARIED_FIELDS:
+            out[f][i] = getattr(m, f)
+    return out
+
+
+def put_options(m: mujoco.MjModel, iterations: int, ls_iterations: int) -> None:
+    """Solver options of the MJX engine (tuned in benchmarks/bench_engine.py)."""
+    m.opt.iterations = iterations
+    m.opt.ls_iterations = ls_iterations
+
+
+def batch_model(
+    designs: Design,
+    mode: Mode,
+    timestep_s: float,
+    iterations: int = 2,
+    ls_iterations: int = 4,
+) -> tuple[mjx.Model, mjx.Model]:
+    """A batched mjx.Model for `designs` and its vmap in_axes (0 on varied fields, None elsewhere)."""
+    base = copy.deepcopy(template(mode, timestep_s))
+    put_options(base, iterations, ls_iterations)
+    mx = mjx.put_model(base)
+    arrays = varied_arrays(designs, mode, timestep_s)
+    fields = {f.name for f in mjx.Model.fields()}
+    changes = {f: jnp.asarray(a) for f, a in arrays.items() if f in fields}
+    batched = mx.replace(**changes)
+    in_axes = jax.tree.map(lambda _: None, mx)
+    in_axes = in_axes.replace(**{f: 0 for f in changes})
+    return batched, in_axes

@@ -1,0 +1,1 @@
+"""hopsweep: results package."""

@@ -1,0 +1,1 @@
+"""hopsweep: sweep package."""
