@@ -11,6 +11,8 @@ from typing import Any, Literal, NamedTuple
 
 Kind = Literal["none", "ramp", "energy"]
 KINDS: tuple[str, ...] = ("none", "ramp", "energy")
+INTEGRAL_SHARE = 0.3
+"""Energy law: integral gain per hop as a share of the proportional gain."""
 
 
 @dataclass(frozen=True)
@@ -18,15 +20,16 @@ class Controller:
     """Which control law runs and its settings (static: part of the compiled function's identity).
 
     kind: `none` holds the actuators at home (passive drop); `ramp` extends them at rated speed from
-    touchdown up to the full usable stroke and retracts them in flight (thesis 7.5); `energy` does
-    the same with a per-stance stroke that integral feedback on the apex error sets, aiming the apex
-    at `target_apex_m`.
+    touchdown up to the full usable stroke and retracts them in flight (thesis 7.5), both at rated
+    speed, so a short flight may not retract them fully; `energy` does the same with a per-stance
+    stroke that PI feedback on the apex error sets once per hop (from zero), aiming the apex at
+    `target_apex_m`.
     """
 
     kind: Kind = "ramp"
     target_apex_m: float = 0.10
-    gain_m_per_m: float = 0.5
-    """Energy controller: change of per-stance stroke (m) per metre of apex error."""
+    gain_m_per_m: float = 0.25
+    """Energy law: proportional gain, per-stance stroke (m) per metre of apex error."""
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -42,11 +45,15 @@ class ControlState(NamedTuple):
 
     extension_m: Any  # commanded extension of each actuator beyond home
     stroke_cmd_m: Any  # extension the current stance aims for
+    stroke_integral_m: Any  # energy law: integral part of the stroke command
 
 
-def init(stroke_m: Any, xp: Any) -> ControlState:
-    """Start retracted, aiming for the whole usable stroke."""
-    return ControlState(extension_m=xp.zeros_like(stroke_m), stroke_cmd_m=stroke_m)
+def init(c: Controller, stroke_m: Any, xp: Any) -> ControlState:
+    """Start retracted; the ramp aims for the whole usable stroke, the energy law starts from none."""
+    zero = xp.zeros_like(stroke_m)
+    return ControlState(
+        extension_m=zero, stroke_cmd_m=zero if c.kind == "energy" else stroke_m, stroke_integral_m=zero
+    )
 
 
 def command(
@@ -65,7 +72,7 @@ def command(
     Args:
       c: the control law.
       s: its state.
-      in_stance: whether the foot is on the ground (debounced), per variant.
+      in_stance: whether the foot is on the ground, per variant.
       touchdown: whether this step is a touchdown.
       last_apex_m: foot clearance at the last apex (for `energy`).
       speed_m_per_s: rated actuator speed, the ramp's slope.
@@ -75,14 +82,14 @@ def command(
     """
     if c.kind == "none":
         return s
-    stroke_cmd = s.stroke_cmd_m
+    stroke_cmd, integral = s.stroke_cmd_m, s.stroke_integral_m
     if c.kind == "energy":
-        updated = xp.clip(stroke_cmd + c.gain_m_per_m * (c.target_apex_m - last_apex_m), 0.0, stroke_m)
-        stroke_cmd = xp.where(touchdown, updated, stroke_cmd)
+        # PI on the apex error, evaluated once per hop at touchdown; the integral alone (no P) rings.
+        error = c.target_apex_m - last_apex_m
+        new_integral = xp.clip(integral + INTEGRAL_SHARE * c.gain_m_per_m * error, 0.0, stroke_m)
+        integral = xp.where(touchdown, new_integral, integral)
+        stroke_cmd = xp.where(touchdown, xp.clip(integral + c.gain_m_per_m * error, 0.0, stroke_m), stroke_cmd)
     step = speed_m_per_s * dt
-    ext = xp.where(
-        in_stance,
-        xp.minimum(s.extension_m + step, stroke_cmd),
-        xp.maximum(s.extension_m - step, 0.0),
-    )
-    return ControlState(extension_m=ext, stroke_cmd_m=stroke_cmd)
+    target = xp.where(in_stance, stroke_cmd, 0.0)
+    ext = s.extension_m + xp.clip(target - s.extension_m, -step, step)
+    return ControlState(extension_m=ext, stroke_cmd_m=stroke_cmd, stroke_integral_m=integral)

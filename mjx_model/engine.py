@@ -30,6 +30,9 @@ with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
 
 
+PRECISIONS = ("float64", "float32")
+
+
 @dataclass(frozen=True)
 class EngineOptions:
     """How long and how finely to simulate, and the MJX solver settings (tuned in benchmarks/)."""
@@ -39,6 +42,7 @@ class EngineOptions:
     timestep_s: float = 0.0005
     iterations: int = 2
     ls_iterations: int = 4
+    precision: str = "float64"
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -47,6 +51,8 @@ class EngineOptions:
             raise ValueError(f"duration_s = {self.duration_s!r} is not allowed: a time > 0")
         if not (0 < self.timestep_s <= 0.005):
             raise ValueError(f"timestep_s = {self.timestep_s!r} is not allowed: 0 < timestep_s <= 0.005")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision = {self.precision!r} is not allowed: one of {', '.join(PRECISIONS)}")
         if self.iterations < 1 or self.ls_iterations < 1:
             raise ValueError("iterations and ls_iterations must be >= 1")
 
@@ -149,7 +155,7 @@ def _rollout(st: _Static, c: ctl.Controller, n_steps: int, m, dz: Design):
     d = mjx.make_data(m)
     speed = params.actuator_speed_m_per_s(dz)
     stroke = dz.actuator_stroke_m
-    carry0 = (d, ctl.init(stroke, jnp), hopstate.init(jnp))
+    carry0 = (d, ctl.init(c, stroke, jnp), hopstate.init(jnp, (), dz.drop_height_m))
 
     def body(carry, _):
         d, cs, hs = carry
@@ -160,7 +166,7 @@ def _rollout(st: _Static, c: ctl.Controller, n_steps: int, m, dz: Design):
         cs = ctl.command(c, cs, in_stance, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
         # A variant that has diverged or fallen is parked at rest so it costs no NaN arithmetic.
         park = hs.status != hopstate.STATUS_OK
-        d1 = jax.tree.map(lambda a, b: jnp.where(park, a, b), carry0[0], d1)
+        d1 = jax.tree.map(lambda a, b: jnp.where(park, a, b).astype(a.dtype), carry0[0], d1)
         return (d1, cs, hs), None
 
     (_, _, hs), _ = jax.lax.scan(body, carry0, None, length=n_steps)
@@ -175,8 +181,16 @@ def _compiled(st: _Static, c: ctl.Controller, n_steps: int, mode: Mode, timestep
     return jax.jit(fn)
 
 
-def _designs_jax(designs: Design) -> Design:
-    return jax.tree.map(lambda a: jnp.asarray(a, dtype=jnp.float32), designs)
+def _cast(tree, precision: str):
+    """Floating leaves of a pytree in the chosen precision (integer and static fields untouched)."""
+    dtype = jnp.float32 if precision == "float32" else jnp.float64
+
+    def cast(x):
+        if isinstance(x, (jax.Array, np.ndarray)) and jnp.issubdtype(x.dtype, jnp.floating):
+            return jnp.asarray(x, dtype=dtype)
+        return x
+
+    return jax.tree.map(cast, tree)
 
 
 def _shard(tree, in_axes, n_devices: int):
@@ -217,7 +231,9 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
     n_dev = jax.local_device_count()
     n_dev = n_dev if n % n_dev == 0 else 1
     fn = _compiled(st, controller, options.n_steps, options.mode, options.timestep_s)
-    args = (_shard(mx, in_axes, n_dev), _shard(_designs_jax(designs), jax.tree.map(lambda _: 0, designs), n_dev))
+    mx = _cast(mx, options.precision)
+    dz = _cast(jax.tree.map(jnp.asarray, designs), options.precision)
+    args = (_shard(mx, in_axes, n_dev), _shard(dz, jax.tree.map(lambda _: 0, designs), n_dev))
     t1 = time.perf_counter()
     lowered_before = fn._cache_size()
     out = fn(*args)

@@ -14,8 +14,9 @@ from typing import Any, NamedTuple
 
 MAX_HOPS = 48
 """Hops recorded per variant (hops beyond are counted but not recorded)."""
-LIFTOFF_DEBOUNCE_S = 0.004
-"""A stance ends only after the foot has been off the ground this long (ignores contact chatter)."""
+LIFTOFF_DEBOUNCE_S = 0.02
+"""A stance ends only after the foot has been off the ground this long: a light foot bounces for a few
+milliseconds after touchdown, and those bounces belong to the stance (a real flight of 20 ms is a 0.5 mm hop)."""
 STATUS_OK, STATUS_DIVERGED, STATUS_FELL = 0, 1, 2
 STATUS_NAMES = ("ok", "diverged", "fell")
 MAX_TILT_DEG = 45.0
@@ -71,19 +72,21 @@ class HopState(NamedTuple):
     peak_speed_m_per_s: Any
     max_stroke_m: Any
     max_tilt_deg: Any
+    end_time_s: Any  # when the variant diverged or fell (NaN while ok)
     hops: dict
 
 
-def init(xp: Any, shape: tuple = ()) -> HopState:
-    """Before release: in flight, nothing recorded."""
+def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
+    """Before release: in flight, nothing recorded; the release height counts as the last apex."""
     z = xp.zeros(shape)
     i = xp.zeros(shape, dtype=xp.int32)
     hops = {k: xp.full(shape + (MAX_HOPS,), xp.nan) for k in HOP_FIELDS}
     return HopState(
         status=i, in_stance=xp.zeros(shape, dtype=bool), t_touchdown=z, t_last_contact=z, t_liftoff=z,
-        n_touchdowns=i, n_liftoffs=i, rising=xp.zeros(shape, dtype=bool), last_apex_m=z, work_j=z,
+        n_touchdowns=i, n_liftoffs=i, rising=xp.zeros(shape, dtype=bool), last_apex_m=z + release_apex_m,
+        work_j=z,
         damping_j=z, contact_j=z, stop_j=z, stance_peak_force_n=z, stance_stroke_m=z, peak_force_n=z,
-        peak_speed_m_per_s=z, max_stroke_m=z, max_tilt_deg=z, hops=hops,
+        peak_speed_m_per_s=z, max_stroke_m=z, max_tilt_deg=z, end_time_s=z + xp.nan, hops=hops,
     )
 
 
@@ -94,7 +97,11 @@ def _put(xp, rec, idx, value, when):
 
 
 def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopState, Any, Any]:
-    """Advance the carry by one step; returns (state, touchdown_now, in_stance)."""
+    """Advance the carry by one step; returns (state, touchdown_now, foot_on_ground).
+
+    The controller extends while the foot is on the ground (raw contact, as a foot switch would tell)
+    and updates per-stance settings at the debounced touchdown.
+    """
     ok = s.status == STATUS_OK
     diverged = ok & (~o.finite | (o.max_speed_m_per_s > SPEED_LIMIT_M_PER_S))
     fell = ok & ~diverged & ((o.tilt_deg > MAX_TILT_DEG) | (o.rim_clearance_m < 0.0)) if is_3d else False
@@ -159,6 +166,7 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         ),
         max_stroke_m=xp.where(live, xp.maximum(s.max_stroke_m, o.extension_m), s.max_stroke_m),
         max_tilt_deg=xp.where(live, xp.maximum(s.max_tilt_deg, o.tilt_deg), s.max_tilt_deg),
+        end_time_s=xp.where(ok & ~live, o.t, s.end_time_s),
         hops=hops,
     )
-    return new, touchdown, in_stance
+    return new, touchdown, live & contact

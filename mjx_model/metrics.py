@@ -12,9 +12,10 @@ METRIC_NAMES: tuple[str, ...] = (
     "actuator_work_per_stance_j", "energy_loss_per_hop_j", "energy_loss_damping_j",
     "energy_loss_contact_j", "energy_loss_stop_j", "energy_margin_j", "energy_residual_j",
     "energy_residual_ratio", "peak_actuator_force_n", "peak_actuator_speed_m_per_s", "stroke_used_m",
-    "max_tilt_deg",
+    "max_tilt_deg", "end_time_s",
 )
-"""Every metric an engine returns, one value per variant (`status` as 0 ok, 1 diverged, 2 fell)."""
+"""Every metric an engine returns, one value per variant (`status` as 0 ok, 1 diverged, 2 fell;
+`end_time_s` when it diverged or fell, NaN if it ran to the end)."""
 
 
 def hop_table(s: hopstate.HopState) -> dict[str, np.ndarray]:
@@ -77,6 +78,7 @@ def summarise(s: hopstate.HopState, designs: Design) -> dict[str, np.ndarray]:
             "peak_actuator_speed_m_per_s": np.asarray(s.peak_speed_m_per_s, dtype=np.float64),
             "stroke_used_m": np.asarray(s.max_stroke_m, dtype=np.float64),
             "max_tilt_deg": np.asarray(s.max_tilt_deg, dtype=np.float64),
+            "end_time_s": np.asarray(s.end_time_s, dtype=np.float64),
         }
         out["apex_ratio"] = out["apex_last_m"] / out["apex_first_m"]
     return {k: out[k] for k in METRIC_NAMES}

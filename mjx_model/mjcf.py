@@ -21,12 +21,20 @@ MODES: tuple[str, ...] = ("vertical", "3d")
 FOOT_RADIUS_M = 0.02
 """Radius of the foot's contact sphere."""
 BASE_THICKNESS_M = 0.02
-SERVO_STIFFNESS_RATIO = 100.0
+SERVO_STIFFNESS_RATIO = 300.0
 """Actuator servo stiffness along the leg, as a multiple of the leg spring: a near-rigid ball screw."""
-SERVO_DAMPING_RATIO = 1.0
-"""Servo damping as a fraction of critical for the axial mode (leg, foot and reflected inertia)."""
-IMPEDANCE = 0.99
-"""Constant MuJoCo constraint impedance (solimp d0 = dmax) for contact and stops, so solref maps linearly."""
+SERVO_DAMPING_RATIO = 0.3
+"""Servo damping as a fraction of critical for the axial mode (leg, foot and reflected inertia): a lightly
+damped screw drive; more damping would dissipate a visible share of each hop in the servo alone."""
+IMPEDANCE = 0.01
+"""Constant MuJoCo constraint impedance d (solimp d0 = dmax) for the ground contact and the stops.
+
+With negative solref (-s, -b) a soft constraint obeys m r'' = (1 - d) F_applied - m s r - m b r' (m its
+effective mass): a spring-damper of stiffness m s and damping m b carrying a share (1 - d) of the load,
+the rest carried rigidly. tests/test_engine_physics.py measures both: static penetration 0.99 F/K and
+ringing at sqrt(K/m).
+d = 0.01 makes the ground and the stops the thesis's springs (K_G, B_G; K_L2, B_L2) carrying 99% of
+the load; MuJoCo's usual d ~ 0.95 would carry it nearly rigidly whatever the stiffness."""
 ANGLES_RAD = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
 
 
@@ -71,12 +79,12 @@ def layout(d: Design) -> Layout:
     # Three tendons in parallel along the leg: axial stiffness = 3 kp cos^2.
     servo_kp = k_axial / (3.0 * cos**2)
     servo_kv = c_axial / (3.0 * cos**2)
-    # Negative solref = (-stiffness, -damping) in acceleration units; MuJoCo divides them by dmax^2 and dmax,
-    # and the impact then rings at sqrt(K/m): stiffness (N/m) / effective mass, times dmax.
+    # Negative solref = (-s, -b): MuJoCo's aref = -(b/d) v - (s/d^2) d r makes the constraint a spring m s
+    # and damper m b on the effective mass m (see IMPEDANCE); so s = K / m and b = B / m.
     reduced = d.foot_mass_kg * (d.body_mass_kg + d.leg_mass_kg + 3 * d.actuator_mass_kg)
     reduced /= d.foot_mass_kg + d.body_mass_kg + d.leg_mass_kg + 3 * d.actuator_mass_kg
-    ground = (-d.ground_k_n_per_m * IMPEDANCE / d.foot_mass_kg, -d.ground_damping_n_s_per_m / d.foot_mass_kg)
-    stop = (-d.stop_k_n_per_m * IMPEDANCE / reduced, -d.stop_damping_n_s_per_m / reduced)
+    ground = (-d.ground_k_n_per_m / d.foot_mass_kg, -d.ground_damping_n_s_per_m / d.foot_mass_kg)
+    stop = (-d.stop_k_n_per_m / reduced, -d.stop_damping_n_s_per_m / reduced)
     tilt = math.radians(d.initial_tilt_deg)
     return Layout(
         base_mass_kg=base_mass,
@@ -191,3 +199,19 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
   </actuator>
 </mujoco>
 """
+
+
+def stiffest_mode_rad_per_s(d: Design):
+    """Highest natural frequency of the model: ground on the foot, stop on the foot, or the actuator servo.
+
+    Semi-implicit Euler needs this times the timestep well below 1 (below 0.5 keeps the itemised energy
+    balance within a few per cent); a sweep reports the product as `stiffest_mode_dt_ratio`.
+    """
+    xp = params._xp(d)
+    sprung = params.sprung_mass_kg(d)
+    reduced = d.foot_mass_kg * sprung / (d.foot_mass_kg + sprung)
+    axial_mass = d.leg_mass_kg + d.foot_mass_kg + 3.0 * params.reflected_inertia_kg(d) * params.actuator_cosine(d) ** 2
+    return xp.maximum(
+        xp.maximum(xp.sqrt(d.ground_k_n_per_m / d.foot_mass_kg), xp.sqrt(d.stop_k_n_per_m / reduced)),
+        xp.sqrt(SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m / axial_mass),
+    )

@@ -44,7 +44,7 @@ class Design:
     spring_k_n_per_m: float = _p(3500.0, 0.0, doc="leg spring stiffness K_L")
     leg_damping_n_s_per_m: float = _p(0.0, 0.0, strict=False, doc="viscous damping c across the spring")
     leg_rest_length_m: float = _p(0.35, 0.0, doc="hip to foot with the spring at rest, actuators home")
-    spring_travel_m: float = _p(0.08, 0.0, doc="spring compression to the mechanical stop")
+    spring_travel_m: float = _p(0.12, 0.0, doc="spring compression to the mechanical stop")
     stop_k_n_per_m: float = _p(2.0e5, 0.0, doc="mechanical stop stiffness K_L2 (both ends of travel)")
     stop_damping_n_s_per_m: float = _p(200.0, 0.0, strict=False, doc="mechanical stop damping B_L2")
     lead_m: float = _p(0.005, 0.0, doc="ball-screw lead (pitch): travel per motor turn")
@@ -59,8 +59,8 @@ class Design:
     leg_attach_radius_m: float = _p(0.02, 0.0, strict=False, doc="radius of the actuators' leg joints")
     actuator_attach_depth_m: float = _p(0.15, 0.0, doc="hip to the actuators' leg joints, along the leg")
     drop_height_m: float = _p(0.05, 0.0, strict=False, doc="foot clearance above the ground at release")
-    ground_k_n_per_m: float = _p(2.0e5, 0.0, doc="ground contact stiffness K_G")
-    ground_damping_n_s_per_m: float = _p(300.0, 0.0, strict=False, doc="ground contact damping B_G")
+    ground_k_n_per_m: float = _p(1.0e5, 0.0, doc="ground contact stiffness K_G (>> spring_k_n_per_m)")
+    ground_damping_n_s_per_m: float = _p(100.0, 0.0, strict=False, doc="ground contact damping B_G")
     initial_tilt_deg: float = _p(0.0, -45.0, strict=False, high=45.0, doc="leg tilt at release (3D)")
 
     # ---- construction -------------------------------------------------------------------------

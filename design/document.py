@@ -1,0 +1,193 @@
+"""A small document model (headings, text, tables, figures) written as self-contained HTML and Markdown.
+
+HTML embeds every figure as a base64 PNG and its own CSS, so the page fetches nothing; Markdown links
+the same PNGs, written beside it in `figures/`.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+FIGURE_DPI = 110
+CSS = """
+body { font-family: -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; color: #222;
+       max-width: 1120px; margin: 2em auto; padding: 0 1.2em; line-height: 1.45; }
+h1 { border-bottom: 3px solid #2ca02c; padding-bottom: .3em; }
+h2 { border-bottom: 1px solid #ddd; padding-bottom: .2em; margin-top: 2em; }
+figure { margin: 1.2em 0; text-align: center; }
+figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figcaption { font-size: .9em; color: #555; margin-top: .4em; }
+table { border-collapse: collapse; margin: .8em 0; font-size: .88em; }
+th, td { border: 1px solid #ddd; padding: .3em .6em; text-align: right; }
+th { background: #f3f5f7; }
+td.text, th.text { text-align: left; }
+tr:nth-child(even) td { background: #fafafa; }
+pre { background: #f6f8fa; padding: .8em; overflow-x: auto; font-size: .85em; }
+.lead { font-size: 1.05em; background: #f3f9f3; border-left: 4px solid #2ca02c; padding: .6em 1em; }
+nav ul { columns: 2; }
+.scroll { overflow-x: auto; max-width: 100%; }
+"""
+
+
+@dataclass
+class Table:
+    """A table from a DataFrame; floats are shown with 4 significant digits."""
+
+    frame: pd.DataFrame
+
+
+@dataclass
+class Image:
+    """A matplotlib figure (rendered to PNG once) with a file stem and a caption."""
+
+    name: str
+    png: bytes
+    caption: str
+
+
+@dataclass
+class Document:
+    """Blocks in order: ("h1" | "h2" | "p" | "lead" | "pre", text), Table or Image."""
+
+    title: str
+    blocks: list = field(default_factory=list)
+
+    def heading(self, text: str) -> None:
+        """A section heading (level 2)."""
+        self.blocks.append(("h2", text))
+
+    def text(self, text: str, lead: bool = False) -> None:
+        """A paragraph; `**bold**` and `code` marks are kept in both formats."""
+        self.blocks.append(("lead" if lead else "p", text))
+
+    def pre(self, text: str) -> None:
+        """Preformatted text (config, summaries)."""
+        self.blocks.append(("pre", text))
+
+    def table(self, frame: pd.DataFrame) -> None:
+        """A table."""
+        self.blocks.append(Table(frame))
+
+    def figure(self, name: str, fig: Figure, caption: str) -> None:
+        """A figure, rendered now and closed."""
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=FIGURE_DPI)
+        plt.close(fig)
+        self.blocks.append(Image(name, buf.getvalue(), caption))
+
+    @property
+    def images(self) -> list[Image]:
+        """Every figure, in order."""
+        return [b for b in self.blocks if isinstance(b, Image)]
+
+    def html(self) -> str:
+        """The whole page as one self-contained HTML string."""
+        toc = "".join(f'<li><a href="#{_anchor(t)}">{html.escape(t)}</a></li>'
+                      for kind, t in (b for b in self.blocks if isinstance(b, tuple)) if kind == "h2")
+        body = []
+        for b in self.blocks:
+            if isinstance(b, Table):
+                body.append(_html_table(b.frame))
+            elif isinstance(b, Image):
+                data = base64.b64encode(b.png).decode()
+                body.append(f'<figure id="fig-{b.name}"><img alt="{html.escape(b.caption)}" '
+                            f'src="data:image/png;base64,{data}"><figcaption>{_inline(b.caption)}'
+                            f'</figcaption></figure>')
+            else:
+                kind, text = b
+                if kind == "h2":
+                    body.append(f'<h2 id="{_anchor(text)}">{html.escape(text)}</h2>')
+                elif kind == "pre":
+                    body.append(f"<pre>{html.escape(text)}</pre>")
+                else:
+                    cls = ' class="lead"' if kind == "lead" else ""
+                    body.append(f"<p{cls}>{_inline(text)}</p>")
+        return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+                f'<meta name="viewport" content="width=device-width, initial-scale=1">'
+                f"<title>{html.escape(self.title)}</title><style>{CSS}</style></head><body>"
+                f"<h1>{html.escape(self.title)}</h1><nav><ul>{toc}</ul></nav>"
+                + "\n".join(body) + "</body></html>\n")
+
+    def markdown(self, figure_dir: str = "figures") -> str:
+        """The page as Markdown, linking figures as `figure_dir/<name>.png`."""
+        out = [f"# {self.title}", ""]
+        for b in self.blocks:
+            if isinstance(b, Table):
+                out += [_md_table(b.frame), ""]
+            elif isinstance(b, Image):
+                out += [f"![{b.caption}]({figure_dir}/{b.name}.png)", "", f"*{b.caption}*", ""]
+            else:
+                kind, text = b
+                if kind == "h2":
+                    out += [f"## {text}", ""]
+                elif kind == "pre":
+                    out += ["```", text, "```", ""]
+                else:
+                    out += [("> " if kind == "lead" else "") + text, ""]
+        return "\n".join(out)
+
+    def write(self, out_dir: Path) -> dict[str, Path]:
+        """Write report.html, report.md and figures/*.png under out_dir; returns their paths."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        figures = out_dir / "figures"
+        figures.mkdir(exist_ok=True)
+        for img in self.images:
+            (figures / f"{img.name}.png").write_bytes(img.png)
+        paths = {"html": out_dir / "report.html", "markdown": out_dir / "report.md", "figures": figures}
+        paths["html"].write_text(self.html())
+        paths["markdown"].write_text(self.markdown())
+        return paths
+
+
+def fmt(v) -> str:
+    """A cell: floats to 4 significant digits, NaN as '-', booleans as yes/no."""
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (float, np.floating)):
+        return "-" if not math.isfinite(float(v)) else f"{float(v):.4g}"
+    return str(v)
+
+
+def _anchor(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+
+
+def _inline(text: str) -> str:
+    """Escape, then turn `code` and **bold** into tags."""
+    t = html.escape(text)
+    t = re.sub(r"`([^`]+)`", r"<code>\1</code>", t)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", t)
+
+
+def _html_table(frame: pd.DataFrame) -> str:
+    text_cols = {c for c in frame.columns
+                 if not pd.api.types.is_numeric_dtype(frame[c]) or pd.api.types.is_bool_dtype(frame[c])}
+    head = "".join(f'<th class="{"text" if c in text_cols else "num"}">{html.escape(str(c))}</th>'
+                   for c in frame.columns)
+    rows = "".join(
+        "<tr>" + "".join(f'<td class="{"text" if c in text_cols else "num"}">{_inline(fmt(v))}</td>'
+                         for c, v in zip(frame.columns, r, strict=True)) + "</tr>"
+        for r in frame.itertuples(index=False)
+    )
+    return f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table></div>'
+
+
+def _md_table(frame: pd.DataFrame) -> str:
+    def cell(v) -> str:
+        return fmt(v).replace("|", "\\|")
+
+    lines = ["| " + " | ".join(str(c) for c in frame.columns) + " |",
+             "| " + " | ".join("---" for _ in frame.columns) + " |"]
+    lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in frame.itertuples(index=False)]
+    return "\n".join(lines)

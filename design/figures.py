@@ -1,0 +1,434 @@
+"""The report's figures (matplotlib, Agg): each function takes tables and returns a Figure."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
+
+UNITS: tuple[tuple[str, str], ...] = (
+    ("_n_s_per_m", "N s/m"), ("_n_per_m", "N/m"), ("_m_per_s", "m/s"), ("_rev_per_s", "rev/s"),
+    ("_kg_m2", "kg m²"), ("_m_per_m", "m/m"), ("_n_m", "N m"), ("_kg", "kg"), ("_deg", "deg"),
+    ("_j", "J"), ("_n", "N"), ("_s", "s"), ("_m", "m"), ("_w", "W"),
+)
+"""Column-name suffixes and the units they name (longest first, so `_n_per_m` wins over `_m`)."""
+FEASIBLE_COLOUR = "#2ca02c"
+STATUS_COLOURS = {"diverged": "#222222", "fell": "#8c564b"}
+CONSTRAINT_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#9467bd", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
+MAX_PAIRS = 9
+"""At most this many parameter pairs get a feasible-region map (the most sensitive parameters first)."""
+MAX_BINS = 12
+"""A sampled (not gridded) parameter is binned into this many intervals on a map."""
+
+
+def label(column: str) -> str:
+    """Axis label from a column name: words, then the unit in parentheses (`spring k (N/m)`)."""
+    for suffix, unit in UNITS:
+        if column.endswith(suffix):
+            return f"{column[: -len(suffix)].replace('_', ' ')} ({unit})"
+    return column.replace("_", " ")
+
+
+def category_colours(categories: list[str]) -> dict[str, str]:
+    """A fixed colour per category: feasible green, statuses greys, constraints from a palette."""
+    out, palette = {}, iter(CONSTRAINT_COLOURS)
+    for c in categories:
+        if c == "feasible":
+            out[c] = FEASIBLE_COLOUR
+        elif c in STATUS_COLOURS:
+            out[c] = STATUS_COLOURS[c]
+        else:
+            out[c] = next(palette, "#7f7f7f")
+    return out
+
+
+def _axis_bins(values: pd.Series) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(cell edges, index of each value's cell, log scale?) for one parameter on a map."""
+    v = values.to_numpy(dtype=float)
+    unique = np.unique(v)
+    log = bool(unique[0] > 0 and unique[-1] / unique[0] >= 20.0)
+    t = np.log(v) if log else v
+    tu = np.log(unique) if log else unique
+    if len(unique) <= 2 * MAX_BINS:  # a grid: one cell per value, edges half-way between values
+        step = np.diff(tu) if len(tu) > 1 else np.array([1.0])
+        edges = np.concatenate([[tu[0] - step[0] / 2], (tu[1:] + tu[:-1]) / 2, [tu[-1] + step[-1] / 2]])
+        idx = np.searchsorted(tu, t)
+    else:
+        edges = np.linspace(tu[0], tu[-1], MAX_BINS + 1)
+        idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, MAX_BINS - 1)
+    return (np.exp(edges) if log else edges), idx, log
+
+
+def _log_scale(ax, which: str) -> None:
+    """A log scale on axis `which` ("x" | "y"), labelled at 1, 2 and 5 per decade as plain numbers."""
+    (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    axis = ax.xaxis if which == "x" else ax.yaxis
+    axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def feasible_region(rows: pd.DataFrame, labels: pd.Series, params: list[str],
+                    names: dict[str, str] | None = None) -> Figure:
+    """Maps over pairs of varied parameters: green where some design in the cell is feasible, else
+    the colour of the constraint that rules the cell out (the most common binding label there).
+
+    Cells hold every design with those two values (the other parameters vary within a cell); the
+    number in a cell is the share of its designs that are feasible (shown where it is above 0).
+
+    Args:
+      rows: the designs (with the parameters' columns).
+      labels: per row, "feasible", a status or the binding constraint (analyse.binding_labels).
+      params: varied parameters; every pair gets a map (up to MAX_PAIRS), one alone a strip.
+      names: legend text per label (e.g. a constraint key as its bound).
+
+    Returns:
+      The Figure.
+    """
+    categories = ["feasible", *sorted(set(labels) - {"feasible", *STATUS_COLOURS}),
+                  *[s for s in STATUS_COLOURS if s in set(labels)]]
+    colours = category_colours(categories)
+    code = {c: i for i, c in enumerate(categories)}
+    cmap = ListedColormap([colours[c] for c in categories])
+    pairs = list(itertools.combinations(params, 2))[:MAX_PAIRS] if len(params) > 1 else [(params[0], None)]
+    ncols = min(3, len(pairs))
+    nrows = math.ceil(len(pairs) / ncols)
+    height = 3.9 * nrows + 0.9 if len(params) > 1 else 2.8  # one parameter: a strip
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols if len(params) > 1 else 7.0, height),
+                             squeeze=False, layout="constrained")
+    feasible = (labels == "feasible").to_numpy()
+    shown: set[int] = set()
+    for ax, (px, py) in zip(axes.flat, pairs, strict=False):
+        ex, ix, logx = _axis_bins(rows[px])
+        if py is None:
+            ey, iy, logy = np.array([0.0, 1.0]), np.zeros(len(rows), dtype=int), False
+        else:
+            ey, iy, logy = _axis_bins(rows[py])
+        grid = np.full((len(ey) - 1, len(ex) - 1), np.nan)
+        share = np.full_like(grid, np.nan)
+        frame = pd.DataFrame({"x": ix, "y": iy, "label": labels.to_numpy(), "ok": feasible})
+        for (cx, cy), cell in frame.groupby(["x", "y"]):
+            share[cy, cx] = cell["ok"].mean()
+            winner = "feasible" if cell["ok"].any() else cell["label"].value_counts().index[0]
+            grid[cy, cx] = code[winner]
+            shown.add(code[winner])
+        ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap=cmap, vmin=-0.5,
+                      vmax=len(categories) - 0.5, edgecolors="white", linewidth=0.5)
+        crowded = grid.shape[0] > 12 or grid.shape[1] > 12
+        if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
+            for cy, cx in zip(*np.nonzero(share > 0), strict=True):  # colour alone says 0%
+                xc = math.sqrt(ex[cx] * ex[cx + 1]) if logx else (ex[cx] + ex[cx + 1]) / 2
+                yc = math.sqrt(ey[cy] * ey[cy + 1]) if logy else (ey[cy] + ey[cy + 1]) / 2
+                ax.text(xc, yc, f"{share[cy, cx]:.0%}", ha="center", va="center", fontsize=7,
+                        color="white" if grid[cy, cx] != code["feasible"] else "black")
+        if logx:
+            _log_scale(ax, "x")
+        ax.set_xlabel(label(px))
+        if py is None:
+            ax.set_yticks([])
+        else:
+            if logy:
+                _log_scale(ax, "y")
+            ax.set_ylabel(label(py))
+    for ax in list(axes.flat)[len(pairs):]:
+        ax.set_visible(False)
+    present = [c for c in categories if code[c] in shown]
+    names = names or {}
+    fig.legend(handles=[Patch(color=colours[c], label=names.get(c, c)) for c in present],
+               loc="outside lower center", ncols=min(len(present), ncols),  # a narrow figure: stacked
+               title="feasible, or the constraint that rules the cell out")
+    fig.suptitle("Feasible region over pairs of design parameters")
+    return fig
+
+
+def pareto(rows: pd.DataFrame, objectives: list[tuple[str, str]], front: np.ndarray,
+           top: pd.DataFrame) -> Figure:
+    """The first two objectives of every 'ok' design, the feasible ones coloured, the front joined.
+
+    With one objective: its distribution over feasible and infeasible designs, the best marked.
+
+    Args:
+      rows: the designs.
+      objectives: (column, sense) pairs, at least one.
+      front: boolean mask of the Pareto-front rows.
+      top: the top designs, best first (numbered on the plot).
+
+    Returns:
+      The Figure.
+    """
+    ok = rows["status"] == "ok"
+    feas = rows["feasible"].to_numpy(dtype=bool)
+    if len(objectives) == 1:
+        (col, sense), = objectives
+        fig, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
+        values = [rows.loc[ok & ~rows["feasible"], col].dropna(), rows.loc[rows["feasible"], col].dropna()]
+        ax.hist(values, bins=30, stacked=True, color=["#bbbbbb", FEASIBLE_COLOUR],
+                label=["infeasible", "feasible"])
+        if len(top):
+            ax.axvline(top[col].iloc[0], color="#d62728", lw=2, label=f"best ({sense})")
+        ax.set_xlabel(label(col))
+        ax.set_ylabel("designs")
+        ax.legend()
+        ax.set_title(f"Objective: {sense} {label(col)}")
+        return fig
+    (cx, sx), (cy, sy) = objectives[:2]
+    fig, ax = plt.subplots(figsize=(7.5, 5), layout="constrained")
+    ax.scatter(rows.loc[ok & ~rows["feasible"], cx], rows.loc[ok & ~rows["feasible"], cy], s=10,
+               color="#bbbbbb", label="infeasible", zorder=1)
+    if len(objectives) > 2:
+        cz = objectives[2][0]
+        sc = ax.scatter(rows.loc[feas, cx], rows.loc[feas, cy], s=16, c=rows.loc[feas, cz], cmap="viridis",
+                        label="feasible", zorder=2)
+        fig.colorbar(sc, ax=ax, label=label(cz))
+    else:
+        ax.scatter(rows.loc[feas, cx], rows.loc[feas, cy], s=16, color=FEASIBLE_COLOUR, label="feasible",
+                   zorder=2)
+    f = rows[front].sort_values(cx)
+    if len(objectives) == 2:
+        ax.plot(f[cx], f[cy], "-o", color="#d62728", ms=5, lw=1.5, label="Pareto front", zorder=3)
+    else:  # the front over every objective is not a line in these two
+        ax.scatter(f[cx], f[cy], s=46, facecolors="none", edgecolors="#d62728", linewidths=1.5, zorder=3,
+                   label=f"Pareto front (all {len(objectives)} objectives)")
+    for rank, (_, r) in enumerate(top.iterrows(), start=1):
+        ax.annotate(f"#{rank}", (r[cx], r[cy]), textcoords="offset points", xytext=(6, 6), fontsize=9,
+                    color="#d62728", weight="bold")
+    ax.set_xlabel(f"{label(cx)}: {sx}")
+    ax.set_ylabel(f"{label(cy)}: {sy}")
+    ax.legend(loc="best")
+    ax.grid(alpha=0.3)
+    ax.set_title("Pareto front of the feasible designs")
+    return fig
+
+
+def sensitivity(table: pd.DataFrame) -> Figure:
+    """Spearman rank correlation of each target metric with each varied parameter (beta in brackets).
+
+    Args:
+      table: analyse.sensitivities' long table.
+
+    Returns:
+      The Figure.
+    """
+    params = list(dict.fromkeys(table["parameter"]))
+    targets = list(dict.fromkeys(table["target"]))
+    rho = table.pivot(index="parameter", columns="target", values="spearman_rho").loc[params, targets]
+    beta = table.pivot(index="parameter", columns="target", values="src_beta").loc[params, targets]
+    fig, ax = plt.subplots(figsize=(1.7 * len(targets) + 3.2, 0.55 * len(params) + 1.8), layout="constrained")
+    im = ax.imshow(rho.to_numpy(dtype=float), cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
+    for i, j in itertools.product(range(len(params)), range(len(targets))):
+        r, b = rho.iat[i, j], beta.iat[i, j]
+        text = "-" if not np.isfinite(r) else f"{r:+.2f}" + ("" if not np.isfinite(b) else f"\n({b:+.2f})")
+        ax.text(j, i, text, ha="center", va="center", fontsize=8,
+                color="white" if np.isfinite(r) and abs(r) > 0.6 else "black")
+    n = table.groupby("target")["n"].first()
+    ax.set_xticks(range(len(targets)), [f"{label(t)}\n{n[t]} designs" for t in targets], rotation=20,
+                  ha="right")
+    ax.set_yticks(range(len(params)), [label(p) for p in params])
+    fig.colorbar(im, ax=ax, label="Spearman rank correlation")
+    ax.set_title("How each metric moves with each parameter\n(rank correlation; standardised regression "
+                 "coefficient in brackets)", fontsize=10)
+    return fig
+
+
+def trajectories(series: pd.DataFrame, titles: list[str]) -> Figure:
+    """Height against time of each re-simulated design (as thesis figures 7.3, 7.6, 7.10, 7.13).
+
+    Args:
+      series: trajectory.Trajectories.series of one or more designs.
+      titles: one title per design, in order.
+
+    Returns:
+      The Figure, one panel per design, contact shaded.
+    """
+    designs = list(dict.fromkeys(series["design"]))
+    fig, axes = plt.subplots(len(designs), 1, figsize=(9, 2.6 * len(designs) + 0.6), sharex=True,
+                             squeeze=False, layout="constrained")
+    for ax, i, title in zip(axes[:, 0], designs, titles, strict=True):
+        s = series[series["design"] == i]
+        t = s["time_s"].to_numpy()
+        ax.plot(t, s["base_height_m"], color="#1f77b4", lw=1.4, label="base height")
+        ax.plot(t, s["foot_clearance_m"], color="#ff7f0e", lw=1.4, label="foot clearance")
+        ax.fill_between(t, 0, 1, where=s["foot_on_ground"].to_numpy(), transform=ax.get_xaxis_transform(),
+                        color="#2ca02c", alpha=0.12, lw=0, label="foot on the ground")
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.set_ylabel("height (m)")
+        ax.set_title(title, fontsize=10, loc="left")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", ncols=3, fontsize=8)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle("Hop trajectories of the top designs (native MuJoCo, every timestep)")
+    return fig
+
+
+def actuation(series: pd.DataFrame, rated_force_n: float, title: str) -> Figure:
+    """Spring compression, actuator command and extension, and actuator force of one design over time.
+
+    Args:
+      series: the design's rows of trajectory.Trajectories.series.
+      rated_force_n: one actuator's force limit (drawn at +-).
+      title: the figure's title.
+
+    Returns:
+      The Figure.
+    """
+    t = series["time_s"].to_numpy()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True, layout="constrained")
+    for ax in (a1, a2):
+        ax.fill_between(t, 0, 1, where=series["foot_on_ground"].to_numpy(),
+                        transform=ax.get_xaxis_transform(), color="#2ca02c", alpha=0.12, lw=0,
+                        label="foot on the ground")
+        ax.grid(alpha=0.3)
+    a1.plot(t, 1e3 * series["spring_compression_m"], color="#1f77b4", label="spring compression")
+    a1.plot(t, 1e3 * series["actuator_command_m"], color="#d62728", ls="--", label="actuator command")
+    a1.plot(t, 1e3 * series["actuator_extension_m"], color="#ff7f0e", label="actuator extension")
+    a1.set_ylabel("length (mm)")
+    a1.legend(loc="upper right", ncols=2, fontsize=8)
+    a2.plot(t, series["actuator_force_n"], color="#9467bd", label="actuator force (mean of three)")
+    a2.axhline(rated_force_n, color="black", ls=":", label="rated force")
+    a2.axhline(-rated_force_n, color="black", ls=":")
+    a2.set_ylabel("force (N)")
+    a2.set_xlabel("time (s)")
+    a2.legend(loc="upper right", fontsize=8)
+    fig.suptitle(title)
+    return fig
+
+
+def energy_budget(hops: pd.DataFrame, estimate_j: float | None, title: str) -> Figure:
+    """Per hop: actuator work in (up), each loss out (down, stacked), the net change and the residual.
+
+    Args:
+      hops: one design's rows of trajectory.Trajectories.hops.
+      estimate_j: the thesis's 1/2 k x^2 (drawn as a line), or None.
+      title: the figure's title.
+
+    Returns:
+      The Figure.
+    """
+    h = hops[np.isfinite(hops["delta_energy_j"])]
+    x = h["hop"].to_numpy() + 1
+    fig, ax = plt.subplots(figsize=(9, 5.0), layout="constrained")
+    w = 0.38
+    ax.bar(x - w / 2, h["work_j"], w, color="#1f77b4", label="actuator work in")
+    bottom = np.zeros(len(h))
+    losses = (("damping_j", "#ff7f0e", "damping"), ("contact_j", "#d62728", "contact (impact)"),
+              ("stop_j", "#9467bd", "mechanical stop"))
+    for col, colour, name in losses:
+        ax.bar(x + w / 2, -h[col], w, bottom=bottom, color=colour, label=f"{name} loss")
+        bottom -= h[col].to_numpy()
+    ax.plot(x, h["delta_energy_j"], "kD", ms=6, label="net change of energy")
+    ax.bar(x, h["residual_j"], 0.12, color="#7f7f7f", label="residual (balance error)")
+    if estimate_j is not None and np.isfinite(estimate_j):
+        ax.axhline(estimate_j, color="#1f77b4", ls="--", lw=1, label="thesis estimate ½ k x² (6.2)")
+    ax.axhline(0, color="black", lw=0.6)
+    ax.set_xlabel("hop (touchdown to touchdown)")
+    ax.set_ylabel("energy per hop (J)")
+    ax.set_xticks(x)
+    ax.set_xlim(x.min() - 1.0, x.max() + 1.0)
+    fig.legend(fontsize=8, ncols=4, loc="outside lower center")
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_title(title)
+    return fig
+
+
+def pitch_problem(rows: pd.DataFrame, highlight: pd.Series | None) -> Figure:
+    """The thesis's ½ k x² estimate (6.2) against the simulated actuator work per stance and the energy
+    lost per hop, over every 'ok' design; bars for one highlighted design.
+
+    Args:
+      rows: the designs.
+      highlight: one design's row for the bars, or None.
+
+    Returns:
+      The Figure.
+    """
+    ok = rows[(rows["status"] == "ok") & np.isfinite(rows["actuator_work_per_stance_j"])]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6), layout="constrained",
+                                 gridspec_kw={"width_ratios": [1.6, 1]})
+    feas = ok["feasible"].to_numpy(dtype=bool)
+    est = ok["thesis_energy_estimate_j"]
+    a1.scatter(est[~feas], ok.loc[~feas, "actuator_work_per_stance_j"], s=12, color="#bbbbbb",
+               label="work per stance, infeasible")
+    a1.scatter(est[feas], ok.loc[feas, "actuator_work_per_stance_j"], s=14, color=FEASIBLE_COLOUR,
+               label="work per stance, feasible")
+    a1.scatter(est, ok["energy_loss_per_hop_j"], s=10, marker="x", color="#d62728", label="loss per hop")
+    lo, hi = float(np.nanmin(est)), float(np.nanmax(est))
+    span = np.linspace(min(lo, 0.0), hi * 1.05 if hi > 0 else 1.0, 2)
+    a1.plot(span, span, "k--", lw=1, label="simulated = estimate")
+    a1.set_xlabel("thesis estimate ½ k x² (J)")
+    a1.set_ylabel("simulated energy (J)")
+    a1.grid(alpha=0.3)
+    a1.legend(fontsize=8)
+    a1.set_title("Estimate vs simulation, every design", fontsize=10)
+    if highlight is not None:
+        names = ["½ k x²\n(thesis 6.2)", "actuator work\nper stance", "energy lost\nper hop"]
+        values = [highlight["thesis_energy_estimate_j"], highlight["actuator_work_per_stance_j"],
+                  highlight["energy_loss_per_hop_j"]]
+        bars = a2.bar(names, values, color=["#7f7f7f", "#1f77b4", "#d62728"])
+        a2.bar_label(bars, fmt="%.3g J", fontsize=8)
+        a2.set_ylabel("energy (J)")
+        a2.set_title("Best design", fontsize=10)
+        a2.grid(alpha=0.3, axis="y")
+    else:
+        a2.set_visible(False)
+    fig.suptitle("The pitch problem: is ½ k x² the energy the actuator puts in?")
+    return fig
+
+
+def transfer_7_8(w_rad_per_s: np.ndarray, mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0,
+                 stiffness_n_per_m: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
+    """The thesis's (7.8), H(s) = 1 / (M s² + c s + k), at s = j w, and its poles (rad/s).
+
+    Args:
+      w_rad_per_s: frequencies.
+      mass_kg, damping_n_s_per_m, stiffness_n_per_m: the thesis's M = 50 kg, c = 500 N s/m, k = 1000 N/m.
+
+    Returns:
+      (H(j w) in m/N, complex; the poles, sorted by magnitude).
+    """
+    s = 1j * np.asarray(w_rad_per_s, dtype=float)
+    h = 1.0 / (mass_kg * s**2 + damping_n_s_per_m * s + stiffness_n_per_m)
+    poles = np.roots([mass_kg, damping_n_s_per_m, stiffness_n_per_m])
+    return h, poles[np.argsort(np.abs(poles))]
+
+
+def bode(mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0,
+         stiffness_n_per_m: float = 1000.0) -> Figure:
+    """Bode plot of the thesis's transfer function (7.8), H(s) = 1 / (M s² + c s + k) (figure 7.7).
+
+    Args:
+      mass_kg, damping_n_s_per_m, stiffness_n_per_m: M, c, k (the thesis's by default).
+
+    Returns:
+      The Figure: magnitude and phase, poles marked.
+    """
+    w = np.logspace(-2, 3, 600)
+    h, roots = transfer_7_8(w, mass_kg, damping_n_s_per_m, stiffness_n_per_m)
+    poles = np.abs(roots)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.6), sharex=True, layout="constrained")
+    a1.semilogx(w, 20 * np.log10(np.abs(h)), color="#1f77b4")
+    a1.set_ylabel("magnitude (dB)")
+    a2.semilogx(w, np.degrees(np.unwrap(np.angle(h))), color="#1f77b4")
+    a2.set_ylabel("phase (deg)")
+    a2.set_xlabel("frequency (rad/s)")
+    a2.set_yticks([0, -45, -90, -135, -180])
+    for ax in (a1, a2):
+        for p in poles:
+            ax.axvline(p, color="#d62728", ls=":", lw=1)
+        ax.grid(alpha=0.3, which="both")
+    a1.annotate(f"poles at -{poles[0]:.2f} and -{poles[1]:.2f} rad/s", xy=(poles[1], 0.92),
+                xycoords=("data", "axes fraction"), xytext=(6, 0), textcoords="offset points",
+                color="#d62728", va="top", fontsize=9)
+    fig.suptitle(f"Thesis transfer function (7.8): H(s) = 1 / ({mass_kg:g} s² + {damping_n_s_per_m:g} s + "
+                 f"{stiffness_n_per_m:g})")
+    return fig

@@ -1,0 +1,158 @@
+"""The native engine: the MJX engine's MJCF, controller and hop logic stepped by MuJoCo C (float64).
+
+The cross-check for `mjx_model.engine`: one `mujoco.batch.Batch` runs every variant on its own model
+(`variants.native_models`) on a thread pool, and each step feeds the same `engine.observe` quantities,
+computed in numpy over the whole batch, to `hopstate.update` and `controller.command`.
+
+mujoco.batch binds no efc_* field (their size changes every step), so the constraint power is split
+from `qfrc_constraint`, which is exact for this model (checked in `_check_structure`): the only
+constraint rows are the spring's limits (rows on the spring dof alone) and the foot's ground contacts.
+The contact force F on the foot then appears whole on the root joint's translational dofs (their
+Jacobian columns are the identity for every point), its share of the spring dof is F . spring axis, and
+the rest of the spring dof's constraint force is the stop's.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from mjx_model import controller as ctl
+from mjx_model import hopstate, metrics, params, variants
+from mjx_model.engine import EngineOptions, SimResult, _static
+from mjx_model.mjcf import FOOT_RADIUS_M
+from mjx_model.params import Design
+
+_BOUND = (
+    "qpos", "qvel", "ctrl", "time", "energy", "geom_xpos", "xpos", "xmat", "xaxis", "qfrc_actuator",
+    "qfrc_constraint", "actuator_force", "ten_velocity", "ten_length",
+)
+
+
+def _check_structure(m: mujoco.MjModel, spring_jnt: int) -> None:
+    """Fail loudly if the model has constraints or springs that the qfrc_constraint split would miss."""
+    limited_joints = np.flatnonzero(m.jnt_limited)
+    contacting = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
+    foot_body = m.body("foot").id
+    problems = []
+    if m.neq or (m.ntendon and m.tendon_limited.any()) or (m.dof_frictionloss > 0).any():
+        problems.append("equality, tendon-limit or friction-loss constraints")
+    if list(limited_joints) != [spring_jnt]:
+        problems.append(f"joint limits on joints {list(limited_joints)}, not only the spring")
+    if any(m.geom_bodyid[g] not in (0, foot_body) for g in contacting):
+        problems.append("contacting geoms other than the ground and the foot")
+    if (np.delete(m.jnt_stiffness, spring_jnt) != 0).any() or (m.tendon_stiffness != 0).any():
+        problems.append("springs other than the leg spring (the energy would not match engine.observe)")
+    if problems:
+        raise RuntimeError("native engine: the model has " + "; ".join(problems))
+
+
+def _models(designs: Design, options: EngineOptions) -> list[mujoco.MjModel]:
+    """Each variant's native model with the MJX engine's solver settings."""
+    models = variants.native_models(designs, options.mode, options.timestep_s)
+    for m in models:
+        variants.put_options(m, options.iterations, options.ls_iterations)
+        m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY  # potential + kinetic energy at state t
+        # MJX never resets a diverged state; neither may MuJoCo, or a blow-up would look like a restart.
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    return models
+
+
+def simulate(
+    designs: Design, controller: ctl.Controller, options: EngineOptions, nthread: int = 0
+) -> SimResult:
+    """Run every variant of `designs` in MuJoCo C for options.duration_s and return its metrics.
+
+    Args:
+      designs: a batch (arrays of shape (n,)); validated before it is simulated.
+      controller: the control law, shared by the batch.
+      options: mode, duration, timestep and solver settings (the same as the MJX engine's).
+      nthread: threads of the batch's pool; 0 uses every CPU.
+
+    Returns:
+      SimResult with METRIC_NAMES metrics and hop records, as `engine.simulate` returns them;
+      timings_s splits model building (build_s) from simulation (run_s).
+    """
+    designs = designs.validated()
+    t0 = time.perf_counter()
+    st = _static(options.mode, options.timestep_s)
+    n, dt = len(designs), options.timestep_s
+    models = _models(designs, options)
+    _check_structure(models[0], st.spring_jnt)
+    sims = mjbatch.Batch(models[0], nsim=n, nthread=nthread)
+    sims.set_models(models)
+    sims.reset()
+    f = {name: sims.bind(name) for name in _BOUND}
+    length0 = np.stack([m.tendon_length0 for m in models])
+    # The root joint's translational dofs: x, y, z of the free joint (3D) or the base slide (vertical).
+    root = slice(st.base_z_dof - 2 if st.is_3d else st.base_z_dof, st.base_z_dof + 1)
+    radius = np.asarray(designs.base_radius_m, dtype=np.float64)
+    damping = np.asarray(designs.leg_damping_n_s_per_m, dtype=np.float64)
+    speed = np.asarray(params.actuator_speed_m_per_s(designs), dtype=np.float64)
+    stroke = np.asarray(designs.actuator_stroke_m, dtype=np.float64)
+    cs, hs = ctl.init(controller, stroke, np), hopstate.init(np, (n,))
+    t1 = time.perf_counter()
+
+    with np.errstate(invalid="ignore", over="ignore"):
+        for _ in range(options.n_steps):
+            live = hs.status == hopstate.STATUS_OK
+            if not live.any():
+                break  # every variant is parked: nothing can change any more
+            f["ctrl"][:] = length0 + cs.extension_m[:, None]
+            v0 = f["qvel"].copy()
+            t = f["time"].copy()
+            # Parked (diverged or fallen) variants are not stepped; their stale fields are ignored.
+            sims.step(None if live.all() else np.flatnonzero(live))
+            obs = _observe(st, f, v0, t, root, radius, damping, length0)
+            hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
+            cs = ctl.command(controller, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, np)
+    t2 = time.perf_counter()
+    return SimResult(
+        metrics=metrics.summarise(hs, designs),
+        hops=metrics.hop_table(hs),
+        timings_s={"build_s": t1 - t0, "run_s": t2 - t1},
+    )
+
+
+def _observe(st, f, v0, t, root, radius, damping, length0) -> hopstate.Obs:
+    """engine.observe in numpy over the batch: f's derived fields are state t's, f["qvel"] is v_{t+1}.
+
+    MuJoCo's energy (mjENBL_ENERGY) is engine.observe's sum at state t: 1/2 v M v from mj_mulM, and
+    gravity plus joint springs, of which the leg spring is the only one (`_check_structure`).
+    """
+    v1 = f["qvel"]
+    vm = 0.5 * (v0 + v1)
+    qfrc_c = f["qfrc_constraint"]
+    # Contact force on the foot (world frame) from the root's translational dofs; its share of the
+    # spring dof is F . axis; what the spring dof carries beyond it is the stop's (limit rows).
+    if st.is_3d:
+        force = qfrc_c[:, root]
+    else:
+        force = np.zeros((len(v0), 3))
+        force[:, 2] = qfrc_c[:, root][:, 0]
+    qfrc_stop = qfrc_c[:, st.spring_dof] - np.einsum("ij,ij->i", force, f["xaxis"][:, st.spring_jnt])
+    p_stop = -qfrc_stop * vm[:, st.spring_dof]
+    p_constraint = -np.einsum("ij,ij->i", qfrc_c, vm)
+    zz = f["xmat"][:, st.base_body, 8]
+    base_z = f["xpos"][:, st.base_body, 2]
+    qpos1 = f["qpos"]
+    return hopstate.Obs(
+        t=t,
+        foot_clearance_m=f["geom_xpos"][:, st.foot_geom, 2] - FOOT_RADIUS_M,
+        base_vz_m_per_s=v0[:, st.base_z_dof],
+        energy_j=f["energy"][:, 0] + f["energy"][:, 1],
+        p_actuator_w=np.einsum("ij,ij->i", f["qfrc_actuator"], vm),
+        p_damping_w=damping * v0[:, st.spring_dof] * vm[:, st.spring_dof],
+        p_contact_w=p_constraint - p_stop,
+        p_stop_w=p_stop,
+        actuator_force_n=np.max(np.abs(f["actuator_force"]), axis=1),
+        actuator_speed_m_per_s=np.max(np.abs(f["ten_velocity"]), axis=1),
+        extension_m=np.mean(f["ten_length"] - length0, axis=1),
+        tilt_deg=np.degrees(np.arccos(np.clip(zz, -1.0, 1.0))),
+        rim_clearance_m=base_z - radius * np.sqrt(np.maximum(1.0 - zz**2, 0.0)),
+        finite=np.isfinite(qpos1).all(axis=1) & np.isfinite(v1).all(axis=1),
+        max_speed_m_per_s=np.max(np.abs(v1), axis=1),
+    )

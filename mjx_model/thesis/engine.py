@@ -1,0 +1,173 @@
+"""`engine: thesis`: the chapter-4 vertical model with the chapter-3 actuator, same inputs and metrics as MJX.
+
+Each variant is three coordinates (hip height z, leg displacement p below home, foot clearance y) with
+the forces of models.ch4_forces: leg spring and damper, the stop K_L2 / B_L2 at both ends of travel,
+the ground K_G / B_G. The three actuators act through their real geometry (length sqrt(dx^2 + (depth +
+p)^2)) with MJX's servo law per actuator, force-limited to params.actuator_force_n, and the rotor
+inertia reflected along the leg. The hop logic and metrics are mjx_model.hopstate and
+mjx_model.metrics, fed an Obs built exactly as mjx_model.engine.observe builds it.
+
+Integration is semi-implicit Euler at options.timestep_s, the integrator MJX runs: it is symplectic
+(bounded energy error with the conservative springs, no drift), needs one force evaluation per step
+(a quarter of RK4's, which matters for the FLOP floor), and has the same stability limit as MJX at the
+same timestep (omega dt < 2 for the ground and stop modes), so the two engines compare step for step.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_model import controller as ctl
+from mjx_model import hopstate, metrics, params
+from mjx_model.engine import EngineOptions, SimResult
+from mjx_model.mjcf import SERVO_DAMPING_RATIO, SERVO_STIFFNESS_RATIO
+from mjx_model.params import Design
+from mjx_model.thesis import models
+from mjx_model.thesis.integrate import semi_implicit_euler
+
+N_ACTUATORS = 3
+
+
+def model_params(d: Design) -> models.Ch4Params:
+    """Map a (scalar, traced) design onto the chapter-4 model: sprung mass split into body and upper leg."""
+    return models.Ch4Params(
+        body_mass_kg=d.body_mass_kg + N_ACTUATORS * d.actuator_mass_kg,
+        slide_mass_kg=d.leg_mass_kg,
+        foot_mass_kg=d.foot_mass_kg,
+        armature_kg=params.reflected_inertia_kg(d),
+        n_actuators=float(N_ACTUATORS),
+        attach_dx_m=d.base_radius_m - d.leg_attach_radius_m,
+        attach_depth_m=d.actuator_attach_depth_m,
+        spring_k_n_per_m=d.spring_k_n_per_m,
+        damping_n_s_per_m=d.leg_damping_n_s_per_m,
+        leg_length_m=d.leg_rest_length_m,
+        spring_travel_m=d.spring_travel_m,
+        stop_k_n_per_m=d.stop_k_n_per_m,
+        stop_damping_n_s_per_m=d.stop_damping_n_s_per_m,
+        ground_k_n_per_m=d.ground_k_n_per_m,
+        ground_damping_n_s_per_m=d.ground_damping_n_s_per_m,
+    )
+
+
+def servo_gains(d: Design):
+    """Per-actuator servo (kp N/m, kv N s/m, force limit N): the same numbers mjcf.layout gives MJX."""
+    cos0 = params.actuator_cosine(d)
+    axial_mass = d.leg_mass_kg + d.foot_mass_kg + N_ACTUATORS * params.reflected_inertia_kg(d) * cos0**2
+    k_axial = SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m
+    c_axial = SERVO_DAMPING_RATIO * 2.0 * jnp.sqrt(k_axial * axial_mass)
+    n_cos2 = N_ACTUATORS * cos0**2
+    return k_axial / n_cos2, c_axial / n_cos2, params.actuator_force_n(d)
+
+
+def step(q, v, extension_cmd_m, d: Design, dt: float):
+    """One step of one variant: the actuator force, semi-implicit Euler, and the step's Obs (without t).
+
+    Returns:
+      (q1, v1, obs fields as a dict), the powers over the step taken at its mean velocity as MJX does.
+    """
+    par = model_params(d)
+    kp, kv, f_max = servo_gains(d)
+    length0 = models.ch4_actuator_length_m(0.0, par)
+    length = models.ch4_actuator_length_m(q[1], par)
+    cos = models.ch4_actuator_cosine(q[1], par)
+    length_dot = cos * v[1]
+    f_one = jnp.clip(kp * (length0 + extension_cmd_m - length) - kv * length_dot, -f_max, f_max)
+    f_axial = N_ACTUATORS * cos * f_one
+    a = models.ch4_accel(q, v, f_axial, par)
+    q1, v1 = semi_implicit_euler(q, v, a, dt)
+    vm = 0.5 * (v + v1)
+    f = models.ch4_forces(q, v, f_axial, par)
+    d_dot0 = v[2] + v[1] - v[0]
+    d_dotm = vm[2] + vm[1] - vm[0]
+    obs = dict(
+        foot_clearance_m=q[2],
+        base_vz_m_per_s=v[0],
+        energy_j=models.ch4_kinetic_j(q, v, par) + models.ch4_potential_j(q, par),
+        p_actuator_w=f_axial * vm[1],
+        p_damping_w=par.damping_n_s_per_m * d_dot0 * d_dotm,
+        p_contact_w=-f.ground_n * vm[2],
+        p_stop_w=-f.stop_n * d_dotm,
+        actuator_force_n=jnp.abs(f_one),
+        actuator_speed_m_per_s=jnp.abs(length_dot),
+        extension_m=length - length0,
+        tilt_deg=jnp.zeros_like(q[0]),
+        rim_clearance_m=jnp.ones_like(q[0]),
+        finite=jnp.all(jnp.isfinite(q1)) & jnp.all(jnp.isfinite(v1)),
+        max_speed_m_per_s=jnp.max(jnp.abs(v1)),
+    )
+    return q1, v1, obs
+
+
+def initial_state(d: Design):
+    """Released at rest with the foot drop_height_m above the ground, spring at rest, actuators home."""
+    q0 = jnp.stack([d.drop_height_m + d.leg_rest_length_m, 0.0 * d.drop_height_m, d.drop_height_m])
+    return q0, jnp.zeros_like(q0)
+
+
+def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.HopState:
+    """One variant's final hop carry (vmapped over the batch)."""
+    speed = params.actuator_speed_m_per_s(d)
+    stroke = d.actuator_stroke_m
+    q0, v0 = initial_state(d)
+    hs0 = hopstate.init(jnp, (), d.drop_height_m)  # the release height counts as the last apex
+    carry0 = (jnp.zeros_like(q0[0]), q0, v0, ctl.init(c, stroke, jnp), hs0)
+
+    def body(carry, _):
+        t, q, v, cs, hs = carry
+        q1, v1, obs = step(q, v, cs.extension_m, d, dt)
+        hs, touchdown, on_ground = hopstate.update(hs, hopstate.Obs(t=t, **obs), dt, False, jnp)
+        cs = ctl.command(c, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
+        park = hs.status != hopstate.STATUS_OK  # diverged: parked at rest, no NaN arithmetic
+        return (t + dt, jnp.where(park, q0, q1), jnp.where(park, v0, v1), cs, hs), None
+
+    (*_, hs), _ = jax.lax.scan(body, carry0, None, length=n_steps)
+    return hs
+
+
+@functools.lru_cache(maxsize=16)
+def compiled(c: ctl.Controller, n_steps: int, timestep_s: float):
+    """The jitted, vmapped batch function (jit's own cache keys it further by batch shape)."""
+    return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s)))
+
+
+def designs_jax(designs: Design, precision: str = "float64") -> Design:
+    """A batch as jax arrays in the engine's precision ("float64" or "float32", EngineOptions.precision)."""
+    dtype = jnp.float32 if precision == "float32" else jnp.float64
+    return jax.tree.map(lambda a: jnp.asarray(a, dtype=dtype), designs)
+
+
+def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions) -> SimResult:
+    """Run every variant of `designs` on the thesis model for options.duration_s and return its metrics.
+
+    Args:
+      designs: a batch (arrays of shape (n,)); validated before it is simulated.
+      controller: the control law, shared by the batch.
+      options: mode (vertical only), duration, timestep and precision; MJX's solver settings are unused.
+
+    Returns:
+      SimResult with METRIC_NAMES metrics and hop records, as mjx_model.engine.simulate.
+
+    Raises:
+      ValueError: options.mode is not "vertical" (the thesis's models are vertical only).
+    """
+    if options.mode != "vertical":
+        raise ValueError(
+            f"mode = {options.mode!r} is not allowed for engine 'thesis': only 'vertical' "
+            "(the thesis's chapter 3-4 models move along the vertical only)"
+        )
+    designs = designs.validated()
+    t0 = time.perf_counter()
+    fn = compiled(controller, options.n_steps, options.timestep_s)
+    before = fn._cache_size()
+    dz = designs_jax(designs, getattr(options, "precision", "float64"))
+    out = jax.tree.map(np.asarray, jax.block_until_ready(fn(dz)))
+    t1 = time.perf_counter()
+    key = "compile_and_run_s" if fn._cache_size() > before else "run_s"
+    return SimResult(
+        metrics=metrics.summarise(out, designs), hops=metrics.hop_table(out), timings_s={key: t1 - t0}
+    )

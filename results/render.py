@@ -1,0 +1,152 @@
+"""An Analysis as rich terminal tables, CSV or JSON (the latter two clean on stdout, for scripts)."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from rich.console import Console
+from rich.table import Table
+
+from results.analyse import Analysis
+
+TABLES: tuple[str, ...] = ("counts", "best", "constraints", "sensitivity", "rows")
+"""Tables one can ask for by name (`--table`); "all" means every one but the raw rows."""
+FORMATS: tuple[str, ...] = ("table", "csv", "json")
+
+
+def tables(a: Analysis) -> dict[str, pd.DataFrame]:
+    """Name -> table, for every name in TABLES."""
+    return {"counts": a.counts, "best": a.best, "constraints": a.constraints,
+            "sensitivity": a.sensitivity, "rows": a.rows}
+
+
+def _json_value(v: Any) -> Any:
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return None if not math.isfinite(float(v)) else float(v)
+    return v
+
+
+def _records(frame: pd.DataFrame) -> list[dict[str, Any]]:
+    return [{k: _json_value(v) for k, v in r.items()} for r in frame.to_dict(orient="records")]
+
+
+def to_json(a: Analysis, table: str = "all") -> str:
+    """The analysis as JSON text (NaN as null).
+
+    Args:
+      a: the analysis.
+      table: one of TABLES, or "all" (every table but the raw rows).
+
+    Returns:
+      {run, where, n_rows, notes, <table>: [records], ...}.
+    """
+    names = [t for t in TABLES if t != "rows"] if table == "all" else [table]
+    doc: dict[str, Any] = {"run": str(a.run.path), "where": a.where, "n_rows": len(a.rows), "notes": a.notes}
+    doc.update({name: _records(tables(a)[name]) for name in names})
+    return json.dumps(doc, indent=2)
+
+
+def to_csv(a: Analysis, table: str = "rows") -> str:
+    """One table as CSV text (NaN as an empty field).
+
+    Args:
+      a: the analysis.
+      table: one of TABLES.
+
+    Returns:
+      The CSV, header first.
+    """
+    buf = io.StringIO()
+    tables(a)[table].to_csv(buf, index=False)
+    return buf.getvalue()
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (float, np.floating)):
+        return "-" if not math.isfinite(float(v)) else f"{float(v):.4g}"
+    return str(v)
+
+
+def _signed(v: float) -> str:
+    return "-" if not math.isfinite(v) else f"{v:+.2f}"
+
+
+def _frame_table(frame: pd.DataFrame, title: str, share: tuple[str, ...] = ()) -> Table:
+    t = Table(title=title, title_justify="left", header_style="bold")
+    for c in frame.columns:
+        t.add_column(c, justify="right" if pd.api.types.is_numeric_dtype(frame[c]) else "left",
+                     overflow="fold")
+    for r in frame.itertuples(index=False):
+        t.add_row(*[f"{v:.1%}" if c in share and isinstance(v, float) else _fmt(v)
+                    for c, v in zip(frame.columns, r, strict=True)])
+    return t
+
+
+def _best_table(best: pd.DataFrame, title: str) -> Table:
+    """One column per objective, one row per quantity (objectives side by side read better than wide rows)."""
+    t = Table(title=title, title_justify="left", header_style="bold")
+    t.add_column("")
+    for r in best.itertuples(index=False):
+        t.add_column(f"{r.sense} {r.objective}", justify="right", overflow="fold")
+    for c in best.columns.drop(["objective", "sense"]):
+        t.add_row(c, *[_fmt(v) for v in best[c]])
+    return t
+
+
+def _sensitivity_table(s: pd.DataFrame) -> Table:
+    t = Table(title="Sensitivities: Spearman rho (standardised regression beta), over 'ok' rows",
+              title_justify="left", header_style="bold")
+    t.add_column("parameter", overflow="fold")
+    targets = list(dict.fromkeys(s["target"]))
+    for target in targets:
+        t.add_column(target, justify="right", overflow="fold")
+    for p in dict.fromkeys(s["parameter"]):
+        cells = []
+        for target in targets:
+            r = s[(s["parameter"] == p) & (s["target"] == target)].iloc[0]
+            cells.append(f"{_signed(r.spearman_rho)} ({_signed(r.src_beta)})")
+        t.add_row(p, *cells)
+    return t
+
+
+def print_tables(a: Analysis, console: Console, table: str = "all") -> None:
+    """Print the analysis as rich tables.
+
+    Args:
+      a: the analysis.
+      console: where to print.
+      table: one of TABLES, or "all" (every table but the raw rows).
+    """
+    engine = a.run.manifest.get("engine", "?")
+    console.print(f"[bold]{a.run.path}[/]  engine {engine}  {len(a.rows)} of {len(a.run.rows)} rows"
+                  + (f" where {a.where}" if a.where else ""))
+    for note in a.notes:
+        console.print(f"[yellow]note:[/] {note}")
+    show = [t for t in TABLES if t != "rows"] if table == "all" else [table]
+    titles = {"counts": "Rows by status and feasibility", "best": "Best design by each objective",
+              "constraints": "Constraints (excluded: rows whose margin is negative or NaN; sole: rows "
+                             "excluded by this constraint alone)", "rows": "Rows"}
+    for name in show:
+        frame = tables(a)[name]
+        if name == "sensitivity":
+            if frame.empty:
+                console.print("No varied parameters: no sensitivities.")
+            else:
+                console.print(_sensitivity_table(frame))
+        elif frame.empty:
+            console.print(f"{titles[name]}: none.")
+        elif name == "best":
+            console.print(_best_table(frame, titles[name]))
+        else:
+            console.print(_frame_table(frame, titles[name], share=("share", "excluded_share")))

@@ -1,0 +1,73 @@
+"""One chunk's results as a table: design parameters, metrics, analytic references, margins, feasibility."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from design import constraints as cons
+from mjx_model import params
+from mjx_model.engine import SimResult
+from mjx_model.hopstate import STATUS_NAMES
+from mjx_model.metrics import METRIC_NAMES
+from mjx_model.params import Design
+from sweep.space import Chunk
+
+
+def status_names(codes: np.ndarray) -> np.ndarray:
+    """Status codes (hopstate.STATUS_*) as their names; an unknown code becomes `unknown(<code>)`."""
+    return np.array(
+        [STATUS_NAMES[c] if 0 <= c < len(STATUS_NAMES) else f"unknown({c})" for c in codes], dtype=object
+    )
+
+
+def chunk_table(chunk: Chunk, result: SimResult, constraints: list[cons.Constraint]) -> pa.Table:
+    """The rows of one chunk, padding dropped.
+
+    Columns, in order: variant (global row number), chunk, actuator (catalogue name or null), every
+    Design field, every metric (status as a name), every params.derived column, margin_<key> per
+    constraint, feasible.
+
+    Args:
+      chunk: the chunk that was simulated (its designs padded to the chunk size).
+      result: the engine's output for chunk.designs.
+      constraints: the run's constraints.
+
+    Returns:
+      A pyarrow table with chunk.n_rows rows.
+
+    Raises:
+      ValueError: the engine returned a metric missing or of the wrong length.
+    """
+    n = chunk.n_rows
+    padded = len(chunk.designs)
+    for name in METRIC_NAMES:
+        got = np.shape(result.metrics.get(name))
+        if got != (padded,):
+            raise ValueError(f"engine returned metric {name!r} with shape {got}, expected ({padded},)")
+    design = Design(**{k: v[:n] for k, v in chunk.designs.columns().items()})
+    columns: dict[str, np.ndarray] = {
+        "variant": np.arange(chunk.start, chunk.stop, dtype=np.int64),
+        "chunk": np.full(n, chunk.index, dtype=np.int64),
+    }
+    parts = [
+        design.columns(),
+        {k: np.asarray(v)[:n] for k, v in result.metrics.items() if k in METRIC_NAMES},
+        {k: np.asarray(v, dtype=np.float64) for k, v in params.derived(design).items()},
+    ]
+    for part in parts:
+        clash = set(part) & set(columns)
+        if clash:
+            raise ValueError(f"column {sorted(clash)[0]!r} would appear twice in the results table")
+        columns.update(part)
+    columns["status"] = status_names(np.asarray(columns["status"], dtype=np.int64))
+    frame = pd.DataFrame(columns)
+    columns.update({k: v.to_numpy() for k, v in cons.margins(frame, constraints).items()})
+    arrays = {
+        "variant": pa.array(columns.pop("variant")),
+        "chunk": pa.array(columns.pop("chunk")),
+        "actuator": pa.array(list(chunk.actuator), type=pa.string()),
+    }
+    arrays.update({k: pa.array(v, type=pa.string() if k == "status" else None) for k, v in columns.items()})
+    return pa.table(arrays)

@@ -1,0 +1,149 @@
+"""The hopsweep CLI: exit status 2 and a located message for bad input, check, mjcf, and one real MJX run."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from results import dataset
+from sweep.cli import app
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+cli = CliRunner()
+
+
+@pytest.fixture
+def bad_config(tmp_path) -> Path:
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: bad\ndesign:\n  body_mass_kg: 5.0\n  spring_k: 3000\n")
+    return p
+
+
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_bad_config_exits_2_naming_key_and_line(command, bad_config):
+    r = cli.invoke(app, [command, str(bad_config)])
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.startswith(
+        f"error: {bad_config}:4: design.spring_k: unknown key (did you mean spring_k_n_per_m?)"
+    )
+    assert "Traceback" not in r.stderr
+
+
+def test_bad_config_from_the_installed_command_has_no_traceback(bad_config, tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-c", "from sweep.cli import main; main()", "run", str(bad_config)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert r.returncode == 2 and r.stdout == ""
+    assert f"{bad_config}:4: design.spring_k" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_out_of_bounds_value_and_missing_file_exit_2(tmp_path):
+    p = tmp_path / "neg.yaml"
+    p.write_text("name: neg\ndesign:\n  foot_mass_kg: {values: [0.3, 0.0]}\n")
+    r = cli.invoke(app, ["check", str(p)])
+    assert r.exit_code == 2 and f"{p}:3: design.foot_mass_kg: foot_mass_kg = 0.0 is not allowed" in r.stderr
+    r = cli.invoke(app, ["check", str(tmp_path / "missing.yaml")])
+    assert r.exit_code == 2 and "cannot read the config" in r.stderr
+
+
+def test_check_counts_variants_and_chunks_without_simulating():
+    t0 = time.perf_counter()
+    r = cli.invoke(app, ["check", str(CONFIGS / "sweep-10k.yaml")])
+    assert r.exit_code == 0, r.stderr
+    assert "variants: 10000\n" in r.stdout and "chunks: 10 of 1000 variants\n" in r.stdout
+    assert "estimated run time:" in r.stdout and "rough:" in r.stdout and "estimated memory:" in r.stdout
+    assert time.perf_counter() - t0 < 60  # no compile; generous for a loaded 2-core CI machine
+
+
+def test_mjcf_of_a_config_variant_loads_with_its_masses(tmp_path):
+    out = tmp_path / "thesis.xml"
+    r = cli.invoke(app, ["mjcf", str(CONFIGS / "thesis-design.yaml"), "--out", str(out)])
+    assert r.exit_code == 0, r.stderr
+    m = mujoco.MjModel.from_xml_path(str(out))
+    # The thesis design puts all of M = 5.1066 kg in the body and 0.3 kg in the foot; mjcf.py adds 1e-6 kg
+    # to the massless hip body and to the (here massless) leg so that MuJoCo accepts them: 2e-6 kg.
+    assert m.body_subtreemass[0] == pytest.approx(5.1066 + 0.3 + 2e-6, rel=1e-12)
+
+
+def test_mjcf_from_design_arguments(tmp_path):
+    out = tmp_path / "d.xml"
+    r = cli.invoke(
+        app,
+        [
+            "mjcf",
+            "--set",
+            "actuator=CARE33A",
+            "--set",
+            "spring_k_n_per_m=5000",
+            "--mode",
+            "3d",
+            "--out",
+            str(out),
+        ],
+    )
+    assert r.exit_code == 0, r.stderr
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.jnt_stiffness[m.joint("spring").id] == 5000.0
+    for bad in (
+        ["--set", "body_mass_kg=-1"],
+        ["--set", "mass=3"],
+        ["--set", "lead_m=wide"],
+        ["--mode", "2d"],
+    ):
+        r = cli.invoke(app, ["mjcf", *bad, "--out", str(out)])
+        assert r.exit_code == 2 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr, bad
+
+
+TINY = """\
+name: tiny
+duration_s: 0.3
+chunk_size: 4
+design:
+  actuator: CARE33H
+  body_mass_kg: {values: [4.0, 5.1]}
+  spring_k_n_per_m: {values: [3000, 3500, 4000]}
+constraints:
+  stroke_used_m: {max: rated}
+  peak_actuator_force_n: {max: rated}
+objectives:
+  - minimise: total_mass_kg
+"""
+
+
+def test_real_mjx_run_resume_and_summary(tmp_path):
+    """6 variants in chunks of 4 through the MJX engine, then chunk 0 deleted and resumed."""
+    cfg_path = tmp_path / "tiny.yaml"
+    cfg_path.write_text(TINY)
+    out = tmp_path / "run"
+    r = cli.invoke(app, ["run", str(cfg_path), "--output", str(out)])
+    assert r.exit_code == 0, r.stderr
+    assert f"{out}: 6 rows (2 chunks run, 0 already written)" in r.stdout
+    assert "designs feasible" in r.stdout and "best by minimise total_mass_kg" in r.stdout
+    assert "variants 6/6" in r.stderr  # plain progress lines: CliRunner's stderr is not a terminal
+    df = pd.read_parquet(out)
+    assert len(df) == 6 and set(df["status"]) == {"ok"}
+    first = dataset.read_run(out)
+    # The ramp controller acted in the first stance (touchdown after ~0.1 s), within the rated stroke.
+    assert (first["stroke_used_m"] > 0).all() and first["feasible"].any()
+    # Analytic columns belong to their own row: (2.20) pi sqrt(M / k), M = body + 3 actuators + leg.
+    sprung = first["body_mass_kg"] + 3 * first["actuator_mass_kg"] + first["leg_mass_kg"]
+    np.testing.assert_allclose(
+        first["stance_time_thesis_s"], np.pi * np.sqrt(sprung / first["spring_k_n_per_m"]), rtol=1e-12
+    )
+    dataset.chunk_path(out, 0).unlink()
+    r = cli.invoke(app, ["run", str(cfg_path), "--output", str(out), "--resume"])
+    assert r.exit_code == 0, r.stderr
+    assert "(1 chunks run, 1 already written)" in r.stdout
+    pd.testing.assert_frame_equal(dataset.read_run(out), first)  # MJX is deterministic: same rows

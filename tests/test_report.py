@@ -1,0 +1,236 @@
+"""`hopsweep report` and `simulate`: a self-contained page that loads cleanly in headless Chromium, figures
+that decode, trajectories that reproduce the sweep, and clear refusals."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import re
+import shutil
+from pathlib import Path
+
+import chromium_page
+import matplotlib.image
+import numpy as np
+import pandas as pd
+import pytest
+import tiny_run
+
+from design import figures, report
+from mjx_model import trajectory
+from mjx_model.metrics import METRIC_NAMES
+from results import analyse, dataset
+
+ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+
+
+@pytest.fixture(scope="session")
+def run_dir(tmp_path_factory):
+    return tiny_run.build(tmp_path_factory.getbasetemp())
+
+
+@pytest.fixture(scope="session")
+def report_dir(run_dir, tmp_path_factory):
+    """The report of a copy of the tiny run whose config asks for the Bode plot and two trajectories."""
+    # The `report:` key is set in the manifest's copy of the config here, as a run of a config holding
+    # it would record it (sweep.config's schema is where the key is validated for `hopsweep run`).
+    run = tmp_path_factory.mktemp("report") / "run"
+    shutil.copytree(run_dir, run)
+    manifest = dataset.read_manifest(run)
+    manifest["config"]["report"] = {"bode": True, "top_designs": 2}
+    dataset.write_manifest(run, manifest)
+    out = run.parent / "out"
+    result = tiny_run.invoke("report", run, "--output", out)
+    assert result.exit_code == 0, result.stderr
+    return out
+
+
+def _pngs(report_dir: Path) -> list[Path]:
+    return sorted((report_dir / "figures").glob("*.png"))
+
+
+def test_report_writes_html_markdown_and_figures_that_decode(report_dir):
+    pngs = _pngs(report_dir)
+    names = {p.stem for p in pngs}
+    assert {"feasible_region", "pareto", "sensitivity", "trajectories", "actuation", "energy_budget",
+            "pitch_problem", "bode"} <= names
+    markdown = (report_dir / "report.md").read_text()
+    for p in pngs:
+        image = matplotlib.image.imread(p)
+        assert image.shape[0] > 100 and image.shape[1] > 100
+        assert f"](figures/{p.name})" in markdown
+
+
+def test_html_embeds_exactly_the_figures_and_fetches_nothing(report_dir):
+    html = (report_dir / "report.html").read_text()
+    embedded = re.findall(r'<img [^>]*src="data:image/png;base64,([^"]+)"', html)
+    assert sorted(base64.b64decode(e) for e in embedded) == sorted(p.read_bytes() for p in _pngs(report_dir))
+    sources = re.findall(r'\b(?:src|href)="([^"]*)"', html)
+    assert all(s.startswith(("data:", "#")) for s in sources), [s[:40] for s in sources]
+    assert "<script" not in html and "<link" not in html and "@import" not in html
+
+
+def test_report_states_the_question_and_provenance(report_dir, run_dir):
+    html = (report_dir / "report.html").read_text()
+    manifest = dataset.read_manifest(run_dir)
+    for text in ("The question", "Provenance", "0.15 &lt;= stance_time_s",
+                 "minimise <code>total_mass_kg</code>", manifest["config_hash"], "The pitch problem",
+                 "Thesis transfer function (7.8)"):
+        assert text in html
+
+
+def test_default_report_sits_in_the_run_folder_without_the_bode_plot(run_dir, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    paths = report.build(run)
+    assert paths["html"].parent == run / report.DEFAULT_DIR
+    assert not (paths["figures"] / "bode.png").exists()  # the tiny config does not ask for it
+    assert 'id="fig-bode"' not in paths["html"].read_text()
+    assert len(pd.read_parquet(run)) == 8  # the figures beside the data are not read as data
+
+
+def test_report_loads_in_headless_chromium(report_dir):
+    if chromium_page.find_chromium() is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed (apt-get install -y chromium)")
+        pytest.skip("chromium is not installed (apt-get install -y chromium)")
+    shot = ARTIFACTS / "report.png"
+    page = chromium_page.inspect(report_dir / "report.html", shot)
+    assert page.console_errors == []
+    assert page.failed_requests == []
+    assert all(u.startswith(("file:", "data:")) for u in page.requests), page.requests
+    assert page.title == "hopsweep report: tiny"
+    expected = {f"fig-{p.stem}" for p in _pngs(report_dir)}
+    assert {i["figure"] for i in page.images} == expected and len(page.images) == len(expected)
+    for image in page.images:
+        assert image["complete"] and image["width"] > 0 and image["height"] > 0, image
+    png = matplotlib.image.imread(shot)
+    assert png.shape[1] == 1200 and png.shape[0] > 2000  # the whole page, not the first screen
+
+
+@pytest.mark.parametrize("case", sorted(tiny_run.BROKEN))
+def test_report_refuses_a_broken_run_folder_with_exit_2(run_dir, tmp_path, case):
+    bad, phrase = tiny_run.broken(case, run_dir, tmp_path)
+    result = tiny_run.invoke("report", bad, "--output", tmp_path / "out")
+    assert result.exit_code == 2
+    assert result.stderr.startswith("error: ") and phrase in result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    assert not (tmp_path / "out").exists()
+
+
+def test_resimulated_trajectories_reproduce_the_sweep(run_dir):
+    # The sweep ran on the native engine (mujoco.batch, energies from mjENBL_ENERGY, constraint power
+    # split from qfrc_constraint); trajectory.py steps MjData itself and measures energies with mj_mulM
+    # and constraint rows. Same model, solver and float64: they differ by rounding only (measured
+    # 1e-13 relative), so 1e-9 relative (1e-12 absolute for near-zero values) leaves room for the
+    # order of summation and nothing else; event times must match to the step.
+    run = analyse.load_run(run_dir)
+    rows = run.rows.iloc[[0, 3, 5]]
+    tr = trajectory.simulate(report.designs_of(rows), report.controller(run), report.engine_options(run))
+    assert list(tr.metrics["status"]) == list(rows["status"])
+    for name in METRIC_NAMES:
+        if name != "status":
+            np.testing.assert_allclose(tr.metrics[name].to_numpy(float), rows[name].to_numpy(float),
+                                       rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+@pytest.mark.slow
+def test_resimulated_trajectories_reproduce_the_mjx_engine():
+    # The MJX engine (float64) and trajectory.py run the same model, solver settings, controller and
+    # hop logic; measured agreement is 4e-13 relative, so 1e-9 is rounding with room to spare. The
+    # energy controller exercises the apex feedback (and the release height counted as an apex).
+    from mjx_model.controller import Controller
+    from mjx_model.engine import EngineOptions, simulate
+    from mjx_model.params import Design
+
+    designs = Design.from_columns({"spring_k_n_per_m": [3000.0, 6000.0], "body_mass_kg": [4.0, 6.0]})
+    options, controller = EngineOptions(duration_s=0.5), Controller("energy")
+    engine = simulate(designs, controller, options).metrics
+    tr = trajectory.simulate(designs, controller, options).metrics
+    for name in METRIC_NAMES:
+        if name != "status":
+            np.testing.assert_allclose(tr[name].to_numpy(float), np.asarray(engine[name], float),
+                                       rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+def test_series_is_every_step_and_agrees_with_the_hop_records(run_dir):
+    run = analyse.load_run(run_dir)
+    options = report.engine_options(run)
+    tr = trajectory.simulate(report.designs_of(run.rows.iloc[[2]]), report.controller(run), options)
+    s = tr.series
+    assert len(s) == options.n_steps
+    np.testing.assert_allclose(np.diff(s["time_s"]), options.timestep_s, rtol=1e-9)
+    # Each recorded apex is the foot clearance where the base is highest in that flight (the hop logic
+    # takes the step at which the base stops rising: the highest step, or the one after it).
+    hops = tr.hops
+    assert np.isfinite(hops["apex_m"]).sum() >= 1
+    lift = s["time_s"][~s["in_stance"] & s["in_stance"].shift(fill_value=False)].to_numpy()
+    land = s["time_s"][s["foot_on_ground"] & ~s["foot_on_ground"].shift(fill_value=False)].to_numpy()
+    for hop in hops.itertuples():
+        if math.isfinite(hop.apex_m):
+            end = land[land > lift[hop.hop]]
+            flight = s[(s["time_s"] > lift[hop.hop]) & (s["time_s"] < (end[0] if len(end) else np.inf))]
+            top = flight.index.get_loc(flight["base_height_m"].idxmax())
+            candidates = flight["foot_clearance_m"].iloc[top: top + 2].to_numpy()
+            assert np.min(np.abs(candidates - hop.apex_m)) < 1e-12
+
+
+def test_bode_of_the_thesis_transfer_function():
+    # (7.8) with M = 50, c = 500, k = 1000: |H(0)| = 1/k = -60 dB; poles -5 +- sqrt(5) (the quadratic
+    # formula: (-500 +- sqrt(500^2 - 4 * 50 * 1000)) / 100). At 1e-4 rad/s the magnitude is within
+    # 1e-6 dB of its static value (c w / k = 5e-5).
+    h, poles = figures.transfer_7_8(np.array([1e-4, 1e4]))
+    assert 20 * np.log10(abs(h[0])) == pytest.approx(-60.0, abs=1e-6)
+    assert 20 * np.log10(abs(h[1])) == pytest.approx(20 * np.log10(1 / (50 * 1e8)), abs=1e-3)  # M w^2
+    np.testing.assert_allclose(poles.real, [-5 + math.sqrt(5), -5 - math.sqrt(5)], rtol=1e-12)
+    np.testing.assert_allclose(poles.imag, 0.0, atol=1e-12)
+
+
+def test_simulate_writes_series_and_plots(run_dir, tmp_path):
+    config = run_dir.parent / "tiny.yaml"
+    out = tmp_path / "sim"
+    result = tiny_run.invoke("simulate", config, "--design", "spring_k_n_per_m=3500,body_mass_kg=5.1",
+                             "--design", "spring_k_n_per_m=6000,body_mass_kg=4", "--output", out)
+    assert result.exit_code == 0, result.stderr
+    series = pd.read_parquet(out / "series.parquet")
+    metrics = pd.read_parquet(out / "metrics.parquet")
+    assert sorted(series["design"].unique()) == [0, 1]
+    assert list(metrics["spring_k_n_per_m"]) == [3500.0, 6000.0]
+    assert list(metrics["body_mass_kg"]) == [5.1, 4.0]
+    assert list(metrics["drop_height_m"]) == [0.05, 0.05]  # the config's fixed value
+    assert set(trajectory.SERIES_COLUMNS) <= set(series.columns)
+    for name in ("trajectories", "actuation-0", "actuation-1"):
+        assert matplotlib.image.imread(out / f"{name}.png").shape[0] > 100
+
+
+@pytest.mark.parametrize("args, phrase", [
+    (["--design", "spring_k_n_per_m=3500"], "body_mass_kg varies in the config"),
+    (["--design", "no_such_field=1"], "not a design field"),
+    (["--design", "spring_k_n_per_m=soft,body_mass_kg=5"], "a number"),
+    (["--design", "spring_k_n_per_m=-1,body_mass_kg=5"], "spring_k_n_per_m"),
+    (["--row", "99"], "--row 99"),
+])
+def test_simulate_refuses_bad_designs_with_exit_2(run_dir, tmp_path, args, phrase):
+    result = tiny_run.invoke("simulate", run_dir.parent / "tiny.yaml", *args, "--output", tmp_path / "sim")
+    assert result.exit_code == 2
+    assert phrase in result.stderr and "Traceback" not in result.stderr + result.stdout
+
+
+def test_simulate_a_row_of_the_space(run_dir, tmp_path):
+    result = tiny_run.invoke("simulate", run_dir.parent / "tiny.yaml", "--row", "5", "--output", tmp_path)
+    assert result.exit_code == 0, result.stderr
+    metrics = pd.read_parquet(tmp_path / "metrics.parquet")
+    row = analyse.load_run(run_dir).rows.set_index("variant").loc[5]
+    assert metrics["spring_k_n_per_m"].iloc[0] == row["spring_k_n_per_m"]
+    assert metrics["stance_time_s"].iloc[0] == pytest.approx(row["stance_time_s"], rel=1e-9)
+
+
+def test_report_settings_are_checked():
+    with pytest.raises(analyse.RunFolderError, match="report.top_designs"):
+        report.ReportSettings.from_config({"report": {"top_designs": 0}})
+    with pytest.raises(analyse.RunFolderError, match="allowed: top_designs, bode"):
+        report.ReportSettings.from_config({"report": {"colour": "red"}})
+    assert report.ReportSettings.from_config({"report": {"bode": True}}).bode
+    assert json.dumps(report.ReportSettings.from_config({}).__dict__) == '{"top_designs": 3, "bode": false}'
