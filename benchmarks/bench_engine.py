@@ -136,6 +136,7 @@ def sweep_table(args) -> None:
           f"{args.timestep * 1e3:g} ms; errors are the largest relative error over the batch against native "
           f"MuJoCo at its defaults (iterations={MUJOCO_DEFAULT_ITERATIONS}, "
           f"ls_iterations={MUJOCO_DEFAULT_LS_ITERATIONS}, {steps / ref_s:.3g} variant-steps/s)")
+    print("(compile s is 0 where this run already compiled that shape and those options)")
     print("| engine | precision | iterations | ls_iterations | variant-steps/s | compile s | apex first err "
           "| apex last err | stance err | status mismatches |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")

@@ -62,6 +62,17 @@ def flops_per_variant_step(designs: Design, dt: float, precision: str) -> float:
     return float(cost["flops"]) / len(designs)
 
 
+def model_flops_per_variant_step(designs: Design, dt: float, precision: str) -> float:
+    """XLA's FLOP count of the physics alone (thesis.engine.step: forces, servo, integration, Obs) / n."""
+    dz = th.designs_jax(designs, precision)
+    q, v = jax.vmap(th.initial_state)(dz)
+    ext = jnp.zeros(len(designs), q.dtype)
+    fn = jax.vmap(lambda q_, v_, e_, d_: th.step(q_, v_, e_, d_, dt))
+    cost = jax.jit(fn).lower(q, v, ext, dz).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    return float(cost["flops"]) / len(designs)
+
+
 def matmul_flops_per_s(n: int, dtype, repeats: int) -> float:
     """This CPU's dense FLOP rate: 2 n^3 / t of an n x n matmul, best of `repeats`."""
     a = jax.random.normal(jax.random.key(0), (n, n), dtype)
@@ -94,7 +105,9 @@ def main() -> None:
     dtype = jnp.float32 if options.precision == "float32" else jnp.float64
     peak = matmul_flops_per_s(args.matmul_n, dtype, args.repeats)
     achieved = flops * rate_th
-    print(f"thesis model   {flops:12.4g} FLOP per variant-step (XLA cost analysis of one scan step)")
+    physics = model_flops_per_variant_step(designs, args.timestep_s, options.precision)
+    print(f"thesis step    {flops:12.4g} FLOP per variant-step (XLA cost analysis of one scan step)")
+    print(f"  of which     {physics:12.4g} FLOP the physics (the rest: hop records, controller)")
     print(f"CPU matmul     {peak:12.4g} FLOP/s ({args.matmul_n}^2 {jnp.dtype(dtype).name})")
     print(f"floor          {peak / flops:12.4g} variant-steps/s if every FLOP ran at matmul speed")
     print(f"engine reaches {achieved:12.4g} FLOP/s = {achieved / peak:.2%} of the matmul rate")

@@ -11,9 +11,8 @@ import jax
 
 if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
     try:  # only possible before JAX's CPU backend starts
-        jax.config.update(
-            "jax_num_cpu_devices", int(os.environ.get("HOPSWEEP_HOST_DEVICES", "0")) or len(os.sched_getaffinity(0))
-        )
+        _cores = int(os.environ.get("HOPSWEEP_HOST_DEVICES", "0")) or len(os.sched_getaffinity(0))
+        jax.config.update("jax_num_cpu_devices", _cores)
     except RuntimeError:
         pass
 

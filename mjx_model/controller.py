@@ -88,7 +88,8 @@ def command(
         error = c.target_apex_m - last_apex_m
         new_integral = xp.clip(integral + INTEGRAL_SHARE * c.gain_m_per_m * error, 0.0, stroke_m)
         integral = xp.where(touchdown, new_integral, integral)
-        stroke_cmd = xp.where(touchdown, xp.clip(integral + c.gain_m_per_m * error, 0.0, stroke_m), stroke_cmd)
+        command_now = xp.clip(integral + c.gain_m_per_m * error, 0.0, stroke_m)
+        stroke_cmd = xp.where(touchdown, command_now, stroke_cmd)
     step = speed_m_per_s * dt
     target = xp.where(in_stance, stroke_cmd, 0.0)
     ext = s.extension_m + xp.clip(target - s.extension_m, -step, step)

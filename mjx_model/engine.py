@@ -71,7 +71,7 @@ class SimResult:
 
 
 @dataclass(frozen=True)
-class _Static:
+class ModelIndices:
     """Indices into the model that the observation needs, fixed by the structure."""
 
     foot_geom: int
@@ -86,12 +86,13 @@ class _Static:
 
 
 @functools.lru_cache(maxsize=8)
-def _static(mode: Mode, timestep_s: float) -> _Static:
+def model_indices(mode: Mode, timestep_s: float) -> ModelIndices:
+    """Indices of the bodies, joints and constraint rows that observations read (fixed by the structure)."""
     m = template(mode, timestep_s)
     d = mjx.make_data(mjx.put_model(m))
     ne, nf, nl = d._impl.ne, d._impl.nf, d._impl.nl
     base_z = 0 if mode == "vertical" else m.joint("base_free").dofadr[0] + 2
-    return _Static(
+    return ModelIndices(
         foot_geom=m.geom("foot").id,
         base_body=m.body("base").id,
         spring_dof=int(m.joint("spring").dofadr[0]),
@@ -104,7 +105,7 @@ def _static(mode: Mode, timestep_s: float) -> _Static:
     )
 
 
-def observe(st: _Static, m, d0, d1, radius_m, damping) -> hopstate.Obs:
+def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
     """Observation of state t (d1's forward quantities, d0's velocity) and powers over the step.
 
     Powers use the step's mean velocity: with M constant over a step, the kinetic energy change of
@@ -116,7 +117,7 @@ def observe(st: _Static, m, d0, d1, radius_m, damping) -> hopstate.Obs:
     vm = 0.5 * (v0 + v1)
     ke = 0.5 * jnp.dot(v0, mjx_mul_m(m, d1, v0))
     pe = -jnp.sum(m.body_mass * (d1.xipos @ m.opt.gravity))
-    q_spring = d0.qpos[st.spring_qpos]
+    q_spring = d0.qpos[st.spring_qpos] - m.qpos_spring[st.spring_qpos]
     pe_spring = 0.5 * m.jnt_stiffness[st.spring_jnt] * q_spring**2
     row_power = -d1._impl.efc_force * (d1._impl.efc_J @ vm)
     zz = d1.xmat[st.base_body, 2, 2]
@@ -149,7 +150,7 @@ def mjx_mul_m(m, d, v):
     return support.mul_m(m, d, v)
 
 
-def _rollout(st: _Static, c: ctl.Controller, n_steps: int, m, dz: Design):
+def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, m, dz: Design):
     """Simulate one variant (vmapped over the batch) and return its final hop carry."""
     dt = m.opt.timestep
     d = mjx.make_data(m)
@@ -174,9 +175,11 @@ def _rollout(st: _Static, c: ctl.Controller, n_steps: int, m, dz: Design):
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(st: _Static, c: ctl.Controller, n_steps: int, mode: Mode, timestep_s: float):
-    """The jitted batch function; jit's own cache keys it further by batch shape and solver options."""
-    _, in_axes = batch_model(Design.stack([Design()]), mode, timestep_s)
+def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions):
+    """The jitted batch function; jit's own cache keys it further by batch shape and sharding."""
+    _, in_axes = batch_model(
+        Design.stack([Design()]), options.mode, options.timestep_s, options.iterations, options.ls_iterations
+    )
     fn = jax.vmap(functools.partial(_rollout, st, c, n_steps), in_axes=(in_axes, 0))
     return jax.jit(fn)
 
@@ -209,6 +212,45 @@ def _shard(tree, in_axes, n_devices: int):
     return jax.tree.map(put, tree, in_axes, is_leaf=lambda x: x is None)
 
 
+def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, dz: Design | None):
+    """The compiled batch function and its arguments; `dz` replaces the (sharded) designs when given."""
+    st = model_indices(options.mode, options.timestep_s)
+    mx, in_axes = batch_model(
+        designs, options.mode, options.timestep_s, options.iterations, options.ls_iterations
+    )
+    n = len(designs)
+    n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
+    n_dev = n_dev if n % n_dev == 0 else 1
+    fn = _compiled(st, controller, options.n_steps, options)
+    mx = _cast(mx, options.precision)
+    dz = _cast(jax.tree.map(jnp.asarray, designs if dz is None else dz), options.precision)
+    return fn, (_shard(mx, in_axes, n_dev), _shard(dz, jax.tree.map(lambda _: 0, designs), n_dev))
+
+
+def final_hopstate(
+    designs: Design, controller: ctl.Controller, options: EngineOptions, traced: Design | None = None
+) -> hopstate.HopState:
+    """The final hop carry of every variant as jax arrays, differentiable in forward mode (jax.jvp).
+
+    The mjx.Model is built from the concrete `designs` (mj_setConst runs natively, so model fields are
+    not traceable); `traced` (jax arrays of the same batch, default `designs`) is what the step reads
+    directly: the controller's rated speed (lead_m x motor_speed_rev_per_s) and stroke, and the
+    release height, base radius and damping of the bookkeeping. So jax.jvp through `traced` gives exact
+    derivatives w.r.t. parameters that enter only there (motor_speed_rev_per_s, actuator_stroke_m).
+
+    Args:
+      designs: a batch (numpy arrays of shape (n,)); validated.
+      controller: the control law.
+      options: mode, duration, timestep and solver settings.
+      traced: the same batch as jax arrays (possibly traced), or None.
+
+    Returns:
+      hopstate.HopState with leading axis n (see mjx_model.metrics.summarise for the metrics).
+    """
+    fn, args = _call(designs.validated(), controller, options, traced)
+    return fn(*args)
+
+
 def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions) -> SimResult:
     """Run every variant of `designs` for options.duration_s and return its metrics.
 
@@ -223,17 +265,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
     """
     designs = designs.validated()
     t0 = time.perf_counter()
-    st = _static(options.mode, options.timestep_s)
-    mx, in_axes = batch_model(
-        designs, options.mode, options.timestep_s, options.iterations, options.ls_iterations
-    )
-    n = len(designs)
-    n_dev = jax.local_device_count()
-    n_dev = n_dev if n % n_dev == 0 else 1
-    fn = _compiled(st, controller, options.n_steps, options.mode, options.timestep_s)
-    mx = _cast(mx, options.precision)
-    dz = _cast(jax.tree.map(jnp.asarray, designs), options.precision)
-    args = (_shard(mx, in_axes, n_dev), _shard(dz, jax.tree.map(lambda _: 0, designs), n_dev))
+    fn, args = _call(designs, controller, options, None)
     t1 = time.perf_counter()
     lowered_before = fn._cache_size()
     out = fn(*args)

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import numpy as np
+
 MAX_HOPS = 48
 """Hops recorded per variant (hops beyond are counted but not recorded)."""
 LIFTOFF_DEBOUNCE_S = 0.02
 """A stance ends only after the foot has been off the ground this long: a light foot bounces for a few
-milliseconds after touchdown, and those bounces belong to the stance (a real flight of 20 ms is a 0.5 mm hop)."""
+milliseconds after touchdown, and those bounces belong to the stance (a real 20 ms flight is a 0.5 mm hop)."""
 STATUS_OK, STATUS_DIVERGED, STATUS_FELL = 0, 1, 2
 STATUS_NAMES = ("ok", "diverged", "fell")
 MAX_TILT_DEG = 45.0
@@ -91,9 +93,18 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
 
 
 def _put(xp, rec, idx, value, when):
-    """rec[..., idx] = value where `when` (and idx in range), as a one-hot select (numpy and jax alike)."""
-    hit = (xp.arange(MAX_HOPS) == idx[..., None]) & when[..., None]
-    return xp.where(hit, value[..., None], rec)
+    """rec[..., idx] = value where `when` and idx is in range: one scatter (jax) or indexed write (numpy).
+
+    A one-hot select over all MAX_HOPS entries costs ten times more per step, for every variant.
+    """
+    ok = when & (idx >= 0) & (idx < MAX_HOPS)
+    i = xp.clip(idx, 0, MAX_HOPS - 1)
+    if xp is np:
+        rec = rec.copy()
+        where = np.nonzero(ok)
+        rec[where + (i[where],)] = np.broadcast_to(value, ok.shape)[where]
+        return rec
+    return rec.at[i].set(xp.where(ok, value, rec[i]))
 
 
 def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopState, Any, Any]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from mjx_model import hopstate, params
@@ -19,7 +21,7 @@ METRIC_NAMES: tuple[str, ...] = (
 
 
 def hop_table(s: hopstate.HopState) -> dict[str, np.ndarray]:
-    """Per-hop records (n, MAX_HOPS), NaN where a hop did not complete; energies are per hop, not cumulative."""
+    """Per-hop records (n, MAX_HOPS), NaN where a hop did not complete; energies per hop, not cumulative."""
     h = {k: np.asarray(v, dtype=np.float64) for k, v in s.hops.items()}
     out = {k: h[k] for k in ("stance_s", "flight_s", "apex_m", "peak_force_n", "stroke_m")}
     for key in ("work_j", "damping_j", "contact_j", "stop_j", "energy_td_j"):
@@ -48,8 +50,6 @@ def summarise(s: hopstate.HopState, designs: Design) -> dict[str, np.ndarray]:
     hops = hop_table(s)
     total = np.asarray(params.total_mass_kg(designs), dtype=np.float64)
     apex = hops["apex_m"]
-    import warnings
-
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         hop_energy = total[:, None] * params.GRAVITY_M_PER_S2 * np.maximum(apex, 1e-9)

@@ -6,6 +6,7 @@ and the batched-model builder (`mjx_model.variants`) both use it, so the two can
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -201,17 +202,23 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
 """
 
 
-def stiffest_mode_rad_per_s(d: Design):
-    """Highest natural frequency of the model: ground on the foot, stop on the foot, or the actuator servo.
+def timestep_ratio(d: Design, timestep_s: float):
+    """The fastest rate of the model times the timestep: stiffest mode (ground on the foot, stop on the
+    foot, actuator servo) or fastest damping rate (B / m of ground and stop).
 
-    Semi-implicit Euler needs this times the timestep well below 1 (below 0.5 keeps the itemised energy
-    balance within a few per cent); a sweep reports the product as `stiffest_mode_dt_ratio`.
+    Semi-implicit Euler needs this well below 1; below 0.5 the itemised energy balance holds within a
+    few per cent. Sweeps report it per design as `stiffest_mode_dt_ratio`.
     """
     xp = params._xp(d)
     sprung = params.sprung_mass_kg(d)
     reduced = d.foot_mass_kg * sprung / (d.foot_mass_kg + sprung)
-    axial_mass = d.leg_mass_kg + d.foot_mass_kg + 3.0 * params.reflected_inertia_kg(d) * params.actuator_cosine(d) ** 2
-    return xp.maximum(
-        xp.maximum(xp.sqrt(d.ground_k_n_per_m / d.foot_mass_kg), xp.sqrt(d.stop_k_n_per_m / reduced)),
+    cos2 = params.actuator_cosine(d) ** 2
+    axial_mass = d.leg_mass_kg + d.foot_mass_kg + 3.0 * params.reflected_inertia_kg(d) * cos2
+    rates = (
+        xp.sqrt(d.ground_k_n_per_m / d.foot_mass_kg),
+        xp.sqrt(d.stop_k_n_per_m / reduced),
         xp.sqrt(SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m / axial_mass),
+        d.ground_damping_n_s_per_m / d.foot_mass_kg,
+        d.stop_damping_n_s_per_m / reduced,
     )
+    return timestep_s * functools.reduce(xp.maximum, rates)

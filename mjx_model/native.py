@@ -22,7 +22,7 @@ from mujoco import batch as mjbatch
 
 from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, params, variants
-from mjx_model.engine import EngineOptions, SimResult, _static
+from mjx_model.engine import EngineOptions, SimResult, model_indices
 from mjx_model.mjcf import FOOT_RADIUS_M
 from mjx_model.params import Design
 
@@ -69,7 +69,8 @@ def simulate(
     Args:
       designs: a batch (arrays of shape (n,)); validated before it is simulated.
       controller: the control law, shared by the batch.
-      options: mode, duration, timestep and solver settings (the same as the MJX engine's).
+      options: mode, duration, timestep and solver settings, as for the MJX engine (precision is
+        ignored: MuJoCo C runs float64).
       nthread: threads of the batch's pool; 0 uses every CPU.
 
     Returns:
@@ -78,7 +79,7 @@ def simulate(
     """
     designs = designs.validated()
     t0 = time.perf_counter()
-    st = _static(options.mode, options.timestep_s)
+    st = model_indices(options.mode, options.timestep_s)
     n, dt = len(designs), options.timestep_s
     models = _models(designs, options)
     _check_structure(models[0], st.spring_jnt)
@@ -93,7 +94,8 @@ def simulate(
     damping = np.asarray(designs.leg_damping_n_s_per_m, dtype=np.float64)
     speed = np.asarray(params.actuator_speed_m_per_s(designs), dtype=np.float64)
     stroke = np.asarray(designs.actuator_stroke_m, dtype=np.float64)
-    cs, hs = ctl.init(controller, stroke, np), hopstate.init(np, (n,))
+    release = np.asarray(designs.drop_height_m, dtype=np.float64)  # the release counts as an apex
+    cs, hs = ctl.init(controller, stroke, np), hopstate.init(np, (n,), release)
     t1 = time.perf_counter()
 
     with np.errstate(invalid="ignore", over="ignore"):

@@ -71,7 +71,7 @@ class Design:
 
     @classmethod
     def from_catalogue(cls, name: str, **overrides: float) -> Design:
-        """A design using catalogue actuator `name` (lead, torque, push load, stroke, mass), then overrides."""
+        """A design with catalogue actuator `name` (lead, torque, push load, stroke, mass), then overrides."""
         try:
             act = catalogue.lookup(name)
         except KeyError as e:

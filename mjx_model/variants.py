@@ -31,8 +31,8 @@ VARIED_FIELDS: tuple[str, ...] = (
     "qpos0", "qpos_spring", "body_pos", "body_quat", "body_ipos", "body_mass", "body_inertia",
     "body_subtreemass", "body_invweight0", "jnt_range", "jnt_solref", "jnt_stiffness", "dof_damping",
     "dof_invweight0", "dof_M0", "geom_size", "geom_pos", "geom_rbound", "geom_aabb", "geom_solref",
-    "site_pos", "tendon_armature", "tendon_length0", "tendon_lengthspring", "tendon_invweight0", "actuator_gainprm",
-    "actuator_biasprm", "actuator_forcerange", "actuator_length0", "actuator_acc0",
+    "site_pos", "tendon_armature", "tendon_length0", "tendon_lengthspring", "tendon_invweight0",
+    "actuator_gainprm", "actuator_biasprm", "actuator_forcerange", "actuator_length0", "actuator_acc0",
 )
 
 

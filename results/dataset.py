@@ -75,6 +75,27 @@ def write_chunk(folder: str | Path, index: int, table: pa.Table) -> Path:
     return path
 
 
+def write_table(path: str | Path, table: pa.Table) -> Path:
+    """Write a parquet file atomically (for files beside a run's rows, e.g. under `_search/`).
+
+    Args:
+      path: where; a name or folder starting with '_' keeps it out of `pandas.read_parquet(folder)`.
+      table: the rows.
+
+    Returns:
+      The path.
+    """
+    path = Path(path)
+    _atomic_write(path, lambda f: pq.write_table(table, f))
+    return path
+
+
+def write_json(path: str | Path, body: dict[str, Any]) -> None:
+    """Write a JSON document atomically."""
+    text = json.dumps(body, indent=2, default=str)
+    _atomic_write(Path(path), lambda f: f.write(text.encode() + b"\n"))
+
+
 def write_manifest(folder: str | Path, manifest: dict[str, Any]) -> None:
     """Write the manifest atomically (with `schema_version` set)."""
     body = json.dumps({**manifest, "schema_version": SCHEMA_VERSION}, indent=2, sort_keys=False, default=str)

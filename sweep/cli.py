@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 
 from design import constraints as cons
+from design import search
 from mjx_model.mjcf import MODES, build_xml
 from mjx_model.params import Design, DesignError
 from results import dataset
@@ -83,7 +84,32 @@ def run(
         f"{result.output}: {len(df)} rows ({result.chunks_run} chunks run, "
         f"{result.chunks_skipped} already written)"
     )
-    typer.echo(cons.format_summary(cons.summarise(df, cfg.constraint_list(), cfg.objective_list())))
+    summary = cons.summarise(df, cfg.constraint_list(), cfg.objective_list())
+    typer.echo(cons.format_summary(summary))
+    written = search.write(result.output, df, cfg.objective_list(), summary)
+    typer.echo(f"feasible set, Pareto front and best designs: {written['best'].parent}/")
+
+
+@app.command()
+@user_errors
+def optimise(
+    config_path: ConfigArg,
+    output: Annotated[
+        Path | None, typer.Option("--output", help="folder for _optimise/ (default: the config's output)")
+    ] = None,
+    starts: Annotated[int | None, typer.Option("--starts", min=1, help="override optimise.starts")] = None,
+    steps: Annotated[int | None, typer.Option("--steps", min=1, help="override optimise.steps")] = None,
+) -> None:
+    """Optimise CONFIG's `optimise.parameters` on the thesis model; re-check the answers with its engine."""
+    from design import optimise as opt
+
+    cfg = config.load(config_path)
+    if cfg.optimise is not None and (starts or steps):
+        changes = {k: v for k, v in (("starts", starts), ("steps", steps)) if v}
+        cfg = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update=changes)})
+    outcome = opt.optimise(cfg, output=output)
+    typer.echo(f"{outcome.output / opt.FOLDER}: history and re-checked designs")
+    typer.echo(opt.format_outcome(outcome))
 
 
 @app.command()

@@ -321,12 +321,26 @@ class ObjectiveSpec(_Model):
 
 
 class OptimiseSpec(_Model):
-    """`optimise:` settings for `hopsweep optimise` (parameters, their bounds, starts and steps)."""
+    """`optimise:` settings for `hopsweep optimise` (see design/optimise.py for the method)."""
 
     parameters: list[str] = Field(min_length=1)
     bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
     starts: int = Field(16, ge=1)
     steps: int = Field(200, ge=1)
+    objective: str | None = None
+    """The objective column optimised (default the first of `objectives`)."""
+    reference: dict[str, float] = Field(default_factory=dict)
+    """A design (Design fields over `design:`) reported first; the first start if it sets every parameter."""
+    gradient: Literal["smoothed", "jvp"] = "smoothed"
+    """smoothed: slope of the Gaussian-smoothed objective (design scale); jvp: forward-mode, local."""
+    smoothing: float = Field(0.05, gt=0, le=0.5)
+    """Gaussian smoothing scale: a share of each parameter (in log space for positive bounds)."""
+    pairs: int = Field(4, ge=1)
+    """Antithetic perturbation pairs per start and step (common to every start)."""
+    learning_rate: float = Field(0.05, gt=0)
+    """Adam's step, in the unit box of the bounds."""
+    penalty: float = Field(100.0, gt=0)
+    """Weight of the squared, normalised constraint violations."""
 
 
 class SweepConfig(_Model):
@@ -551,6 +565,29 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
                     f"{cfg.where(('optimise', 'parameters', i))}: {name!r} is not a design "
                     f"parameter; allowed: {', '.join(fields)}"
                 )
+        for i, name in enumerate(cfg.optimise.parameters):
+            if name in fields and name not in cfg.optimise.bounds:
+                problems.append(
+                    f"{cfg.where(('optimise', 'parameters', i))}: {name!r} has no bounds; "
+                    f"allowed: optimise.bounds.{name}: [low, high]"
+                )
+        for name in cfg.optimise.reference:
+            if name not in fields:
+                problems.append(
+                    f"{cfg.where(('optimise', 'reference', name))}: {name!r} is not a design "
+                    f"parameter; allowed: {', '.join(fields)}"
+                )
+        objective = cfg.optimise.objective
+        if objective is not None and objective not in columns:
+            problems.append(
+                f"{cfg.where(('optimise', 'objective'))}: unknown column {objective!r}; allowed: a "
+                f"metric, design or derived column name"
+            )
+        if objective is None and not cfg.objectives:
+            problems.append(
+                f"{cfg.where(('optimise',))}: nothing to optimise; allowed: `objectives:` or "
+                f"optimise.objective: COLUMN"
+            )
         for name, (lo, hi) in cfg.optimise.bounds.items():
             if name not in cfg.optimise.parameters:
                 problems.append(

@@ -7,7 +7,7 @@ import pandas as pd
 import pyarrow as pa
 
 from design import constraints as cons
-from mjx_model import params
+from mjx_model import mjcf, params
 from mjx_model.engine import SimResult
 from mjx_model.hopstate import STATUS_NAMES
 from mjx_model.metrics import METRIC_NAMES
@@ -22,17 +22,21 @@ def status_names(codes: np.ndarray) -> np.ndarray:
     )
 
 
-def chunk_table(chunk: Chunk, result: SimResult, constraints: list[cons.Constraint]) -> pa.Table:
+def chunk_table(
+    chunk: Chunk, result: SimResult, constraints: list[cons.Constraint], timestep_s: float
+) -> pa.Table:
     """The rows of one chunk, padding dropped.
 
     Columns, in order: variant (global row number), chunk, actuator (catalogue name or null), every
-    Design field, every metric (status as a name), every params.derived column, margin_<key> per
-    constraint, feasible.
+    Design field, every metric (status as a name), every params.derived column,
+    stiffest_mode_dt_ratio (mjcf.timestep_ratio: above about 0.5 the step is too coarse for the design),
+    margin_<key> per constraint, feasible.
 
     Args:
       chunk: the chunk that was simulated (its designs padded to the chunk size).
       result: the engine's output for chunk.designs.
       constraints: the run's constraints.
+      timestep_s: the engine's timestep.
 
     Returns:
       A pyarrow table with chunk.n_rows rows.
@@ -55,6 +59,7 @@ def chunk_table(chunk: Chunk, result: SimResult, constraints: list[cons.Constrai
         design.columns(),
         {k: np.asarray(v)[:n] for k, v in result.metrics.items() if k in METRIC_NAMES},
         {k: np.asarray(v, dtype=np.float64) for k, v in params.derived(design).items()},
+        {"stiffest_mode_dt_ratio": np.asarray(mjcf.timestep_ratio(design, timestep_s), dtype=np.float64)},
     ]
     for part in parts:
         clash = set(part) & set(columns)

@@ -226,7 +226,7 @@ def _run_chunk(
     t_space = time.perf_counter()
     result = simulate(chunk.designs, controller, options)
     t1 = time.perf_counter()
-    table = rows.chunk_table(chunk, result, constraints)
+    table = rows.chunk_table(chunk, result, constraints, options.timestep_s)
     path = dataset.write_chunk(out, i, table)
     t2 = time.perf_counter()
     return {

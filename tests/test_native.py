@@ -138,7 +138,7 @@ def test_constraint_split_matches_efc_rows(mode):
     design = Design(initial_tilt_deg=5.0, drop_height_m=0.1)
     options = EngineOptions(mode, 0.5, DT_S)
     m = native._models(Design.stack([design]), options)[0]
-    st = engine._static(mode, DT_S)
+    st = engine.model_indices(mode, DT_S)
     root = slice(st.base_z_dof - 2 if st.is_3d else st.base_z_dof, st.base_z_dof + 1)
     d = mujoco.MjData(m)
     got, want = [], []

@@ -20,7 +20,8 @@ def random_designs(n: int, seed: int) -> list[Design]:
     rng = np.random.default_rng(seed)
     return [
         Design(
-            body_mass_kg=rng.uniform(2, 10), foot_mass_kg=rng.uniform(0.05, 0.5), leg_mass_kg=rng.uniform(0, 1),
+            body_mass_kg=rng.uniform(2, 10), foot_mass_kg=rng.uniform(0.05, 0.5),
+            leg_mass_kg=rng.uniform(0, 1),
             spring_k_n_per_m=rng.uniform(1000, 9000), leg_damping_n_s_per_m=rng.uniform(0, 10),
             leg_rest_length_m=rng.uniform(0.25, 0.5), base_radius_m=rng.uniform(0.05, 0.2),
             drop_height_m=rng.uniform(0.02, 0.2), lead_m=rng.uniform(0.002, 0.02),

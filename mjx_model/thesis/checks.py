@@ -48,9 +48,10 @@ class Check:
 
 
 # Designs of the engine checks, every contact number pinned (not the defaults) so the checks do not move
-# with them. Stiff ground (K_G = 5e5 N/m, 140 x K_L) with damping 300 N s/m (0.4-0.7 of critical for the
-# foot) and long travel keep ground compliance and the bump stop out of the passive checks; MJX needs the
-# 0.25 ms step for the 0.1 kg foot.
+# with them. Stiff ground (K_G = 5e5 N/m, 140 x K_L) and long travel keep ground compliance and the bump
+# stop out of the passive checks. Ground damping: 300 N s/m (0.4 of critical) for the 0.3 kg foot, 100
+# for the 0.1 kg one: MJX's soft contact at 0.25 ms needs B_G dt / m_foot below ~0.3 (at 0.45 its energy
+# balance is 2 % off, at 0.75 the light foot's stance falls apart), which the thesis engine does not.
 _CONTACT = dict(
     leg_damping_n_s_per_m=0.0,
     spring_travel_m=0.15,
@@ -59,7 +60,13 @@ _CONTACT = dict(
     ground_k_n_per_m=5e5,
     ground_damping_n_s_per_m=300.0,
 )
-LIGHT = Design(body_mass_kg=5.1066, actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.1, **_CONTACT)
+LIGHT = Design(
+    **{**_CONTACT, "ground_damping_n_s_per_m": 100.0},
+    body_mass_kg=5.1066,
+    actuator_mass_kg=0.0,
+    leg_mass_kg=0.0,
+    foot_mass_kg=0.1,
+)
 """The thesis's 5.1066 kg on 3500 N/m, undamped, with a light foot: sprung mass = the M of (6.1)."""
 HEAVY = Design(**_CONTACT)
 """The default robot (sprung 10.75 kg, foot 0.3 kg), undamped: the recursion (7.14) case."""
@@ -218,8 +225,8 @@ def _checks(th: dict[str, float], mj: dict[str, float] | None) -> list[Check]:
                 th[key],
                 mj.get(key),
                 0.01,
-                "0.01: beyond the plastic pick-up the engines lose 0.5-1 % per hop in the servo, ground and "
-                f"stop dampers; mu - mu^2 = {mu - mu**2:.4f}",
+                "0.01: beyond the plastic pick-up the servo, the ground damper (the foot's bounce) and the "
+                f"stop take 0.1-0.8 % more per hop (measured); mu - mu^2 = {mu - mu**2:.4f}",
                 f"(7.14) gives mu = {mu:.4f}: it keeps the energy through lift-off, which a stop picking up "
                 f"the foot cannot; with the momentum of (3.39) the hop keeps mu^2 = {mu**2:.4f} (chapter-3 "
                 f"hybrid simulation: {sim_ratio:.6f}), which holds",
@@ -312,7 +319,7 @@ def _checks(th: dict[str, float], mj: dict[str, float] | None) -> list[Check]:
         )
     )
 
-    d = Design()
+    d = Design(ground_k_n_per_m=1e5, ground_damping_n_s_per_m=100.0)
     model = min_energy.stance_model(d, 0.05, 0.06)
     sol = min_energy.min_energy_input(model)
     gam, x_free, seg = min_energy.discretised(model, 200)

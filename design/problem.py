@@ -1,0 +1,255 @@
+"""An optimisation problem from a config: bounded parameters in a unit box, and a penalised objective in jnp.
+
+A parameter with positive bounds maps from t in [0, 1] through log space, p = lo (hi / lo)^t, so equal
+steps in t are equal ratios of p; other bounds map linearly. The penalised objective is
+
+    J = sense * objective / scale + penalty * sum_c relu(buffer - margin_c / scale_c)^2,
+
+each margin as design/constraints.py defines it, normalised so that constraints of any unit weigh alike;
+a NaN margin (a metric the design never reached, e.g. no hops) or a design that diverged counts as a
+violation of one whole scale. It is evaluated on the thesis reduced model (`engine: thesis`, pure JAX,
+jitted and vmapped over every start and perturbation at once).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from design import constraints as cons
+from design import jmetrics
+from mjx_model.controller import Controller
+from mjx_model.engine import EngineOptions
+from mjx_model.params import Design
+from sweep.config import ActuatorValues, ConfigError, Linspace, Logspace, SweepConfig, Values
+
+SEARCH_ENGINE = "thesis"
+"""The engine the optimiser evaluates: differentiable, and ~100x cheaper per variant than MJX here."""
+BUFFER = 0.01
+"""Penalties start 1% of each constraint's scale inside the bound, so the optimum of the penalised
+objective (which a quadratic penalty places slightly outside the bound) is met, not missed by a hair."""
+NAN_OBJECTIVE = 10.0
+"""Normalised objective given to a design whose objective is NaN: worse than any reachable value."""
+SCREW_FIELDS = ("lead_m", "motor_torque_n_m", "push_load_n", "actuator_max_stroke_m")
+"""What a catalogue swap always replaces."""
+ACTUATOR_FIELDS = (
+    "lead_m", "motor_speed_rev_per_s", "motor_torque_n_m", "screw_efficiency", "push_load_n",
+    "actuator_max_stroke_m", "actuator_mass_kg",
+)
+"""Fields a catalogue actuator sets: optimising one of them makes the design a custom actuator."""
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One optimised parameter and its bounds; log-mapped when both bounds are positive."""
+
+    name: str
+    low: float
+    high: float
+
+    @property
+    def log(self) -> bool:
+        return self.low > 0
+
+    def value(self, t):
+        """Parameter value at unit-box coordinate t (numpy or jax)."""
+        xp = jnp if isinstance(t, jax.Array) else np
+        if self.log:
+            return self.low * xp.exp(t * math.log(self.high / self.low))
+        return self.low + t * (self.high - self.low)
+
+    def coordinate(self, v):
+        """Unit-box coordinate of parameter value v (numpy)."""
+        v = np.asarray(v, dtype=np.float64)
+        if self.log:
+            return np.log(v / self.low) / math.log(self.high / self.low)
+        return (v - self.low) / (self.high - self.low)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything the optimiser needs, fixed: axes, base design, constraints, objective, engine settings."""
+
+    axes: tuple[Axis, ...]
+    base: Design
+    actuator: str | None
+    constraints: tuple[cons.Constraint, ...]
+    objective: cons.Objective
+    controller: Controller
+    options: EngineOptions
+    penalty: float
+    fixed_fields: frozenset[str] = frozenset()
+    """Design fields the config's `design:` (or optimise.reference) sets: a catalogue swap keeps them,
+    except the screw's own (lead, torque, push load, stroke), which are the choice being made."""
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.axes)
+
+    def values(self, t) -> dict:
+        """Parameter name -> values for unit-box coordinates t (..., P)."""
+        return {a.name: a.value(t[..., i]) for i, a in enumerate(self.axes)}
+
+    def coordinates(self, values: dict) -> np.ndarray:
+        """Unit-box coordinates (..., P) of parameter values."""
+        return np.stack([a.coordinate(values[a.name]) for a in self.axes], axis=-1)
+
+    def designs(self, t) -> Design:
+        """The batch of designs at coordinates t (m, P): the base design with the parameters replaced."""
+        xp = jnp if isinstance(t, jax.Array) else np
+        m = t.shape[0]
+        fields = {k: xp.full((m,), float(v[0]), dtype=xp.float64) for k, v in self.base.columns().items()}
+        fields.update(self.values(t))
+        return Design(**fields)
+
+    def actuator_name(self) -> str | None:
+        """The catalogue name of the optimised designs (None once an actuator field is optimised)."""
+        return None if set(self.names) & set(ACTUATOR_FIELDS) else self.actuator
+
+
+def _middle(spec) -> float:
+    """The value a parameter varied in `design:` but not optimised takes: its grid's middle point, or
+    the middle of a distribution's range (geometric for loguniform)."""
+    if isinstance(spec, Values):
+        return float(spec.values[len(spec.values) // 2])
+    if isinstance(spec, Linspace | Logspace):
+        a, b, n = spec.linspace if isinstance(spec, Linspace) else spec.logspace
+        grid = np.linspace(a, b, n) if isinstance(spec, Linspace) else np.geomspace(a, b, n)
+        return float(grid[n // 2])
+    lo, hi = next(iter(spec.model_dump().values()))
+    return math.sqrt(lo * hi) if "loguniform" in spec.model_dump() else 0.5 * (lo + hi)
+
+
+def base_design(cfg: SweepConfig) -> tuple[Design, str | None]:
+    """The config's design without the optimised parameters: catalogue actuator (the first listed),
+    fixed values, the middle of anything varied, then optimise.reference on top.
+
+    Returns:
+      (scalar Design, catalogue actuator name or None).
+    """
+    spec = cfg.design
+    actuator = spec.actuator.values[0] if isinstance(spec.actuator, ActuatorValues) else spec.actuator
+    values = {}
+    for f in Design.field_names():
+        v = getattr(spec, f)
+        if v is not None:
+            values[f] = float(v) if isinstance(v, float) else _middle(v)
+    values.update(cfg.optimise.reference if cfg.optimise is not None else {})
+    d = Design.from_catalogue(actuator, **values) if actuator else Design(**values).validated()
+    return d, actuator
+
+
+def from_config(cfg: SweepConfig) -> Problem:
+    """The optimisation problem of a config with an `optimise:` section.
+
+    Raises:
+      ConfigError: no `optimise:` section, or the thesis engine cannot run the config's mode.
+    """
+    opt = cfg.optimise
+    if opt is None:
+        raise ConfigError([f"{cfg.source}: no `optimise:` section; hopsweep optimise needs one "
+                           f"(parameters, bounds, starts, steps)"])
+    if cfg.mode != "vertical":
+        raise ConfigError([f"{cfg.where(('mode',))}: hopsweep optimise searches on the vertical thesis "
+                           f"model; allowed: mode: vertical (re-check 3D designs with hopsweep run)"])
+    axes = tuple(Axis(p, *map(float, opt.bounds[p])) for p in opt.parameters)
+    objectives = cfg.objective_list()
+    if opt.objective is not None:
+        sense = next((o.sense for o in objectives if o.column == opt.objective), "minimise")
+        objective = cons.Objective(sense, opt.objective)
+    else:
+        objective = objectives[0]
+    base, actuator = base_design(cfg)
+    return Problem(
+        axes=axes, base=base, actuator=actuator, constraints=tuple(cfg.constraint_list()),
+        objective=objective, controller=cfg.controller.build(), options=cfg.engine_options(),
+        penalty=opt.penalty,
+        fixed_fields=frozenset(f for f in Design.field_names() if getattr(cfg.design, f) is not None)
+        | frozenset(opt.reference),
+    )
+
+
+# ---- the penalised objective (jnp) ----------------------------------------------------------------
+
+
+def margin(c: cons.Constraint, cols: dict):
+    """The margin of constraint c over traced columns (positive = met), as Constraint.margin computes it."""
+
+    def bound(b):
+        return cols[cons.RATED[c.key]] if b == "rated" else float(b)
+
+    v = cols[c.key]
+    m = jnp.full(jnp.shape(v), jnp.inf)
+    if c.min is not None:
+        m = jnp.minimum(m, v - bound(c.min))
+    if c.max is not None:
+        m = jnp.minimum(m, bound(c.max) - v)
+    return m
+
+
+def constraint_scale(c: cons.Constraint, cols: dict):
+    """What a margin is divided by: the rated limit, a nonzero numeric bound, else None (`calibrate`)."""
+    b = c.min if c.min is not None else c.max
+    if b == "rated":
+        return cols[cons.RATED[c.key]]
+    if c.min is not None and c.max is not None and "rated" not in (c.min, c.max):
+        return jnp.full(jnp.shape(cols[c.key]), max(abs(float(c.max) - float(c.min)), 1e-12))
+    if float(b) != 0.0:
+        return jnp.full(jnp.shape(cols[c.key]), abs(float(b)))
+    return None
+
+
+def columns(problem: Problem, t) -> dict:
+    """Every column (design, derived, metrics) of the designs at coordinates t (m, P), on the thesis model."""
+    from mjx_model.thesis import engine as thesis
+
+    d = problem.designs(t)
+    fn = thesis.compiled(problem.controller, problem.options.n_steps, problem.options.timestep_s)
+    return jmetrics.columns(fn(d), d)
+
+
+def penalised(problem: Problem, cols: dict, scales: dict) -> dict:
+    """The penalised objective J and its parts from traced columns.
+
+    Args:
+      problem: the problem.
+      cols: columns from `columns`.
+      scales: objective and per-constraint scales for the columns without a natural one (see `calibrate`).
+
+    Returns:
+      {"J", "objective", "penalty", "margin_<key>"...}: arrays of the batch's shape.
+    """
+    sign = 1.0 if problem.objective.sense == "minimise" else -1.0
+    f = cols[problem.objective.column]
+    f_norm = jnp.where(jnp.isfinite(f), sign * f / scales["objective"], NAN_OBJECTIVE)
+    pen = jnp.where(cols["status"] != 0, 1.0, 0.0)
+    out = {"objective": f}
+    for c in problem.constraints:
+        m = margin(c, cols)
+        s = constraint_scale(c, cols)
+        s = scales[cons.margin_name(c.key)] if s is None else s
+        r = jnp.where(jnp.isfinite(m), m / s, -1.0)
+        pen = pen + jax.nn.relu(BUFFER - r) ** 2
+        out[cons.margin_name(c.key)] = m
+    out["penalty"] = pen
+    out["J"] = f_norm + problem.penalty * pen
+    return out
+
+
+def calibrate(problem: Problem, cols: dict) -> dict:
+    """Scales for the objective and the constraints without a natural one: the median magnitude of the
+    column over the starts (fixed from then on, so J is one fixed function); 1 where that is 0 or NaN."""
+
+    def typical(x) -> float:
+        x = np.abs(np.asarray(x, dtype=np.float64))
+        x = x[np.isfinite(x) & (x > 0)]
+        return float(np.median(x)) if x.size else 1.0
+
+    out = {"objective": typical(cols[problem.objective.column])}
+    for c in problem.constraints:
+        out[cons.margin_name(c.key)] = typical(cols[c.key])
+    return out

@@ -1,0 +1,67 @@
+"""Grid and random search results: the feasible set, its Pareto front and the best designs, beside the rows.
+
+Written at the end of `hopsweep run` under `<run>/_search/` (a leading '_': `pandas.read_parquet(run)`
+still reads only the sweep's rows), each file atomically, each holding whole sweep rows.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+
+from design import constraints as cons
+from results import dataset
+from results.analyse import pareto_mask
+
+FOLDER = "_search"
+"""Subfolder of a run folder for the search results."""
+
+
+def pareto_front(rows: pd.DataFrame, objectives: list[cons.Objective]) -> pd.DataFrame:
+    """The feasible rows no other feasible row dominates over the objectives (all feasible rows if none)."""
+    feasible = rows[rows["feasible"]]
+    if not objectives:
+        return feasible
+    mask = pareto_mask(feasible, [(o.column, o.sense) for o in objectives])
+    return feasible[mask]
+
+
+def best_rows(summary: cons.Summary) -> pd.DataFrame:
+    """One row per objective with a feasible best: `objective`, `sense`, then the whole sweep row."""
+    out = [
+        pd.DataFrame([row]).assign(objective=obj.column, sense=obj.sense)
+        for obj, row in summary.best
+        if row is not None
+    ]
+    if not out:
+        return pd.DataFrame(columns=["objective", "sense"])
+    df = pd.concat(out, ignore_index=True)
+    return df[["objective", "sense", *[c for c in df.columns if c not in ("objective", "sense")]]]
+
+
+def write(
+    folder: str | Path, rows: pd.DataFrame, objectives: list[cons.Objective], summary: cons.Summary
+) -> dict[str, Path]:
+    """Write feasible.parquet, pareto.parquet and best.parquet under <folder>/_search/.
+
+    Args:
+      folder: the run folder.
+      rows: every row of the run (as results.dataset.read_run returns them).
+      objectives: the run's objectives.
+      summary: cons.summarise of the rows (its best designs).
+
+    Returns:
+      name -> path of each file written.
+    """
+    out = Path(folder) / FOLDER
+    tables = {
+        "feasible": rows[rows["feasible"]],
+        "pareto": pareto_front(rows, objectives),
+        "best": best_rows(summary),
+    }
+    return {
+        name: dataset.write_table(out / f"{name}.parquet", pa.Table.from_pandas(df, preserve_index=False))
+        for name, df in tables.items()
+    }
