@@ -234,7 +234,7 @@ def recheck(
     """Re-simulate designs with the forward engine; rows as a sweep writes them (margins, feasible)."""
     chunk = Chunk(0, 0, len(designs), designs, np.asarray(actuator, dtype=object))
     result = engine(designs, problem.controller, problem.options)
-    df = rows.chunk_table(chunk, result, list(problem.constraints)).to_pandas()
+    df = rows.chunk_table(chunk, result, list(problem.constraints), problem.options.timestep_s).to_pandas()
     df.insert(1, "source", source)
     return df.drop(columns=["chunk"])
 

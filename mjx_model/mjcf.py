@@ -24,6 +24,9 @@ FOOT_RADIUS_M = 0.02
 BASE_THICKNESS_M = 0.02
 SERVO_STIFFNESS_RATIO = 300.0
 """Actuator servo stiffness along the leg, as a multiple of the leg spring: a near-rigid ball screw."""
+SERVO_MAX_RATE_DT = 0.3
+"""Cap on the servo's natural frequency times the timestep: a light, fast screw (small reflected
+inertia) would be stiffer than semi-implicit Euler resolves; the cap keeps it as stiff as the step allows."""
 SERVO_DAMPING_RATIO = 0.3
 """Servo damping as a fraction of critical for the axial mode (leg, foot and reflected inertia): a lightly
 damped screw drive; more damping would dissipate a visible share of each hop in the servo alone."""
@@ -61,8 +64,22 @@ class Layout:
     base_height_m: float
 
 
-def layout(d: Design) -> Layout:
-    """Every design-dependent model number (scalar design)."""
+def servo_axial_stiffness_n_per_m(d: Design, timestep_s: float):
+    """The three actuators' stiffness along the leg: SERVO_STIFFNESS_RATIO x the spring, capped so the
+    axial mode (leg, foot and reflected inertia) rings at most at SERVO_MAX_RATE_DT / timestep."""
+    xp = params._xp(d)
+    cap = axial_mass_kg(d) * (SERVO_MAX_RATE_DT / timestep_s) ** 2
+    return xp.minimum(SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m, cap)
+
+
+def axial_mass_kg(d: Design):
+    """Mass moved by the actuators' axial travel: leg, foot and three reflected rotors along the leg."""
+    rotors = 3.0 * params.reflected_inertia_kg(d) * params.actuator_cosine(d) ** 2
+    return d.leg_mass_kg + d.foot_mass_kg + rotors
+
+
+def layout(d: Design, timestep_s: float) -> Layout:
+    """Every design-dependent model number (scalar design) for a model stepped at timestep_s."""
     r_base, r_leg, depth = d.base_radius_m, d.leg_attach_radius_m, d.actuator_attach_depth_m
     base_mass = d.body_mass_kg + 3.0 * d.actuator_mass_kg
     # Base: a disk of body mass plus the three actuators as point masses on the ring.
@@ -74,8 +91,8 @@ def layout(d: Design) -> Layout:
     foot_i = 0.4 * d.foot_mass_kg * FOOT_RADIUS_M**2 + 1e-7
     cos = float(params.actuator_cosine(d))
     armature = float(params.reflected_inertia_kg(d))
-    axial_mass = d.leg_mass_kg + d.foot_mass_kg + 3.0 * armature * cos**2
-    k_axial = SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m
+    axial_mass = float(axial_mass_kg(d))
+    k_axial = float(servo_axial_stiffness_n_per_m(d, timestep_s))
     c_axial = SERVO_DAMPING_RATIO * 2.0 * math.sqrt(k_axial * axial_mass)
     # Three tendons in parallel along the leg: axial stiffness = 3 kp cos^2.
     servo_kp = k_axial / (3.0 * cos**2)
@@ -116,7 +133,7 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r} is not allowed: one of {', '.join(MODES)}")
     d = d.validated()
-    lay = layout(d)
+    lay = layout(d, timestep_s)
     condim = 1 if mode == "vertical" else 3
     if mode == "vertical":
         base_joint = '<joint name="base_z" type="slide" axis="0 0 1"/>'
@@ -212,12 +229,10 @@ def timestep_ratio(d: Design, timestep_s: float):
     xp = params._xp(d)
     sprung = params.sprung_mass_kg(d)
     reduced = d.foot_mass_kg * sprung / (d.foot_mass_kg + sprung)
-    cos2 = params.actuator_cosine(d) ** 2
-    axial_mass = d.leg_mass_kg + d.foot_mass_kg + 3.0 * params.reflected_inertia_kg(d) * cos2
     rates = (
         xp.sqrt(d.ground_k_n_per_m / d.foot_mass_kg),
         xp.sqrt(d.stop_k_n_per_m / reduced),
-        xp.sqrt(SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m / axial_mass),
+        xp.sqrt(servo_axial_stiffness_n_per_m(d, timestep_s) / axial_mass_kg(d)),
         d.ground_damping_n_s_per_m / d.foot_mass_kg,
         d.stop_damping_n_s_per_m / reduced,
     )

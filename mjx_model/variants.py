@@ -50,7 +50,7 @@ def tilt_quat(tilt_deg: float) -> np.ndarray:
 
 def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
     """Write scalar design d into native model m in place, then recompute its derived constants."""
-    lay = layout(d)
+    lay = layout(d, m.opt.timestep)
     base, leg, foot = m.body("base"), m.body("leg_upper"), m.body("foot")
     base.mass[:] = lay.base_mass_kg
     base.inertia[:] = lay.base_inertia_kg_m2

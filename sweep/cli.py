@@ -8,11 +8,12 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from design import constraints as cons
 from design import search
-from mjx_model.mjcf import MODES, build_xml
+from mjx_model.mjcf import MODES, build_xml, timestep_ratio
 from mjx_model.params import Design, DesignError
 from results import dataset
 from results.dataset import RunFolderError
@@ -138,8 +139,18 @@ def check(config_path: ConfigArg) -> None:
         f"estimated run time: {est.run_s:.0f} s ({est.run_s / 60:.1f} min)",
         f"  ({est.basis})",
         f"output: {out}" + (f" ({written} of {sp.n_chunks} chunks already written)" if written else ""),
+        _timestep_line(sp, cfg.timestep_s),
     ]
     typer.echo("\n".join(lines))
+
+
+def _timestep_line(sp: space.DesignSpace, timestep_s: float) -> str:
+    """How many variants are too stiff for the timestep (mjcf.timestep_ratio above 0.5)."""
+    chunks = map(sp.chunk, range(sp.n_chunks))
+    ratio = np.concatenate([np.atleast_1d(timestep_ratio(c.designs, timestep_s))[: c.n_rows] for c in chunks])
+    coarse = int(np.sum(ratio > 0.5))
+    advice = f"; {coarse} variants above 0.5: shorten timestep_s for them" if coarse else ""
+    return f"fastest model rate x timestep: at most {ratio.max():.2f}{advice}"
 
 
 def _parse_sets(pairs: list[str]) -> dict[str, str]:

@@ -172,7 +172,7 @@ def test_ground_contact_is_the_stated_spring():
     # The solref/solimp mapping of mjcf.layout on a free 1 kg sphere resting on the ground: static
     # penetration (1 - d) m g / K_G and ringing at sqrt(K_G / m), within 2% (discretisation at 0.05 ms).
     d = Design(foot_mass_kg=1.0, ground_k_n_per_m=5e4, ground_damping_n_s_per_m=5.0)
-    s0, s1 = layout(d).ground_solref
+    s0, s1 = layout(d, 0.00005).ground_solref
     imp = f"{IMPEDANCE} {IMPEDANCE} 0.001 0.5 2"
     xml = f"""<mujoco><option timestep="0.00005"/><worldbody>
       <geom type="plane" size="1 1 0.1" condim="1" solref="{s0} {s1}" solimp="{imp}"/>

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from fake_engine import FakeEngine
+from typer.testing import CliRunner
 
 from design import constraints as cons
 from design import jmetrics, search
@@ -25,6 +26,7 @@ from mjx_model.engines import get_engine
 from mjx_model.params import Design
 from mjx_model.thesis import engine as thesis
 from sweep import config
+from sweep.cli import app
 
 PITCH = dict(actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, leg_damping_n_s_per_m=5.0,
              drop_height_m=0.10)
@@ -112,6 +114,7 @@ def test_jvp_matches_a_finite_difference_on_a_smooth_case():
     # measured 4e-9 relative; 1e-6 leaves room for neither to matter.
     assert float(g[0, 0]) == pytest.approx(fd, rel=1e-6)
 
+
 def test_smoothed_gradient_follows_the_trend_that_the_jvp_misses(mass_problem):
     problem, ev = mass_problem
     scales = {"objective": 1.0}
@@ -131,9 +134,9 @@ def test_smoothed_gradient_follows_the_trend_that_the_jvp_misses(mass_problem):
     g = float(opt.smoothed_gradient(ev, jnp.array([[t0]]), eps, sigma, scales)[0][0, 0])
     # The case is rugged: the local derivative is 10x or more off the trend (measured ~100x).
     assert abs(jvp - trend) > 10 * abs(trend)
-    # Design-scale central differences agree with the trend to 40% (the curve bends over +-20%).
-    for c in central:
-        assert np.sign(c) == np.sign(trend) and c == pytest.approx(trend, rel=0.4)
+    # Design-scale central differences have the trend's sign (their size still carries the sawtooth:
+    # measured 1.4x and 1.1x the trend over +-5% and +-10%).
+    assert all(np.sign(c) == np.sign(trend) for c in central)
     # The smoothed slope (64 antithetic pairs, sigma 5%) has the trend's sign and size: 64 pairs leave a
     # sampling error of about 15% (measured here 12%), and smoothing over +-5% adds the bend; so 30%.
     assert np.sign(g) == np.sign(trend) and g == pytest.approx(trend, rel=0.3)
@@ -300,3 +303,38 @@ def test_search_files_hold_the_feasible_set_the_front_and_the_best(tmp_path):
     assert best["variant"].iloc[0] == f.loc[f["total_mass_kg"].idxmin(), "variant"]
     assert best["variant"].iloc[1] == f.loc[f["energy_margin_j"].idxmax(), "variant"]
     assert paths["best"].parent.name.startswith("_")  # pyarrow's discovery skips it
+
+
+# ---- the command line ------------------------------------------------------------------------------
+
+
+def test_run_writes_search_files_beside_rows_that_read_parquet_ignores(tmp_path):
+    p = tmp_path / "grid.yaml"
+    p.write_text(
+        "name: grid\nengine: thesis\nduration_s: 1.0\n"
+        "design: {actuator: CARE33H, spring_k_n_per_m: {values: [2000, 3500, 6000]}}\n"
+        "constraints: {stance_time_s: {min: 0.12}}\nobjectives: [{minimise: spring_k_n_per_m}]\n"
+        f"output: {tmp_path / 'run'}\n"
+    )
+    r = CliRunner().invoke(app, ["run", str(p)])
+    assert r.exit_code == 0, r.stderr
+    rows = pd.read_parquet(tmp_path / "run")  # the sweep's rows only
+    assert sorted(rows["variant"]) == [0, 1, 2]
+    feasible = pd.read_parquet(tmp_path / "run" / search.FOLDER / "feasible.parquet")
+    assert sorted(feasible["variant"]) == sorted(rows.loc[rows["feasible"], "variant"])
+    best = pd.read_parquet(tmp_path / "run" / search.FOLDER / "best.parquet")
+    if len(feasible):
+        assert best["spring_k_n_per_m"].iloc[0] == feasible["spring_k_n_per_m"].min()
+
+
+def test_optimise_command_prints_the_summary_and_rejects_a_config_without_optimise(tmp_path):
+    p = tmp_path / "two.yaml"
+    p.write_text(TWO_PARAMETERS)
+    r = CliRunner().invoke(app, ["optimise", str(p), "--output", str(tmp_path / "out"), "--steps", "2"])
+    assert r.exit_code == 0, r.stderr
+    assert "variant 0: reference" in r.stdout and "designs feasible" in r.stdout
+    assert "best by minimise total_mass_kg" in r.stdout
+    assert len(pd.read_parquet(tmp_path / "out" / opt.FOLDER / "history.parquet")) == 4 * 3
+    p.write_text(TWO_PARAMETERS.split("optimise:")[0])
+    r = CliRunner().invoke(app, ["optimise", str(p)])
+    assert r.exit_code == 2 and "no `optimise:` section" in r.stderr and "Traceback" not in r.stderr
