@@ -202,7 +202,7 @@ def format_summary(s: Summary) -> str:
         if row is None:
             lines.append(f"best by {obj.sense} {obj.column}: none (no feasible design with a value)")
             continue
-        design = ", ".join(f"{c}={_fmt(row[c])}" for c in s.shown_columns)
+        design = ", ".join(f"{c}={_fmt(row[c])}" for c in s.shown_columns if not pd.isna(row[c]))
         variant = f"variant {int(row['variant'])}, " if "variant" in row else ""
         lines.append(
             f"best by {obj.sense} {obj.column}: {variant}{obj.column} = {_fmt(row[obj.column])}"

@@ -10,10 +10,11 @@ opposite sign to the trend (+5e-5). Averaging jvps over perturbed designs (pathw
 help (6.4 and -3.8e-3): the trend is made of the jumps, which a derivative never sees. The slope of
 the Gaussian-smoothed objective E[J(t + sigma eps)] does see them. It is estimated from antithetic
 pairs of design-scale perturbations, the same (common random numbers) for every start: the
-least-squares slope of J(t + d) - J(t - d) on 2 d, exact for any quadratic J, and 0.046 for the case
-above with 64 pairs. sigma is `optimise.smoothing` (default 5% of each parameter, in log space),
-the scale at which the trend above is stable. `gradient: jvp` keeps the forward-mode derivative for
-smooth problems.
+least-squares slope of J(t + d) - J(t - d) on 2 d, exact for any quadratic J, and 0.040 to 0.044
+for the case above (three seeds of 64 pairs; the fit over +-20% in log mass gives 0.043). sigma is
+`optimise.smoothing` (default 5% of each parameter, in log space), the scale at which the trend above
+is stable. `gradient: jvp` keeps the forward-mode derivative for smooth problems; on a stance-time
+constraint it sees a zero slope and cannot steer a start into the feasible set.
 
 Adam runs in the unit box of the bounds (log-mapped, see design/problem.py) and each step is projected
 back into the box, so a bound optimum is reached exactly. Starts are independent (Adam is elementwise),
@@ -55,8 +56,8 @@ FOLDER = "_optimise"
 START_MARGIN = 0.05
 """Starts are drawn in [0.05, 0.95] of the unit box: a start on a bound has no room on one side."""
 REFERENCE_COLUMNS = (
-    "stance_time_s", "stroke_used_m", "actuator_work_per_stance_j", "energy_loss_per_hop_j", "energy_margin_j",
-    "thesis_energy_estimate_j", "apex_first_m", "apex_last_m", "n_hops",
+    "stance_time_s", "stroke_used_m", "actuator_work_per_stance_j", "energy_loss_per_hop_j",
+    "energy_margin_j", "thesis_energy_estimate_j", "apex_first_m", "apex_last_m", "n_hops",
 )
 """What the report shows of the reference design: its energy balance against the thesis's estimate."""
 MAX_SIGMA = 0.25

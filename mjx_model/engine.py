@@ -35,13 +35,19 @@ PRECISIONS = ("float64", "float32")
 
 @dataclass(frozen=True)
 class EngineOptions:
-    """How long and how finely to simulate, and the MJX solver settings (tuned in benchmarks/)."""
+    """How long and how finely to simulate, and the MJX solver settings.
+
+    Solver defaults from benchmarks/bench_engine.py: 2 Newton iterations with 1 line-search step agree
+    with native MuJoCo at its own defaults (100/50) to 1e-14 on this model; 1 iteration runs about 2x
+    faster but is 0.3% off in apex and stance time. `precision="float32"` is about 10% faster and gains
+    energy step by step (see mjx_model/__init__.py).
+    """
 
     mode: Mode = "vertical"
     duration_s: float = 3.0
     timestep_s: float = 0.0005
     iterations: int = 2
-    ls_iterations: int = 4
+    ls_iterations: int = 1
     precision: str = "float64"
 
     def __post_init__(self):
@@ -150,12 +156,17 @@ def mjx_mul_m(m, d, v):
     return support.mul_m(m, d, v)
 
 
+_STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
+"""The fields of mjx.Data that one step integrates from the last."""
+
+
 def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, m, dz: Design):
     """Simulate one variant (vmapped over the batch) and return its final hop carry."""
     dt = m.opt.timestep
     d = mjx.make_data(m)
     speed = params.actuator_speed_m_per_s(dz)
     stroke = dz.actuator_stroke_m
+    d0 = d
     carry0 = (d, ctl.init(c, stroke, jnp), hopstate.init(jnp, (), dz.drop_height_m))
 
     def body(carry, _):
@@ -165,9 +176,11 @@ def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, m, dz: Design):
         obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
         hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
         cs = ctl.command(c, cs, in_stance, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
-        # A variant that has diverged or fallen is parked at rest so it costs no NaN arithmetic.
+        # A variant that has diverged or fallen is parked at its release state, so it costs no NaN
+        # arithmetic; only the integrated state needs resetting (the rest is recomputed from it).
         park = hs.status != hopstate.STATUS_OK
-        d1 = jax.tree.map(lambda a, b: jnp.where(park, a, b).astype(a.dtype), carry0[0], d1)
+        d1 = jax.tree.map(lambda a, b: b.astype(a.dtype), d0, d1)  # MJX returns some int64 under x64
+        d1 = d1.replace(**{f: jnp.where(park, getattr(d0, f), getattr(d1, f)) for f in _STATE_FIELDS})
         return (d1, cs, hs), None
 
     (_, _, hs), _ = jax.lax.scan(body, carry0, None, length=n_steps)

@@ -169,7 +169,7 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
     return f"""<mujoco model="hopsweep-tripod-{mode}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep_s:.17g}" gravity="0 0 {-params.GRAVITY_M_PER_S2}" integrator="Euler"
-          cone="pyramidal" iterations="2" ls_iterations="4">
+          cone="pyramidal" iterations="2" ls_iterations="1">
     <flag eulerdamp="disable"/>
   </option>
   <size memory="1M"/>

@@ -126,7 +126,7 @@ def batch_model(
     mode: Mode,
     timestep_s: float,
     iterations: int = 2,
-    ls_iterations: int = 4,
+    ls_iterations: int = 1,
 ) -> tuple[mjx.Model, mjx.Model]:
     """A batched mjx.Model for `designs` and its vmap in_axes (0 on varied fields, None elsewhere)."""
     base = copy.deepcopy(template(mode, timestep_s))

@@ -328,7 +328,8 @@ class OptimiseSpec(_Model):
     starts: int = Field(16, ge=1)
     steps: int = Field(200, ge=1)
     objective: str | None = None
-    """The objective column optimised (default the first of `objectives`)."""
+    """The column optimised (default the first of `objectives`), in the sense `objectives` gives it
+    (minimised if `objectives` does not name it)."""
     reference: dict[str, float] = Field(default_factory=dict)
     """A design (Design fields over `design:`) reported first; the first start if it sets every parameter."""
     gradient: Literal["smoothed", "jvp"] = "smoothed"

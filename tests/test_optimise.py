@@ -162,6 +162,7 @@ def test_smoothed_gradient_is_exact_for_a_quadratic():
     np.testing.assert_allclose(np.asarray(g), np.asarray(t) @ _Quadratic.A + _Quadratic.b, rtol=1e-10)
 
 
+@pytest.mark.slow  # ~30 s: an MJX compile for the primal and another for its jvp
 def test_mjx_forward_mode_gradient_matches_finite_difference():
     options = EngineOptions(duration_s=0.3, timestep_s=0.0005)
     d = Design.stack([Design.from_catalogue("CARE33H", drop_height_m=0.05)] * 2)
@@ -313,7 +314,7 @@ def test_run_writes_search_files_beside_rows_that_read_parquet_ignores(tmp_path)
     p.write_text(
         "name: grid\nengine: thesis\nduration_s: 1.0\n"
         "design: {actuator: CARE33H, spring_k_n_per_m: {values: [2000, 3500, 6000]}}\n"
-        "constraints: {stance_time_s: {min: 0.12}}\nobjectives: [{minimise: spring_k_n_per_m}]\n"
+        "constraints: {stance_time_s: {min: 0.20}}\nobjectives: [{minimise: spring_k_n_per_m}]\n"
         f"output: {tmp_path / 'run'}\n"
     )
     r = CliRunner().invoke(app, ["run", str(p)])
@@ -322,9 +323,9 @@ def test_run_writes_search_files_beside_rows_that_read_parquet_ignores(tmp_path)
     assert sorted(rows["variant"]) == [0, 1, 2]
     feasible = pd.read_parquet(tmp_path / "run" / search.FOLDER / "feasible.parquet")
     assert sorted(feasible["variant"]) == sorted(rows.loc[rows["feasible"], "variant"])
+    assert 0 < len(feasible) < 3  # the stiffest spring's stance is too short
     best = pd.read_parquet(tmp_path / "run" / search.FOLDER / "best.parquet")
-    if len(feasible):
-        assert best["spring_k_n_per_m"].iloc[0] == feasible["spring_k_n_per_m"].min()
+    assert best["spring_k_n_per_m"].iloc[0] == feasible["spring_k_n_per_m"].min()
 
 
 def test_optimise_command_prints_the_summary_and_rejects_a_config_without_optimise(tmp_path):
@@ -338,3 +339,16 @@ def test_optimise_command_prints_the_summary_and_rejects_a_config_without_optimi
     p.write_text(TWO_PARAMETERS.split("optimise:")[0])
     r = CliRunner().invoke(app, ["optimise", str(p)])
     assert r.exit_code == 2 and "no `optimise:` section" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_optimise_section_errors_name_the_key_and_line():
+    text = TWO_PARAMETERS.replace("bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}",
+                                  "bounds: {body_mass_kg: [1.0, 10.0]}\n  reference: {spring_k: 3000}")
+    with pytest.raises(config.ConfigError) as e:
+        config.parse(text, "two.yaml")
+    lines = text.splitlines()
+    at = next(i for i, line in enumerate(lines, 1) if "parameters:" in line)
+    ref = next(i for i, line in enumerate(lines, 1) if "reference:" in line)
+    msg = str(e.value)
+    assert f"two.yaml:{at}: optimise.parameters[1]: 'spring_k_n_per_m' has no bounds" in msg
+    assert f"two.yaml:{ref}: optimise.reference.spring_k: 'spring_k' is not a design parameter" in msg
