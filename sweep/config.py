@@ -344,6 +344,13 @@ class OptimiseSpec(_Model):
     """Weight of the squared, normalised constraint violations."""
 
 
+class ReportSpec(_Model):
+    """What `hopsweep report` adds: how many top designs it re-simulates, and the thesis's Bode plot (7.8)."""
+
+    top_designs: int = Field(3, ge=1)
+    bode: bool = False
+
+
 class SweepConfig(_Model):
     """A whole sweep config (issue 3's shape; see configs/ for examples)."""
 
@@ -364,6 +371,7 @@ class SweepConfig(_Model):
     constraints: dict[str, ConstraintSpec] = Field(default_factory=dict)
     objectives: list[ObjectiveSpec] = Field(default_factory=list)
     optimise: OptimiseSpec | None = None
+    report: ReportSpec = Field(default_factory=ReportSpec)
     output: str | None = None
 
     # Where each key was written, for messages after loading (not part of the config).
@@ -400,9 +408,10 @@ class SweepConfig(_Model):
         return self.model_dump(mode="json", exclude_none=True)
 
     def config_hash(self) -> str:
-        """sha256 of the config without `output` (where rows go does not change them)."""
+        """sha256 of what decides the rows: the config without `output`, `optimise` and `report`."""
         d = self.as_dict()
-        d.pop("output", None)
+        for key in ("output", "optimise", "report"):
+            d.pop(key, None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
     @property

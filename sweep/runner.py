@@ -172,6 +172,9 @@ def run(
             "sessions": [],
             "chunks": {},
         }
+    # On resume the hash matched, so the rows are the same; the sections outside the hash (optimise,
+    # report) are recorded as this session ran them.
+    manifest.update(config=cfg.as_dict(), config_yaml=cfg.text, config_source=cfg.source)
     for i in finished:  # written before a kill, after which the manifest could not record it
         manifest["chunks"].setdefault(
             str(i), {"status": "done", "rows": finished[i], "note": "found on resume"}

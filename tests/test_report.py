@@ -19,6 +19,7 @@ import pytest
 import tiny_run
 
 from design import figures, report
+from sweep import config, runner
 from mjx_model import trajectory
 from mjx_model.metrics import METRIC_NAMES
 from results import analyse, dataset
@@ -34,13 +35,12 @@ def run_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def report_dir(run_dir, tmp_path_factory):
     """The report of a copy of the tiny run whose config asks for the Bode plot and two trajectories."""
-    # The `report:` key is set in the manifest's copy of the config here, as a run of a config holding
-    # it would record it (sweep.config's schema is where the key is validated for `hopsweep run`).
+    # The same rows with a `report:` section: it is outside the config hash, so the run is resumed as is.
     run = tmp_path_factory.mktemp("report") / "run"
     shutil.copytree(run_dir, run)
-    manifest = dataset.read_manifest(run)
-    manifest["config"]["report"] = {"bode": True, "top_designs": 2}
-    dataset.write_manifest(run, manifest)
+    text = tiny_run.CONFIG + "report: {bode: true, top_designs: 2}\n"
+    (run.parent / "tiny.yaml").write_text(text)
+    runner.run(config.load(run.parent / "tiny.yaml"), output=run, resume=True)
     out = run.parent / "out"
     result = tiny_run.invoke("report", run, "--output", out)
     assert result.exit_code == 0, result.stderr
