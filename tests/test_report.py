@@ -19,10 +19,10 @@ import pytest
 import tiny_run
 
 from design import figures, report
-from sweep import config, runner
 from mjx_model import trajectory
 from mjx_model.metrics import METRIC_NAMES
 from results import analyse, dataset
+from sweep import config, runner
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 
