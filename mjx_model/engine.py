@@ -85,6 +85,8 @@ class ModelIndices:
     spring_dof: int
     spring_jnt: int
     spring_qpos: int
+    axial_dof: int
+    axial_jnt: int
     base_z_dof: int
     n_limit_start: int
     n_contact_start: int
@@ -104,6 +106,8 @@ def model_indices(mode: Mode, timestep_s: float) -> ModelIndices:
         spring_dof=int(m.joint("spring").dofadr[0]),
         spring_jnt=int(m.joint("spring").id),
         spring_qpos=int(m.joint("spring").qposadr[0]),
+        axial_dof=int(m.joint("leg_axial").dofadr[0]),
+        axial_jnt=int(m.joint("leg_axial").id),
         base_z_dof=int(base_z),
         n_limit_start=int(ne + nf),
         n_contact_start=int(ne + nf + nl),

@@ -39,6 +39,9 @@ the rest carried rigidly. tests/test_engine_physics.py measures both: static pen
 ringing at sqrt(K/m).
 d = 0.01 makes the ground and the stops the thesis's springs (K_G, B_G; K_L2, B_L2) carrying 99% of
 the load; MuJoCo's usual d ~ 0.95 would carry it nearly rigidly whatever the stiffness."""
+ACTUATOR_END_MARGIN_M = 0.01
+"""Travel from the actuators' home to their retracted end stop: a servo overpowered by a landing gives way
+that far and no further (without the stop, the leg would be pushed up to the base plane)."""
 ANGLES_RAD = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
 
 
@@ -61,6 +64,7 @@ class Layout:
     armature_kg: float
     ground_solref: tuple[float, float]
     stop_solref: tuple[float, float]
+    end_stop_solref: tuple[float, float]
     base_height_m: float
 
 
@@ -103,6 +107,8 @@ def layout(d: Design, timestep_s: float) -> Layout:
     reduced /= d.foot_mass_kg + d.body_mass_kg + d.leg_mass_kg + 3 * d.actuator_mass_kg
     ground = (-d.ground_k_n_per_m / d.foot_mass_kg, -d.ground_damping_n_s_per_m / d.foot_mass_kg)
     stop = (-d.stop_k_n_per_m / reduced, -d.stop_damping_n_s_per_m / reduced)
+    # The actuators' end stops: the same stiffness and damping, on the axial chain's effective mass.
+    end_stop = (-d.stop_k_n_per_m / axial_mass, -d.stop_damping_n_s_per_m / axial_mass)
     tilt = math.radians(d.initial_tilt_deg)
     return Layout(
         base_mass_kg=base_mass,
@@ -120,6 +126,7 @@ def layout(d: Design, timestep_s: float) -> Layout:
         armature_kg=armature,
         ground_solref=ground,
         stop_solref=stop,
+        end_stop_solref=end_stop,
         base_height_m=d.drop_height_m + d.leg_rest_length_m * math.cos(tilt),
     )
 
@@ -187,7 +194,9 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
         {hip}
         <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/>
         <body name="leg_upper" pos="0 0 0">
-          <joint name="leg_axial" type="slide" axis="0 0 -1"/>
+          <joint name="leg_axial" type="slide" axis="0 0 -1"
+                 range="{-ACTUATOR_END_MARGIN_M} {d.actuator_max_stroke_m:.17g}"
+                 solreflimit="{_v(lay.end_stop_solref)}" solimplimit="{solimp}"/>
           <inertial pos="0 0 {lay.leg_com_z_m:.17g}" mass="{d.leg_mass_kg + 1e-6:.17g}"
                     diaginertia="{_v(lay.leg_inertia_kg_m2)}"/>
           <geom name="leg_tube" type="capsule" fromto="0 0 0 0 0 {rod_bottom:.17g}" size="0.012"

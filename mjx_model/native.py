@@ -6,10 +6,10 @@ computed in numpy over the whole batch, to `hopstate.update` and `controller.com
 
 mujoco.batch binds no efc_* field (their size changes every step), so the constraint power is split
 from `qfrc_constraint`, which is exact for this model (checked in `_check_structure`): the only
-constraint rows are the spring's limits (rows on the spring dof alone) and the foot's ground contacts.
-The contact force F on the foot then appears whole on the root joint's translational dofs (their
-Jacobian columns are the identity for every point), its share of the spring dof is F . spring axis, and
-the rest of the spring dof's constraint force is the stop's.
+constraint rows are the limits of the spring and of the actuators' travel (rows on one slide dof each)
+and the foot's ground contacts. The contact force F on the foot then appears whole on the root joint's
+translational dofs (their Jacobian columns are the identity for every point), its share of each slide
+dof is F . that slide's axis, and the rest of that dof's constraint force is its stop's.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ _BOUND = (
 )
 
 
-def _check_structure(m: mujoco.MjModel, spring_jnt: int) -> None:
+def _check_structure(m: mujoco.MjModel, spring_jnt: int, axial_jnt: int) -> None:
     """Fail loudly if the model has constraints or springs that the qfrc_constraint split would miss."""
     limited_joints = np.flatnonzero(m.jnt_limited)
     contacting = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
@@ -40,8 +40,8 @@ def _check_structure(m: mujoco.MjModel, spring_jnt: int) -> None:
     problems = []
     if m.neq or (m.ntendon and m.tendon_limited.any()) or (m.dof_frictionloss > 0).any():
         problems.append("equality, tendon-limit or friction-loss constraints")
-    if list(limited_joints) != [spring_jnt]:
-        problems.append(f"joint limits on joints {list(limited_joints)}, not only the spring")
+    if sorted(limited_joints) != sorted([spring_jnt, axial_jnt]):
+        problems.append(f"joint limits on joints {list(limited_joints)}, not only the spring and actuators")
     if any(m.geom_bodyid[g] not in (0, foot_body) for g in contacting):
         problems.append("contacting geoms other than the ground and the foot")
     if (np.delete(m.jnt_stiffness, spring_jnt) != 0).any() or (m.tendon_stiffness != 0).any():
@@ -82,7 +82,7 @@ def simulate(
     st = model_indices(options.mode, options.timestep_s)
     n, dt = len(designs), options.timestep_s
     models = _models(designs, options)
-    _check_structure(models[0], st.spring_jnt)
+    _check_structure(models[0], st.spring_jnt, st.axial_jnt)
     sims = mjbatch.Batch(models[0], nsim=n, nthread=nthread)
     sims.set_models(models)
     sims.reset()
@@ -135,8 +135,10 @@ def _observe(st, f, v0, t, root, radius, damping, length0) -> hopstate.Obs:
     else:
         force = np.zeros((len(v0), 3))
         force[:, 2] = qfrc_c[:, root][:, 0]
-    qfrc_stop = qfrc_c[:, st.spring_dof] - np.einsum("ij,ij->i", force, f["xaxis"][:, st.spring_jnt])
-    p_stop = -qfrc_stop * vm[:, st.spring_dof]
+    p_stop = np.zeros(len(v0))
+    for dof, jnt in ((st.spring_dof, st.spring_jnt), (st.axial_dof, st.axial_jnt)):
+        qfrc_stop = qfrc_c[:, dof] - np.einsum("ij,ij->i", force, f["xaxis"][:, jnt])
+        p_stop -= qfrc_stop * vm[:, dof]
     p_constraint = -np.einsum("ij,ij->i", qfrc_c, vm)
     zz = f["xmat"][:, st.base_body, 8]
     base_z = f["xpos"][:, st.base_body, 2]

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_model.mjcf import Mode, build_xml, layout
+from mjx_model.mjcf import ACTUATOR_END_MARGIN_M, Mode, build_xml, layout
 from mjx_model.params import Design
 
 with contextlib.redirect_stdout(io.StringIO()):  # mujoco.mjx prints a notice when Warp is absent
@@ -67,6 +67,9 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
         m.qpos0[adr : adr + 3] = base.pos
         m.qpos0[adr + 3 : adr + 7] = base.quat
         m.qpos_spring[adr : adr + 7] = m.qpos0[adr : adr + 7]
+    axial = m.joint("leg_axial")
+    axial.range[:] = (-ACTUATOR_END_MARGIN_M, d.actuator_max_stroke_m)
+    axial.solref[:] = lay.end_stop_solref
     spring = m.joint("spring")
     spring.stiffness[:] = d.spring_k_n_per_m
     spring.range[:] = (0.0, d.spring_travel_m)
