@@ -28,6 +28,7 @@ from mjx_model.variants import batch_model, template
 
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
+    from mujoco.mjx._src import support  # mul_m: M(q) v with armature and tendon armature
 
 
 PRECISIONS = ("float64", "float32")
@@ -125,7 +126,7 @@ def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
     """
     v0, v1 = d0.qvel, d1.qvel
     vm = 0.5 * (v0 + v1)
-    ke = 0.5 * jnp.dot(v0, mjx_mul_m(m, d1, v0))
+    ke = 0.5 * jnp.dot(v0, support.mul_m(m, d1, v0))
     pe = -jnp.sum(m.body_mass * (d1.xipos @ m.opt.gravity))
     q_spring = d0.qpos[st.spring_qpos] - m.qpos_spring[st.spring_qpos]
     pe_spring = 0.5 * m.jnt_stiffness[st.spring_jnt] * q_spring**2
@@ -151,13 +152,6 @@ def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
         finite=jnp.all(jnp.isfinite(d1.qpos)) & jnp.all(jnp.isfinite(v1)),
         max_speed_m_per_s=jnp.max(jnp.abs(v1)),
     )
-
-
-def mjx_mul_m(m, d, v):
-    """M(q) v with MJX's inertia (armature and tendon armature included)."""
-    from mujoco.mjx._src import support
-
-    return support.mul_m(m, d, v)
 
 
 _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
