@@ -1,7 +1,7 @@
 """Rough run-time, memory and disk estimates for `hopsweep check`, from constants measured once.
 
 The constants come from benchmarks/estimate_constants.py (MJX engine, float64, vertical mode, ramp
-controller, iterations 2 / ls_iterations 4, timestep 0.0005 s, 400 steps, batches 16, 128 and 1024) on the
+controller, iterations 2 / ls_iterations 1, timestep 0.0005 s, 400 steps, batches 16, 128 and 1024) on the
 2-core development machine (2 XLA host devices, shared with other jobs), 2026-12-12. Other machines, the
 3d mode and other solver settings differ: the estimate is for planning, not a promise.
 """
@@ -15,16 +15,15 @@ from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
 from sweep.space import DesignSpace
 
-S_PER_VARIANT_STEP = 1.12e-5
-"""Simulation time per variant per step at batch 1024 (9.9e-6 at batch 128, 2.1e-5 at batch 16)."""
-COMPILE_S_AT_128 = 21.0
-"""First call minus second call at batch 128 (17 s at batch 16)."""
-COMPILE_S_PER_VARIANT = 0.045
-"""Compile time grows with the batch: 61 s at batch 1024, so (61 - 21) / (1024 - 128) s per variant."""
-BASE_RSS_B = 0.91e9
+S_PER_VARIANT_STEP = 3.9e-6
+"""Simulation time per variant per step at batch 1024 (8.6e-6 at batch 128, 2.2e-5 at batch 16)."""
+COMPILE_S = 13.0
+"""First call minus second call: 13.9, 12.7 and 12.7 s at batches 16, 128 and 1024 (no growth with the
+batch; an earlier measurement that grew was taken while other jobs loaded the machine)."""
+BASE_RSS_B = 0.916e9
 """Peak resident memory of a process that imported and compiled the engine at batch 16."""
-RSS_PER_VARIANT_B = 4.7e4
-"""Extra peak memory per variant of a chunk: (0.953 GB - 0.906 GB) / (1024 - 16) variants."""
+RSS_PER_VARIANT_B = 4.8e4
+"""Extra peak memory per variant of a chunk: (0.964 GB - 0.916 GB) / (1024 - 16) variants."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +43,7 @@ def estimate(sp: DesignSpace) -> Estimate:
       sp: the design space (chunks are simulated padded to the chunk size).
 
     Returns:
-      Estimate: compile once (growing with the chunk size) plus padded variants x steps x
+      Estimate: compile once (COMPILE_S) plus padded variants x steps x
       S_PER_VARIANT_STEP; BASE_RSS_B plus one chunk's variants x RSS_PER_VARIANT_B; parquet at 8 bytes
       per value before compression.
     """
@@ -52,7 +51,7 @@ def estimate(sp: DesignSpace) -> Estimate:
     simulated = sp.n_chunks * sp.chunk_size
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += len(sp.cfg.constraints) + 1
-    compile_s = COMPILE_S_AT_128 + COMPILE_S_PER_VARIANT * max(sp.chunk_size - 128, 0)
+    compile_s = COMPILE_S
     return Estimate(
         run_s=compile_s + simulated * steps * S_PER_VARIANT_STEP,
         memory_bytes=BASE_RSS_B + sp.chunk_size * RSS_PER_VARIANT_B,
