@@ -1,9 +1,16 @@
-"""Per-variant hop metrics from the final carry (numpy, on the host), the same for every engine."""
+"""Per-variant hop metrics from the final carry, the same for every engine.
+
+Written over numpy or jax.numpy (chosen by the carry's arrays): engines summarise on the host in numpy,
+the optimiser inside jit in jax.numpy. NaN marks what a hop did not reach; every NaN is selected away by
+`where`, never multiplied, so forward-mode tangents stay finite.
+"""
 
 from __future__ import annotations
 
-import warnings
+from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from mjx_model import hopstate, params
@@ -20,65 +27,96 @@ METRIC_NAMES: tuple[str, ...] = (
 `end_time_s` when it diverged or fell, NaN if it ran to the end)."""
 
 
-def hop_table(s: hopstate.HopState) -> dict[str, np.ndarray]:
+def _xp(x: Any):
+    return jnp if isinstance(x, jax.Array) else np
+
+
+def _diff(xp, x):
+    """Per-hop increments of a cumulative record, NaN appended (np.diff(..., append=nan))."""
+    return xp.concatenate([x[..., 1:] - x[..., :-1], xp.full(x.shape[:-1] + (1,), xp.nan)], axis=-1)
+
+
+def _nanmean(xp, x):
+    ok = xp.isfinite(x)
+    n = xp.sum(ok, axis=-1)
+    return xp.where(n > 0, xp.sum(xp.where(ok, x, 0.0), axis=-1) / xp.maximum(n, 1), xp.nan)
+
+
+def _nanmax(xp, x):
+    ok = xp.isfinite(x)
+    return xp.where(xp.any(ok, axis=-1), xp.max(xp.where(ok, x, -xp.inf), axis=-1), xp.nan)
+
+
+def _steady_mean(xp, x):
+    """Mean over complete hops after the first (the drop's transient); the first alone if that is all."""
+    later = x[..., 1:]
+    has_later = xp.any(xp.isfinite(later), axis=-1, keepdims=True)
+    return _nanmean(xp, xp.where(has_later, later, x[..., :1]))
+
+
+def _last_finite(xp, x):
+    """The last finite entry along the hop axis (NaN if none)."""
+    ok = xp.isfinite(x)
+    idx = x.shape[-1] - 1 - xp.argmax(ok[..., ::-1], axis=-1)
+    last = xp.take_along_axis(x, idx[..., None], axis=-1)[..., 0]
+    return xp.where(xp.any(ok, axis=-1), last, xp.nan)
+
+
+def hop_table(s: hopstate.HopState) -> dict[str, Any]:
     """Per-hop records (n, MAX_HOPS), NaN where a hop did not complete; energies per hop, not cumulative."""
-    h = {k: np.asarray(v, dtype=np.float64) for k, v in s.hops.items()}
+    xp = _xp(s.hops["apex_m"])
+    h = s.hops if xp is jnp else {k: np.asarray(v, dtype=np.float64) for k, v in s.hops.items()}
     out = {k: h[k] for k in ("stance_s", "flight_s", "apex_m", "peak_force_n", "stroke_m")}
-    for key in ("work_j", "damping_j", "contact_j", "stop_j", "energy_td_j"):
-        out["delta_" + key if key == "energy_td_j" else key] = np.diff(h[key], axis=-1, append=np.nan)
-    out["delta_energy_j"] = out.pop("delta_energy_td_j")
+    for key in ("work_j", "damping_j", "contact_j", "stop_j"):
+        out[key] = _diff(xp, h[key])
+    out["delta_energy_j"] = _diff(xp, h["energy_td_j"])
     out["loss_j"] = out["damping_j"] + out["contact_j"] + out["stop_j"]
     out["residual_j"] = out["delta_energy_j"] - (out["work_j"] - out["loss_j"])
     return out
 
 
-def _steady_mean(x: np.ndarray) -> np.ndarray:
-    """Mean over complete hops after the first (the drop's transient); the first alone if that is all."""
-    later = np.where(np.isfinite(x[:, 1:]).any(axis=1)[:, None], x[:, 1:], x[:, :1])
-    with np.errstate(all="ignore"):
-        return np.nanmean(np.where(np.isfinite(later), later, np.nan), axis=1)
+def summarise(s: hopstate.HopState, designs: Design) -> dict[str, Any]:
+    """METRIC_NAMES -> arrays of the batch's shape. Unreached quantities are NaN (no hop, no stance time).
 
+    Args:
+      s: the final hop carry (leading batch axes; the hop axis last), numpy or jax arrays.
+      designs: the designs it came from (same leading axes).
 
-def _last_finite(x: np.ndarray) -> np.ndarray:
-    ok = np.isfinite(x)
-    idx = np.where(ok.any(axis=1), x.shape[1] - 1 - np.argmax(ok[:, ::-1], axis=1), 0)
-    return np.where(ok.any(axis=1), x[np.arange(len(x)), idx], np.nan)
-
-
-def summarise(s: hopstate.HopState, designs: Design) -> dict[str, np.ndarray]:
-    """METRIC_NAMES -> (n,) arrays. Unreached quantities are NaN (zero hops has no stance time)."""
+    Returns:
+      Metric name -> array; in numpy `status` and `n_hops` are int64, in jax.numpy floats (traceable).
+    """
     hops = hop_table(s)
-    total = np.asarray(params.total_mass_kg(designs), dtype=np.float64)
+    xp = _xp(hops["apex_m"])
     apex = hops["apex_m"]
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        hop_energy = total[:, None] * params.GRAVITY_M_PER_S2 * np.maximum(apex, 1e-9)
-        residual = np.abs(hops["residual_j"])
-        res_max = np.where(np.isfinite(residual).any(axis=1), np.nanmax(residual, axis=1), np.nan)
-        ratio = residual / hop_energy
-        ratio_max = np.where(np.isfinite(ratio).any(axis=1), np.nanmax(ratio, axis=1), np.nan)
-        work = _steady_mean(hops["work_j"])
-        loss = _steady_mean(hops["loss_j"])
-        out = {
-            "status": np.asarray(s.status, dtype=np.int64),
-            "n_hops": np.asarray(s.n_liftoffs, dtype=np.int64),
-            "stance_time_s": _steady_mean(hops["stance_s"]),
-            "flight_time_s": _steady_mean(hops["flight_s"]),
-            "apex_first_m": apex[:, 0],
-            "apex_last_m": _last_finite(apex),
-            "actuator_work_per_stance_j": work,
-            "energy_loss_per_hop_j": loss,
-            "energy_loss_damping_j": _steady_mean(hops["damping_j"]),
-            "energy_loss_contact_j": _steady_mean(hops["contact_j"]),
-            "energy_loss_stop_j": _steady_mean(hops["stop_j"]),
-            "energy_margin_j": work - loss,
-            "energy_residual_j": res_max,
-            "energy_residual_ratio": ratio_max,
-            "peak_actuator_force_n": np.asarray(s.peak_force_n, dtype=np.float64),
-            "peak_actuator_speed_m_per_s": np.asarray(s.peak_speed_m_per_s, dtype=np.float64),
-            "stroke_used_m": np.asarray(s.max_stroke_m, dtype=np.float64),
-            "max_tilt_deg": np.asarray(s.max_tilt_deg, dtype=np.float64),
-            "end_time_s": np.asarray(s.end_time_s, dtype=np.float64),
-        }
+    total = xp.asarray(params.total_mass_kg(designs))
+    apex_or_one = xp.where(xp.isfinite(apex), apex, 1.0)  # NaN entries are selected away below
+    hop_energy = total[..., None] * params.GRAVITY_M_PER_S2 * xp.maximum(apex_or_one, 1e-9)
+    residual = xp.abs(hops["residual_j"])
+    work = _steady_mean(xp, hops["work_j"])
+    loss = _steady_mean(xp, hops["loss_j"])
+    count = np.int64 if xp is np else work.dtype
+    as_float = (lambda a: np.asarray(a, dtype=np.float64)) if xp is np else (lambda a: a)
+    out = {
+        "status": s.status.astype(count),
+        "n_hops": s.n_liftoffs.astype(count),
+        "stance_time_s": _steady_mean(xp, hops["stance_s"]),
+        "flight_time_s": _steady_mean(xp, hops["flight_s"]),
+        "apex_first_m": apex[..., 0],
+        "apex_last_m": _last_finite(xp, apex),
+        "actuator_work_per_stance_j": work,
+        "energy_loss_per_hop_j": loss,
+        "energy_loss_damping_j": _steady_mean(xp, hops["damping_j"]),
+        "energy_loss_contact_j": _steady_mean(xp, hops["contact_j"]),
+        "energy_loss_stop_j": _steady_mean(xp, hops["stop_j"]),
+        "energy_margin_j": work - loss,
+        "energy_residual_j": _nanmax(xp, residual),
+        "energy_residual_ratio": _nanmax(xp, xp.where(xp.isfinite(apex), residual / hop_energy, xp.nan)),
+        "peak_actuator_force_n": as_float(s.peak_force_n),
+        "peak_actuator_speed_m_per_s": as_float(s.peak_speed_m_per_s),
+        "stroke_used_m": as_float(s.max_stroke_m),
+        "max_tilt_deg": as_float(s.max_tilt_deg),
+        "end_time_s": as_float(s.end_time_s),
+    }
+    with np.errstate(divide="ignore", invalid="ignore"):  # numpy: a hop never reached gives NaN, quietly
         out["apex_ratio"] = out["apex_last_m"] / out["apex_first_m"]
     return {k: out[k] for k in METRIC_NAMES}

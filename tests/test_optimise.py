@@ -16,9 +16,9 @@ from fake_engine import FakeEngine
 from typer.testing import CliRunner
 
 from design import constraints as cons
-from design import jmetrics, search
 from design import optimise as opt
 from design import problem as prob
+from design import search
 from mjx_model import metrics
 from mjx_model.controller import Controller
 from mjx_model.engine import EngineOptions, final_hopstate
@@ -68,7 +68,7 @@ def two():
 def test_jnp_metrics_equal_the_numpy_summary():
     d = Design.stack([Design.from_catalogue("CARE33H", **PITCH, body_mass_kg=m) for m in (3.0, 5.1066)])
     hs = thesis.compiled(Controller("ramp"), 2000, 0.0005)(thesis.designs_jax(d))
-    got = jmetrics.summarise(hs, thesis.designs_jax(d))
+    got = metrics.summarise(hs, thesis.designs_jax(d))  # jax.numpy, as inside the optimiser's jit
     want = metrics.summarise(jax.tree.map(np.asarray, hs), d)
     assert int(want["n_hops"].min()) >= 2  # enough hops that the steady means are not the first hop alone
     for name in metrics.METRIC_NAMES:
