@@ -66,6 +66,7 @@ class Layout:
     stop_solref: tuple[float, float]
     end_stop_solref: tuple[float, float]
     base_height_m: float
+    base_quat: tuple[float, float, float, float]  # the 3D release tilt, about the world x axis
 
 
 def servo_axial_stiffness_n_per_m(d: Design, timestep_s: float):
@@ -128,6 +129,7 @@ def layout(d: Design, timestep_s: float) -> Layout:
         stop_solref=stop,
         end_stop_solref=end_stop,
         base_height_m=d.drop_height_m + d.leg_rest_length_m * math.cos(tilt),
+        base_quat=(math.cos(tilt / 2.0), math.sin(tilt / 2.0), 0.0, 0.0),
     )
 
 
@@ -152,8 +154,7 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
             '<joint name="hip_x" type="hinge" axis="1 0 0"/>\n'
             '        <joint name="hip_y" type="hinge" axis="0 1 0"/>'
         )
-        h = math.radians(d.initial_tilt_deg) / 2.0
-        quat = f"{math.cos(h):.17g} {math.sin(h):.17g} 0 0"
+        quat = _v(lay.base_quat)
     sites_base = "\n      ".join(
         f'<site name="base_site{i}" pos="{_v(p)}" size="0.008"/>' for i, p in enumerate(lay.base_sites)
     )

@@ -13,7 +13,6 @@ import contextlib
 import copy
 import functools
 import io
-import math
 
 import jax
 import jax.numpy as jnp
@@ -42,12 +41,6 @@ def template(mode: Mode, timestep_s: float) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(build_xml(Design(), mode, timestep_s))
 
 
-def tilt_quat(tilt_deg: float) -> np.ndarray:
-    """Quaternion of a rotation by tilt_deg about the world x axis."""
-    h = math.radians(tilt_deg) / 2.0
-    return np.array([math.cos(h), math.sin(h), 0.0, 0.0])
-
-
 def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
     """Write scalar design d into native model m in place, then recompute its derived constants."""
     lay = layout(d, m.opt.timestep)
@@ -62,7 +55,7 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
     foot.inertia[:] = lay.foot_inertia_kg_m2
     foot.pos[:] = (0.0, 0.0, lay.foot_z_m)
     if mode == "3d":
-        base.quat[:] = tilt_quat(d.initial_tilt_deg)
+        base.quat[:] = lay.base_quat
         adr = m.joint("base_free").qposadr[0]
         m.qpos0[adr : adr + 3] = base.pos
         m.qpos0[adr + 3 : adr + 7] = base.quat
