@@ -20,9 +20,9 @@ from dataclasses import replace
 import numpy as np
 import psutil
 
-from mjx_model import engine, native  # import first: it sets up JAX's host devices
+from mjx_model import engine, native, runtime
+from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions, SimResult
 from mjx_model.params import Design
 
 MUJOCO_DEFAULT_ITERATIONS, MUJOCO_DEFAULT_LS_ITERATIONS = 100, 50
@@ -90,8 +90,10 @@ def run_mjx(designs: Design, options: EngineOptions) -> tuple[SimResult, float, 
 def throughput_table(args) -> None:
     """Variant-steps per second per batch size: MJX (each precision) and native, side by side."""
     base = EngineOptions(args.mode, args.duration, args.timestep)
-    print(f"\n## Throughput: {args.mode} mode, {args.duration} s at {args.timestep * 1e3:g} ms "
-          f"({base.n_steps} steps), MJX iterations={base.iterations} ls_iterations={base.ls_iterations}")
+    print(
+        f"\n## Throughput: {args.mode} mode, {args.duration} s at {args.timestep * 1e3:g} ms "
+        f"({base.n_steps} steps), MJX iterations={base.iterations} ls_iterations={base.ls_iterations}"
+    )
     print("| variants | engine | variant-steps/s | MJX / native | compile s | run s | peak RSS growth MiB |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for n in args.sizes:
@@ -99,14 +101,18 @@ def throughput_table(args) -> None:
         steps = n * base.n_steps
         _, nat_s, nat_mem = timed(lambda d=designs: native.simulate(d, CONTROLLER, base, args.threads))
         nat_rate = steps / nat_s
-        print(f"| {n} | native (float64, {args.threads or os.cpu_count()} threads) | {nat_rate:.3g} | 1 | - "
-              f"| {nat_s:.2f} | {nat_mem.growth_mib:.0f} |")
+        print(
+            f"| {n} | native (float64, {args.threads or os.cpu_count()} threads) | {nat_rate:.3g} | 1 | - "
+            f"| {nat_s:.2f} | {nat_mem.growth_mib:.0f} |"
+        )
         for precision in args.precisions:
             options = replace(base, precision=precision)
             _, run_s, compile_s, mem = run_mjx(designs, options)
             rate = steps / run_s
-            print(f"| {n} | MJX {precision} | {rate:.3g} | {rate / nat_rate:.3g} | {compile_s:.1f} "
-                  f"| {run_s:.2f} | {mem.growth_mib:.0f} |")
+            print(
+                f"| {n} | MJX {precision} | {rate:.3g} | {rate / nat_rate:.3g} | {compile_s:.1f} "
+                f"| {run_s:.2f} | {mem.growth_mib:.0f} |"
+            )
 
 
 def _errors(result: SimResult, reference: SimResult) -> dict[str, float]:
@@ -132,27 +138,35 @@ def sweep_table(args) -> None:
     )
     reference, ref_s, _ = timed(lambda: native.simulate(designs, CONTROLLER, ref_options, args.threads))
     same, same_s, _ = timed(lambda: native.simulate(designs, CONTROLLER, base, args.threads))
-    print(f"\n## MJX options: {n} variants, {args.mode} mode, {args.duration} s at "
-          f"{args.timestep * 1e3:g} ms; errors are the largest relative error over the batch against native "
-          f"MuJoCo at its defaults (iterations={MUJOCO_DEFAULT_ITERATIONS}, "
-          f"ls_iterations={MUJOCO_DEFAULT_LS_ITERATIONS}, {steps / ref_s:.3g} variant-steps/s)")
+    print(
+        f"\n## MJX options: {n} variants, {args.mode} mode, {args.duration} s at "
+        f"{args.timestep * 1e3:g} ms; errors are the largest relative error over the batch against native "
+        f"MuJoCo at its defaults (iterations={MUJOCO_DEFAULT_ITERATIONS}, "
+        f"ls_iterations={MUJOCO_DEFAULT_LS_ITERATIONS}, {steps / ref_s:.3g} variant-steps/s)"
+    )
     print("(compile s is 0 where this run already compiled that shape and those options)")
-    print("| engine | precision | iterations | ls_iterations | variant-steps/s | compile s | apex first err "
-          "| apex last err | stance err | status mismatches |")
+    print(
+        "| engine | precision | iterations | ls_iterations | variant-steps/s | compile s | apex first err "
+        "| apex last err | stance err | status mismatches |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     e = _errors(same, reference)
-    print(f"| native | float64 | {base.iterations} | {base.ls_iterations} | {steps / same_s:.3g} | - "
-          f"| {e['apex_first_m']:.2g} | {e['apex_last_m']:.2g} | {e['stance_time_s']:.2g} "
-          f"| {e['status_mismatch']} |")
+    print(
+        f"| native | float64 | {base.iterations} | {base.ls_iterations} | {steps / same_s:.3g} | - "
+        f"| {e['apex_first_m']:.2g} | {e['apex_last_m']:.2g} | {e['stance_time_s']:.2g} "
+        f"| {e['status_mismatch']} |"
+    )
     for precision in args.precisions:
         for it in args.iterations:
             for ls in args.ls_iterations:
                 options = replace(base, precision=precision, iterations=it, ls_iterations=ls)
                 result, run_s, compile_s, _ = run_mjx(designs, options)
                 e = _errors(result, reference)
-                print(f"| MJX | {precision} | {it} | {ls} | {steps / run_s:.3g} | {compile_s:.1f} "
-                      f"| {e['apex_first_m']:.2g} | {e['apex_last_m']:.2g} | {e['stance_time_s']:.2g} "
-                      f"| {e['status_mismatch']} |")
+                print(
+                    f"| MJX | {precision} | {it} | {ls} | {steps / run_s:.3g} | {compile_s:.1f} "
+                    f"| {e['apex_first_m']:.2g} | {e['apex_last_m']:.2g} | {e['stance_time_s']:.2g} "
+                    f"| {e['status_mismatch']} |"
+                )
 
 
 def main() -> None:
@@ -176,4 +190,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    runtime.configure()  # float64 and one XLA host device per core, before any JAX use
     main()

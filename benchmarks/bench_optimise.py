@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-import mjx_model  # noqa: F401  (float64 and host devices before any other JAX use)
 from design import optimise as opt
 from design import problem as prob
-from sweep import config
+from mjx_model import runtime
+from sweep import assemble, config, runner
 
 CONFIG = """
 name: bench-two
@@ -66,7 +66,7 @@ def main() -> None:
     ap.add_argument("--max-grid", type=int, default=161, help="largest n of the n x n grids")
     args = ap.parse_args()
     cfg = config.parse(CONFIG.replace("{starts}", str(args.starts)).replace("{steps}", str(args.steps)))
-    problem = prob.from_config(cfg)
+    problem = assemble.optimise_problem(cfg)
     ev = opt.Evaluator(problem)
     opt.run_search(problem, cfg.optimise.model_copy(update={"steps": 1}), cfg.seed, ev)  # compile
     ev.columns(np.full((BATCH, 2), 0.5))  # compile the grid's batch shape
@@ -78,14 +78,18 @@ def main() -> None:
     best = opt.best_iterates(problem, history)
     met = best["margin_stance_time_s"] >= 0
     answer = float(best.loc[met, "total_mass_kg"].min())
-    print(f"optimiser: {args.starts} starts x {args.steps} steps: {n_opt} variants, {t_opt:.2f} s; "
-          f"lightest feasible total_mass_kg = {answer:.4f}")
+    print(
+        f"optimiser: {args.starts} starts x {args.steps} steps: {n_opt} variants, {t_opt:.2f} s; "
+        f"lightest feasible total_mass_kg = {answer:.4f}"
+    )
     n = 11
     while n <= args.max_grid:
         mass, count, t_grid = grid_best(ev, n)
         reached = mass <= answer * (1.0 + args.tolerance)
-        print(f"grid {n} x {n}: {count} variants, {t_grid:.2f} s; lightest feasible = {mass:.4f}"
-              f"{'  (reaches the optimiser answer within tolerance)' if reached else ''}")
+        print(
+            f"grid {n} x {n}: {count} variants, {t_grid:.2f} s; lightest feasible = {mass:.4f}"
+            f"{'  (reaches the optimiser answer within tolerance)' if reached else ''}"
+        )
         if reached:
             print(f"ratio grid / optimiser: variants {count / n_opt:.2f}, time {t_grid / t_opt:.2f}")
             return
@@ -94,4 +98,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    runtime.configure()  # float64 and one XLA host device per core, before any JAX use
     main()

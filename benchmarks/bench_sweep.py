@@ -52,8 +52,10 @@ def main() -> None:
         ("start-up, config, manifest (the rest)", wall - engine - space - write),
     ):
         print(f"| {name} | {sec:.1f} | {sec / wall:.1%} |")
-    print(f"overhead beyond the engine: {(wall - engine) / wall:.1%} of wall; "
-          f"engine throughput {rows * steps / (engine - compile_only):.3g} variant-steps/s after compile")
+    print(
+        f"overhead beyond the engine: {(wall - engine) / wall:.1%} of wall; "
+        f"engine throughput {rows * steps / (engine - compile_only):.3g} variant-steps/s after compile"
+    )
     print(f"peak RSS of the run: {peak_mib:.0f} MiB")
 
 

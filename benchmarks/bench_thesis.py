@@ -14,9 +14,9 @@ import time
 import jax
 import jax.numpy as jnp
 
-from mjx_model import Controller, Design, hopstate, params
+from mjx_model import Controller, Design, hopstate, params, runtime
 from mjx_model import controller as ctl
-from mjx_model.engine import EngineOptions
+from mjx_model.contract import EngineOptions
 from mjx_model.engine import simulate as mjx_simulate
 from mjx_model.thesis import engine as th
 
@@ -114,4 +114,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    runtime.configure()  # float64 and one XLA host device per core, before any JAX use
     main()

@@ -13,8 +13,12 @@ import time
 
 
 def _one(batch: int, steps: int) -> dict:
+    from mjx_model import runtime
+
+    runtime.configure()
+    from mjx_model.contract import EngineOptions
     from mjx_model.controller import Controller
-    from mjx_model.engine import EngineOptions, simulate
+    from mjx_model.engine import simulate
     from mjx_model.params import Design
 
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024

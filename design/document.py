@@ -14,7 +14,6 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
@@ -80,10 +79,9 @@ class Document:
         self.blocks.append(Table(frame))
 
     def figure(self, name: str, fig: Figure, caption: str) -> None:
-        """A figure, rendered now and closed."""
+        """A figure, rendered to PNG now."""
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=FIGURE_DPI)
-        plt.close(fig)
         self.blocks.append(Image(name, buf.getvalue(), caption))
 
     @property
@@ -93,17 +91,22 @@ class Document:
 
     def html(self) -> str:
         """The whole page as one self-contained HTML string."""
-        toc = "".join(f'<li><a href="#{_anchor(t)}">{html.escape(t)}</a></li>'
-                      for kind, t in (b for b in self.blocks if isinstance(b, tuple)) if kind == "h2")
+        toc = "".join(
+            f'<li><a href="#{_anchor(t)}">{html.escape(t)}</a></li>'
+            for kind, t in (b for b in self.blocks if isinstance(b, tuple))
+            if kind == "h2"
+        )
         body = []
         for b in self.blocks:
             if isinstance(b, Table):
                 body.append(_html_table(b.frame))
             elif isinstance(b, Image):
                 data = base64.b64encode(b.png).decode()
-                body.append(f'<figure id="fig-{b.name}"><img alt="{html.escape(b.caption)}" '
-                            f'src="data:image/png;base64,{data}"><figcaption>{_inline(b.caption)}'
-                            f'</figcaption></figure>')
+                body.append(
+                    f'<figure id="fig-{b.name}"><img alt="{html.escape(b.caption)}" '
+                    f'src="data:image/png;base64,{data}"><figcaption>{_inline(b.caption)}'
+                    f"</figcaption></figure>"
+                )
             else:
                 kind, text = b
                 if kind == "h2":
@@ -113,11 +116,14 @@ class Document:
                 else:
                     cls = ' class="lead"' if kind == "lead" else ""
                     body.append(f"<p{cls}>{_inline(text)}</p>")
-        return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-                f'<meta name="viewport" content="width=device-width, initial-scale=1">'
-                f"<title>{html.escape(self.title)}</title><style>{CSS}</style></head><body>"
-                f"<h1>{html.escape(self.title)}</h1><nav><ul>{toc}</ul></nav>"
-                + "\n".join(body) + "</body></html>\n")
+        return (
+            f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+            f'<meta name="viewport" content="width=device-width, initial-scale=1">'
+            f"<title>{html.escape(self.title)}</title><style>{CSS}</style></head><body>"
+            f"<h1>{html.escape(self.title)}</h1><nav><ul>{toc}</ul></nav>"
+            + "\n".join(body)
+            + "</body></html>\n"
+        )
 
     def markdown(self, figure_dir: str = "figures") -> str:
         """The page as Markdown, linking figures as `figure_dir/<name>.png`."""
@@ -171,13 +177,21 @@ def _inline(text: str) -> str:
 
 
 def _html_table(frame: pd.DataFrame) -> str:
-    text_cols = {c for c in frame.columns
-                 if not pd.api.types.is_numeric_dtype(frame[c]) or pd.api.types.is_bool_dtype(frame[c])}
-    head = "".join(f'<th class="{"text" if c in text_cols else "num"}">{html.escape(str(c))}</th>'
-                   for c in frame.columns)
+    text_cols = {
+        c
+        for c in frame.columns
+        if not pd.api.types.is_numeric_dtype(frame[c]) or pd.api.types.is_bool_dtype(frame[c])
+    }
+    head = "".join(
+        f'<th class="{"text" if c in text_cols else "num"}">{html.escape(str(c))}</th>' for c in frame.columns
+    )
     rows = "".join(
-        "<tr>" + "".join(f'<td class="{"text" if c in text_cols else "num"}">{_inline(fmt(v))}</td>'
-                         for c, v in zip(frame.columns, r, strict=True)) + "</tr>"
+        "<tr>"
+        + "".join(
+            f'<td class="{"text" if c in text_cols else "num"}">{_inline(fmt(v))}</td>'
+            for c, v in zip(frame.columns, r, strict=True)
+        )
+        + "</tr>"
         for r in frame.itertuples(index=False)
     )
     return f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table></div>'
@@ -187,7 +201,9 @@ def _md_table(frame: pd.DataFrame) -> str:
     def cell(v) -> str:
         return fmt(v).replace("|", "\\|")
 
-    lines = ["| " + " | ".join(str(c) for c in frame.columns) + " |",
-             "| " + " | ".join("---" for _ in frame.columns) + " |"]
+    lines = [
+        "| " + " | ".join(str(c) for c in frame.columns) + " |",
+        "| " + " | ".join("---" for _ in frame.columns) + " |",
+    ]
     lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in frame.itertuples(index=False)]
     return "\n".join(lines)

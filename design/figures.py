@@ -1,26 +1,32 @@
-"""The report's figures (matplotlib, Agg): each function takes tables and returns a Figure."""
+"""The report's figures: each function takes tables and returns a matplotlib Figure (built without pyplot)."""
 
 from __future__ import annotations
 
 import itertools
 import math
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
-from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
+import numpy as np
+import pandas as pd
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 UNITS: tuple[tuple[str, str], ...] = (
-    ("_n_s_per_m", "N s/m"), ("_n_per_m", "N/m"), ("_m_per_s", "m/s"), ("_rev_per_s", "rev/s"),
-    ("_kg_m2", "kg m²"), ("_m_per_m", "m/m"), ("_n_m", "N m"), ("_kg", "kg"), ("_deg", "deg"),
-    ("_j", "J"), ("_n", "N"), ("_s", "s"), ("_m", "m"), ("_w", "W"),
+    ("_n_s_per_m", "N s/m"),
+    ("_n_per_m", "N/m"),
+    ("_m_per_s", "m/s"),
+    ("_rev_per_s", "rev/s"),
+    ("_kg_m2", "kg m²"),
+    ("_m_per_m", "m/m"),
+    ("_n_m", "N m"),
+    ("_kg", "kg"),
+    ("_deg", "deg"),
+    ("_j", "J"),
+    ("_n", "N"),
+    ("_s", "s"),
+    ("_m", "m"),
+    ("_w", "W"),
 )
 """Column-name suffixes and the units they name (longest first, so `_n_per_m` wins over `_m`)."""
 FEASIBLE_COLOUR = "#2ca02c"
@@ -30,6 +36,12 @@ MAX_PAIRS = 9
 """At most this many parameter pairs get a feasible-region map (the most sensitive parameters first)."""
 MAX_BINS = 12
 """A sampled (not gridded) parameter is binned into this many intervals on a map."""
+
+
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize, layout: str | None = "constrained", **kw):
+    """A Figure and its axes, built without pyplot: no global backend or figure registry is touched."""
+    fig = Figure(figsize=figsize, layout=layout)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 def label(column: str) -> str:
@@ -79,8 +91,9 @@ def _log_scale(ax, which: str) -> None:
     axis.set_minor_formatter(NullFormatter())
 
 
-def feasible_region(rows: pd.DataFrame, labels: pd.Series, params: list[str],
-                    names: dict[str, str] | None = None) -> Figure:
+def feasible_region(
+    rows: pd.DataFrame, labels: pd.Series, params: list[str], names: dict[str, str] | None = None
+) -> Figure:
     """Maps over pairs of varied parameters: green where some design in the cell is feasible, else
     the colour of the constraint that rules the cell out (the most common binding label there).
 
@@ -96,8 +109,11 @@ def feasible_region(rows: pd.DataFrame, labels: pd.Series, params: list[str],
     Returns:
       The Figure.
     """
-    categories = ["feasible", *sorted(set(labels) - {"feasible", *STATUS_COLOURS}),
-                  *[s for s in STATUS_COLOURS if s in set(labels)]]
+    categories = [
+        "feasible",
+        *sorted(set(labels) - {"feasible", *STATUS_COLOURS}),
+        *[s for s in STATUS_COLOURS if s in set(labels)],
+    ]
     colours = category_colours(categories)
     code = {c: i for i, c in enumerate(categories)}
     cmap = ListedColormap([colours[c] for c in categories])
@@ -105,8 +121,13 @@ def feasible_region(rows: pd.DataFrame, labels: pd.Series, params: list[str],
     ncols = min(3, len(pairs))
     nrows = math.ceil(len(pairs) / ncols)
     height = 3.9 * nrows + 0.9 if len(params) > 1 else 2.8  # one parameter: a strip
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols if len(params) > 1 else 7.0, height),
-                             squeeze=False, layout="constrained")
+    fig, axes = subplots(
+        nrows,
+        ncols,
+        figsize=(4.6 * ncols if len(params) > 1 else 7.0, height),
+        squeeze=False,
+        layout="constrained",
+    )
     feasible = (labels == "feasible").to_numpy()
     shown: set[int] = set()
     for ax, (px, py) in zip(axes.flat, pairs, strict=False):
@@ -123,15 +144,30 @@ def feasible_region(rows: pd.DataFrame, labels: pd.Series, params: list[str],
             winner = "feasible" if cell["ok"].any() else cell["label"].value_counts().index[0]
             grid[cy, cx] = code[winner]
             shown.add(code[winner])
-        ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap=cmap, vmin=-0.5,
-                      vmax=len(categories) - 0.5, edgecolors="white", linewidth=0.5)
+        ax.pcolormesh(
+            ex,
+            ey,
+            np.ma.masked_invalid(grid),
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(categories) - 0.5,
+            edgecolors="white",
+            linewidth=0.5,
+        )
         crowded = grid.shape[0] > 12 or grid.shape[1] > 12
         if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
             for cy, cx in zip(*np.nonzero(share > 0), strict=True):  # colour alone says 0%
                 xc = math.sqrt(ex[cx] * ex[cx + 1]) if logx else (ex[cx] + ex[cx + 1]) / 2
                 yc = math.sqrt(ey[cy] * ey[cy + 1]) if logy else (ey[cy] + ey[cy + 1]) / 2
-                ax.text(xc, yc, f"{share[cy, cx]:.0%}", ha="center", va="center", fontsize=7,
-                        color="white" if grid[cy, cx] != code["feasible"] else "black")
+                ax.text(
+                    xc,
+                    yc,
+                    f"{share[cy, cx]:.0%}",
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if grid[cy, cx] != code["feasible"] else "black",
+                )
         if logx:
             _log_scale(ax, "x")
         ax.set_xlabel(label(px))
@@ -141,19 +177,23 @@ def feasible_region(rows: pd.DataFrame, labels: pd.Series, params: list[str],
             if logy:
                 _log_scale(ax, "y")
             ax.set_ylabel(label(py))
-    for ax in list(axes.flat)[len(pairs):]:
+    for ax in list(axes.flat)[len(pairs) :]:
         ax.set_visible(False)
     present = [c for c in categories if code[c] in shown]
     names = names or {}
-    fig.legend(handles=[Patch(color=colours[c], label=names.get(c, c)) for c in present],
-               loc="outside lower center", ncols=min(len(present), ncols),  # a narrow figure: stacked
-               title="feasible, or the constraint that rules the cell out")
+    fig.legend(
+        handles=[Patch(color=colours[c], label=names.get(c, c)) for c in present],
+        loc="outside lower center",
+        ncols=min(len(present), ncols),  # a narrow figure: stacked
+        title="feasible, or the constraint that rules the cell out",
+    )
     fig.suptitle("Feasible region over pairs of design parameters")
     return fig
 
 
-def pareto(rows: pd.DataFrame, objectives: list[tuple[str, str]], front: np.ndarray,
-           top: pd.DataFrame) -> Figure:
+def pareto(
+    rows: pd.DataFrame, objectives: list[tuple[str, str]], front: np.ndarray, top: pd.DataFrame
+) -> Figure:
     """The first two objectives of every 'ok' design, the feasible ones coloured, the front joined.
 
     With one objective: its distribution over feasible and infeasible designs, the best marked.
@@ -170,11 +210,16 @@ def pareto(rows: pd.DataFrame, objectives: list[tuple[str, str]], front: np.ndar
     ok = rows["status"] == "ok"
     feas = rows["feasible"].to_numpy(dtype=bool)
     if len(objectives) == 1:
-        (col, sense), = objectives
-        fig, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
+        ((col, sense),) = objectives
+        fig, ax = subplots(figsize=(7, 4.2), layout="constrained")
         values = [rows.loc[ok & ~rows["feasible"], col].dropna(), rows.loc[rows["feasible"], col].dropna()]
-        ax.hist(values, bins=30, stacked=True, color=["#bbbbbb", FEASIBLE_COLOUR],
-                label=["infeasible", "feasible"])
+        ax.hist(
+            values,
+            bins=30,
+            stacked=True,
+            color=["#bbbbbb", FEASIBLE_COLOUR],
+            label=["infeasible", "feasible"],
+        )
         if len(top):
             ax.axvline(top[col].iloc[0], color="#d62728", lw=2, label=f"best ({sense})")
         ax.set_xlabel(label(col))
@@ -183,26 +228,55 @@ def pareto(rows: pd.DataFrame, objectives: list[tuple[str, str]], front: np.ndar
         ax.set_title(f"Objective: {sense} {label(col)}")
         return fig
     (cx, sx), (cy, sy) = objectives[:2]
-    fig, ax = plt.subplots(figsize=(7.5, 5), layout="constrained")
-    ax.scatter(rows.loc[ok & ~rows["feasible"], cx], rows.loc[ok & ~rows["feasible"], cy], s=10,
-               color="#bbbbbb", label="infeasible", zorder=1)
+    fig, ax = subplots(figsize=(7.5, 5), layout="constrained")
+    ax.scatter(
+        rows.loc[ok & ~rows["feasible"], cx],
+        rows.loc[ok & ~rows["feasible"], cy],
+        s=10,
+        color="#bbbbbb",
+        label="infeasible",
+        zorder=1,
+    )
     if len(objectives) > 2:
         cz = objectives[2][0]
-        sc = ax.scatter(rows.loc[feas, cx], rows.loc[feas, cy], s=16, c=rows.loc[feas, cz], cmap="viridis",
-                        label="feasible", zorder=2)
+        sc = ax.scatter(
+            rows.loc[feas, cx],
+            rows.loc[feas, cy],
+            s=16,
+            c=rows.loc[feas, cz],
+            cmap="viridis",
+            label="feasible",
+            zorder=2,
+        )
         fig.colorbar(sc, ax=ax, label=label(cz))
     else:
-        ax.scatter(rows.loc[feas, cx], rows.loc[feas, cy], s=16, color=FEASIBLE_COLOUR, label="feasible",
-                   zorder=2)
+        ax.scatter(
+            rows.loc[feas, cx], rows.loc[feas, cy], s=16, color=FEASIBLE_COLOUR, label="feasible", zorder=2
+        )
     f = rows[front].sort_values(cx)
     if len(objectives) == 2:
         ax.plot(f[cx], f[cy], "-o", color="#d62728", ms=5, lw=1.5, label="Pareto front", zorder=3)
     else:  # the front over every objective is not a line in these two
-        ax.scatter(f[cx], f[cy], s=46, facecolors="none", edgecolors="#d62728", linewidths=1.5, zorder=3,
-                   label=f"Pareto front (all {len(objectives)} objectives)")
+        ax.scatter(
+            f[cx],
+            f[cy],
+            s=46,
+            facecolors="none",
+            edgecolors="#d62728",
+            linewidths=1.5,
+            zorder=3,
+            label=f"Pareto front (all {len(objectives)} objectives)",
+        )
     for rank, (_, r) in enumerate(top.iterrows(), start=1):
-        ax.annotate(f"#{rank}", (r[cx], r[cy]), textcoords="offset points", xytext=(6, 6), fontsize=9,
-                    color="#d62728", weight="bold")
+        ax.annotate(
+            f"#{rank}",
+            (r[cx], r[cy]),
+            textcoords="offset points",
+            xytext=(6, 6),
+            fontsize=9,
+            color="#d62728",
+            weight="bold",
+        )
     ax.set_xlabel(f"{label(cx)}: {sx}")
     ax.set_ylabel(f"{label(cy)}: {sy}")
     ax.legend(loc="best")
@@ -224,20 +298,31 @@ def sensitivity(table: pd.DataFrame) -> Figure:
     targets = list(dict.fromkeys(table["target"]))
     rho = table.pivot(index="parameter", columns="target", values="spearman_rho").loc[params, targets]
     beta = table.pivot(index="parameter", columns="target", values="src_beta").loc[params, targets]
-    fig, ax = plt.subplots(figsize=(1.7 * len(targets) + 3.2, 0.55 * len(params) + 1.8), layout="constrained")
+    fig, ax = subplots(figsize=(1.7 * len(targets) + 3.2, 0.55 * len(params) + 1.8), layout="constrained")
     im = ax.imshow(rho.to_numpy(dtype=float), cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
     for i, j in itertools.product(range(len(params)), range(len(targets))):
         r, b = rho.iat[i, j], beta.iat[i, j]
         text = "-" if not np.isfinite(r) else f"{r:+.2f}" + ("" if not np.isfinite(b) else f"\n({b:+.2f})")
-        ax.text(j, i, text, ha="center", va="center", fontsize=8,
-                color="white" if np.isfinite(r) and abs(r) > 0.6 else "black")
+        ax.text(
+            j,
+            i,
+            text,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="white" if np.isfinite(r) and abs(r) > 0.6 else "black",
+        )
     n = table.groupby("target")["n"].first()
-    ax.set_xticks(range(len(targets)), [f"{label(t)}\n{n[t]} designs" for t in targets], rotation=20,
-                  ha="right")
+    ax.set_xticks(
+        range(len(targets)), [f"{label(t)}\n{n[t]} designs" for t in targets], rotation=20, ha="right"
+    )
     ax.set_yticks(range(len(params)), [label(p) for p in params])
     fig.colorbar(im, ax=ax, label="Spearman rank correlation")
-    ax.set_title("How each metric moves with each parameter\n(rank correlation; standardised regression "
-                 "coefficient in brackets)", fontsize=10)
+    ax.set_title(
+        "How each metric moves with each parameter\n(rank correlation; standardised regression "
+        "coefficient in brackets)",
+        fontsize=10,
+    )
     return fig
 
 
@@ -252,15 +337,30 @@ def trajectories(series: pd.DataFrame, titles: list[str]) -> Figure:
       The Figure, one panel per design, contact shaded.
     """
     designs = list(dict.fromkeys(series["design"]))
-    fig, axes = plt.subplots(len(designs), 1, figsize=(9, 2.6 * len(designs) + 0.6), sharex=True,
-                             squeeze=False, layout="constrained")
+    fig, axes = subplots(
+        len(designs),
+        1,
+        figsize=(9, 2.6 * len(designs) + 0.6),
+        sharex=True,
+        squeeze=False,
+        layout="constrained",
+    )
     for ax, i, title in zip(axes[:, 0], designs, titles, strict=True):
         s = series[series["design"] == i]
         t = s["time_s"].to_numpy()
         ax.plot(t, s["base_height_m"], color="#1f77b4", lw=1.4, label="base height")
         ax.plot(t, s["foot_clearance_m"], color="#ff7f0e", lw=1.4, label="foot clearance")
-        ax.fill_between(t, 0, 1, where=s["foot_on_ground"].to_numpy(), transform=ax.get_xaxis_transform(),
-                        color="#2ca02c", alpha=0.12, lw=0, label="foot on the ground")
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=s["foot_on_ground"].to_numpy(),
+            transform=ax.get_xaxis_transform(),
+            color="#2ca02c",
+            alpha=0.12,
+            lw=0,
+            label="foot on the ground",
+        )
         ax.axhline(0.0, color="black", lw=0.6)
         ax.set_ylabel("height (m)")
         ax.set_title(title, fontsize=10, loc="left")
@@ -283,11 +383,19 @@ def actuation(series: pd.DataFrame, rated_force_n: float, title: str) -> Figure:
       The Figure.
     """
     t = series["time_s"].to_numpy()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True, layout="constrained")
+    fig, (a1, a2) = subplots(2, 1, figsize=(9, 5.2), sharex=True, layout="constrained")
     for ax in (a1, a2):
-        ax.fill_between(t, 0, 1, where=series["foot_on_ground"].to_numpy(),
-                        transform=ax.get_xaxis_transform(), color="#2ca02c", alpha=0.12, lw=0,
-                        label="foot on the ground")
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=series["foot_on_ground"].to_numpy(),
+            transform=ax.get_xaxis_transform(),
+            color="#2ca02c",
+            alpha=0.12,
+            lw=0,
+            label="foot on the ground",
+        )
         ax.grid(alpha=0.3)
     a1.plot(t, 1e3 * series["spring_compression_m"], color="#1f77b4", label="spring compression")
     a1.plot(t, 1e3 * series["actuator_command_m"], color="#d62728", ls="--", label="actuator command")
@@ -317,12 +425,15 @@ def energy_budget(hops: pd.DataFrame, estimate_j: float | None, title: str) -> F
     """
     h = hops[np.isfinite(hops["delta_energy_j"])]
     x = h["hop"].to_numpy() + 1
-    fig, ax = plt.subplots(figsize=(9, 5.0), layout="constrained")
+    fig, ax = subplots(figsize=(9, 5.0), layout="constrained")
     w = 0.38
     ax.bar(x - w / 2, h["work_j"], w, color="#1f77b4", label="actuator work in")
     bottom = np.zeros(len(h))
-    losses = (("damping_j", "#ff7f0e", "damping"), ("contact_j", "#d62728", "contact (impact)"),
-              ("stop_j", "#9467bd", "mechanical stop"))
+    losses = (
+        ("damping_j", "#ff7f0e", "damping"),
+        ("contact_j", "#d62728", "contact (impact)"),
+        ("stop_j", "#9467bd", "mechanical stop"),
+    )
     for col, colour, name in losses:
         ax.bar(x + w / 2, -h[col], w, bottom=bottom, color=colour, label=f"{name} loss")
         bottom -= h[col].to_numpy()
@@ -353,14 +464,25 @@ def pitch_problem(rows: pd.DataFrame, highlight: pd.Series | None) -> Figure:
       The Figure.
     """
     ok = rows[(rows["status"] == "ok") & np.isfinite(rows["actuator_work_per_stance_j"])]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6), layout="constrained",
-                                 gridspec_kw={"width_ratios": [1.6, 1]})
+    fig, (a1, a2) = subplots(
+        1, 2, figsize=(11, 4.6), layout="constrained", gridspec_kw={"width_ratios": [1.6, 1]}
+    )
     feas = ok["feasible"].to_numpy(dtype=bool)
     est = ok["thesis_energy_estimate_j"]
-    a1.scatter(est[~feas], ok.loc[~feas, "actuator_work_per_stance_j"], s=12, color="#bbbbbb",
-               label="work per stance, infeasible")
-    a1.scatter(est[feas], ok.loc[feas, "actuator_work_per_stance_j"], s=14, color=FEASIBLE_COLOUR,
-               label="work per stance, feasible")
+    a1.scatter(
+        est[~feas],
+        ok.loc[~feas, "actuator_work_per_stance_j"],
+        s=12,
+        color="#bbbbbb",
+        label="work per stance, infeasible",
+    )
+    a1.scatter(
+        est[feas],
+        ok.loc[feas, "actuator_work_per_stance_j"],
+        s=14,
+        color=FEASIBLE_COLOUR,
+        label="work per stance, feasible",
+    )
     a1.scatter(est, ok["energy_loss_per_hop_j"], s=10, marker="x", color="#d62728", label="loss per hop")
     lo, hi = float(np.nanmin(est)), float(np.nanmax(est))
     span = np.linspace(min(lo, 0.0), hi * 1.05 if hi > 0 else 1.0, 2)
@@ -372,8 +494,11 @@ def pitch_problem(rows: pd.DataFrame, highlight: pd.Series | None) -> Figure:
     a1.set_title("Estimate vs simulation, every design", fontsize=10)
     if highlight is not None:
         names = ["½ k x²\n(thesis 6.2)", "actuator work\nper stance", "energy lost\nper hop"]
-        values = [highlight["thesis_energy_estimate_j"], highlight["actuator_work_per_stance_j"],
-                  highlight["energy_loss_per_hop_j"]]
+        values = [
+            highlight["thesis_energy_estimate_j"],
+            highlight["actuator_work_per_stance_j"],
+            highlight["energy_loss_per_hop_j"],
+        ]
         bars = a2.bar(names, values, color=["#7f7f7f", "#1f77b4", "#d62728"])
         a2.bar_label(bars, fmt="%.3g J", fontsize=8)
         a2.set_ylabel("energy (J)")
@@ -385,8 +510,12 @@ def pitch_problem(rows: pd.DataFrame, highlight: pd.Series | None) -> Figure:
     return fig
 
 
-def transfer_7_8(w_rad_per_s: np.ndarray, mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0,
-                 stiffness_n_per_m: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
+def transfer_7_8(
+    w_rad_per_s: np.ndarray,
+    mass_kg: float = 50.0,
+    damping_n_s_per_m: float = 500.0,
+    stiffness_n_per_m: float = 1000.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """The thesis's (7.8), H(s) = 1 / (M s² + c s + k), at s = j w, and its poles (rad/s).
 
     Args:
@@ -402,8 +531,9 @@ def transfer_7_8(w_rad_per_s: np.ndarray, mass_kg: float = 50.0, damping_n_s_per
     return h, poles[np.argsort(np.abs(poles))]
 
 
-def bode(mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0,
-         stiffness_n_per_m: float = 1000.0) -> Figure:
+def bode(
+    mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0, stiffness_n_per_m: float = 1000.0
+) -> Figure:
     """Bode plot of the thesis's transfer function (7.8), H(s) = 1 / (M s² + c s + k) (figure 7.7).
 
     Args:
@@ -415,7 +545,7 @@ def bode(mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0,
     w = np.logspace(-2, 3, 600)
     h, roots = transfer_7_8(w, mass_kg, damping_n_s_per_m, stiffness_n_per_m)
     poles = np.abs(roots)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.6), sharex=True, layout="constrained")
+    fig, (a1, a2) = subplots(2, 1, figsize=(8, 5.6), sharex=True, layout="constrained")
     a1.semilogx(w, 20 * np.log10(np.abs(h)), color="#1f77b4")
     a1.set_ylabel("magnitude (dB)")
     a2.semilogx(w, np.degrees(np.unwrap(np.angle(h))), color="#1f77b4")
@@ -426,9 +556,18 @@ def bode(mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0,
         for p in poles:
             ax.axvline(p, color="#d62728", ls=":", lw=1)
         ax.grid(alpha=0.3, which="both")
-    a1.annotate(f"poles at -{poles[0]:.2f} and -{poles[1]:.2f} rad/s", xy=(poles[1], 0.92),
-                xycoords=("data", "axes fraction"), xytext=(6, 0), textcoords="offset points",
-                color="#d62728", va="top", fontsize=9)
-    fig.suptitle(f"Thesis transfer function (7.8): H(s) = 1 / ({mass_kg:g} s² + {damping_n_s_per_m:g} s + "
-                 f"{stiffness_n_per_m:g})")
+    a1.annotate(
+        f"poles at -{poles[0]:.2f} and -{poles[1]:.2f} rad/s",
+        xy=(poles[1], 0.92),
+        xycoords=("data", "axes fraction"),
+        xytext=(6, 0),
+        textcoords="offset points",
+        color="#d62728",
+        va="top",
+        fontsize=9,
+    )
+    fig.suptitle(
+        f"Thesis transfer function (7.8): H(s) = 1 / ({mass_kg:g} s² + {damping_n_s_per_m:g} s + "
+        f"{stiffness_n_per_m:g})"
+    )
     return fig

@@ -18,46 +18,51 @@ constraint it sees a zero slope and cannot steer a start into the feasible set.
 
 Adam runs in the unit box of the bounds (log-mapped, see design/problem.py) and each step is projected
 back into the box, so a bound optimum is reached exactly. Starts are independent (Adam is elementwise),
-so the (starts, parameters) array is optimised at once and each step is one jitted, vmapped call of
-starts x (2 pairs + 1) designs on the thesis model. L-BFGS is not offered: its line search assumes the
-exact, repeatable gradient that a smoothed estimate is not.
+so the (starts, parameters) array is optimised at once and each step is one batch of starts x (2 pairs
++ 1) designs on the thesis model. L-BFGS is not offered: its line search assumes the exact, repeatable
+gradient that a smoothed estimate is not.
 
-Every candidate (each start's best iterate, the reference design, and the best one with every catalogue
-actuator) is re-simulated by the config's engine and re-checked by design/constraints.py before it is
-reported; the history and the re-checked designs go to `<output>/_optimise/` (outside the sweep rows
-that `pandas.read_parquet(<output>)` reads).
+The search is an `AdamSearcher` (design.searchers' init / ask / tell): the runner simulates every batch
+it asks for as one chunk of the run folder `<output>/_optimise/`, so an optimise killed at any point
+resumes to the same answer. Its last ask is the re-check: every candidate (each start's best iterate,
+the reference design, and the best one with every catalogue actuator) is re-simulated by the config's
+engine and re-checked by results.constraints before it is reported. History and re-checked designs go
+to `<output>/_optimise/` (outside the sweep rows that `pandas.read_parquet(<output>)` reads).
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 import pandas as pd
-import pyarrow as pa
 
-from design import constraints as cons
 from design import problem as prob
+from design.searchers import Ask
+from design.settings import OptimiseSpec
 from mjx_model import catalogue
-from mjx_model.engines import Engine, get_engine
 from mjx_model.params import Design
-from results import dataset
-from sweep import rows
-from sweep.config import OptimiseSpec, SweepConfig
-from sweep.space import Chunk
+from mjx_model.runtime import float64
+from results import constraints as cons
 
 FOLDER = "_optimise"
-"""Subfolder of the output for the optimiser's files (a leading '_': pyarrow's discovery skips it)."""
+"""Subfolder of the output for the optimiser's run folder and files (pyarrow's discovery skips it)."""
 START_MARGIN = 0.05
 """Starts are drawn in [0.05, 0.95] of the unit box: a start on a bound has no room on one side."""
 REFERENCE_COLUMNS = (
-    "stance_time_s", "stroke_used_m", "actuator_work_per_stance_j", "energy_loss_per_hop_j",
-    "energy_margin_j", "thesis_energy_estimate_j", "apex_first_m", "apex_last_m", "n_hops",
+    "stance_time_s",
+    "stroke_used_m",
+    "actuator_work_per_stance_j",
+    "energy_loss_per_hop_j",
+    "energy_margin_j",
+    "thesis_energy_estimate_j",
+    "apex_first_m",
+    "apex_last_m",
+    "n_hops",
 )
 """What the report shows of the reference design: its energy balance against the thesis's estimate."""
 MAX_SIGMA = 0.25
@@ -74,30 +79,38 @@ class Outcome:
     n_search_variants: int
     n_check_variants: int
     timings_s: dict[str, float] = field(default_factory=dict)
-    output: Path | None = None
+    output: Any = None
 
 
 class Evaluator:
-    """The penalised objective on the thesis model, jitted once per problem; counts simulated variants."""
+    """The penalised objective on the thesis model as one jitted function of unit-box coordinates.
+
+    The searcher evaluates designs through the runner (result rows); this direct path serves the
+    forward-mode gradient (`gradient: jvp`), whose tangents cannot be rows, and the gradient tests.
+    """
 
     def __init__(self, problem: prob.Problem):
         self.problem = problem
         self._cols = jax.jit(lambda t: prob.columns(problem, t))
-        self._parts = jax.jit(lambda t, scales: prob.penalised(problem, prob.columns(problem, t), scales))
+        self._parts = jax.jit(lambda t, scales: _traced_parts(problem, t, scales))
         self.n_variants = 0
 
+    @float64
     def columns(self, t: np.ndarray) -> dict[str, np.ndarray]:
         """Every column at coordinates t (m, P), as numpy."""
         self.n_variants += len(t)
         return {k: np.asarray(v) for k, v in self._cols(jnp.asarray(t)).items()}
 
+    @float64
     def parts(self, t, scales: dict) -> dict:
         """J, objective, penalty and margins at coordinates t (m, P) (jax arrays)."""
         self.n_variants += int(t.shape[0])
         return self._parts(jnp.asarray(t), scales)
 
-    def jvp_gradient(self, t: jax.Array, scales: dict) -> tuple[jax.Array, dict]:
+    @float64
+    def jvp_gradient(self, t, scales: dict) -> tuple[jax.Array, dict]:
         """dJ/dt by forward mode, one jvp per parameter (each start's J depends on its own t only)."""
+        t = jnp.asarray(t)
         n, p = t.shape
         grads, parts = [], None
         for i in range(p):
@@ -108,6 +121,11 @@ class Evaluator:
         return jnp.stack(grads, axis=-1), parts
 
 
+def _traced_parts(problem: prob.Problem, t, scales: dict) -> dict:
+    cols = prob.columns(problem, t)
+    return prob.penalised(problem, cols, cols["status"] == 0, scales)
+
+
 def smoothing_scales(problem: prob.Problem, smoothing: float) -> np.ndarray:
     """Per-parameter sigma in the unit box: `smoothing` of the value in log space (a share of the range
     for linearly mapped parameters), capped at MAX_SIGMA."""
@@ -115,35 +133,49 @@ def smoothing_scales(problem: prob.Problem, smoothing: float) -> np.ndarray:
     return np.minimum(np.asarray(out), MAX_SIGMA)
 
 
-def smoothed_gradient(
-    ev: Evaluator, t: jax.Array, eps: np.ndarray, sigma: np.ndarray, scales: dict
-) -> tuple[jax.Array, dict]:
-    """Slope of the Gaussian-smoothed J at each start from antithetic pairs (see the module docstring).
+def perturbations(t: np.ndarray, eps: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The antithetic points t +- sigma eps of every start (S, K, P), clipped into the unit box."""
+    step = eps * sigma
+    return np.clip(t[:, None, :] + step, 0.0, 1.0), np.clip(t[:, None, :] - step, 0.0, 1.0)
+
+
+def smoothed_slope(
+    plus: np.ndarray, minus: np.ndarray, j_plus: np.ndarray, j_minus: np.ndarray
+) -> np.ndarray:
+    """Slope of the Gaussian-smoothed J at each start from its antithetic pairs (module docstring).
 
     Args:
-      ev: the evaluator.
-      t: (S, P) coordinates of the starts.
-      eps: (K, P) standard normal directions, common to every start.
-      sigma: (P,) smoothing scales in the unit box.
-      scales: normalisation scales (prob.calibrate).
+      plus, minus: (S, K, P) the perturbed points actually taken (clipped at the bounds).
+      j_plus, j_minus: (S, K) J at them.
+
+    Returns:
+      (S, P): the least-squares slope of J(t + d) - J(t - d) on 2 d; a small ridge keeps a start pinned
+      on a bound solvable.
+    """
+    p = plus.shape[-1]
+    dj = j_plus - j_minus
+    dx = plus - minus
+    a = np.einsum("skp,skq->spq", dx, dx) + 1e-12 * np.eye(p)
+    b = np.einsum("skp,sk->sp", dx, np.where(np.isfinite(dj), dj, 0.0))
+    return np.linalg.solve(a, b[..., None])[..., 0]
+
+
+def smoothed_gradient(
+    ev: Evaluator, t: jax.Array, eps: np.ndarray, sigma: np.ndarray, scales: dict
+) -> tuple[np.ndarray, dict]:
+    """The smoothed slope at each start, evaluated directly on the thesis model (tests, benchmarks).
 
     Returns:
       ((S, P) gradient estimate, the centre points' parts).
     """
+    t = np.asarray(t)
     s, p = t.shape
     k = eps.shape[0]
-    step = jnp.asarray(eps * sigma)
-    plus = jnp.clip(t[:, None, :] + step, 0.0, 1.0)
-    minus = jnp.clip(t[:, None, :] - step, 0.0, 1.0)
-    pts = jnp.concatenate([t, plus.reshape(s * k, p), minus.reshape(s * k, p)])
+    plus, minus = perturbations(t, eps, sigma)
+    pts = np.concatenate([t, plus.reshape(s * k, p), minus.reshape(s * k, p)])
     parts = ev.parts(pts, scales)
-    j = parts["J"]
-    dj = (j[s : s + s * k] - j[s + s * k :]).reshape(s, k)
-    dx = plus - minus  # the perturbation actually taken (clipped at the bounds)
-    # Least squares per start: dj ~ dx . g; a small ridge keeps a start pinned on a bound solvable.
-    a = jnp.einsum("skp,skq->spq", dx, dx) + 1e-12 * jnp.eye(p)
-    b = jnp.einsum("skp,sk->sp", dx, jnp.where(jnp.isfinite(dj), dj, 0.0))
-    g = jnp.linalg.solve(a, b[..., None])[..., 0]
+    j = np.asarray(parts["J"])
+    g = smoothed_slope(plus, minus, j[s : s + s * k].reshape(s, k), j[s + s * k :].reshape(s, k))
     return g, jax.tree.map(lambda x: x[:s], parts)
 
 
@@ -159,61 +191,171 @@ def start_points(problem: prob.Problem, n: int, seed: int, reference: dict[str, 
     return t
 
 
-def run_search(
-    problem: prob.Problem, spec: OptimiseSpec, seed: int, ev: Evaluator | None = None
-) -> tuple[pd.DataFrame, np.ndarray, Evaluator]:
-    """The optimisation itself, on the search engine.
+def directions(seed: int, step: int, pairs: int, n_parameters: int) -> np.ndarray:
+    """Step `step`'s standard normal perturbation directions, common to every start; a pure function of
+    (seed, step), so a resumed search draws the same ones."""
+    return np.random.default_rng([seed, 1, step]).standard_normal((pairs, n_parameters))
 
-    Args:
-      problem: the problem.
-      spec: the config's `optimise:` settings.
-      seed: the run's seed (starts and perturbations).
-      ev: an evaluator to reuse (tests share one), or None.
 
-    Returns:
-      (history: one row per start and step, step 0 the starts and step `steps` the end points,
-      final coordinates (S, P), the evaluator).
-    """
-    ev = ev if ev is not None else Evaluator(problem)
-    t = jnp.asarray(start_points(problem, spec.starts, seed, spec.reference))
-    scales = prob.calibrate(problem, ev.columns(np.asarray(t)))
-    sigma = smoothing_scales(problem, spec.smoothing)
-    rng = np.random.default_rng(seed + 1)
-    schedule = optax.cosine_decay_schedule(spec.learning_rate, spec.steps, alpha=0.1)
-    opt = optax.adam(schedule)
-    state = opt.init(t)
-    records = []
-    for step in range(spec.steps + 1):
-        if step == spec.steps:
-            g, parts = None, ev.parts(t, scales)
-        elif spec.gradient == "jvp":
-            g, parts = ev.jvp_gradient(t, scales)
-        else:
-            g, parts = smoothed_gradient(ev, t, rng.standard_normal((spec.pairs, len(problem.axes))), sigma,
-                                         scales)
-        records.append(_record(problem, step, np.asarray(t), parts))
-        if g is None:
-            break
+# ---- the searcher ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AdamState:
+    """Where the search is: `phase` calibrate -> step (0..steps-1) -> final -> recheck -> done."""
+
+    phase: str
+    step: int
+    t: np.ndarray
+    opt_state: Any
+    scales: dict | None
+    records: tuple[pd.DataFrame, ...]
+    candidates: tuple | None = None
+    designs: pd.DataFrame | None = None
+
+
+@dataclass(frozen=True)
+class AdamSearcher:
+    """Projected Adam on the smoothed, penalised objective, every start at once (module docstring)."""
+
+    problem: prob.Problem
+    spec: OptimiseSpec
+    seed: int
+    search_engine: str = prob.SEARCH_ENGINE
+    evaluator: Evaluator | None = None
+    """Only for `gradient: jvp` (forward-mode tangents are not rows); built on first use."""
+
+    def _adam(self):
+        schedule = optax.cosine_decay_schedule(self.spec.learning_rate, self.spec.steps, alpha=0.1)
+        return optax.adam(schedule)
+
+    def init(self) -> AdamState:
+        t = start_points(self.problem, self.spec.starts, self.seed, self.spec.reference)
+        return AdamState("calibrate", 0, t, self._adam().init(jnp.asarray(t)), None, ())
+
+    def total_rows(self) -> int:
+        per_step = 1 if self.spec.gradient == "jvp" else 1 + 2 * self.spec.pairs
+        return (
+            self.spec.starts * (2 + self.spec.steps * per_step)
+            + self.spec.starts
+            + 1
+            + len(catalogue.CATALOGUE)
+        )
+
+    # ---- ask --------------------------------------------------------------------------------------
+    def ask(self, state: AdamState) -> Ask | None:
+        s = len(state.t)
+        if state.phase in ("calibrate", "final"):
+            return self._points(state.t, step=state.step, point=np.zeros(s, dtype=np.int64))
+        if state.phase == "step":
+            if self.spec.gradient == "jvp":
+                return self._points(state.t, step=state.step, point=np.zeros(s, dtype=np.int64))
+            k = self.spec.pairs
+            plus, minus = self._perturbed(state)
+            pts = np.concatenate([state.t, plus.reshape(s * k, -1), minus.reshape(s * k, -1)])
+            point = np.concatenate(
+                [np.zeros(s), np.tile(np.arange(1, k + 1), s), -np.tile(np.arange(1, k + 1), s)]
+            )
+            start = np.concatenate([np.arange(s), np.repeat(np.arange(s), k), np.repeat(np.arange(s), k)])
+            return self._points(pts, step=state.step, point=point.astype(np.int64), start=start)
+        if state.phase == "recheck":
+            designs, names, source = state.candidates
+            return Ask(
+                designs=designs,
+                actuator=np.asarray(names, dtype=object),
+                tags={"source": np.asarray(source)},
+                engine=None,
+            )
+        return None
+
+    def _perturbed(self, state: AdamState) -> tuple[np.ndarray, np.ndarray]:
+        eps = directions(self.seed, state.step, self.spec.pairs, len(self.problem.axes))
+        return perturbations(state.t, eps, smoothing_scales(self.problem, self.spec.smoothing))
+
+    def _points(self, t: np.ndarray, step: int, point: np.ndarray, start: np.ndarray | None = None) -> Ask:
+        start = np.arange(len(t)) if start is None else start
+        names = np.full(len(t), self.problem.actuator_name(), dtype=object)
+        return Ask(
+            designs=self.problem.designs(t),
+            actuator=names,
+            engine=self.search_engine,
+            tags={
+                "start": start,
+                "step": np.full(len(t), step),
+                "point": point,
+                **{f"t_{n}": t[:, i] for i, n in enumerate(self.problem.names)},
+            },
+        )
+
+    # ---- tell -------------------------------------------------------------------------------------
+    def tell(self, state: AdamState, ask: Ask, rows: pd.DataFrame | None) -> AdamState:
+        if state.phase == "calibrate":
+            scales = prob.calibrate(self.problem, _numeric(rows))
+            return replace(state, phase="step" if self.spec.steps else "final", scales=scales)
+        if state.phase == "recheck":
+            # Candidates are numbered from 0 (`variant`), their source beside: the rows a sweep writes.
+            designs = rows.drop(columns=["chunk", "source"]).assign(variant=np.arange(len(rows)))
+            designs.insert(1, "source", rows["source"].to_numpy())
+            return replace(state, phase="done", designs=designs)
+        parts = self._parts(rows, state.scales)
+        s = len(state.t)
+        centre = {k: v[:s] for k, v in parts.items()}
+        records = (*state.records, self._record(state.step, state.t, centre))
+        if state.phase == "final":
+            history = pd.concat(records, ignore_index=True)
+            best = best_iterates(self.problem, history)
+            return replace(state, phase="recheck", records=records, candidates=candidates(self.problem, best))
+        g = self._gradient(state, parts)
         # Each start follows the direction of its gradient only: the penalised objective's slope drops by
         # orders of magnitude once a start enters the feasible set, and Adam's moments, fed raw
         # gradients, would remember the large early ones for tens of steps and stall it there.
-        g = jnp.where(jnp.isfinite(g), g, 0.0)
-        g = g / (jnp.linalg.norm(g, axis=-1, keepdims=True) + 1e-30)
-        updates, state = opt.update(g, state, t)
-        t = jnp.clip(optax.apply_updates(t, updates), 0.0, 1.0)
-    return pd.concat(records, ignore_index=True), np.asarray(t), ev
+        g = np.where(np.isfinite(g), g, 0.0)
+        g = g / (np.linalg.norm(g, axis=-1, keepdims=True) + 1e-30)
+        t = jnp.asarray(state.t)
+        updates, opt_state = self._adam().update(jnp.asarray(g), state.opt_state, t)
+        t_new = np.asarray(jnp.clip(optax.apply_updates(t, updates), 0.0, 1.0))
+        nxt = state.step + 1
+        return replace(
+            state,
+            phase="step" if nxt < self.spec.steps else "final",
+            step=nxt,
+            t=t_new,
+            opt_state=opt_state,
+            records=records,
+        )
+
+    def _parts(self, rows: pd.DataFrame, scales: dict) -> dict:
+        return prob.penalised(self.problem, _numeric(rows), (rows["status"] == "ok").to_numpy(), scales)
+
+    def _gradient(self, state: AdamState, parts: dict) -> np.ndarray:
+        if self.spec.gradient == "jvp":
+            ev = self.evaluator or Evaluator(self.problem)
+            g, _ = ev.jvp_gradient(state.t, state.scales)
+            return np.asarray(g)
+        s, k = len(state.t), self.spec.pairs
+        plus, minus = self._perturbed(state)
+        j = parts["J"]
+        return smoothed_slope(plus, minus, j[s : s + s * k].reshape(s, k), j[s + s * k :].reshape(s, k))
+
+    def _record(self, step: int, t: np.ndarray, parts: dict) -> pd.DataFrame:
+        cols = {"start": np.arange(len(t)), "step": np.full(len(t), step)}
+        cols.update({k: np.asarray(v) for k, v in self.problem.values(t).items()})
+        cols.update({f"t_{name}": t[:, i] for i, name in enumerate(self.problem.names)})
+        cols[self.problem.objective.column] = np.asarray(parts["objective"])
+        cols["penalised_objective"] = np.asarray(parts["J"])
+        cols["penalty"] = np.asarray(parts["penalty"])
+        for c in self.problem.constraints:
+            cols[cons.margin_name(c.key)] = np.asarray(parts[cons.margin_name(c.key)])
+        return pd.DataFrame(cols)
 
 
-def _record(problem: prob.Problem, step: int, t: np.ndarray, parts: dict) -> pd.DataFrame:
-    cols = {"start": np.arange(len(t)), "step": np.full(len(t), step)}
-    cols.update({k: np.asarray(v) for k, v in problem.values(t).items()})
-    cols.update({f"t_{name}": t[:, i] for i, name in enumerate(problem.names)})
-    cols[problem.objective.column] = np.asarray(parts["objective"])
-    cols["penalised_objective"] = np.asarray(parts["J"])
-    cols["penalty"] = np.asarray(parts["penalty"])
-    for c in problem.constraints:
-        cols[cons.margin_name(c.key)] = np.asarray(parts[cons.margin_name(c.key)])
-    return pd.DataFrame(cols)
+def _numeric(rows: pd.DataFrame) -> dict[str, np.ndarray]:
+    """The numeric columns of result rows as float arrays (what the penalised objective reads)."""
+    return {
+        c: rows[c].to_numpy(dtype=float)
+        for c in rows.columns
+        if pd.api.types.is_numeric_dtype(rows[c]) or pd.api.types.is_bool_dtype(rows[c])
+    }
 
 
 def best_iterates(problem: prob.Problem, history: pd.DataFrame) -> pd.DataFrame:
@@ -229,17 +371,6 @@ def best_iterates(problem: prob.Problem, history: pd.DataFrame) -> pd.DataFrame:
     return history.loc[picks]
 
 
-def recheck(
-    problem: prob.Problem, designs: Design, actuator: list[str | None], source: list[str], engine: Engine
-) -> pd.DataFrame:
-    """Re-simulate designs with the forward engine; rows as a sweep writes them (margins, feasible)."""
-    chunk = Chunk(0, 0, len(designs), designs, np.asarray(actuator, dtype=object))
-    result = engine(designs, problem.controller, problem.options)
-    df = rows.chunk_table(chunk, result, list(problem.constraints), problem.options.timestep_s).to_pandas()
-    df.insert(1, "source", source)
-    return df.drop(columns=["chunk"])
-
-
 def candidates(problem: prob.Problem, best: pd.DataFrame) -> tuple[Design, list, list]:
     """The reference design, each start's best iterate (duplicates dropped) and, around the best of
     them, the same design with every catalogue actuator (its lead, torque, push load, stroke and mass)."""
@@ -252,7 +383,8 @@ def candidates(problem: prob.Problem, best: pd.DataFrame) -> tuple[Design, list,
     top = best.iloc[int(np.argmin(best["penalised_objective"].to_numpy()))]
     top_design = problem.designs(top[[f"t_{n}" for n in problem.names]].to_numpy()[None].astype(float)).row(0)
     keep = {
-        k: v for k, v in vars(top_design).items()
+        k: v
+        for k, v in vars(top_design).items()
         if k not in prob.ACTUATOR_FIELDS or (k in problem.fixed_fields and k not in prob.SCREW_FIELDS)
     }
     for name in catalogue.CATALOGUE:
@@ -260,58 +392,6 @@ def candidates(problem: prob.Problem, best: pd.DataFrame) -> tuple[Design, list,
         names.append(name)
         source.append(f"catalogue {name} at start {int(top['start'])}")
     return Design.stack(designs), names, source
-
-
-def optimise(
-    cfg: SweepConfig, *, output: str | Path | None = None, engine: Engine | None = None,
-    evaluator: Evaluator | None = None,
-) -> Outcome:
-    """Optimise a config's `optimise.parameters`, re-check the results and write them.
-
-    Args:
-      cfg: a validated config with an `optimise:` section.
-      output: the output folder (default cfg.output_dir()); files go under its `_optimise/`.
-      engine: the forward engine for the re-check (default the config's).
-      evaluator: a search evaluator to reuse (tests), or None.
-
-    Returns:
-      Outcome.
-
-    Raises:
-      ConfigError: the config has no `optimise:` section or a mode the search engine cannot run.
-    """
-    problem = prob.from_config(cfg)
-    spec = cfg.optimise
-    t0 = time.perf_counter()
-    history, _, ev = run_search(problem, spec, cfg.seed, evaluator)
-    t1 = time.perf_counter()
-    best = best_iterates(problem, history)
-    designs, names, source = candidates(problem, best)
-    forward = engine if engine is not None else get_engine(cfg.engine)
-    checked = recheck(problem, designs, names, source, forward)
-    t2 = time.perf_counter()
-    summary = cons.summarise(checked, list(problem.constraints), cfg.objective_list() or [problem.objective])
-    outcome = Outcome(
-        history=history, designs=checked, summary=summary, n_search_variants=ev.n_variants,
-        n_check_variants=len(designs), timings_s={"search_s": t1 - t0, "recheck_s": t2 - t1},
-    )
-    out = Path(output) if output is not None else cfg.output_dir()
-    write(outcome, out, cfg)
-    outcome.output = out
-    return outcome
-
-
-def write(outcome: Outcome, out: Path, cfg: SweepConfig) -> None:
-    """history.parquet, designs.parquet and optimise.json under <out>/_optimise/, each atomically."""
-    folder = out / FOLDER
-    for name, df in (("history", outcome.history), ("designs", outcome.designs)):
-        dataset.write_table(folder / f"{name}.parquet", pa.Table.from_pandas(df, preserve_index=False))
-    dataset.write_json(folder / "optimise.json", {
-        "name": cfg.name, "config": cfg.as_dict(), "config_hash": cfg.config_hash(),
-        "search_engine": prob.SEARCH_ENGINE, "check_engine": cfg.engine,
-        "n_search_variants": outcome.n_search_variants, "n_check_variants": outcome.n_check_variants,
-        "timings_s": outcome.timings_s,
-    })
 
 
 def format_outcome(o: Outcome) -> str:

@@ -20,12 +20,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from design import constraints as cons
 from design import jmetrics
+from design.settings import OptimiseSpec
+from design.spec import ActuatorValues, DesignSpec, Linspace, Logspace, SettingError, Values
+from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions
 from mjx_model.params import Design
-from sweep.config import ActuatorValues, ConfigError, Linspace, Logspace, SweepConfig, Values
+from results import constraints as cons
 
 SEARCH_ENGINE = "thesis"
 """The engine the optimiser evaluates: differentiable, and ~100x cheaper per variant than MJX here."""
@@ -37,8 +38,13 @@ NAN_OBJECTIVE = 10.0
 SCREW_FIELDS = ("lead_m", "motor_torque_n_m", "push_load_n", "actuator_max_stroke_m")
 """What a catalogue swap always replaces."""
 ACTUATOR_FIELDS = (
-    "lead_m", "motor_speed_rev_per_s", "motor_torque_n_m", "screw_efficiency", "push_load_n",
-    "actuator_max_stroke_m", "actuator_mass_kg",
+    "lead_m",
+    "motor_speed_rev_per_s",
+    "motor_torque_n_m",
+    "screw_efficiency",
+    "push_load_n",
+    "actuator_max_stroke_m",
+    "actuator_mass_kg",
 )
 """Fields a catalogue actuator sets: optimising one of them makes the design a custom actuator."""
 
@@ -124,71 +130,65 @@ def _middle(spec) -> float:
     return math.sqrt(lo * hi) if "loguniform" in spec.model_dump() else 0.5 * (lo + hi)
 
 
-def base_design(cfg: SweepConfig) -> tuple[Design, str | None]:
+def base_design(spec: DesignSpec, reference: dict[str, float]) -> tuple[Design, str | None]:
     """The config's design without the optimised parameters: catalogue actuator (the first listed),
-    fixed values, the middle of anything varied, then optimise.reference on top.
+    fixed values, the middle of anything varied, then the reference design's values on top.
 
     Returns:
       (scalar Design, catalogue actuator name or None).
     """
-    spec = cfg.design
     actuator = spec.actuator.values[0] if isinstance(spec.actuator, ActuatorValues) else spec.actuator
     values = {}
     for f in Design.field_names():
         v = getattr(spec, f)
         if v is not None:
             values[f] = float(v) if isinstance(v, float) else _middle(v)
-    values.update(cfg.optimise.reference if cfg.optimise is not None else {})
+    values.update(reference)
     d = Design.from_catalogue(actuator, **values) if actuator else Design(**values).validated()
     return d, actuator
 
 
-def from_config(cfg: SweepConfig) -> Problem:
-    """The optimisation problem of a config with an `optimise:` section.
+def build(
+    opt: OptimiseSpec,
+    design: DesignSpec,
+    constraints: list[cons.Constraint],
+    objectives: list[cons.Objective],
+    controller: Controller,
+    options: EngineOptions,
+) -> Problem:
+    """The optimisation problem of a config's `optimise:` section over its `design:`.
 
     Raises:
-      ConfigError: no `optimise:` section, or the thesis engine cannot run the config's mode.
+      SettingError: the thesis engine cannot run the config's mode (naming `mode`).
     """
-    opt = cfg.optimise
-    if opt is None:
-        raise ConfigError([f"{cfg.source}: no `optimise:` section; hopsweep optimise needs one "
-                           f"(parameters, bounds, starts, steps)"])
-    if cfg.mode != "vertical":
-        raise ConfigError([f"{cfg.where(('mode',))}: hopsweep optimise searches on the vertical thesis "
-                           f"model; allowed: mode: vertical (re-check 3D designs with hopsweep run)"])
+    if options.mode != "vertical":
+        raise SettingError(
+            ("mode",),
+            "hopsweep optimise searches on the vertical thesis model; allowed: mode: vertical "
+            "(re-check 3D designs with hopsweep run)",
+        )
     axes = tuple(Axis(p, *map(float, opt.bounds[p])) for p in opt.parameters)
-    objectives = cfg.objective_list()
     if opt.objective is not None:
         sense = next((o.sense for o in objectives if o.column == opt.objective), "minimise")
         objective = cons.Objective(sense, opt.objective)
     else:
         objective = objectives[0]
-    base, actuator = base_design(cfg)
+    base, actuator = base_design(design, opt.reference)
     return Problem(
-        axes=axes, base=base, actuator=actuator, constraints=tuple(cfg.constraint_list()),
-        objective=objective, controller=cfg.controller.build(), options=cfg.engine_options(),
+        axes=axes,
+        base=base,
+        actuator=actuator,
+        constraints=tuple(constraints),
+        objective=objective,
+        controller=controller,
+        options=options,
         penalty=opt.penalty,
-        fixed_fields=frozenset(f for f in Design.field_names() if getattr(cfg.design, f) is not None)
+        fixed_fields=frozenset(f for f in Design.field_names() if getattr(design, f) is not None)
         | frozenset(opt.reference),
     )
 
 
 # ---- the penalised objective (jnp) ----------------------------------------------------------------
-
-
-def margin(c: cons.Constraint, cols: dict):
-    """The margin of constraint c over traced columns (positive = met), as Constraint.margin computes it."""
-
-    def bound(b):
-        return cols[cons.RATED[c.key]] if b == "rated" else float(b)
-
-    v = cols[c.key]
-    m = jnp.full(jnp.shape(v), jnp.inf)
-    if c.min is not None:
-        m = jnp.minimum(m, v - bound(c.min))
-    if c.max is not None:
-        m = jnp.minimum(m, bound(c.max) - v)
-    return m
 
 
 def constraint_scale(c: cons.Constraint, cols: dict):
@@ -197,9 +197,9 @@ def constraint_scale(c: cons.Constraint, cols: dict):
     if b == "rated":
         return cols[cons.RATED[c.key]]
     if c.min is not None and c.max is not None and "rated" not in (c.min, c.max):
-        return jnp.full(jnp.shape(cols[c.key]), max(abs(float(c.max) - float(c.min)), 1e-12))
+        return max(abs(float(c.max) - float(c.min)), 1e-12)
     if float(b) != 0.0:
-        return jnp.full(jnp.shape(cols[c.key]), abs(float(b)))
+        return abs(float(b))
     return None
 
 
@@ -212,28 +212,31 @@ def columns(problem: Problem, t) -> dict:
     return jmetrics.columns(fn(d), d)
 
 
-def penalised(problem: Problem, cols: dict, scales: dict) -> dict:
-    """The penalised objective J and its parts from traced columns.
+def penalised(problem: Problem, cols: dict, ok, scales: dict) -> dict:
+    """The penalised objective J and its parts, over numpy (result rows) or jax (traced) columns alike.
 
     Args:
       problem: the problem.
-      cols: columns from `columns`.
+      cols: every column the objective and constraints name (results rows, or `columns` in jit).
+      ok: per design, whether its status is ok (a diverged design is penalised one whole scale).
       scales: objective and per-constraint scales for the columns without a natural one (see `calibrate`).
 
     Returns:
       {"J", "objective", "penalty", "margin_<key>"...}: arrays of the batch's shape.
     """
+    xp = jnp if isinstance(ok, jax.Array) else np
     sign = 1.0 if problem.objective.sense == "minimise" else -1.0
     f = cols[problem.objective.column]
-    f_norm = jnp.where(jnp.isfinite(f), sign * f / scales["objective"], NAN_OBJECTIVE)
-    pen = jnp.where(cols["status"] != 0, 1.0, 0.0)
+    f_norm = xp.where(xp.isfinite(f), sign * f / scales["objective"], NAN_OBJECTIVE)
+    pen = xp.where(ok, 0.0, 1.0)
     out = {"objective": f}
     for c in problem.constraints:
-        m = margin(c, cols)
+        m = c.margin(cols)
         s = constraint_scale(c, cols)
         s = scales[cons.margin_name(c.key)] if s is None else s
-        r = jnp.where(jnp.isfinite(m), m / s, -1.0)
-        pen = pen + jax.nn.relu(BUFFER - r) ** 2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = xp.where(xp.isfinite(m), m / s, -1.0)
+        pen = pen + xp.maximum(BUFFER - r, 0.0) ** 2
         out[cons.margin_name(c.key)] = m
     out["penalty"] = pen
     out["J"] = f_norm + problem.penalty * pen

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pyarrow as pa
 
-from design import constraints as cons
+from results import constraints as cons
 from results import dataset
 from results.analyse import pareto_mask
 

@@ -5,15 +5,15 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
 from design import figures
+from design.space import DesignSpace
 from mjx_model import catalogue, params, trajectory
+from mjx_model.contract import EngineOptions
+from mjx_model.controller import Controller
 from mjx_model.params import Design
-from sweep import config as sweep_config
-from sweep.space import DesignSpace
 
 MAX_DESIGNS = 8
 """Designs per call: each is stepped in native MuJoCo and every step is kept."""
@@ -44,13 +44,16 @@ def parse_design(text: str) -> dict[str, float | str]:
             raise SimulateError(f"--design {item!r} is not FIELD=VALUE")
         if key == "actuator":
             if value.strip() not in catalogue.CATALOGUE:
-                raise SimulateError(f"--design actuator={value.strip()!r} is not allowed: one of "
-                                    f"{', '.join(catalogue.CATALOGUE)}")
+                raise SimulateError(
+                    f"--design actuator={value.strip()!r} is not allowed: one of "
+                    f"{', '.join(catalogue.CATALOGUE)}"
+                )
             out[key] = value.strip()
             continue
         if key not in fields:
-            raise SimulateError(f"--design {key!r} is not a design field; allowed: actuator, "
-                                f"{', '.join(fields)}")
+            raise SimulateError(
+                f"--design {key!r} is not a design field; allowed: actuator, {', '.join(fields)}"
+            )
         try:
             out[key] = float(value)
         except ValueError:
@@ -79,32 +82,42 @@ def design_from(space: DesignSpace, values: dict[str, float | str]) -> Design:
     if unset:
         raise SimulateError(
             f"{unset[0]} varies in the config; give its value with --design {unset[0]}=VALUE, or pick "
-            f"a row of the design space with --row N (0 <= N < {space.n_variants})")
+            f"a row of the design space with --row N (0 <= N < {space.n_variants})"
+        )
     actuator = values.get("actuator", space.fixed_actuator)
     base = Design.from_catalogue(actuator) if actuator is not None else Design()
     numbers = {k: v for k, v in values.items() if k != "actuator"}
     return dataclasses.replace(base, **{**space.fixed, **numbers}).validated()
 
 
-def run(config_path: str | Path, designs: list[str], rows: list[int], out: str | Path | None = None,
-        every_n_steps: int = 1) -> list[Path]:
+def run(
+    space: DesignSpace,
+    controller: Controller,
+    options: EngineOptions,
+    name: str,
+    designs: list[str],
+    rows: list[int],
+    out: str | Path,
+    every_n_steps: int = 1,
+) -> list[Path]:
     """Simulate the named designs of a config and write their series, hops, metrics and plots.
 
     Args:
-      config_path: the YAML config (controller, mode, duration, timestep and fixed values).
+      space: the config's design space (its fixed values, and the rows --row picks from).
+      controller: the config's controller.
+      options: the config's mode, duration, timestep and solver settings.
+      name: the config's name (a title when the design has nothing varied to show).
       designs: `FIELD=VALUE[,...]` strings, one design each.
       rows: row numbers of the config's design space, one design each.
-      out: output folder (default runs/<name>-simulate).
+      out: output folder.
       every_n_steps: keep one step in this many.
 
     Returns:
       The files written.
 
     Raises:
-      ConfigError, SimulateError, DesignError: bad config or arguments.
+      SimulateError, DesignError: bad arguments.
     """
-    cfg = sweep_config.load(config_path)
-    space = DesignSpace(cfg)
     chosen = [design_from(space, parse_design(t)) for t in designs]
     for r in rows:
         if not 0 <= r < space.n_variants:
@@ -118,33 +131,48 @@ def run(config_path: str | Path, designs: list[str], rows: list[int], out: str |
     if every_n_steps < 1:
         raise SimulateError(f"--every {every_n_steps} is not allowed: an integer >= 1")
     batch = Design.stack(chosen)
-    tr = trajectory.simulate(batch, cfg.controller.build(), cfg.engine_options(), every_n_steps)
-    folder = Path(out) if out is not None else Path("runs") / f"{cfg.name}-simulate"
+    tr = trajectory.simulate(batch, controller, options, every_n_steps)
+    folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    design_table = pd.DataFrame(batch.columns()).assign(**{k: np.asarray(v) for k, v in
-                                                         params.derived(batch).items()})
+    design_table = pd.DataFrame(batch.columns()).assign(
+        **{k: np.asarray(v) for k, v in params.derived(batch).items()}
+    )
     design_table.insert(0, "design", np.arange(len(chosen)))
     written = []
-    for name, frame in (("series", tr.series), ("hops", tr.hops),
-                        ("metrics", design_table.merge(tr.metrics, on="design"))):
+    for name, frame in (
+        ("series", tr.series),
+        ("hops", tr.hops),
+        ("metrics", design_table.merge(tr.metrics, on="design")),
+    ):
         path = folder / f"{name}.parquet"
         frame.to_parquet(path, index=False)
         written.append(path)
     varied = [c for c in Design.field_names() if design_table[c].nunique() > 1]
-    titles = [f"design {i}: " + (", ".join(f"{c} = {design_table[c].iloc[i]:.4g}" for c in varied[:4])
-                                 or cfg.name) for i in range(len(chosen))]
+    titles = [
+        f"design {i}: " + (", ".join(f"{c} = {design_table[c].iloc[i]:.4g}" for c in varied[:4]) or name)
+        for i in range(len(chosen))
+    ]
     plots = [("trajectories", figures.trajectories(tr.series, titles))]
     for i in range(len(chosen)):
         s = tr.series[tr.series["design"] == i]
-        plots.append((f"actuation-{i}", figures.actuation(s, float(design_table["actuator_force_n"].iloc[i]),
-                                                          titles[i])))
+        plots.append(
+            (
+                f"actuation-{i}",
+                figures.actuation(s, float(design_table["actuator_force_n"].iloc[i]), titles[i]),
+            )
+        )
         hops = tr.hops[tr.hops["design"] == i]
         if np.isfinite(hops["delta_energy_j"]).any():
-            plots.append((f"energy_budget-{i}", figures.energy_budget(
-                hops, float(design_table["thesis_energy_estimate_j"].iloc[i]), titles[i])))
+            plots.append(
+                (
+                    f"energy_budget-{i}",
+                    figures.energy_budget(
+                        hops, float(design_table["thesis_energy_estimate_j"].iloc[i]), titles[i]
+                    ),
+                )
+            )
     for name, fig in plots:
         path = folder / f"{name}.png"
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         written.append(path)
     return written

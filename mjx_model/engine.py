@@ -2,8 +2,9 @@
 
 One jitted, vmapped `lax.scan` per (mode, timestep, steps, controller, solver options, batch size);
 designs enter only as batched mjx.Model fields, so a whole sweep reuses one compiled function. On a
-multi-core CPU the batch is split over XLA host devices (see `mjx_model/__init__.py`) so every core
-works. The engine knows nothing of files or configs.
+multi-core CPU the batch is split over the XLA host devices that `mjx_model.runtime.configure` makes.
+Everything runs under float64 (`runtime.float64`) whatever the process-wide setting. The engine knows
+nothing of files or configs.
 """
 
 from __future__ import annotations
@@ -11,9 +12,8 @@ from __future__ import annotations
 import contextlib
 import functools
 import io
-import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
@@ -22,59 +22,15 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, params
-from mjx_model.mjcf import FOOT_RADIUS_M, MODES, Mode
+from mjx_model.contract import EngineOptions, SimResult
+from mjx_model.mjcf import FOOT_RADIUS_M, Mode
 from mjx_model.params import Design
+from mjx_model.runtime import compile_counter, float64
 from mjx_model.variants import batch_model, template
 
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
     from mujoco.mjx._src import support  # mul_m: M(q) v with armature and tendon armature
-
-
-PRECISIONS = ("float64", "float32")
-
-
-@dataclass(frozen=True)
-class EngineOptions:
-    """How long and how finely to simulate, and the MJX solver settings.
-
-    Solver defaults from benchmarks/bench_engine.py: 2 Newton iterations with 1 line-search step agree
-    with native MuJoCo at its own defaults (100/50) to 1e-14 on this model; 1 iteration runs about 2x
-    faster but is 0.3% off in apex and stance time. `precision="float32"` is about 10% faster and gains
-    energy step by step (see mjx_model/__init__.py).
-    """
-
-    mode: Mode = "vertical"
-    duration_s: float = 3.0
-    timestep_s: float = 0.0005
-    iterations: int = 2
-    ls_iterations: int = 1
-    precision: str = "float64"
-
-    def __post_init__(self):
-        if self.mode not in MODES:
-            raise ValueError(f"mode = {self.mode!r} is not allowed: one of {', '.join(MODES)}")
-        if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
-            raise ValueError(f"duration_s = {self.duration_s!r} is not allowed: a time > 0")
-        if not (0 < self.timestep_s <= 0.005):
-            raise ValueError(f"timestep_s = {self.timestep_s!r} is not allowed: 0 < timestep_s <= 0.005")
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"precision = {self.precision!r} is not allowed: one of {', '.join(PRECISIONS)}")
-        if self.iterations < 1 or self.ls_iterations < 1:
-            raise ValueError("iterations and ls_iterations must be >= 1")
-
-    @property
-    def n_steps(self) -> int:
-        return int(round(self.duration_s / self.timestep_s))
-
-
-@dataclass
-class SimResult:
-    """Per-variant metrics (METRIC_NAMES -> (n,)) and per-hop records (-> (n, MAX_HOPS))."""
-
-    metrics: dict[str, np.ndarray]
-    hops: dict[str, np.ndarray]
-    timings_s: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -238,6 +194,7 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
     return fn, (_shard(mx, in_axes, n_dev), _shard(dz, jax.tree.map(lambda _: 0, designs), n_dev))
 
 
+@float64
 def final_hopstate(
     designs: Design, controller: ctl.Controller, options: EngineOptions, traced: Design | None = None
 ) -> hopstate.HopState:
@@ -262,6 +219,7 @@ def final_hopstate(
     return fn(*args)
 
 
+@float64
 def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions) -> SimResult:
     """Run every variant of `designs` for options.duration_s and return its metrics.
 
@@ -275,17 +233,17 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
       compilation (first call of a shape) and simulation.
     """
     designs = designs.validated()
+    counter = compile_counter()
     t0 = time.perf_counter()
     fn, args = _call(designs, controller, options, None)
     t1 = time.perf_counter()
-    lowered_before = fn._cache_size()
+    compiles_before = counter.seconds
     out = fn(*args)
     out = jax.tree.map(np.asarray, jax.block_until_ready(out))
     t2 = time.perf_counter()
-    compiled_now = fn._cache_size() > lowered_before
-    result = SimResult(
+    compile_s = counter.seconds - compiles_before
+    return SimResult(
         metrics=metrics.summarise(out, designs),
         hops=metrics.hop_table(out),
-        timings_s={"build_s": t1 - t0, ("compile_and_run_s" if compiled_now else "run_s"): t2 - t1},
+        timings_s={"build_s": t1 - t0, "compile_s": compile_s, "run_s": t2 - t1 - compile_s},
     )
-    return result

@@ -1,25 +1,23 @@
-"""Engines by name: every engine maps (designs, controller, options) to the same SimResult."""
+"""Engines by name. Adding an engine is one module with a `simulate` of the `contract.Engine` shape and
+one line here; each is imported on first use, so naming engines loads none of them."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import importlib
 
-from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions, SimResult
-from mjx_model.params import Design
+from mjx_model.contract import Engine
 
-Engine = Callable[[Design, Controller, EngineOptions], SimResult]
-ENGINE_NAMES: tuple[str, ...] = ("mjx", "native", "thesis")
+REGISTRY: dict[str, str] = {
+    "mjx": "mjx_model.engine",
+    "native": "mjx_model.native",
+    "thesis": "mjx_model.thesis.engine",
+}
+"""Engine name -> the module whose `simulate` it is."""
+ENGINE_NAMES: tuple[str, ...] = tuple(REGISTRY)
 
 
 def get_engine(name: str) -> Engine:
-    """The engine called `name` (imported on first use)."""
-    if name == "mjx":
-        from mjx_model.engine import simulate
-    elif name == "native":
-        from mjx_model.native import simulate
-    elif name == "thesis":
-        from mjx_model.thesis.engine import simulate
-    else:
+    """The engine called `name` (its module imported on first use)."""
+    if name not in REGISTRY:
         raise ValueError(f"engine = {name!r} is not allowed: one of {', '.join(ENGINE_NAMES)}")
-    return simulate
+    return importlib.import_module(REGISTRY[name]).simulate

@@ -27,8 +27,16 @@ SPEED_LIMIT_M_PER_S = 100.0
 """A variant whose state is non-finite or moves faster than this has diverged."""
 
 HOP_FIELDS = (
-    "stance_s", "flight_s", "apex_m", "energy_td_j", "work_j", "damping_j", "contact_j", "stop_j",
-    "peak_force_n", "stroke_m",
+    "stance_s",
+    "flight_s",
+    "apex_m",
+    "energy_td_j",
+    "work_j",
+    "damping_j",
+    "contact_j",
+    "stop_j",
+    "peak_force_n",
+    "stroke_m",
 )
 
 
@@ -84,11 +92,27 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
     i = xp.zeros(shape, dtype=xp.int32)
     hops = {k: xp.full(shape + (MAX_HOPS,), xp.nan) for k in HOP_FIELDS}
     return HopState(
-        status=i, in_stance=xp.zeros(shape, dtype=bool), t_touchdown=z, t_last_contact=z, t_liftoff=z,
-        n_touchdowns=i, n_liftoffs=i, rising=xp.zeros(shape, dtype=bool), last_apex_m=z + release_apex_m,
+        status=i,
+        in_stance=xp.zeros(shape, dtype=bool),
+        t_touchdown=z,
+        t_last_contact=z,
+        t_liftoff=z,
+        n_touchdowns=i,
+        n_liftoffs=i,
+        rising=xp.zeros(shape, dtype=bool),
+        last_apex_m=z + release_apex_m,
         work_j=z,
-        damping_j=z, contact_j=z, stop_j=z, stance_peak_force_n=z, stance_stroke_m=z, peak_force_n=z,
-        peak_speed_m_per_s=z, max_stroke_m=z, max_tilt_deg=z, end_time_s=z + xp.nan, hops=hops,
+        damping_j=z,
+        contact_j=z,
+        stop_j=z,
+        stance_peak_force_n=z,
+        stance_stroke_m=z,
+        peak_force_n=z,
+        peak_speed_m_per_s=z,
+        max_stroke_m=z,
+        max_tilt_deg=z,
+        end_time_s=z + xp.nan,
+        hops=hops,
     )
 
 
@@ -137,8 +161,13 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
     prev = i_td - 1
     has_prev = touchdown & (i_td > 0)
     hops["flight_s"] = _put(xp, hops["flight_s"], prev, o.t - s.t_liftoff, has_prev)
-    for key, val in (("energy_td_j", o.energy_j), ("work_j", work), ("damping_j", damping),
-                     ("contact_j", contact_e), ("stop_j", stop)):
+    for key, val in (
+        ("energy_td_j", o.energy_j),
+        ("work_j", work),
+        ("damping_j", damping),
+        ("contact_j", contact_e),
+        ("stop_j", stop),
+    ):
         hops[key] = _put(xp, hops[key], i_td, val, touchdown)
     # Lift-off i: stance i ends at the last contact.
     i_lo = s.n_liftoffs

@@ -17,11 +17,26 @@ from mjx_model import hopstate, params
 from mjx_model.params import Design
 
 METRIC_NAMES: tuple[str, ...] = (
-    "status", "n_hops", "stance_time_s", "flight_time_s", "apex_first_m", "apex_last_m", "apex_ratio",
-    "actuator_work_per_stance_j", "energy_loss_per_hop_j", "energy_loss_damping_j",
-    "energy_loss_contact_j", "energy_loss_stop_j", "energy_margin_j", "energy_residual_j",
-    "energy_residual_ratio", "peak_actuator_force_n", "peak_actuator_speed_m_per_s", "stroke_used_m",
-    "max_tilt_deg", "end_time_s",
+    "status",
+    "n_hops",
+    "stance_time_s",
+    "flight_time_s",
+    "apex_first_m",
+    "apex_last_m",
+    "apex_ratio",
+    "actuator_work_per_stance_j",
+    "energy_loss_per_hop_j",
+    "energy_loss_damping_j",
+    "energy_loss_contact_j",
+    "energy_loss_stop_j",
+    "energy_margin_j",
+    "energy_residual_j",
+    "energy_residual_ratio",
+    "peak_actuator_force_n",
+    "peak_actuator_speed_m_per_s",
+    "stroke_used_m",
+    "max_tilt_deg",
+    "end_time_s",
 )
 """Every metric an engine returns, one value per variant (`status` as 0 ok, 1 diverged, 2 fell;
 `end_time_s` when it diverged or fell, NaN if it ran to the end)."""

@@ -42,7 +42,7 @@ the load; MuJoCo's usual d ~ 0.95 would carry it nearly rigidly whatever the sti
 ACTUATOR_END_MARGIN_M = 0.01
 """Travel from the actuators' home to their retracted end stop: a servo overpowered by a landing gives way
 that far and no further (without the stop, the leg would be pushed up to the base plane)."""
-ANGLES_RAD = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
+ANGLES_RAD = tuple(2.0 * math.pi * i / params.N_ACTUATORS for i in range(params.N_ACTUATORS))
 
 
 @dataclass(frozen=True)
@@ -79,14 +79,29 @@ def servo_axial_stiffness_n_per_m(d: Design, timestep_s: float):
 
 def axial_mass_kg(d: Design):
     """Mass moved by the actuators' axial travel: leg, foot and three reflected rotors along the leg."""
-    rotors = 3.0 * params.reflected_inertia_kg(d) * params.actuator_cosine(d) ** 2
+    rotors = params.N_ACTUATORS * params.reflected_inertia_kg(d) * params.actuator_cosine(d) ** 2
     return d.leg_mass_kg + d.foot_mass_kg + rotors
+
+
+def servo_gains(d: Design, timestep_s: float):
+    """Each actuator's position servo (kp N/m, kv N s/m, force limit N), numpy or jax alike.
+
+    The axial stiffness (servo_axial_stiffness_n_per_m) and SERVO_DAMPING_RATIO of critical damping of
+    the axial mode, shared by the N actuators in parallel along the leg: axial = N kp cos^2. MJX (through
+    `layout`) and the thesis engine both take their servo from here.
+    """
+    xp = params._xp(d)
+    k_axial = servo_axial_stiffness_n_per_m(d, timestep_s)
+    c_axial = SERVO_DAMPING_RATIO * 2.0 * xp.sqrt(k_axial * axial_mass_kg(d))
+    n_cos2 = params.N_ACTUATORS * params.actuator_cosine(d) ** 2
+    return k_axial / n_cos2, c_axial / n_cos2, params.actuator_force_n(d)
 
 
 def layout(d: Design, timestep_s: float) -> Layout:
     """Every design-dependent model number (scalar design) for a model stepped at timestep_s."""
     r_base, r_leg, depth = d.base_radius_m, d.leg_attach_radius_m, d.actuator_attach_depth_m
-    base_mass = d.body_mass_kg + 3.0 * d.actuator_mass_kg
+    n = params.N_ACTUATORS
+    base_mass = d.body_mass_kg + n * d.actuator_mass_kg
     # Base: a disk of body mass plus the three actuators as point masses on the ring.
     ixx = d.body_mass_kg * r_base**2 / 4.0 + 1.5 * d.actuator_mass_kg * r_base**2 + 1e-6
     izz = d.body_mass_kg * r_base**2 / 2.0 + 3.0 * d.actuator_mass_kg * r_base**2 + 1e-6
@@ -94,18 +109,13 @@ def layout(d: Design, timestep_s: float) -> Layout:
     rod = d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M
     il = d.leg_mass_kg * rod**2 / 12.0 + 1e-6
     foot_i = 0.4 * d.foot_mass_kg * FOOT_RADIUS_M**2 + 1e-7
-    cos = float(params.actuator_cosine(d))
     armature = float(params.reflected_inertia_kg(d))
     axial_mass = float(axial_mass_kg(d))
-    k_axial = float(servo_axial_stiffness_n_per_m(d, timestep_s))
-    c_axial = SERVO_DAMPING_RATIO * 2.0 * math.sqrt(k_axial * axial_mass)
-    # Three tendons in parallel along the leg: axial stiffness = 3 kp cos^2.
-    servo_kp = k_axial / (3.0 * cos**2)
-    servo_kv = c_axial / (3.0 * cos**2)
+    servo_kp, servo_kv, force_n = (float(x) for x in servo_gains(d, timestep_s))
     # Negative solref = (-s, -b): MuJoCo's aref = -(b/d) v - (s/d^2) d r makes the constraint a spring m s
     # and damper m b on the effective mass m (see IMPEDANCE); so s = K / m and b = B / m.
-    reduced = d.foot_mass_kg * (d.body_mass_kg + d.leg_mass_kg + 3 * d.actuator_mass_kg)
-    reduced /= d.foot_mass_kg + d.body_mass_kg + d.leg_mass_kg + 3 * d.actuator_mass_kg
+    sprung = float(params.sprung_mass_kg(d))
+    reduced = d.foot_mass_kg * sprung / (d.foot_mass_kg + sprung)
     ground = (-d.ground_k_n_per_m / d.foot_mass_kg, -d.ground_damping_n_s_per_m / d.foot_mass_kg)
     stop = (-d.stop_k_n_per_m / reduced, -d.stop_damping_n_s_per_m / reduced)
     # The actuators' end stops: the same stiffness and damping, on the axial chain's effective mass.
@@ -123,7 +133,7 @@ def layout(d: Design, timestep_s: float) -> Layout:
         home_length_m=math.hypot(r_base - r_leg, depth),
         servo_kp=servo_kp,
         servo_kv=servo_kv,
-        force_n=float(params.actuator_force_n(d)),
+        force_n=force_n,
         armature_kg=armature,
         ground_solref=ground,
         stop_solref=stop,
@@ -164,13 +174,13 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
     tendons = "\n    ".join(
         f'<spatial name="actuator{i}" armature="{lay.armature_kg:.17g}" width="0.006" rgba="0.9 0.5 0.1 1">'
         f'<site site="base_site{i}"/><site site="leg_site{i}"/></spatial>'
-        for i in range(3)
+        for i in range(params.N_ACTUATORS)
     )
     actuators = "\n    ".join(
         f'<position name="actuator{i}" tendon="actuator{i}" kp="{lay.servo_kp:.17g}" '
         f'kv="{lay.servo_kv:.17g}" forcelimited="true" forcerange="{-lay.force_n:.17g} {lay.force_n:.17g}" '
         f'ctrllimited="false"/>'
-        for i in range(3)
+        for i in range(params.N_ACTUATORS)
     )
     rod_bottom = -(d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M)
     solimp = f"{IMPEDANCE} {IMPEDANCE} 0.001 0.5 2"

@@ -22,13 +22,26 @@ from mujoco import batch as mjbatch
 
 from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, params, variants
-from mjx_model.engine import EngineOptions, SimResult, model_indices
+from mjx_model.contract import EngineOptions, SimResult
+from mjx_model.engine import model_indices
 from mjx_model.mjcf import FOOT_RADIUS_M
 from mjx_model.params import Design
 
 _BOUND = (
-    "qpos", "qvel", "ctrl", "time", "energy", "geom_xpos", "xpos", "xmat", "xaxis", "qfrc_actuator",
-    "qfrc_constraint", "actuator_force", "ten_velocity", "ten_length",
+    "qpos",
+    "qvel",
+    "ctrl",
+    "time",
+    "energy",
+    "geom_xpos",
+    "xpos",
+    "xmat",
+    "xaxis",
+    "qfrc_actuator",
+    "qfrc_constraint",
+    "actuator_force",
+    "ten_velocity",
+    "ten_length",
 )
 
 
@@ -115,7 +128,7 @@ def simulate(
     return SimResult(
         metrics=metrics.summarise(hs, designs),
         hops=metrics.hop_table(hs),
-        timings_s={"build_s": t1 - t0, "run_s": t2 - t1},
+        timings_s={"build_s": t1 - t0, "compile_s": 0.0, "run_s": t2 - t1},
     )
 
 

@@ -13,6 +13,8 @@ import numpy as np
 from mjx_model import catalogue
 
 GRAVITY_M_PER_S2 = 9.81
+N_ACTUATORS = 3
+"""Linear actuators around the base ring, at 120 degrees (thesis chapter 6)."""
 
 
 class DesignError(ValueError):
@@ -139,14 +141,16 @@ class Design:
         over = np.asarray(self.actuator_stroke_m) > np.asarray(self.actuator_max_stroke_m)
         if np.any(over):
             raise DesignError(
-                "actuator_stroke_m", _first(np.asarray(self.actuator_stroke_m), over),
+                "actuator_stroke_m",
+                _first(np.asarray(self.actuator_stroke_m), over),
                 f"at most the actuator's own stroke, actuator_max_stroke_m = "
                 f"{_first(np.asarray(self.actuator_max_stroke_m), over)}",
             )
         deep = np.asarray(self.actuator_attach_depth_m) >= np.asarray(self.leg_rest_length_m)
         if np.any(deep):
             raise DesignError(
-                "actuator_attach_depth_m", _first(np.asarray(self.actuator_attach_depth_m), deep),
+                "actuator_attach_depth_m",
+                _first(np.asarray(self.actuator_attach_depth_m), deep),
                 "less than leg_rest_length_m: the actuators join the leg above the spring",
             )
         return self
@@ -184,7 +188,7 @@ def actuator_cosine(d: Design):
 
 def leg_force_n(d: Design):
     """Axial force the three actuators can put on the leg together: 3 F cos(theta)."""
-    return 3.0 * actuator_force_n(d) * actuator_cosine(d)
+    return N_ACTUATORS * actuator_force_n(d) * actuator_cosine(d)
 
 
 def leg_speed_m_per_s(d: Design):
@@ -194,7 +198,7 @@ def leg_speed_m_per_s(d: Design):
 
 def sprung_mass_kg(d: Design):
     """Mass carried by the spring: body, three actuators and the upper leg (thesis M)."""
-    return d.body_mass_kg + 3.0 * d.actuator_mass_kg + d.leg_mass_kg
+    return d.body_mass_kg + N_ACTUATORS * d.actuator_mass_kg + d.leg_mass_kg
 
 
 def total_mass_kg(d: Design):

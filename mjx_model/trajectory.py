@@ -16,16 +16,30 @@ import pandas as pd
 
 from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, params
-from mjx_model.engine import EngineOptions
+from mjx_model.contract import EngineOptions
 from mjx_model.mjcf import FOOT_RADIUS_M
 from mjx_model.params import Design
 from mjx_model.variants import native_models, put_options
 
 SERIES_COLUMNS: tuple[str, ...] = (
-    "design", "time_s", "base_height_m", "foot_clearance_m", "spring_compression_m",
-    "actuator_command_m", "actuator_extension_m", "actuator_force_n", "foot_on_ground", "in_stance",
-    "kinetic_energy_j", "gravity_energy_j", "spring_energy_j", "mechanical_energy_j",
-    "actuator_work_j", "damping_loss_j", "contact_loss_j", "stop_loss_j",
+    "design",
+    "time_s",
+    "base_height_m",
+    "foot_clearance_m",
+    "spring_compression_m",
+    "actuator_command_m",
+    "actuator_extension_m",
+    "actuator_force_n",
+    "foot_on_ground",
+    "in_stance",
+    "kinetic_energy_j",
+    "gravity_energy_j",
+    "spring_energy_j",
+    "mechanical_energy_j",
+    "actuator_work_j",
+    "damping_loss_j",
+    "contact_loss_j",
+    "stop_loss_j",
 )
 """Columns of `Trajectories.series`, one row per design and timestep. `foot_on_ground` is raw contact
 (what the controller sees), `in_stance` the hop logic's debounced stance (it ends LIFTOFF_DEBOUNCE_S

@@ -6,7 +6,6 @@ on any finished or partly finished run, and refuses a folder it cannot trust wit
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -71,8 +70,9 @@ def parse_objectives(objectives: list[dict[str, str]]) -> list[tuple[str, str]]:
     out = []
     for item in objectives:
         if not (isinstance(item, dict) and len(item) == 1 and next(iter(item)) in ("minimise", "maximise")):
-            raise RunFolderError(f"objective {item!r} is not allowed: one of {{minimise: COLUMN}}, "
-                                 "{maximise: COLUMN}")
+            raise RunFolderError(
+                f"objective {item!r} is not allowed: one of {{minimise: COLUMN}}, {{maximise: COLUMN}}"
+            )
         sense, column = next(iter(item.items()))
         out.append((str(column), sense))
     return out
@@ -94,27 +94,21 @@ def load_run(path: str | Path) -> Run:
     if not path.exists():
         raise RunFolderError(f"run folder {path} does not exist")
     if not path.is_dir():
-        raise RunFolderError(f"{path} is not a folder: give the run folder (it holds "
-                             f"{dataset.MANIFEST_NAME} and {dataset.DATA_DIR}/)")
+        raise RunFolderError(
+            f"{path} is not a folder: give the run folder (it holds "
+            f"{dataset.MANIFEST_NAME} and {dataset.DATA_DIR}/)"
+        )
     manifest_path = path / dataset.MANIFEST_NAME
     files = sorted((path / dataset.DATA_DIR).glob("chunk-*.parquet"))
     if not manifest_path.exists():
-        what = (f"has data but no {dataset.MANIFEST_NAME} (half-written, or not a hopsweep run)" if files else
-                f"is not a run folder: it holds neither {dataset.MANIFEST_NAME} nor "
-                f"{dataset.DATA_DIR}/chunk-*.parquet")
-        raise RunFolderError(f"{path} {what}")
-    try:
-        manifest = json.loads(manifest_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise RunFolderError(f"{manifest_path} is not valid JSON ({e}): the run folder is corrupt") from e
-    if not isinstance(manifest, dict):
-        raise RunFolderError(f"{manifest_path} is not a manifest (a JSON object)")
-    version, current = manifest.get("schema_version"), dataset.SCHEMA_VERSION
-    if version != current:
-        raise RunFolderError(
-            f"{path} was written with schema_version {version!r}; this hopsweep reads schema_version "
-            f"{current}: run its config again to rebuild it"
+        what = (
+            f"has data but no {dataset.MANIFEST_NAME} (half-written, or not a hopsweep run)"
+            if files
+            else f"is not a run folder: it holds neither {dataset.MANIFEST_NAME} nor "
+            f"{dataset.DATA_DIR}/chunk-*.parquet"
         )
+        raise RunFolderError(f"{path} {what}")
+    manifest = dataset.read_manifest(path)
     if not files:
         raise RunFolderError(
             f"{path} has a manifest but no data (no finished chunk in {path / dataset.DATA_DIR}): "
@@ -125,8 +119,10 @@ def load_run(path: str | Path) -> Run:
         try:
             frames.append(pd.read_parquet(f))
         except (pyarrow.ArrowException, OSError, ValueError) as e:
-            raise RunFolderError(f"{f} cannot be read as parquet ({e}): the run folder is corrupt; "
-                                 "delete that chunk and resume the run") from e
+            raise RunFolderError(
+                f"{f} cannot be read as parquet ({e}): the run folder is corrupt; "
+                "delete that chunk and resume the run"
+            ) from e
     rows = pd.concat(frames, ignore_index=True)
     if "variant" in rows.columns:
         rows = rows.sort_values("variant", kind="stable", ignore_index=True)
@@ -162,8 +158,9 @@ def apply_where(rows: pd.DataFrame, where: str | None) -> pd.DataFrame:
             f"{', '.join(rows.columns)}"
         ) from e
     if not (isinstance(mask, pd.Series) and mask.dtype == bool):
-        raise FilterError(f"--where {where!r} is not a condition: it must be true or false for each row "
-                          "(e.g. a comparison)")
+        raise FilterError(
+            f"--where {where!r} is not a condition: it must be true or false for each row (e.g. a comparison)"
+        )
     return rows[mask]
 
 
@@ -174,8 +171,11 @@ def varied_parameters(rows: pd.DataFrame) -> list[str]:
 
 def fixed_parameters(rows: pd.DataFrame) -> dict[str, float]:
     """Design fields that take a single value in `rows`, with that value."""
-    return {f: float(rows[f].iloc[0]) for f in Design.field_names()
-            if f in rows.columns and rows[f].nunique(dropna=True) == 1}
+    return {
+        f: float(rows[f].iloc[0])
+        for f in Design.field_names()
+        if f in rows.columns and rows[f].nunique(dropna=True) == 1
+    }
 
 
 def counts(rows: pd.DataFrame) -> pd.DataFrame:
@@ -250,8 +250,16 @@ def best_designs(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
         idx = values.idxmin() if sense == "minimise" else values.idxmax()
         best = pool.loc[idx]
         variant = {"variant": int(best["variant"])} if "variant" in pool.columns else {}
-        out.append({"objective": column, "sense": sense, "value": float(best[column]),
-                    "feasible": bool(best["feasible"]), **variant, **{p: float(best[p]) for p in params}})
+        out.append(
+            {
+                "objective": column,
+                "sense": sense,
+                "value": float(best[column]),
+                "feasible": bool(best["feasible"]),
+                **variant,
+                **{p: float(best[p]) for p in params},
+            }
+        )
     head = ["objective", "sense", "value", "feasible"] + (["variant"] if "variant" in rows.columns else [])
     return pd.DataFrame(out, columns=[*head, *params])
 
@@ -334,17 +342,21 @@ def constraint_table(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
         limit = ", ".join(f"{bound} {value}" for bound, value in run.constraints[k].items())
         e = excluded[k]
         misses = margins.loc[e, k].dropna()
-        out.append({
-            "constraint": k,
-            "limit": limit,
-            "excluded": int(e.sum()),
-            "excluded_share": float(e.mean()) if len(e) else float("nan"),
-            "sole": int((e & (n_excluded == 1)).sum()),
-            "unevaluated": int(margins[k].isna().sum()),
-            "nearest_miss": float(misses.max()) if len(misses) else float("nan"),
-        })
-    table = pd.DataFrame(out, columns=["constraint", "limit", "excluded", "excluded_share", "sole",
-                                       "unevaluated", "nearest_miss"])
+        out.append(
+            {
+                "constraint": k,
+                "limit": limit,
+                "excluded": int(e.sum()),
+                "excluded_share": float(e.mean()) if len(e) else float("nan"),
+                "sole": int((e & (n_excluded == 1)).sum()),
+                "unevaluated": int(margins[k].isna().sum()),
+                "nearest_miss": float(misses.max()) if len(misses) else float("nan"),
+            }
+        )
+    table = pd.DataFrame(
+        out,
+        columns=["constraint", "limit", "excluded", "excluded_share", "sole", "unevaluated", "nearest_miss"],
+    )
     return table.sort_values(["excluded", "sole"], ascending=False, ignore_index=True, kind="stable")
 
 
@@ -397,8 +409,15 @@ def sensitivities(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
         fit = enough and len(sub) > len(params) + 1  # more rows than coefficients and intercept
         beta = _src(sub[params].to_numpy(float), sub[t].to_numpy(float)) if fit else {}
         for j, p in enumerate(params):
-            out.append({"target": t, "parameter": p, "spearman_rho": float(rho.get(p, np.nan)),
-                        "src_beta": float(beta[j]) if len(beta) else float("nan"), "n": len(sub)})
+            out.append(
+                {
+                    "target": t,
+                    "parameter": p,
+                    "spearman_rho": float(rho.get(p, np.nan)),
+                    "src_beta": float(beta[j]) if len(beta) else float("nan"),
+                    "n": len(sub),
+                }
+            )
     return pd.DataFrame(out, columns=["target", "parameter", "spearman_rho", "src_beta", "n"])
 
 
@@ -439,11 +458,19 @@ def analyse(run: Run, where: str | None = None) -> Analysis:
     rows = apply_where(run.rows, where)
     notes = []
     if run.chunks_expected and run.chunks_done < run.chunks_expected:
-        notes.append(f"the run is unfinished: {run.chunks_done} of {run.chunks_expected} chunks written "
-                     f"(manifest status {run.manifest.get('status')!r})")
+        notes.append(
+            f"the run is unfinished: {run.chunks_done} of {run.chunks_expected} chunks written "
+            f"(manifest status {run.manifest.get('status')!r})"
+        )
     if rows.empty:
         notes.append(f"no rows match --where {where!r}")
     return Analysis(
-        run=run, where=where, rows=rows, counts=counts(rows), best=best_designs(run, rows),
-        constraints=constraint_table(run, rows), sensitivity=sensitivities(run, rows), notes=notes,
+        run=run,
+        where=where,
+        rows=rows,
+        counts=counts(rows),
+        best=best_designs(run, rows),
+        constraints=constraint_table(run, rows),
+        sensitivity=sensitivities(run, rows),
+        notes=notes,
     )

@@ -75,6 +75,11 @@ def write_chunk(folder: str | Path, index: int, table: pa.Table) -> Path:
     return path
 
 
+def read_chunk(folder: str | Path, index: int) -> pd.DataFrame:
+    """The rows of one finished chunk."""
+    return pd.read_parquet(chunk_path(folder, index))
+
+
 def write_table(path: str | Path, table: pa.Table) -> Path:
     """Write a parquet file atomically (for files beside a run's rows, e.g. under `_search/`).
 
@@ -103,20 +108,28 @@ def write_manifest(folder: str | Path, manifest: dict[str, Any]) -> None:
 
 
 def read_manifest(folder: str | Path) -> dict[str, Any]:
-    """The manifest of a run folder.
+    """The manifest of a run folder: the one reader `run --resume`, `analyse` and `report` share.
 
     Raises:
-      RunFolderError: no manifest, or one written by a newer layout.
+      RunFolderError: no manifest, one that is not a JSON object, or one of another layout version
+        (there is one layout: a folder of another version is rebuilt by running its config again).
     """
     path = Path(folder) / MANIFEST_NAME
     try:
         manifest = json.loads(path.read_text())
     except FileNotFoundError:
         raise RunFolderError(f"{folder}: not a run folder (no {MANIFEST_NAME})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise RunFolderError(f"{path} is not valid JSON ({e}): the run folder is corrupt") from None
+    except OSError as e:
+        raise RunFolderError(f"{path} cannot be read: {e.strerror or e}") from None
+    if not isinstance(manifest, dict):
+        raise RunFolderError(f"{path} is not a manifest (a JSON object)")
     version = manifest.get("schema_version")
-    if not isinstance(version, int) or version > SCHEMA_VERSION:
+    if version != SCHEMA_VERSION:
         raise RunFolderError(
-            f"{path}: schema_version {version!r}; this hopsweep reads up to {SCHEMA_VERSION}"
+            f"{folder} was written with schema_version {version!r}; this hopsweep reads schema_version "
+            f"{SCHEMA_VERSION}: run its config again to rebuild it"
         )
     return manifest
 

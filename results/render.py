@@ -21,8 +21,13 @@ FORMATS: tuple[str, ...] = ("table", "csv", "json")
 
 def tables(a: Analysis) -> dict[str, pd.DataFrame]:
     """Name -> table, for every name in TABLES."""
-    return {"counts": a.counts, "best": a.best, "constraints": a.constraints,
-            "sensitivity": a.sensitivity, "rows": a.rows}
+    return {
+        "counts": a.counts,
+        "best": a.best,
+        "constraints": a.constraints,
+        "sensitivity": a.sensitivity,
+        "rows": a.rows,
+    }
 
 
 def _json_value(v: Any) -> Any:
@@ -85,11 +90,16 @@ def _signed(v: float) -> str:
 def _frame_table(frame: pd.DataFrame, title: str, share: tuple[str, ...] = ()) -> Table:
     t = Table(title=title, title_justify="left", header_style="bold")
     for c in frame.columns:
-        t.add_column(c, justify="right" if pd.api.types.is_numeric_dtype(frame[c]) else "left",
-                     overflow="fold")
+        t.add_column(
+            c, justify="right" if pd.api.types.is_numeric_dtype(frame[c]) else "left", overflow="fold"
+        )
     for r in frame.itertuples(index=False):
-        t.add_row(*[f"{v:.1%}" if c in share and isinstance(v, float) else _fmt(v)
-                    for c, v in zip(frame.columns, r, strict=True)])
+        t.add_row(
+            *[
+                f"{v:.1%}" if c in share and isinstance(v, float) else _fmt(v)
+                for c, v in zip(frame.columns, r, strict=True)
+            ]
+        )
     return t
 
 
@@ -105,8 +115,11 @@ def _best_table(best: pd.DataFrame, title: str) -> Table:
 
 
 def _sensitivity_table(s: pd.DataFrame) -> Table:
-    t = Table(title="Sensitivities: Spearman rho (standardised regression beta), over 'ok' rows",
-              title_justify="left", header_style="bold")
+    t = Table(
+        title="Sensitivities: Spearman rho (standardised regression beta), over 'ok' rows",
+        title_justify="left",
+        header_style="bold",
+    )
     t.add_column("parameter", overflow="fold")
     targets = list(dict.fromkeys(s["target"]))
     for target in targets:
@@ -129,14 +142,20 @@ def print_tables(a: Analysis, console: Console, table: str = "all") -> None:
       table: one of TABLES, or "all" (every table but the raw rows).
     """
     engine = a.run.manifest.get("engine", "?")
-    console.print(f"[bold]{a.run.path}[/]  engine {engine}  {len(a.rows)} of {len(a.run.rows)} rows"
-                  + (f" where {a.where}" if a.where else ""))
+    console.print(
+        f"[bold]{a.run.path}[/]  engine {engine}  {len(a.rows)} of {len(a.run.rows)} rows"
+        + (f" where {a.where}" if a.where else "")
+    )
     for note in a.notes:
         console.print(f"[yellow]note:[/] {note}")
     show = [t for t in TABLES if t != "rows"] if table == "all" else [table]
-    titles = {"counts": "Rows by status and feasibility", "best": "Best design by each objective",
-              "constraints": "Constraints (excluded: rows whose margin is negative or NaN; sole: rows "
-                             "excluded by this constraint alone)", "rows": "Rows"}
+    titles = {
+        "counts": "Rows by status and feasibility",
+        "best": "Best design by each objective",
+        "constraints": "Constraints (excluded: rows whose margin is negative or NaN; sole: rows "
+        "excluded by this constraint alone)",
+        "rows": "Rows",
+    }
     for name in show:
         frame = tables(a)[name]
         if name == "sensitivity":

@@ -11,13 +11,14 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from design import constraints as cons
 from design import search
+from design.space import DesignSpace
 from mjx_model.mjcf import MODES, build_xml, timestep_ratio
 from mjx_model.params import Design, DesignError
+from results import constraints as cons
 from results import dataset
 from results.dataset import RunFolderError
-from sweep import cli_report, cli_validate, config, estimate, progress, runner, space
+from sweep import assemble, cli_report, cli_validate, config, estimate, progress, runner
 from sweep.config import ConfigError
 
 EXIT_USAGE = 2
@@ -98,6 +99,9 @@ def optimise(
     output: Annotated[
         Path | None, typer.Option("--output", help="folder for _optimise/ (default: the config's output)")
     ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="continue the search already in the folder")
+    ] = False,
     starts: Annotated[int | None, typer.Option("--starts", min=1, help="override optimise.starts")] = None,
     steps: Annotated[int | None, typer.Option("--steps", min=1, help="override optimise.steps")] = None,
 ) -> None:
@@ -108,7 +112,13 @@ def optimise(
     if cfg.optimise is not None and (starts or steps):
         changes = {k: v for k, v in (("starts", starts), ("steps", steps)) if v}
         cfg = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update=changes)})
-    outcome = opt.optimise(cfg, output=output)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        outcome = runner.optimise(cfg, output=output, resume=resume, progress=progress.for_stream(sys.stderr))
+    except KeyboardInterrupt:
+        again = f"hopsweep optimise {config_path} --resume" + (f" --output {output}" if output else "")
+        typer.echo(f"interrupted: `{again}` continues the search from its finished batches", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     typer.echo(f"{outcome.output / opt.FOLDER}: history and re-checked designs")
     typer.echo(opt.format_outcome(outcome))
 
@@ -118,8 +128,8 @@ def optimise(
 def check(config_path: ConfigArg) -> None:
     """Validate CONFIG and print its variants, chunks and a rough memory and run-time estimate."""
     cfg = config.load(config_path)
-    sp = space.build(cfg)
-    est = estimate.estimate(sp)
+    sp = assemble.design_space(cfg)
+    est = estimate.estimate(sp, cfg.engine_options(), len(cfg.constraints))
     last = sp.n_variants - (sp.n_chunks - 1) * sp.chunk_size
     out = cfg.output_dir()
     written = len(dataset.finished_chunks(out))
@@ -144,7 +154,7 @@ def check(config_path: ConfigArg) -> None:
     typer.echo("\n".join(lines))
 
 
-def _timestep_line(sp: space.DesignSpace, timestep_s: float) -> str:
+def _timestep_line(sp: DesignSpace, timestep_s: float) -> str:
     """How many variants are too stiff for the timestep (mjcf.timestep_ratio above 0.5)."""
     chunks = map(sp.chunk, range(sp.n_chunks))
     ratio = np.concatenate([np.atleast_1d(timestep_ratio(c.designs, timestep_s))[: c.n_rows] for c in chunks])
@@ -193,7 +203,7 @@ def mjcf(
         cfg = config.load(config_path)
         if actuator is not None:
             raise ConfigError([f"--set actuator={actuator}: with a config, set the actuator in the config"])
-        sp = space.DesignSpace(cfg)
+        sp = assemble.design_space(cfg)
         if not 0 <= variant < sp.n_variants:
             raise ConfigError([f"--variant {variant}: allowed 0 to {sp.n_variants - 1}"])
         cols, _ = sp.rows([variant])

@@ -21,11 +21,19 @@ def _fail(message: str) -> typer.Exit:
 
 def analyse_command(
     run_dir: Annotated[Path, typer.Argument(help="The run folder (written by hopsweep run).")],
-    where: Annotated[str | None, typer.Option(
-        help="Keep only rows for which this pandas query holds, e.g. \"spring_k_n_per_m > 3000\".")] = None,
+    where: Annotated[
+        str | None,
+        typer.Option(
+            help='Keep only rows for which this pandas query holds, e.g. "spring_k_n_per_m > 3000".'
+        ),
+    ] = None,
     format: Annotated[str, typer.Option(help=f"Output: {', '.join(FORMATS)}.")] = "table",
-    table: Annotated[str | None, typer.Option(
-        help=f"One table: {', '.join(TABLES)}; default: all but rows (table, json), rows (csv).")] = None,
+    table: Annotated[
+        str | None,
+        typer.Option(
+            help=f"One table: {', '.join(TABLES)}; default: all but rows (table, json), rows (csv)."
+        ),
+    ] = None,
 ) -> None:
     """Counts by status and feasibility, best designs, binding constraints and sensitivities of a run."""
     from rich.console import Console
@@ -54,10 +62,12 @@ def report_command(
 ) -> None:
     """Write report.html (self-contained) and report.md with its figures for a run."""
     from design import report
-    from results.analyse import RunFolderError
+    from results.analyse import RunFolderError, load_run
+    from sweep.assemble import report_settings, stored_config
 
     try:
-        paths = report.build(run_dir, output)
+        run = load_run(run_dir)
+        paths = report.build(run, report_settings(stored_config(run.manifest, run_dir)), output)
     except RunFolderError as e:
         raise _fail(str(e)) from None
     typer.echo(f"wrote {paths['html']} and {paths['markdown']} (figures in {paths['figures']})")
@@ -65,22 +75,40 @@ def report_command(
 
 def simulate_command(
     config: Annotated[Path, typer.Argument(help="A sweep config (YAML).")],
-    design: Annotated[list[str] | None, typer.Option(
-        help="One design as FIELD=VALUE[,FIELD=VALUE...] (any Design field, or actuator=NAME); repeat "
-             "for more designs. Fields the config varies must be given.")] = None,
-    row: Annotated[list[int] | None, typer.Option(help="A row number of the config's design space; "
-                                                       "repeatable.")] = None,
-    output: Annotated[Path | None, typer.Option(
-        help="Output folder (default: runs/<name>-simulate).")] = None,
+    design: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="One design as FIELD=VALUE[,FIELD=VALUE...] (any Design field, or actuator=NAME); repeat "
+            "for more designs. Fields the config varies must be given."
+        ),
+    ] = None,
+    row: Annotated[
+        list[int] | None, typer.Option(help="A row number of the config's design space; repeatable.")
+    ] = None,
+    output: Annotated[
+        Path | None, typer.Option(help="Output folder (default: runs/<name>-simulate).")
+    ] = None,
     every: Annotated[int, typer.Option(help="Keep one timestep in this many.")] = 1,
 ) -> None:
     """Simulate one or a few designs of a config at full time resolution: parquet time series and plots."""
     from design import simulate
     from mjx_model.params import DesignError
-    from sweep.config import ConfigError
+    from sweep import assemble
+    from sweep.config import ConfigError, load
 
     try:
-        paths = simulate.run(config, design or [], row or [], output, every)
+        cfg = load(config)
+        out = output if output is not None else Path("runs") / f"{cfg.name}-simulate"
+        paths = simulate.run(
+            assemble.design_space(cfg),
+            cfg.controller.build(),
+            cfg.engine_options(),
+            cfg.name,
+            design or [],
+            row or [],
+            out,
+            every,
+        )
     except (ConfigError, DesignError, simulate.SimulateError) as e:
         raise _fail(str(e)) from None
     typer.echo("wrote " + ", ".join(str(p) for p in paths))

@@ -6,33 +6,29 @@ import difflib
 import hashlib
 import json
 import math
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args
 
-import yaml
 from pydantic import (
     AfterValidator,
     BaseModel,
-    ConfigDict,
-    Discriminator,
     Field,
-    Tag,
     ValidationError,
-    create_model,
     model_validator,
 )
 from pydantic_core import PydanticCustomError
 
-from design import constraints as cons
-from mjx_model import catalogue
+from design.settings import OptimiseSpec, ReportSpec
+from design.spec import DISTRIBUTIONS, ActuatorValues, Count, DesignRow, DesignSpec, Finite, Positive, Strict
+from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
 from mjx_model.controller import KINDS, Controller
-from mjx_model.engine import PRECISIONS, EngineOptions
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
 from mjx_model.params import Design
-
-Path_ = tuple[str | int, ...]
-"""A key path into the YAML document: mapping keys and list indices."""
+from results import constraints as cons
+from sweep.yaml_lines import KeyPath, YamlError, dotted
+from sweep.yaml_lines import load as load_yaml
 
 
 class ConfigError(ValueError):
@@ -43,263 +39,46 @@ class ConfigError(ValueError):
         super().__init__("\n".join(problems))
 
 
-# ---- YAML with line numbers --------------------------------------------------------------------
-
-
-def load_yaml(text: str, source: str = "<config>") -> tuple[Any, dict[Path_, int]]:
-    """Parse YAML and record the (1-based) line of every mapping key and list item.
-
-    Args:
-      text: the YAML document.
-      source: file name for messages.
-
-    Returns:
-      (data, lines): the plain Python data, and key path -> line number.
-    """
-    loader = yaml.SafeLoader(text)
-    try:
-        node = loader.get_single_node()
-        data = loader.construct_document(node) if node is not None else None
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        line = mark.line + 1 if mark is not None else 1
-        raise ConfigError([f"{source}:{line}: not valid YAML: {e.problem or e}"]) from None
-    except yaml.YAMLError as e:
-        raise ConfigError([f"{source}: not valid YAML: {e}"]) from None
-    finally:
-        loader.dispose()
-    lines: dict[Path_, int] = {(): 1}
-    if node is not None:
-        _walk(node, (), lines, source)
-    return data, lines
-
-
-def _walk(node: yaml.Node, path: Path_, lines: dict[Path_, int], source: str) -> None:
-    if isinstance(node, yaml.MappingNode):
-        seen: dict[str, int] = {}
-        for key_node, value_node in node.value:
-            key = str(key_node.value)
-            line = key_node.start_mark.line + 1
-            if key in seen:
-                raise ConfigError(
-                    [
-                        f"{source}:{line}: {_dotted(path + (key,))}: key given twice "
-                        f"(first on line {seen[key]}); give each key once"
-                    ]
-                )
-            seen[key] = line
-            lines[path + (key,)] = line
-            _walk(value_node, path + (key,), lines, source)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, item in enumerate(node.value):
-            lines[path + (i,)] = item.start_mark.line + 1
-            _walk(item, path + (i,), lines, source)
-
-
-def _dotted(path: Path_) -> str:
-    out = ""
-    for p in path:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
-    return out or "(top level)"
-
-
 # ---- schema -------------------------------------------------------------------------------------
 
 
-class _Model(BaseModel):
-    """Frozen, and unknown keys are an error (reported with the allowed keys, see `_format`)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-def _range(a: float, b: float, what: str) -> None:
-    if not a < b:
-        raise PydanticCustomError(
-            "empty_range", "empty range [{a}, {b}]: {what}", {"a": a, "b": b, "what": what}
-        )
-
-
-class Values(_Model):
-    """A grid of listed values."""
-
-    values: list[float] = Field(min_length=1)
-
-
-class Linspace(_Model):
-    """A grid of n evenly spaced values from a to b inclusive."""
-
-    linspace: tuple[float, float, Annotated[int, Field(ge=1)]]
-
-    @model_validator(mode="after")
-    def _check(self) -> Linspace:
-        a, b, n = self.linspace
-        if n > 1:
-            _range(a, b, "linspace: [start, stop, n] needs start < stop when n > 1")
-        return self
-
-
-class Logspace(_Model):
-    """A grid of n geometrically spaced values from a to b inclusive (the endpoints, as numpy.geomspace)."""
-
-    logspace: tuple[Annotated[float, Field(gt=0)], Annotated[float, Field(gt=0)], Annotated[int, Field(ge=1)]]
-
-    @model_validator(mode="after")
-    def _check(self) -> Logspace:
-        a, b, n = self.logspace
-        if n > 1:
-            _range(a, b, "logspace: [start, stop, n] needs 0 < start < stop when n > 1 (endpoints)")
-        return self
-
-
-class Uniform(_Model):
-    """`samples` draws uniform in [a, b]."""
-
-    uniform: tuple[float, float]
-
-    @model_validator(mode="after")
-    def _check(self) -> Uniform:
-        _range(*self.uniform, "uniform: [low, high] needs low < high")
-        return self
-
-
-class Loguniform(_Model):
-    """`samples` draws with a uniform logarithm in [a, b]."""
-
-    loguniform: tuple[Annotated[float, Field(gt=0)], Annotated[float, Field(gt=0)]]
-
-    @model_validator(mode="after")
-    def _check(self) -> Loguniform:
-        _range(*self.loguniform, "loguniform: [low, high] needs 0 < low < high")
-        return self
-
-
-class Lhs(_Model):
-    """`samples` Latin-hypercube draws in [a, b] (one hypercube over every lhs parameter)."""
-
-    lhs: tuple[float, float]
-
-    @model_validator(mode="after")
-    def _check(self) -> Lhs:
-        _range(*self.lhs, "lhs: [low, high] needs low < high")
-        return self
-
-
-GRIDS = {"values": Values, "linspace": Linspace, "logspace": Logspace}
-DISTRIBUTIONS = {"uniform": Uniform, "loguniform": Loguniform, "lhs": Lhs}
-SPEC_HELP = (
-    "a number, a grid ({values: [x, ...]}, {linspace: [start, stop, n]}, {logspace: [start, stop, n]}) "
-    "or a distribution ({uniform: [low, high]}, {loguniform: [low, high]}, {lhs: [low, high]})"
-)
-
-
-def _spec_tag(v: Any) -> str | None:
-    if isinstance(v, BaseModel):  # serialising: the model's one key is its tag
-        return next(iter(type(v).model_fields))
-    if isinstance(v, bool):
-        return None
-    if isinstance(v, int | float):
-        return "value"
-    if isinstance(v, dict) and len(v) == 1 and next(iter(v)) in GRIDS | DISTRIBUTIONS:
-        return next(iter(v))
-    return None
-
-
-ParamSpec = Annotated[
-    Annotated[float, Tag("value")]
-    | Annotated[Values, Tag("values")]
-    | Annotated[Linspace, Tag("linspace")]
-    | Annotated[Logspace, Tag("logspace")]
-    | Annotated[Uniform, Tag("uniform")]
-    | Annotated[Loguniform, Tag("loguniform")]
-    | Annotated[Lhs, Tag("lhs")],
-    Discriminator(_spec_tag, custom_error_type="parameter_spec", custom_error_message=SPEC_HELP),
-]
-"""One design parameter in `design:`: a fixed value, a grid, or a distribution."""
-
-ACTUATOR_HELP = f"a catalogue name ({', '.join(catalogue.CATALOGUE)}) or {{values: [name, ...]}}"
-
-
-def _check_actuator(name: str) -> str:
-    if name not in catalogue.CATALOGUE:
-        raise PydanticCustomError(
-            "unknown_actuator",
-            "unknown actuator '{name}'; allowed: {allowed}",
-            {"name": name, "allowed": ", ".join(catalogue.CATALOGUE)},
-        )
-    return name
-
-
-class ActuatorValues(_Model):
-    """A grid over catalogue actuators."""
-
-    values: list[str] = Field(min_length=1)
-
-    @model_validator(mode="after")
-    def _check(self) -> ActuatorValues:
-        for name in self.values:
-            _check_actuator(name)
-        return self
-
-
-def _actuator_tag(v: Any) -> str | None:
-    if isinstance(v, str):
-        return "name"
-    if isinstance(v, ActuatorValues) or (isinstance(v, dict) and list(v) == ["values"]):
-        return "values"
-    return None
-
-
-ActuatorName = Annotated[str, AfterValidator(_check_actuator)]
-ActuatorSpec = Annotated[
-    Annotated[ActuatorName, Tag("name")] | Annotated[ActuatorValues, Tag("values")],
-    Discriminator(_actuator_tag, custom_error_type="actuator_spec", custom_error_message=ACTUATOR_HELP),
-]
-
-DesignSpec = create_model(
-    "DesignSpec",
-    __base__=_Model,
-    __doc__="`design:` each Design field (a value, grid or distribution) and `actuator` (catalogue).",
-    actuator=(ActuatorSpec | None, None),
-    **{name: (ParamSpec | None, None) for name in Design.field_names()},
-)
-
-DesignRow = create_model(
-    "DesignRow",
-    __base__=_Model,
-    __doc__="One entry of an explicit `designs:` list: fixed values only.",
-    actuator=(ActuatorName | None, None),
-    **{name: (float | None, None) for name in Design.field_names()},
-)
-
 _ENGINE_DEFAULTS = EngineOptions()
+MAX_DURATION_S = 3600.0
+"""The longest simulated time a config may ask for (an hour of hopping: 7.2 million steps at 0.5 ms)."""
 _CONTROLLER_DEFAULTS = Controller()
 
 
-class ControllerSpec(_Model):
+class ControllerSpec(Strict):
     """`controller:` the control law (mjx_model.controller.Controller)."""
 
     kind: Literal[KINDS] = _CONTROLLER_DEFAULTS.kind
-    target_apex_m: float = Field(_CONTROLLER_DEFAULTS.target_apex_m, gt=0)
-    gain_m_per_m: float = Field(_CONTROLLER_DEFAULTS.gain_m_per_m, ge=0)
+    target_apex_m: Positive = _CONTROLLER_DEFAULTS.target_apex_m
+    gain_m_per_m: Finite = Field(_CONTROLLER_DEFAULTS.gain_m_per_m, ge=0)
 
     def build(self) -> Controller:
         return Controller(kind=self.kind, target_apex_m=self.target_apex_m, gain_m_per_m=self.gain_m_per_m)
 
 
-class ConstraintSpec(_Model):
+class ConstraintSpec(Strict):
     """A bound on a column: {min: x}, {max: x} or both; `rated` = the design's own actuator limit."""
 
-    min: float | Literal["rated"] | None = None
-    max: float | Literal["rated"] | None = None
+    min: Finite | Literal["rated"] | None = None
+    max: Finite | Literal["rated"] | None = None
 
     @model_validator(mode="after")
     def _check(self) -> ConstraintSpec:
         if self.min is None and self.max is None:
             raise PydanticCustomError("empty_constraint", "give min, max or both (a number or rated)")
+        if isinstance(self.min, float) and isinstance(self.max, float) and self.min > self.max:
+            raise PydanticCustomError(
+                "empty_constraint",
+                "min = {lo} is above max = {hi}: no value can meet it",
+                {"lo": self.min, "hi": self.max},
+            )
         return self
 
 
-class ObjectiveSpec(_Model):
+class ObjectiveSpec(Strict):
     """One objective: {minimise: column} or {maximise: column}."""
 
     minimise: str | None = None
@@ -320,51 +99,36 @@ class ObjectiveSpec(_Model):
         return "minimise" if self.minimise is not None else "maximise"
 
 
-class OptimiseSpec(_Model):
-    """`optimise:` settings for `hopsweep optimise` (see design/optimise.py for the method)."""
-
-    parameters: list[str] = Field(min_length=1)
-    bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
-    starts: int = Field(16, ge=1)
-    steps: int = Field(200, ge=1)
-    objective: str | None = None
-    """The column optimised (default the first of `objectives`), in the sense `objectives` gives it
-    (minimised if `objectives` does not name it)."""
-    reference: dict[str, float] = Field(default_factory=dict)
-    """A design (Design fields over `design:`) reported first; the first start if it sets every parameter."""
-    gradient: Literal["smoothed", "jvp"] = "smoothed"
-    """smoothed: slope of the Gaussian-smoothed objective (design scale); jvp: forward-mode, local."""
-    smoothing: float = Field(0.05, gt=0, le=0.5)
-    """Gaussian smoothing scale: a share of each parameter (in log space for positive bounds)."""
-    pairs: int = Field(4, ge=1)
-    """Antithetic perturbation pairs per start and step (common to every start)."""
-    learning_rate: float = Field(0.05, gt=0)
-    """Adam's step, in the unit box of the bounds."""
-    penalty: float = Field(100.0, gt=0)
-    """Weight of the squared, normalised constraint violations."""
+def _check_name(name: str) -> str:
+    if not NAME_RE.fullmatch(name):
+        raise PydanticCustomError(
+            "run_name",
+            "{name!r} is not allowed: letters, digits, '.', '_' and '-', starting with a letter or digit "
+            "(it names the folder runs/<name>)",
+            {"name": name},
+        )
+    return name
 
 
-class ReportSpec(_Model):
-    """What `hopsweep report` adds: how many top designs it re-simulates, and the thesis's Bode plot (7.8)."""
-
-    top_designs: int = Field(3, ge=1)
-    bode: bool = False
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+RunName = Annotated[str, AfterValidator(_check_name)]
+"""A run's name: a plain folder name, so runs/<name> stays inside runs/."""
 
 
-class SweepConfig(_Model):
+class SweepConfig(Strict):
     """A whole sweep config (issue 3's shape; see configs/ for examples)."""
 
-    name: str = Field(min_length=1)
+    name: RunName
     mode: Literal[MODES] = _ENGINE_DEFAULTS.mode
     engine: Literal[ENGINE_NAMES] = "mjx"
-    duration_s: float = Field(_ENGINE_DEFAULTS.duration_s, gt=0, allow_inf_nan=False)
-    timestep_s: float = Field(_ENGINE_DEFAULTS.timestep_s, gt=0, le=0.005)
-    iterations: int = Field(_ENGINE_DEFAULTS.iterations, ge=1)
-    ls_iterations: int = Field(_ENGINE_DEFAULTS.ls_iterations, ge=1)
+    duration_s: Positive = Field(_ENGINE_DEFAULTS.duration_s, le=MAX_DURATION_S)
+    timestep_s: Positive = Field(_ENGINE_DEFAULTS.timestep_s, le=MAX_TIMESTEP_S)
+    iterations: Count = _ENGINE_DEFAULTS.iterations
+    ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
-    seed: int = Field(0, ge=0)
-    samples: int | None = Field(None, ge=1)
-    chunk_size: int = Field(1024, ge=1)
+    seed: int = Field(0, ge=0, strict=True)
+    samples: Count | None = None
+    chunk_size: Count = 1024
     design: DesignSpec = Field(default_factory=DesignSpec)  # type: ignore[valid-type]
     designs: list[DesignRow] | None = Field(None, min_length=1)  # type: ignore[valid-type]
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
@@ -407,10 +171,11 @@ class SweepConfig(_Model):
         """The config as run (defaults filled in), JSON-ready."""
         return self.model_dump(mode="json", exclude_none=True)
 
-    def config_hash(self) -> str:
-        """sha256 of what decides the rows: the config without `output`, `optimise` and `report`."""
+    def config_hash(self, include_optimise: bool = False) -> str:
+        """sha256 of what decides a folder's rows: the config without `output` and `report`, and without
+        `optimise` for a sweep's rows (they do not depend on it; an optimise's search rows do)."""
         d = self.as_dict()
-        for key in ("output", "optimise", "report"):
+        for key in ("output", "report") if include_optimise else ("output", "optimise", "report"):
             d.pop(key, None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
@@ -424,14 +189,14 @@ class SweepConfig(_Model):
         """The YAML text as read."""
         return self._text
 
-    def where(self, path: Path_) -> str:
+    def where(self, path: KeyPath) -> str:
         """`file:line: key.path` for messages about a part of this config."""
-        return f"{self._source}:{line_of(self._lines, path)}: {_dotted(path)}"
+        return f"{self._source}:{line_of(self._lines, path)}: {dotted(path)}"
 
 
-def line_of(lines: dict[Path_, int], loc: tuple) -> int:
+def line_of(lines: dict[KeyPath, int], loc: tuple) -> int:
     """Line of the deepest part of `loc` that the YAML has (pydantic inserts union tags in locations)."""
-    path: Path_ = ()
+    path: KeyPath = ()
     line = lines.get((), 1)
     for part in loc:
         nxt = path + (part,)
@@ -440,8 +205,8 @@ def line_of(lines: dict[Path_, int], loc: tuple) -> int:
     return line
 
 
-def _loc_path(lines: dict[Path_, int], loc: tuple) -> Path_:
-    path: Path_ = ()
+def _loc_path(lines: dict[KeyPath, int], loc: tuple) -> KeyPath:
+    path: KeyPath = ()
     for part in loc:
         if path + (part,) in lines:
             path = path + (part,)
@@ -465,14 +230,14 @@ def _model_at(loc: tuple) -> type[BaseModel]:
     return models[0]
 
 
-def _format(err: dict, lines: dict[Path_, int], source: str) -> str:
+def _format(err: dict, lines: dict[KeyPath, int], source: str) -> str:
     loc = tuple(err["loc"])
     if err["type"] == "extra_forbidden":
         allowed = list(_model_at(loc[:-1]).model_fields)
         near = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
         hint = f" (did you mean {near[0]}?)" if near else ""
         return (
-            f"{source}:{line_of(lines, loc)}: {_dotted(_loc_path(lines, loc))}: unknown key{hint}; "
+            f"{source}:{line_of(lines, loc)}: {dotted(_loc_path(lines, loc))}: unknown key{hint}; "
             f"allowed: {', '.join(allowed)}"
         )
     path = _loc_path(lines, loc)
@@ -484,7 +249,7 @@ def _format(err: dict, lines: dict[Path_, int], source: str) -> str:
         msg = f"expected a mapping with keys {', '.join(_model_at(loc).model_fields)} (got {err['input']!r})"
     elif "input" in err and not isinstance(err["input"], dict | list) and err["type"] != "unknown_actuator":
         msg = f"{msg} (got {err['input']!r})"
-    return f"{source}:{line_of(lines, loc)}: {_dotted(path)}: {msg}"
+    return f"{source}:{line_of(lines, loc)}: {dotted(path)}: {msg}"
 
 
 # ---- loading ------------------------------------------------------------------------------------
@@ -503,7 +268,10 @@ def parse(text: str, source: str = "<config>") -> SweepConfig:
     Raises:
       ConfigError: every problem found, each naming the key, its line and what is allowed.
     """
-    data, lines = load_yaml(text, source)
+    try:
+        data, lines = load_yaml(text)
+    except YamlError as e:
+        raise ConfigError([f"{source}:{e.line}: {e.message}"]) from None
     if not isinstance(data, dict):
         raise ConfigError([f"{source}:1: the config must be a mapping of keys (name, design, ...)"])
     try:
@@ -528,14 +296,41 @@ def load(path: str | Path) -> SweepConfig:
     """Read and validate the config file at `path` (see `parse`)."""
     p = Path(path)
     try:
-        text = p.read_text()
+        raw = p.read_bytes()
     except OSError as e:
         raise ConfigError([f"{p}: cannot read the config: {e.strerror or e}"]) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = raw[: e.start].count(b"\n") + 1
+        raise ConfigError(
+            [f"{p}:{line}: not UTF-8 text (byte {e.start}); save the config as UTF-8"]
+        ) from None
     return parse(text, str(p))
 
 
 def _semantic_problems(cfg: SweepConfig) -> list[str]:
-    """Checks that span keys: samples for distributions, grids beside `designs`, column names."""
+    """Checks that span keys, each job in its own function."""
+    return [
+        *_timing_problems(cfg),
+        *_space_problems(cfg),
+        *_column_problems(cfg),
+        *(_optimise_problems(cfg) if cfg.optimise is not None else []),
+    ]
+
+
+def _timing_problems(cfg: SweepConfig) -> list[str]:
+    """The step must fit in the duration (else no step is simulated and every metric is NaN)."""
+    if cfg.timestep_s > cfg.duration_s:
+        return [
+            f"{cfg.where(('timestep_s',))}: timestep_s = {cfg.timestep_s:g} is longer than duration_s = "
+            f"{cfg.duration_s:g}; allowed: timestep_s <= duration_s"
+        ]
+    return []
+
+
+def _space_problems(cfg: SweepConfig) -> list[str]:
+    """Samples exactly when there are distributions; only fixed values beside an explicit list."""
     problems = []
     specs = {k: v for k, v in cfg.design if v is not None and k != "actuator"}
     sampled = [k for k, v in specs.items() if isinstance(v, tuple(DISTRIBUTIONS.values()))]
@@ -545,6 +340,11 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
             f"{cfg.where(('design', sampled[0]))}: a distribution needs `samples: N` "
             f"(how many draws) at the top level"
         )
+    if cfg.samples is not None and not sampled:
+        problems.append(
+            f"{cfg.where(('samples',))}: samples: {cfg.samples} but no parameter has a distribution to draw "
+            f"from; allowed: a distribution ({{uniform: [low, high]}}, ...) in design:, or no samples:"
+        )
     if cfg.designs is not None:
         if isinstance(cfg.design.actuator, ActuatorValues):
             varied.insert(0, "actuator")
@@ -553,6 +353,12 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
                 f"{cfg.where(('design', varied[0]))}: with an explicit `designs:` list, "
                 f"`design:` may hold only fixed values (the defaults of every listed design)"
             )
+    return problems
+
+
+def _column_problems(cfg: SweepConfig) -> list[str]:
+    """Constraints and objectives must name columns the results table has."""
+    problems = []
     for key, spec in cfg.constraints.items():
         try:
             cons.Constraint.parse(key, spec.min, spec.max)
@@ -567,46 +373,51 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
                 f"{cfg.where(('objectives', i, obj.sense))}: unknown column {obj.column!r}{hint}; "
                 f"allowed: a metric, design or derived column name, or margin_<constraint>"
             )
-    if cfg.optimise is not None:
-        fields = Design.field_names()
-        for i, name in enumerate(cfg.optimise.parameters):
-            if name not in fields:
-                problems.append(
-                    f"{cfg.where(('optimise', 'parameters', i))}: {name!r} is not a design "
-                    f"parameter; allowed: {', '.join(fields)}"
-                )
-        for i, name in enumerate(cfg.optimise.parameters):
-            if name in fields and name not in cfg.optimise.bounds:
-                problems.append(
-                    f"{cfg.where(('optimise', 'parameters', i))}: {name!r} has no bounds; "
-                    f"allowed: optimise.bounds.{name}: [low, high]"
-                )
-        for name in cfg.optimise.reference:
-            if name not in fields:
-                problems.append(
-                    f"{cfg.where(('optimise', 'reference', name))}: {name!r} is not a design "
-                    f"parameter; allowed: {', '.join(fields)}"
-                )
-        objective = cfg.optimise.objective
-        if objective is not None and objective not in columns:
+    return problems
+
+
+def _optimise_problems(cfg: SweepConfig) -> list[str]:
+    """`optimise:` names design parameters with bounds, a known objective column, and a reference design."""
+    opt = cfg.optimise
+    problems = []
+    fields = Design.field_names()
+    columns = set(cons.column_names()) | {cons.margin_name(k) for k in cfg.constraints}
+    for i, name in enumerate(opt.parameters):
+        if name not in fields:
             problems.append(
-                f"{cfg.where(('optimise', 'objective'))}: unknown column {objective!r}; allowed: a "
-                f"metric, design or derived column name"
+                f"{cfg.where(('optimise', 'parameters', i))}: {name!r} is not a design "
+                f"parameter; allowed: {', '.join(fields)}"
             )
-        if objective is None and not cfg.objectives:
+        elif name not in opt.bounds:
             problems.append(
-                f"{cfg.where(('optimise',))}: nothing to optimise; allowed: `objectives:` or "
-                f"optimise.objective: COLUMN"
+                f"{cfg.where(('optimise', 'parameters', i))}: {name!r} has no bounds; "
+                f"allowed: optimise.bounds.{name}: [low, high]"
             )
-        for name, (lo, hi) in cfg.optimise.bounds.items():
-            if name not in cfg.optimise.parameters:
-                problems.append(
-                    f"{cfg.where(('optimise', 'bounds', name))}: bounds for {name!r}, which is "
-                    f"not in optimise.parameters"
-                )
-            elif not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                problems.append(
-                    f"{cfg.where(('optimise', 'bounds', name))}: empty range [{lo}, {hi}]; "
-                    f"allowed: [low, high] with low < high"
-                )
+    for name in opt.reference:
+        if name not in fields:
+            problems.append(
+                f"{cfg.where(('optimise', 'reference', name))}: {name!r} is not a design "
+                f"parameter; allowed: {', '.join(fields)}"
+            )
+    if opt.objective is not None and opt.objective not in columns:
+        problems.append(
+            f"{cfg.where(('optimise', 'objective'))}: unknown column {opt.objective!r}; allowed: a "
+            f"metric, design or derived column name"
+        )
+    if opt.objective is None and not cfg.objectives:
+        problems.append(
+            f"{cfg.where(('optimise',))}: nothing to optimise; allowed: `objectives:` or "
+            f"optimise.objective: COLUMN"
+        )
+    for name, (lo, hi) in opt.bounds.items():
+        if name not in opt.parameters:
+            problems.append(
+                f"{cfg.where(('optimise', 'bounds', name))}: bounds for {name!r}, which is "
+                f"not in optimise.parameters"
+            )
+        elif not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            problems.append(
+                f"{cfg.where(('optimise', 'bounds', name))}: empty range [{lo}, {hi}]; "
+                f"allowed: [low, high] with low < high"
+            )
     return problems

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from design.space import DesignSpace
 from mjx_model import params
+from mjx_model.contract import EngineOptions
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
-from sweep.space import DesignSpace
 
 S_PER_VARIANT_STEP = 3.9e-6
 """Simulation time per variant per step at batch 1024 (8.6e-6 at batch 128, 2.2e-5 at batch 16)."""
@@ -36,21 +37,23 @@ class Estimate:
     basis: str
 
 
-def estimate(sp: DesignSpace) -> Estimate:
-    """Estimate a run of `sp` (its config's duration and timestep) without simulating.
+def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int) -> Estimate:
+    """Estimate a run of `sp` without simulating.
 
     Args:
       sp: the design space (chunks are simulated padded to the chunk size).
+      options: the run's duration and timestep.
+      n_constraints: constraints (one margin column each).
 
     Returns:
       Estimate: compile once (COMPILE_S) plus padded variants x steps x
       S_PER_VARIANT_STEP; BASE_RSS_B plus one chunk's variants x RSS_PER_VARIANT_B; parquet at 8 bytes
       per value before compression.
     """
-    steps = sp.cfg.engine_options().n_steps
+    steps = options.n_steps
     simulated = sp.n_chunks * sp.chunk_size
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
-    n_columns += len(sp.cfg.constraints) + 1
+    n_columns += n_constraints + 1
     compile_s = COMPILE_S
     return Estimate(
         run_s=compile_s + simulated * steps * S_PER_VARIANT_STEP,

@@ -18,9 +18,18 @@ from pathlib import Path
 
 from websockets.sync.client import connect
 
-FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--remote-debugging-port=0", "--remote-allow-origins=*")
+FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--remote-debugging-port=0",
+    "--remote-allow-origins=*",
+)
 START_TIMEOUT_S = 60.0
 LOAD_TIMEOUT_S = 60.0
 IMAGES_JS = """JSON.stringify(Array.from(document.images).map(i => ({
@@ -80,8 +89,9 @@ def _collect(events: list[dict]) -> PageReport:
     for e in events:
         method, p = e.get("method"), e.get("params", {})
         if method == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
-            report.console_errors.append(" ".join(str(a.get("value", a.get("description")))
-                                                  for a in p.get("args", [])))
+            report.console_errors.append(
+                " ".join(str(a.get("value", a.get("description"))) for a in p.get("args", []))
+            )
         elif method == "Runtime.exceptionThrown":
             report.console_errors.append(p["exceptionDetails"].get("text", "exception"))
         elif method == "Log.entryAdded" and p["entry"].get("level") == "error":
@@ -94,8 +104,12 @@ def _collect(events: list[dict]) -> PageReport:
 
 
 def _start(executable: str, user_dir: str) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen([executable, *FLAGS, f"--user-data-dir={user_dir}", "about:blank"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [executable, *FLAGS, f"--user-data-dir={user_dir}", "about:blank"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + START_TIMEOUT_S
     while time.monotonic() < deadline:
         line = proc.stderr.readline()
@@ -132,8 +146,13 @@ def inspect(html: Path, screenshot: Path, width_px: int = 1200) -> PageReport:
                 s = _Session(ws)
                 for domain in ("Page", "Runtime", "Log", "Network"):
                     s.call(f"{domain}.enable")
-                s.call("Emulation.setDeviceMetricsOverride", width=width_px, height=900, deviceScaleFactor=1,
-                       mobile=False)
+                s.call(
+                    "Emulation.setDeviceMetricsOverride",
+                    width=width_px,
+                    height=900,
+                    deviceScaleFactor=1,
+                    mobile=False,
+                )
                 s.call("Page.navigate", url=html.resolve().as_uri())
                 s.wait_for("Page.loadEventFired")
                 images = s.call("Runtime.evaluate", expression=IMAGES_JS, returnByValue=True)
@@ -142,8 +161,12 @@ def inspect(html: Path, screenshot: Path, width_px: int = 1200) -> PageReport:
                 report.images = json.loads(images["result"]["value"])
                 report.title = title["result"]["value"]
                 size = s.call("Page.getLayoutMetrics")["cssContentSize"]
-                shot = s.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
-                              clip={"x": 0, "y": 0, "width": width_px, "height": size["height"], "scale": 1})
+                shot = s.call(
+                    "Page.captureScreenshot",
+                    format="png",
+                    captureBeyondViewport=True,
+                    clip={"x": 0, "y": 0, "width": width_px, "height": size["height"], "scale": 1},
+                )
                 screenshot.parent.mkdir(parents=True, exist_ok=True)
                 screenshot.write_bytes(base64.b64decode(shot["data"]))
                 return report

@@ -5,15 +5,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import mjx_model  # noqa: F401  (float64 and host devices before any other JAX use)
-from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions, simulate
-from mjx_model.params import Design
+from mjx_model import runtime
+
+runtime.configure()  # float64 and one XLA host device per core, before any JAX computation
+
+from mjx_model.contract import EngineOptions  # noqa: E402
+from mjx_model.controller import Controller  # noqa: E402
+from mjx_model.engine import simulate  # noqa: E402
+from mjx_model.params import Design  # noqa: E402
 
 # A light foot and soft-ish stops keep the unsprung mode resolvable at a 0.1 ms step.
 LIGHT = dict(
-    foot_mass_kg=0.005, leg_mass_kg=0.0, actuator_mass_kg=0.0, stop_k_n_per_m=2e4,
-    stop_damping_n_s_per_m=2.0, ground_damping_n_s_per_m=10.0,
+    foot_mass_kg=0.005,
+    leg_mass_kg=0.0,
+    actuator_mass_kg=0.0,
+    stop_k_n_per_m=2e4,
+    stop_damping_n_s_per_m=2.0,
+    ground_damping_n_s_per_m=10.0,
 )
 PASSIVE_OPTIONS = EngineOptions(duration_s=2.6, timestep_s=0.0001)
 PASSIVE_DESIGNS = {

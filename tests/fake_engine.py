@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from mjx_model import params
-from mjx_model.engine import SimResult
+from mjx_model.contract import SimResult
 from mjx_model.hopstate import STATUS_FELL, STATUS_OK
 from mjx_model.metrics import METRIC_NAMES
 

@@ -27,8 +27,12 @@ def raw(run_dir):
 
 def _feasible_by_hand(raw: pd.DataFrame) -> pd.Series:
     """The tiny config's constraints applied to the raw metric columns."""
-    return ((raw["status"] == "ok") & (raw["stance_time_s"] >= 0.15) & (raw["energy_margin_j"] >= 0.0)
-            & (raw["peak_actuator_force_n"] <= raw["actuator_force_n"]))
+    return (
+        (raw["status"] == "ok")
+        & (raw["stance_time_s"] >= 0.15)
+        & (raw["energy_margin_j"] >= 0.0)
+        & (raw["peak_actuator_force_n"] <= raw["actuator_force_n"])
+    )
 
 
 def _json(*args):
@@ -105,11 +109,14 @@ def test_where_changes_the_summary(run_dir, raw):
     assert doc["where"] == "body_mass_kg == 4 and status == 'ok'"
 
 
-@pytest.mark.parametrize("expression, phrase", [
-    ("spring_k_n_per_m >", "not a valid filter"),
-    ("no_such_column > 1", "Columns:"),
-    ("spring_k_n_per_m + 1", "not a condition"),
-])
+@pytest.mark.parametrize(
+    "expression, phrase",
+    [
+        ("spring_k_n_per_m >", "not a valid filter"),
+        ("no_such_column > 1", "Columns:"),
+        ("spring_k_n_per_m + 1", "not a condition"),
+    ],
+)
 def test_a_bad_where_is_refused_with_exit_2(run_dir, expression, phrase):
     result = tiny_run.invoke("analyse", run_dir, "--where", expression)
     assert result.exit_code == 2
@@ -119,8 +126,12 @@ def test_a_bad_where_is_refused_with_exit_2(run_dir, expression, phrase):
 def test_terminal_tables_name_each_section(run_dir):
     result = tiny_run.invoke("analyse", run_dir)
     assert result.exit_code == 0, result.stderr
-    for title in ("Rows by status and feasibility", "Best design by each objective", "Constraints",
-                  "Sensitivities"):
+    for title in (
+        "Rows by status and feasibility",
+        "Best design by each objective",
+        "Constraints",
+        "Sensitivities",
+    ):
         assert title in result.stdout
 
 
@@ -159,14 +170,24 @@ def test_sensitivities_recover_known_relations():
     k, m = np.meshgrid(np.linspace(2000, 6000, 5), np.linspace(3, 6, 4))
     k, m = k.ravel(), m.ravel()
     stance = 3e-5 * k + 0.02 * m
-    rows = pd.DataFrame({"spring_k_n_per_m": k, "body_mass_kg": m, "stance_time_s": stance,
-                         "energy_margin_j": np.exp(k / 1000.0), "apex_last_m": 0.1 + 0 * k,
-                         "status": "ok", "feasible": True})
+    rows = pd.DataFrame(
+        {
+            "spring_k_n_per_m": k,
+            "body_mass_kg": m,
+            "stance_time_s": stance,
+            "energy_margin_j": np.exp(k / 1000.0),
+            "apex_last_m": 0.1 + 0 * k,
+            "status": "ok",
+            "feasible": True,
+        }
+    )
     s = analyse.sensitivities(_synthetic_run(rows), rows).set_index(["target", "parameter"])
     assert s.loc[("stance_time_s", "spring_k_n_per_m"), "src_beta"] == pytest.approx(
-        3e-5 * k.std() / stance.std(), rel=1e-9)
+        3e-5 * k.std() / stance.std(), rel=1e-9
+    )
     assert s.loc[("stance_time_s", "body_mass_kg"), "src_beta"] == pytest.approx(
-        0.02 * m.std() / stance.std(), rel=1e-9)
+        0.02 * m.std() / stance.std(), rel=1e-9
+    )
     assert s.loc[("energy_margin_j", "spring_k_n_per_m"), "spearman_rho"] == pytest.approx(1.0, abs=1e-9)
     assert s.loc[("energy_margin_j", "body_mass_kg"), "spearman_rho"] == pytest.approx(0.0, abs=1e-9)
     assert np.isnan(s.loc[("apex_last_m", "body_mass_kg"), "spearman_rho"])  # a constant target

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sweep import config, space
+from sweep import assemble, config
 from sweep.config import ConfigError
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -42,7 +42,7 @@ output: runs/pitch-problem
 def problems(text: str) -> list[str]:
     """The messages a config text fails with (schema, then the whole design space)."""
     with pytest.raises(ConfigError) as e:
-        space.build(config.parse(textwrap.dedent(text), "c.yaml"))
+        assemble.design_space(config.parse(textwrap.dedent(text), "c.yaml"))
     return e.value.problems
 
 
@@ -57,16 +57,16 @@ def test_issue_example_validates_with_its_meanings():
     assert cfg.engine_options().duration_s == 3.0 and cfg.engine_options().n_steps == 6000
     assert cfg.controller.build().kind == "ramp"
     assert cfg.output_dir() == Path("runs/pitch-problem")
-    assert space.build(cfg).n_variants == 15 * 2000
+    assert assemble.design_space(cfg).n_variants == 15 * 2000
 
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.name)
 def test_shipped_configs_validate(path):
-    space.build(config.load(path))
+    assemble.design_space(config.load(path))
 
 
 def test_thesis_design_has_the_thesis_sprung_mass_and_stance():
-    sp = space.build(config.load(CONFIGS / "thesis-design.yaml"))
+    sp = assemble.design_space(config.load(CONFIGS / "thesis-design.yaml"))
     d = sp.chunk(0).designs
     from mjx_model import params
 
@@ -78,7 +78,7 @@ def test_thesis_design_has_the_thesis_sprung_mass_and_stance():
 
 
 def test_sweep_10k_has_at_least_10000_variants_over_the_five_parameters():
-    sp = space.build(config.load(CONFIGS / "sweep-10k.yaml"))
+    sp = assemble.design_space(config.load(CONFIGS / "sweep-10k.yaml"))
     assert sp.n_variants >= 10_000
     assert {name for name, _ in sp.axes} >= {
         "body_mass_kg",
@@ -91,11 +91,11 @@ def test_sweep_10k_has_at_least_10000_variants_over_the_five_parameters():
 
 def test_defaults_fill_what_is_left_out():
     cfg = config.parse("name: x\n", "c.yaml")
-    from mjx_model.engine import EngineOptions
+    from mjx_model.contract import EngineOptions
 
     assert cfg.engine_options() == EngineOptions()
     assert cfg.output_dir() == Path("runs/x")
-    assert space.build(cfg).n_variants == 1
+    assert assemble.design_space(cfg).n_variants == 1
 
 
 def test_unknown_top_level_key_names_line_and_allowed_keys():
@@ -262,7 +262,9 @@ def test_duplicate_key_and_bad_yaml_have_lines():
     assert one_problem("name: x\nseed: 1\nseed: 2\n").startswith(
         "c.yaml:3: seed: key given twice (first on line 2)"
     )
-    assert one_problem("name: x\ndesign: {body_mass_kg: [1, 2\n").startswith("c.yaml:3: not valid YAML")
+    assert one_problem("name: x\ndesign: {body_mass_kg: [1, 2\n").startswith(
+        "c.yaml:2: not valid YAML: the [ opened here (the value of body_mass_kg) is not closed"
+    )
     assert one_problem("- just\n- a list\n").startswith("c.yaml:1: the config must be a mapping")
 
 

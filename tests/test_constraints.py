@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from design import constraints as cons
-from design.constraints import Constraint, Objective
+from results import constraints as cons
+from results.constraints import Constraint, Objective
 
 
 @pytest.fixture

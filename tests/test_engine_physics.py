@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from conftest import ACTUATED_OPTIONS, PASSIVE_DESIGNS, finite, run_named
 
-from mjx_model import params
+from mjx_model import params, runtime
+from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions, simulate
+from mjx_model.engine import simulate
 from mjx_model.mjcf import IMPEDANCE, build_xml, layout
 from mjx_model.params import Design
 
@@ -59,8 +60,9 @@ def test_damped_apex_decays_and_energy_is_itemised(passive):
     assert np.all(residual < 0.02 * hop_energy(d, hops["apex_m"][ok]))
     assert np.all(hops["damping_j"][ok] > 0) and np.all(hops["loss_j"][ok] > 0)
     # The itemised losses are the bulk of the energy that went missing.
-    np.testing.assert_allclose(hops["loss_j"][ok] - hops["work_j"][ok], -hops["delta_energy_j"][ok],
-                               atol=0.0, rtol=0.05)
+    np.testing.assert_allclose(
+        hops["loss_j"][ok] - hops["work_j"][ok], -hops["delta_energy_j"][ok], atol=0.0, rtol=0.05
+    )
 
 
 def test_ground_compliance_lengthens_stance(passive):
@@ -148,9 +150,16 @@ def test_exploding_variant_is_diverged_and_leaves_the_rest_unchanged(hopper_desi
 
 
 def test_second_call_of_the_same_shape_does_not_recompile(hopper_designs, actuated):
+    # Compilations counted through jax.monitoring's public compile events (runtime.CompileCounter): the
+    # `actuated` fixture compiled this shape once, seen by the counter; other designs of the same shape
+    # reuse it.
+    counter = runtime.compile_counter()
+    before = counter.count
+    assert before >= 1
     other = {k: v.replace(spring_k_n_per_m=4000.0) for k, v in hopper_designs.items()}
     res = simulate(Design.stack(list(other.values())), Controller("ramp"), ACTUATED_OPTIONS)
-    assert "run_s" in res.timings_s and "compile_and_run_s" not in res.timings_s
+    assert counter.count == before
+    assert res.timings_s["compile_s"] == 0.0
 
 
 def test_3d_wide_base_on_short_leg_tips():
@@ -158,8 +167,13 @@ def test_3d_wide_base_on_short_leg_tips():
     # or it passes 45 degrees. The ring of a wide base on a short leg touches down at tan(tilt) ~ L / R,
     # about 39 degrees here, before the narrow base on the long leg has reached the 45-degree limit.
     designs = [
-        Design(leg_rest_length_m=0.2, actuator_attach_depth_m=0.1, base_radius_m=0.25, initial_tilt_deg=5.0,
-               drop_height_m=0.005),
+        Design(
+            leg_rest_length_m=0.2,
+            actuator_attach_depth_m=0.1,
+            base_radius_m=0.25,
+            initial_tilt_deg=5.0,
+            drop_height_m=0.005,
+        ),
         Design(leg_rest_length_m=0.5, base_radius_m=0.05, initial_tilt_deg=5.0, drop_height_m=0.005),
     ]
     res = simulate(Design.stack(designs), Controller("none"), EngineOptions(mode="3d", duration_s=1.5))

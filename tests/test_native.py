@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mjx_model import engine, native
+from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions
 from mjx_model.engines import get_engine
 from mjx_model.params import Design
 
@@ -96,8 +96,10 @@ def _assert_agree(mjx_res, nat_res, stance_tol_s, apex_tol_m, work_rtol, work_at
         mjx_res.hops["work_j"], nat_res.hops["work_j"], rtol=work_rtol, atol=work_atol_j
     )
     np.testing.assert_allclose(
-        mjx_res.metrics["actuator_work_per_stance_j"], nat_res.metrics["actuator_work_per_stance_j"],
-        rtol=work_rtol, atol=work_atol_j,
+        mjx_res.metrics["actuator_work_per_stance_j"],
+        nat_res.metrics["actuator_work_per_stance_j"],
+        rtol=work_rtol,
+        atol=work_atol_j,
     )
 
 
@@ -124,9 +126,14 @@ def _row_powers(m: mujoco.MjModel, d: mujoco.MjData, vm: np.ndarray) -> tuple[fl
     """MuJoCo's own per-row constraint power by efc_type: (stop rows, contact rows), losses positive."""
     rows = -d.efc_force * (d.efc_J.reshape(d.nefc, m.nv) @ vm)
     limit = d.efc_type == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT
-    contact = np.isin(d.efc_type, (mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
-                                   mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
-                                   mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC))
+    contact = np.isin(
+        d.efc_type,
+        (
+            mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
+            mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
+            mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC,
+        ),
+    )
     assert (limit | contact).all(), "only stop and contact rows expected"
     return float(rows[limit].sum()), float(rows[contact].sum())
 
@@ -150,8 +157,16 @@ def test_constraint_split_matches_efc_rows(mode):
         for name in ("geom_xpos", "xpos", "xaxis"):
             fields[name] = fields[name].reshape(1, -1, 3)
         fields["xmat"] = fields["xmat"].reshape(1, -1, 9)
-        obs = native._observe(st, fields, v0[None], t, root, np.array([design.base_radius_m]),
-                              np.array([design.leg_damping_n_s_per_m]), m.tendon_length0[None])
+        obs = native._observe(
+            st,
+            fields,
+            v0[None],
+            t,
+            root,
+            np.array([design.base_radius_m]),
+            np.array([design.leg_damping_n_s_per_m]),
+            m.tendon_length0[None],
+        )
         got.append((obs.p_stop_w[0], obs.p_contact_w[0]))
         want.append(_row_powers(m, d, 0.5 * (v0 + d.qvel)))
     got, want = np.array(got), np.array(want)

@@ -15,21 +15,23 @@ import pytest
 from fake_engine import FakeEngine
 from typer.testing import CliRunner
 
-from design import constraints as cons
 from design import optimise as opt
 from design import problem as prob
 from design import search
 from mjx_model import metrics
+from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions, final_hopstate
+from mjx_model.engine import final_hopstate
 from mjx_model.engines import get_engine
 from mjx_model.params import Design
 from mjx_model.thesis import engine as thesis
-from sweep import config
+from results import constraints as cons
+from sweep import assemble, config, runner
 from sweep.cli import app
 
-PITCH = dict(actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, leg_damping_n_s_per_m=5.0,
-             drop_height_m=0.10)
+PITCH = dict(
+    actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, leg_damping_n_s_per_m=5.0, drop_height_m=0.10
+)
 """The thesis design (configs/pitch-problem.yaml) without its body mass and spring."""
 
 TWO_PARAMETERS = """
@@ -58,7 +60,7 @@ GRID_N = 21
 @pytest.fixture(scope="session")
 def two():
     cfg = config.parse(TWO_PARAMETERS)
-    problem = prob.from_config(cfg)
+    problem = assemble.optimise_problem(cfg)
     return cfg, problem, opt.Evaluator(problem)
 
 
@@ -83,9 +85,14 @@ def _pitch_problem(parameter: str, low: float, high: float, duration_s: float = 
     """One-parameter problem on the pitch design: maximise energy_margin_j, unconstrained."""
     base = Design.from_catalogue("CARE33H", **PITCH, body_mass_kg=5.1066, spring_k_n_per_m=3500.0)
     return prob.Problem(
-        axes=(prob.Axis(parameter, low, high),), base=base, actuator=None, constraints=(),
-        objective=cons.Objective("maximise", "energy_margin_j"), controller=Controller("ramp"),
-        options=EngineOptions(duration_s=duration_s), penalty=1.0,
+        axes=(prob.Axis(parameter, low, high),),
+        base=base,
+        actuator=None,
+        constraints=(),
+        objective=cons.Objective("maximise", "energy_margin_j"),
+        controller=Controller("ramp"),
+        options=EngineOptions(duration_s=duration_s),
+        penalty=1.0,
     )
 
 
@@ -174,7 +181,7 @@ def test_mjx_forward_mode_gradient_matches_finite_difference():
 
     _, dwork = jax.jvp(work, (jnp.full(2, x0),), (jnp.ones(2),))
     h = 1e-5 * x0
-    fd = (work(jnp.array([x0 + h, x0 * 1.05])) - work(jnp.array([x0 - h, x0 / 1.05])))
+    fd = work(jnp.array([x0 + h, x0 * 1.05])) - work(jnp.array([x0 - h, x0 / 1.05]))
     fd = np.asarray(fd) / np.array([2 * h, x0 * (1.05 - 1 / 1.05)])
     # First stance only (0.3 s): touchdown comes before the actuators move, so no event depends on the
     # speed and the work is smooth in it. The +-1e-5 difference has error ~h^2: 1e-6 relative; the
@@ -198,7 +205,7 @@ def two_grid(two):
 def two_outcome(two, tmp_path_factory):
     cfg, _, ev = two
     out = tmp_path_factory.mktemp("two")
-    return opt.optimise(cfg, output=out, evaluator=ev), out
+    return runner.optimise(cfg, output=out, evaluator=ev), out
 
 
 def test_optimiser_reaches_the_grid_best_from_several_starts(two, two_grid, two_outcome):
@@ -226,7 +233,8 @@ def test_reported_designs_are_re_simulated_and_re_checked(two_outcome):
     # The re-check ran the config's engine (thesis here) on every candidate: its rows have the engine's
     # metrics, the margins computed from them by design/constraints.py, and feasibility from those.
     again = get_engine("thesis")(
-        Design.from_columns({f: d[f].to_numpy() for f in Design.field_names()}), Controller("ramp"),
+        Design.from_columns({f: d[f].to_numpy() for f in Design.field_names()}),
+        Controller("ramp"),
         EngineOptions(duration_s=1.5),
     )
     np.testing.assert_array_equal(d["stance_time_s"].to_numpy(), again.metrics["stance_time_s"])
@@ -247,7 +255,7 @@ def test_re_check_overrides_the_search_engine(two, tmp_path):
     # reported must be its numbers and its verdicts, not the search engine's.
     cfg = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update={"steps": 2})})
     fake = FakeEngine()
-    outcome = opt.optimise(cfg, output=tmp_path, engine=fake, evaluator=ev)
+    outcome = runner.optimise(cfg, output=tmp_path, engine=fake, evaluator=ev)
     d = outcome.designs
     assert fake.calls == [len(d)]
     np.testing.assert_allclose(d["stance_time_s"], d["stance_time_analytic_s"], rtol=1e-12)
@@ -262,7 +270,7 @@ INFEASIBLE = TWO_PARAMETERS.replace("stance_time_s: {min: 0.16}", "stance_time_s
 def test_a_config_no_design_meets_names_the_constraint_and_how_close(two, tmp_path):
     _, _, ev = two  # the same problem but for the bound, which is not part of the compiled function
     cfg = config.parse(INFEASIBLE)
-    outcome = opt.optimise(cfg, output=tmp_path, evaluator=opt.Evaluator(prob.from_config(cfg)))
+    outcome = runner.optimise(cfg, output=tmp_path, evaluator=opt.Evaluator(assemble.optimise_problem(cfg)))
     s = outcome.summary
     assert s.n_feasible == 0
     b = s.binding
@@ -279,10 +287,14 @@ def test_a_config_no_design_meets_names_the_constraint_and_how_close(two, tmp_pa
 
 def test_search_files_hold_the_feasible_set_the_front_and_the_best(tmp_path):
     rng = np.random.default_rng(0)
-    rows = pd.DataFrame({
-        "variant": np.arange(40), "status": "ok",
-        "total_mass_kg": rng.uniform(3, 12, 40), "energy_margin_j": rng.normal(0, 1, 40),
-    })
+    rows = pd.DataFrame(
+        {
+            "variant": np.arange(40),
+            "status": "ok",
+            "total_mass_kg": rng.uniform(3, 12, 40),
+            "energy_margin_j": rng.normal(0, 1, 40),
+        }
+    )
     rows["feasible"] = rows["energy_margin_j"] > -0.5
     rows["margin_energy_margin_j"] = rows["energy_margin_j"] + 0.5
     objectives = [cons.Objective("minimise", "total_mass_kg"), cons.Objective("maximise", "energy_margin_j")]
@@ -293,8 +305,11 @@ def test_search_files_hold_the_feasible_set_the_front_and_the_best(tmp_path):
     # Brute force: a feasible row is on the front unless another is lighter-or-equal with more-or-equal
     # margin, strictly better in one.
     dominated = [
-        ((f["total_mass_kg"] <= r.total_mass_kg) & (f["energy_margin_j"] >= r.energy_margin_j)
-         & ((f["total_mass_kg"] < r.total_mass_kg) | (f["energy_margin_j"] > r.energy_margin_j))).any()
+        (
+            (f["total_mass_kg"] <= r.total_mass_kg)
+            & (f["energy_margin_j"] >= r.energy_margin_j)
+            & ((f["total_mass_kg"] < r.total_mass_kg) | (f["energy_margin_j"] > r.energy_margin_j))
+        ).any()
         for r in f.itertuples()
     ]
     assert sorted(front["variant"]) == sorted(f["variant"][~np.array(dominated)])
@@ -342,8 +357,10 @@ def test_optimise_command_prints_the_summary_and_rejects_a_config_without_optimi
 
 
 def test_optimise_section_errors_name_the_key_and_line():
-    text = TWO_PARAMETERS.replace("bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}",
-                                  "bounds: {body_mass_kg: [1.0, 10.0]}\n  reference: {spring_k: 3000}")
+    text = TWO_PARAMETERS.replace(
+        "bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}",
+        "bounds: {body_mass_kg: [1.0, 10.0]}\n  reference: {spring_k: 3000}",
+    )
     with pytest.raises(config.ConfigError) as e:
         config.parse(text, "two.yaml")
     lines = text.splitlines()

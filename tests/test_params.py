@@ -36,8 +36,14 @@ def test_gravity_stance_tends_to_thesis_for_fast_touchdowns():
 
 
 def test_actuator_arithmetic():
-    d = Design(lead_m=0.004, motor_torque_n_m=0.5, screw_efficiency=0.9, push_load_n=1e6,
-               motor_rotor_inertia_kg_m2=2e-6, motor_speed_rev_per_s=10.0)
+    d = Design(
+        lead_m=0.004,
+        motor_torque_n_m=0.5,
+        screw_efficiency=0.9,
+        push_load_n=1e6,
+        motor_rotor_inertia_kg_m2=2e-6,
+        motor_speed_rev_per_s=10.0,
+    )
     assert params.actuator_force_n(d) == pytest.approx(2 * math.pi * 0.9 * 0.5 / 0.004)
     assert params.reflected_inertia_kg(d) == pytest.approx(2e-6 * (2 * math.pi / 0.004) ** 2)
     assert params.actuator_speed_m_per_s(d) == pytest.approx(0.04)
@@ -55,8 +61,13 @@ def test_catalogue_speeds_inside_figure_6_5_ranges():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("body_mass_kg", 0.0), ("spring_k_n_per_m", -1.0), ("lead_m", 0.0), ("base_radius_m", -0.1),
-     ("foot_mass_kg", float("nan"))],
+    [
+        ("body_mass_kg", 0.0),
+        ("spring_k_n_per_m", -1.0),
+        ("lead_m", 0.0),
+        ("base_radius_m", -0.1),
+        ("foot_mass_kg", float("nan")),
+    ],
 )
 def test_non_physical_values_name_field_and_value(field, value):
     with pytest.raises(DesignError) as err:

@@ -4,7 +4,6 @@ that decode, trajectories that reproduce the sweep, and clear refusals."""
 from __future__ import annotations
 
 import base64
-import json
 import math
 import os
 import re
@@ -54,8 +53,16 @@ def _pngs(report_dir: Path) -> list[Path]:
 def test_report_writes_html_markdown_and_figures_that_decode(report_dir):
     pngs = _pngs(report_dir)
     names = {p.stem for p in pngs}
-    assert {"feasible_region", "pareto", "sensitivity", "trajectories", "actuation", "energy_budget",
-            "pitch_problem", "bode"} <= names
+    assert {
+        "feasible_region",
+        "pareto",
+        "sensitivity",
+        "trajectories",
+        "actuation",
+        "energy_budget",
+        "pitch_problem",
+        "bode",
+    } <= names
     markdown = (report_dir / "report.md").read_text()
     for p in pngs:
         image = matplotlib.image.imread(p)
@@ -75,16 +82,22 @@ def test_html_embeds_exactly_the_figures_and_fetches_nothing(report_dir):
 def test_report_states_the_question_and_provenance(report_dir, run_dir):
     html = (report_dir / "report.html").read_text()
     manifest = dataset.read_manifest(run_dir)
-    for text in ("The question", "Provenance", "0.15 &lt;= stance_time_s",
-                 "minimise <code>total_mass_kg</code>", manifest["config_hash"], "The pitch problem",
-                 "Thesis transfer function (7.8)"):
+    for text in (
+        "The question",
+        "Provenance",
+        "0.15 &lt;= stance_time_s",
+        "minimise <code>total_mass_kg</code>",
+        manifest["config_hash"],
+        "The pitch problem",
+        "Thesis transfer function (7.8)",
+    ):
         assert text in html
 
 
 def test_default_report_sits_in_the_run_folder_without_the_bode_plot(run_dir, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(run_dir, run)
-    paths = report.build(run)
+    paths = report.build(run, tiny_run.settings(run))
     assert paths["html"].parent == run / report.DEFAULT_DIR
     assert not (paths["figures"] / "bode.png").exists()  # the tiny config does not ask for it
     assert 'id="fig-bode"' not in paths["html"].read_text()
@@ -128,12 +141,18 @@ def test_resimulated_trajectories_reproduce_the_sweep(run_dir):
     # order of summation and nothing else; event times must match to the step.
     run = analyse.load_run(run_dir)
     rows = run.rows.iloc[[0, 3, 5]]
-    tr = trajectory.simulate(report.designs_of(rows), report.controller(run), report.engine_options(run))
+    s = tiny_run.settings(run.path)
+    tr = trajectory.simulate(report.designs_of(rows), s.controller, s.options)
     assert list(tr.metrics["status"]) == list(rows["status"])
     for name in METRIC_NAMES:
         if name != "status":
-            np.testing.assert_allclose(tr.metrics[name].to_numpy(float), rows[name].to_numpy(float),
-                                       rtol=1e-9, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(
+                tr.metrics[name].to_numpy(float),
+                rows[name].to_numpy(float),
+                rtol=1e-9,
+                atol=1e-12,
+                err_msg=name,
+            )
 
 
 @pytest.mark.slow
@@ -141,8 +160,9 @@ def test_resimulated_trajectories_reproduce_the_mjx_engine():
     # The MJX engine (float64) and trajectory.py run the same model, solver settings, controller and
     # hop logic; measured agreement is 4e-13 relative, so 1e-9 is rounding with room to spare. The
     # energy controller exercises the apex feedback (and the release height counted as an apex).
+    from mjx_model.contract import EngineOptions
     from mjx_model.controller import Controller
-    from mjx_model.engine import EngineOptions, simulate
+    from mjx_model.engine import simulate
     from mjx_model.params import Design
 
     designs = Design.from_columns({"spring_k_n_per_m": [3000.0, 6000.0], "body_mass_kg": [4.0, 6.0]})
@@ -151,14 +171,16 @@ def test_resimulated_trajectories_reproduce_the_mjx_engine():
     tr = trajectory.simulate(designs, controller, options).metrics
     for name in METRIC_NAMES:
         if name != "status":
-            np.testing.assert_allclose(tr[name].to_numpy(float), np.asarray(engine[name], float),
-                                       rtol=1e-9, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(
+                tr[name].to_numpy(float), np.asarray(engine[name], float), rtol=1e-9, atol=1e-12, err_msg=name
+            )
 
 
 def test_series_is_every_step_and_agrees_with_the_hop_records(run_dir):
     run = analyse.load_run(run_dir)
-    options = report.engine_options(run)
-    tr = trajectory.simulate(report.designs_of(run.rows.iloc[[2]]), report.controller(run), options)
+    s = tiny_run.settings(run.path)
+    options = s.options
+    tr = trajectory.simulate(report.designs_of(run.rows.iloc[[2]]), s.controller, options)
     s = tr.series
     assert len(s) == options.n_steps
     np.testing.assert_allclose(np.diff(s["time_s"]), options.timestep_s, rtol=1e-9)
@@ -173,7 +195,7 @@ def test_series_is_every_step_and_agrees_with_the_hop_records(run_dir):
             end = land[land > lift[hop.hop]]
             flight = s[(s["time_s"] > lift[hop.hop]) & (s["time_s"] < (end[0] if len(end) else np.inf))]
             top = flight.index.get_loc(flight["base_height_m"].idxmax())
-            candidates = flight["foot_clearance_m"].iloc[top: top + 2].to_numpy()
+            candidates = flight["foot_clearance_m"].iloc[top : top + 2].to_numpy()
             assert np.min(np.abs(candidates - hop.apex_m)) < 1e-12
 
 
@@ -191,8 +213,16 @@ def test_bode_of_the_thesis_transfer_function():
 def test_simulate_writes_series_and_plots(run_dir, tmp_path):
     config = run_dir.parent / "tiny.yaml"
     out = tmp_path / "sim"
-    result = tiny_run.invoke("simulate", config, "--design", "spring_k_n_per_m=3500,body_mass_kg=5.1",
-                             "--design", "spring_k_n_per_m=6000,body_mass_kg=4", "--output", out)
+    result = tiny_run.invoke(
+        "simulate",
+        config,
+        "--design",
+        "spring_k_n_per_m=3500,body_mass_kg=5.1",
+        "--design",
+        "spring_k_n_per_m=6000,body_mass_kg=4",
+        "--output",
+        out,
+    )
     assert result.exit_code == 0, result.stderr
     series = pd.read_parquet(out / "series.parquet")
     metrics = pd.read_parquet(out / "metrics.parquet")
@@ -205,13 +235,16 @@ def test_simulate_writes_series_and_plots(run_dir, tmp_path):
         assert matplotlib.image.imread(out / f"{name}.png").shape[0] > 100
 
 
-@pytest.mark.parametrize("args, phrase", [
-    (["--design", "spring_k_n_per_m=3500"], "body_mass_kg varies in the config"),
-    (["--design", "no_such_field=1"], "not a design field"),
-    (["--design", "spring_k_n_per_m=soft,body_mass_kg=5"], "a number"),
-    (["--design", "spring_k_n_per_m=-1,body_mass_kg=5"], "spring_k_n_per_m"),
-    (["--row", "99"], "--row 99"),
-])
+@pytest.mark.parametrize(
+    "args, phrase",
+    [
+        (["--design", "spring_k_n_per_m=3500"], "body_mass_kg varies in the config"),
+        (["--design", "no_such_field=1"], "not a design field"),
+        (["--design", "spring_k_n_per_m=soft,body_mass_kg=5"], "a number"),
+        (["--design", "spring_k_n_per_m=-1,body_mass_kg=5"], "spring_k_n_per_m"),
+        (["--row", "99"], "--row 99"),
+    ],
+)
 def test_simulate_refuses_bad_designs_with_exit_2(run_dir, tmp_path, args, phrase):
     result = tiny_run.invoke("simulate", run_dir.parent / "tiny.yaml", *args, "--output", tmp_path / "sim")
     assert result.exit_code == 2
@@ -228,9 +261,10 @@ def test_simulate_a_row_of_the_space(run_dir, tmp_path):
 
 
 def test_report_settings_are_checked():
-    with pytest.raises(analyse.RunFolderError, match="report.top_designs"):
-        report.ReportSettings.from_config({"report": {"top_designs": 0}})
-    with pytest.raises(analyse.RunFolderError, match="allowed: top_designs, bode"):
-        report.ReportSettings.from_config({"report": {"colour": "red"}})
-    assert report.ReportSettings.from_config({"report": {"bode": True}}).bode
-    assert json.dumps(report.ReportSettings.from_config({}).__dict__) == '{"top_designs": 3, "bode": false}'
+    base = "name: x\nreport:\n  "
+    with pytest.raises(config.ConfigError, match="report.top_designs"):
+        config.parse(base + "top_designs: 0\n")
+    with pytest.raises(config.ConfigError, match="allowed: top_designs, bode"):
+        config.parse(base + "colour: red\n")
+    assert config.parse(base + "bode: true\n").report.bode
+    assert config.parse("name: x\n").report.model_dump() == {"top_designs": 3, "bode": False}

@@ -83,8 +83,17 @@ def test_columns(cfg, tmp_path):
     derived = list(params.derived(Design()))
     margins = ["margin_stance_time_s", "margin_energy_margin_j", "margin_peak_actuator_force_n"]
     assert list(df.columns) == (
-        ["variant", "chunk", "actuator", *Design.field_names(), *METRIC_NAMES, *derived,
-         "stiffest_mode_dt_ratio", *margins, "feasible"]
+        [
+            "variant",
+            "chunk",
+            "actuator",
+            *Design.field_names(),
+            *METRIC_NAMES,
+            *derived,
+            "stiffest_mode_dt_ratio",
+            *margins,
+            "feasible",
+        ]
     )
     assert set(df["status"]) == {"ok", "fell"} and set(df["actuator"]) == {"CARE33H"}
     assert df["feasible"].dtype == bool

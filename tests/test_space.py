@@ -7,12 +7,13 @@ import itertools
 import numpy as np
 import pytest
 
+from design import space
 from mjx_model.params import Design
-from sweep import config, space
+from sweep import assemble, config
 
 
 def build(text: str) -> space.DesignSpace:
-    return space.build(config.parse(text, "c.yaml"))
+    return assemble.design_space(config.parse(text, "c.yaml"))
 
 
 def all_rows(sp: space.DesignSpace) -> dict[str, np.ndarray]:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjx_model import Controller, Design, params
-from mjx_model.engine import EngineOptions
+from mjx_model.contract import EngineOptions
 from mjx_model.params import GRAVITY_M_PER_S2 as G
 from mjx_model.thesis import ch7, min_energy, models, pumping, transfer
 from mjx_model.thesis import engine as th_engine

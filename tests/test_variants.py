@@ -20,12 +20,17 @@ def random_designs(n: int, seed: int) -> list[Design]:
     rng = np.random.default_rng(seed)
     return [
         Design(
-            body_mass_kg=rng.uniform(2, 10), foot_mass_kg=rng.uniform(0.05, 0.5),
+            body_mass_kg=rng.uniform(2, 10),
+            foot_mass_kg=rng.uniform(0.05, 0.5),
             leg_mass_kg=rng.uniform(0, 1),
-            spring_k_n_per_m=rng.uniform(1000, 9000), leg_damping_n_s_per_m=rng.uniform(0, 10),
-            leg_rest_length_m=rng.uniform(0.25, 0.5), base_radius_m=rng.uniform(0.05, 0.2),
-            drop_height_m=rng.uniform(0.02, 0.2), lead_m=rng.uniform(0.002, 0.02),
-            initial_tilt_deg=rng.uniform(-5, 5), ground_k_n_per_m=rng.uniform(1e4, 1e5),
+            spring_k_n_per_m=rng.uniform(1000, 9000),
+            leg_damping_n_s_per_m=rng.uniform(0, 10),
+            leg_rest_length_m=rng.uniform(0.25, 0.5),
+            base_radius_m=rng.uniform(0.05, 0.2),
+            drop_height_m=rng.uniform(0.02, 0.2),
+            lead_m=rng.uniform(0.002, 0.02),
+            initial_tilt_deg=rng.uniform(-5, 5),
+            ground_k_n_per_m=rng.uniform(1e4, 1e5),
             spring_travel_m=rng.uniform(0.03, 0.1),
         )
         for _ in range(n)
@@ -65,6 +70,9 @@ def test_batched_mjx_model_equals_put_model_of_each_xml(mode):
         ref = mjx.put_model(mujoco.MjModel.from_xml_string(build_xml(d, mode)))
         for name in varied:
             np.testing.assert_allclose(
-                np.asarray(getattr(batched, name))[i], np.asarray(getattr(ref, name)), rtol=1e-9, atol=1e-12,
+                np.asarray(getattr(batched, name))[i],
+                np.asarray(getattr(ref, name)),
+                rtol=1e-9,
+                atol=1e-12,
                 err_msg=name,
             )

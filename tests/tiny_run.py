@@ -14,7 +14,7 @@ from pathlib import Path
 from typer.testing import CliRunner
 
 from results import dataset
-from sweep import config, runner
+from sweep import assemble, config, runner
 from sweep.cli import app
 
 CONFIG = """\
@@ -49,6 +49,11 @@ def build(base: Path) -> Path:
     (base / "tiny.yaml").write_text(CONFIG)
     cfg = config.load(base / "tiny.yaml")
     return runner.run(cfg, output=base / "tiny-run").output
+
+
+def settings(run: Path):
+    """The report settings of a run folder, as `hopsweep report` takes them (its stored config re-parsed)."""
+    return assemble.report_settings(assemble.stored_config(dataset.read_manifest(run), run))
 
 
 def invoke(*args: str):

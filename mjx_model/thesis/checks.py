@@ -16,8 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_model import params
+from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions, SimResult
 from mjx_model.params import Design
 from mjx_model.thesis import ch7, min_energy, models, pumping, transfer
 from mjx_model.thesis import engine as thesis_engine

@@ -24,13 +24,12 @@ import numpy as np
 
 from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, params
-from mjx_model.engine import EngineOptions, SimResult
-from mjx_model.mjcf import SERVO_DAMPING_RATIO, SERVO_STIFFNESS_RATIO
-from mjx_model.params import Design
+from mjx_model.contract import EngineOptions, SimResult
+from mjx_model.mjcf import servo_gains
+from mjx_model.params import N_ACTUATORS, Design
+from mjx_model.runtime import compile_counter, float64
 from mjx_model.thesis import models
 from mjx_model.thesis.integrate import semi_implicit_euler
-
-N_ACTUATORS = 3
 
 
 def model_params(d: Design) -> models.Ch4Params:
@@ -54,16 +53,6 @@ def model_params(d: Design) -> models.Ch4Params:
     )
 
 
-def servo_gains(d: Design):
-    """Per-actuator servo (kp N/m, kv N s/m, force limit N): the same numbers mjcf.layout gives MJX."""
-    cos0 = params.actuator_cosine(d)
-    axial_mass = d.leg_mass_kg + d.foot_mass_kg + N_ACTUATORS * params.reflected_inertia_kg(d) * cos0**2
-    k_axial = SERVO_STIFFNESS_RATIO * d.spring_k_n_per_m
-    c_axial = SERVO_DAMPING_RATIO * 2.0 * jnp.sqrt(k_axial * axial_mass)
-    n_cos2 = N_ACTUATORS * cos0**2
-    return k_axial / n_cos2, c_axial / n_cos2, params.actuator_force_n(d)
-
-
 def step(q, v, extension_cmd_m, d: Design, dt: float):
     """One step of one variant: the actuator force, semi-implicit Euler, and the step's Obs (without t).
 
@@ -71,7 +60,7 @@ def step(q, v, extension_cmd_m, d: Design, dt: float):
       (q1, v1, obs fields as a dict), the powers over the step taken at its mean velocity as MJX does.
     """
     par = model_params(d)
-    kp, kv, f_max = servo_gains(d)
+    kp, kv, f_max = servo_gains(d, dt)  # the numbers mjcf.layout gives MJX, timestep cap included
     length0 = models.ch4_actuator_length_m(0.0, par)
     length = models.ch4_actuator_length_m(q[1], par)
     cos = models.ch4_actuator_cosine(q[1], par)
@@ -141,6 +130,7 @@ def designs_jax(designs: Design, precision: str = "float64") -> Design:
     return jax.tree.map(lambda a: jnp.asarray(a, dtype=dtype), designs)
 
 
+@float64
 def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions) -> SimResult:
     """Run every variant of `designs` on the thesis model for options.duration_s and return its metrics.
 
@@ -161,13 +151,15 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
             "(the thesis's chapter 3-4 models move along the vertical only)"
         )
     designs = designs.validated()
+    counter = compile_counter()
     t0 = time.perf_counter()
     fn = compiled(controller, options.n_steps, options.timestep_s)
-    before = fn._cache_size()
-    dz = designs_jax(designs, getattr(options, "precision", "float64"))
+    compiles_before = counter.seconds
+    dz = designs_jax(designs, options.precision)
     out = jax.tree.map(np.asarray, jax.block_until_ready(fn(dz)))
-    t1 = time.perf_counter()
-    key = "compile_and_run_s" if fn._cache_size() > before else "run_s"
+    compile_s = counter.seconds - compiles_before
     return SimResult(
-        metrics=metrics.summarise(out, designs), hops=metrics.hop_table(out), timings_s={key: t1 - t0}
+        metrics=metrics.summarise(out, designs),
+        hops=metrics.hop_table(out),
+        timings_s={"build_s": 0.0, "compile_s": compile_s, "run_s": time.perf_counter() - t0 - compile_s},
     )

@@ -1,4 +1,8 @@
-"""One chunk's results as a table: design parameters, metrics, analytic references, margins, feasibility."""
+"""The results table: one chunk's rows of design parameters, metrics, analytic references and margins.
+
+The column vocabulary users' scripts read (units in every name); `results.constraints` adds the margins
+and feasibility.
+"""
 
 from __future__ import annotations
 
@@ -6,13 +10,12 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from design import constraints as cons
 from mjx_model import mjcf, params
-from mjx_model.engine import SimResult
+from mjx_model.contract import SimResult
 from mjx_model.hopstate import STATUS_NAMES
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
-from sweep.space import Chunk
+from results import constraints as cons
 
 
 def status_names(codes: np.ndarray) -> np.ndarray:
@@ -23,7 +26,13 @@ def status_names(codes: np.ndarray) -> np.ndarray:
 
 
 def chunk_table(
-    chunk: Chunk, result: SimResult, constraints: list[cons.Constraint], timestep_s: float
+    start: int,
+    chunk: int,
+    designs: Design,
+    actuator: np.ndarray,
+    result: SimResult,
+    constraints: list[cons.Constraint],
+    timestep_s: float,
 ) -> pa.Table:
     """The rows of one chunk, padding dropped.
 
@@ -33,27 +42,30 @@ def chunk_table(
     margin_<key> per constraint, feasible.
 
     Args:
-      chunk: the chunk that was simulated (its designs padded to the chunk size).
-      result: the engine's output for chunk.designs.
+      start: the global row number of the chunk's first row.
+      chunk: the chunk's number.
+      designs: the designs simulated (padded: only the first len(actuator) are rows).
+      actuator: (n,) catalogue name per real row, None where none.
+      result: the engine's output for `designs`.
       constraints: the run's constraints.
       timestep_s: the engine's timestep.
 
     Returns:
-      A pyarrow table with chunk.n_rows rows.
+      A pyarrow table with len(actuator) rows.
 
     Raises:
       ValueError: the engine returned a metric missing or of the wrong length.
     """
-    n = chunk.n_rows
-    padded = len(chunk.designs)
+    n = len(actuator)
+    padded = len(designs)
     for name in METRIC_NAMES:
         got = np.shape(result.metrics.get(name))
         if got != (padded,):
             raise ValueError(f"engine returned metric {name!r} with shape {got}, expected ({padded},)")
-    design = Design(**{k: v[:n] for k, v in chunk.designs.columns().items()})
+    design = Design(**{k: v[:n] for k, v in designs.columns().items()})
     columns: dict[str, np.ndarray] = {
-        "variant": np.arange(chunk.start, chunk.stop, dtype=np.int64),
-        "chunk": np.full(n, chunk.index, dtype=np.int64),
+        "variant": np.arange(start, start + n, dtype=np.int64),
+        "chunk": np.full(n, chunk, dtype=np.int64),
     }
     parts = [
         design.columns(),
@@ -72,7 +84,7 @@ def chunk_table(
     arrays = {
         "variant": pa.array(columns.pop("variant")),
         "chunk": pa.array(columns.pop("chunk")),
-        "actuator": pa.array(list(chunk.actuator), type=pa.string()),
+        "actuator": pa.array(list(actuator), type=pa.string()),
     }
     arrays.update({k: pa.array(v, type=pa.string() if k == "status" else None) for k, v in columns.items()})
     return pa.table(arrays)

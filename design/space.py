@@ -8,24 +8,29 @@ on demand, so chunk i (rows [i * chunk_size, (i + 1) * chunk_size)) is independe
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from mjx_model.params import Design, DesignError
-from sweep.config import (
+from design.spec import (
     ActuatorValues,
-    ConfigError,
+    DesignRow,
+    DesignSpec,
     Lhs,
     Linspace,
     Logspace,
     Loguniform,
-    SweepConfig,
+    SettingError,
     Uniform,
     Values,
 )
+from mjx_model.params import Design, DesignError
 
 FIELDS = Design.field_names()
+MAX_VARIANTS = 100_000_000
+"""The largest space hopsweep builds (about 60 days of simulation on a 2-core CPU): a bigger one is
+refused before anything is allocated."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,13 @@ def _base_row(actuator: str | None) -> np.ndarray:
     return np.array([getattr(d, f) for f in FIELDS], dtype=np.float64)
 
 
+def _grid_size(spec) -> int:
+    """Points of a grid, without building it."""
+    if isinstance(spec, Values):
+        return len(spec.values)
+    return (spec.linspace if isinstance(spec, Linspace) else spec.logspace)[2]
+
+
 def _grid_points(spec) -> np.ndarray:
     if isinstance(spec, Values):
         return np.asarray(spec.values, dtype=np.float64)
@@ -61,37 +73,69 @@ def _grid_points(spec) -> np.ndarray:
 
 
 class DesignSpace:
-    """The numbered designs of a config (see the module docstring for the row order)."""
+    """The numbered designs of a config (see the module docstring for the row order).
 
-    def __init__(self, cfg: SweepConfig):
-        self.cfg = cfg
-        spec = cfg.design
+    Args:
+      spec: `design:` (values, grids, distributions and the actuator).
+      designs: `designs:`, an explicit list, or None.
+      samples: draws for the distributions (None: no distributions).
+      seed: the draws' seed.
+      chunk_size: variants per chunk (the last chunk may hold fewer, padded to this size).
+
+    Raises:
+      SettingError: the space would exceed MAX_VARIANTS.
+    """
+
+    def __init__(
+        self,
+        spec: DesignSpec,
+        designs: list[DesignRow] | None = None,
+        samples: int | None = None,
+        seed: int = 0,
+        chunk_size: int = 1024,
+    ):
+        self.spec, self.designs, self.samples, self.seed = spec, designs, samples, seed
         set_fields = {f: getattr(spec, f) for f in FIELDS if getattr(spec, f) is not None}
         self.fixed = {f: v for f, v in set_fields.items() if isinstance(v, float)}
+        grids = {f: v for f, v in set_fields.items() if isinstance(v, Values | Linspace | Logspace)}
+        self.fixed_actuator = spec.actuator if isinstance(spec.actuator, str) else None
+        self.n_samples = samples if self._has_draws(set_fields) else 1
+        self.n_variants = self._count(spec, grids, designs)
         self.axes: list[tuple[str, np.ndarray]] = []
         if isinstance(spec.actuator, ActuatorValues):
             self.axes.append(("actuator", np.asarray(spec.actuator.values, dtype=object)))
-        self.axes += [
-            (f, _grid_points(v)) for f, v in set_fields.items() if isinstance(v, Values | Linspace | Logspace)
-        ]
-        self.fixed_actuator = spec.actuator if isinstance(spec.actuator, str) else None
+        self.axes += [(f, _grid_points(v)) for f, v in grids.items()]
         self.sampled = self._draws(set_fields)
-        self.n_samples = cfg.samples if self.sampled else 1
-        if cfg.designs is not None:
-            self._explicit = self._explicit_table()
-            self.n_variants = len(cfg.designs)
-        else:
-            self._explicit = None
-            self.n_variants = int(np.prod([len(v) for _, v in self.axes], dtype=np.int64)) * self.n_samples
-        self.chunk_size = min(cfg.chunk_size, self.n_variants)
+        self._explicit = self._explicit_table() if designs is not None else None
+        self.chunk_size = min(chunk_size, self.n_variants)
         self.n_chunks = -(-self.n_variants // self.chunk_size)
         names = {a for name, v in self.axes if name == "actuator" for a in v} | {self.fixed_actuator}
         self._base = {a: _base_row(a) for a in names}
 
+    def _count(self, spec: DesignSpec, grids: dict, designs: list | None) -> int:
+        """Variants of the space, counted before any is built; SettingError above MAX_VARIANTS."""
+        if designs is not None:
+            return len(designs)
+        sizes = {f: _grid_size(v) for f, v in grids.items()}
+        if isinstance(spec.actuator, ActuatorValues):
+            sizes["actuator"] = len(spec.actuator.values)
+        n = math.prod(sizes.values()) * self.n_samples
+        if n > MAX_VARIANTS:
+            biggest = max(sizes, key=sizes.get, default=None)
+            key = ("samples",) if biggest is None or self.n_samples > sizes[biggest] else ("design", biggest)
+            raise SettingError(
+                key, f"the design space has {n:.3g} variants; allowed: at most {MAX_VARIANTS:.0e} (split it)"
+            )
+        return n
+
+    @staticmethod
+    def _has_draws(set_fields: dict) -> bool:
+        return any(isinstance(v, Uniform | Loguniform | Lhs) for v in set_fields.values())
+
     def _draws(self, set_fields: dict) -> dict[str, np.ndarray]:
         """Every distribution's `samples` draws, seeded: uniform/loguniform each alone, lhs jointly."""
-        rng = np.random.default_rng(self.cfg.seed)
-        n = self.cfg.samples or 0
+        rng = np.random.default_rng(self.seed)
+        n = self.samples or 0
         out: dict[str, np.ndarray] = {}
         lhs = []
         for f, v in set_fields.items():
@@ -111,7 +155,7 @@ class DesignSpace:
 
     def _explicit_table(self) -> tuple[np.ndarray, np.ndarray]:
         rows, names = [], []
-        for row in self.cfg.designs:
+        for row in self.designs:
             act = row.actuator if row.actuator is not None else self.fixed_actuator
             base = _base_row(act)
             for f, v in {
@@ -168,7 +212,7 @@ class DesignSpace:
         """Check every row's design, chunk by chunk.
 
         Raises:
-          ConfigError: naming the config key (and line) that set the first non-physical value.
+          SettingError: naming the config key that set the first non-physical value.
         """
         for start in range(0, self.n_variants, self.chunk_size):
             idx = np.arange(start, min(start + self.chunk_size, self.n_variants))
@@ -184,13 +228,12 @@ class DesignSpace:
             try:
                 Design.from_columns({f: v[k : k + 1] for f, v in cols.items()}, 1)
             except DesignError as e:
-                where = self.cfg.where(self._origin(e.field_name, actuator[k], int(idx[k])))
-                raise ConfigError([f"{where}: {e}"]) from None
+                raise SettingError(self._origin(e.field_name, actuator[k], int(idx[k])), str(e)) from None
 
     def _origin(self, f: str, actuator: str | None, row_number: int) -> tuple:
         """The config key that set field `f` of row `row_number`."""
         if self._explicit is not None:
-            row = self.cfg.designs[row_number]
+            row = self.designs[row_number]
             if getattr(row, f) is not None:
                 return ("designs", row_number, f)
             if f in self.fixed:
@@ -198,13 +241,6 @@ class DesignSpace:
             if row.actuator is not None:
                 return ("designs", row_number, "actuator")
             return ("design", "actuator") if actuator is not None else ("designs", row_number)
-        if getattr(self.cfg.design, f) is not None:
+        if getattr(self.spec, f) is not None:
             return ("design", f)
         return ("design", "actuator") if actuator is not None else ("design",)
-
-
-def build(cfg: SweepConfig) -> DesignSpace:
-    """The design space of `cfg`, every row checked (see DesignSpace.validate)."""
-    space = DesignSpace(cfg)
-    space.validate()
-    return space

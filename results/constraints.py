@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -71,19 +72,29 @@ class Constraint:
             raise ConstraintError(f"`rated` is allowed only for {', '.join(RATED)}")
         return cls(key, min, max)
 
-    def _bound(self, df: pd.DataFrame, b: Bound) -> np.ndarray:
-        if b == "rated":
-            return df[RATED[self.key]].to_numpy(dtype=np.float64)
-        return np.full(len(df), float(b), dtype=np.float64)
+    def margin(self, columns: Mapping[str, Any]) -> Any:
+        """Per-row margin in the key's units: positive (or zero) = met, NaN where the value is NaN.
 
-    def margin(self, df: pd.DataFrame) -> np.ndarray:
-        """Per-row margin in the key's units: positive (or zero) = met, NaN where the value is NaN."""
-        v = df[self.key].to_numpy(dtype=np.float64)
-        m = np.full(len(df), np.inf)
+        Args:
+          columns: a DataFrame, or a mapping of column name -> numpy or jax array (traced inside jit by
+            the optimiser: this is the one definition of a margin).
+        """
+        v = columns[self.key]
+        if isinstance(v, pd.Series):
+            v = v.to_numpy(dtype=np.float64)
+        xp = _namespace(v)
+
+        def bound(b: Bound):
+            if b == "rated":
+                r = columns[RATED[self.key]]
+                return r.to_numpy(dtype=np.float64) if isinstance(r, pd.Series) else r
+            return float(b)
+
+        m = xp.full(xp.shape(v), xp.inf)
         if self.min is not None:
-            m = np.minimum(m, v - self._bound(df, self.min))
+            m = xp.minimum(m, v - bound(self.min))
         if self.max is not None:
-            m = np.minimum(m, self._bound(df, self.max) - v)
+            m = xp.minimum(m, bound(self.max) - v)
         return m
 
     def describe(self) -> str:
@@ -103,6 +114,15 @@ class Objective:
 
     sense: Literal["minimise", "maximise"]
     column: str
+
+
+def _namespace(x: Any):
+    """numpy for host arrays, jax.numpy for jax arrays (imported only then: analysis never loads JAX)."""
+    if type(x).__module__.startswith("jax"):
+        import jax.numpy as jnp
+
+        return jnp
+    return np
 
 
 def margins(df: pd.DataFrame, constraints: list[Constraint]) -> pd.DataFrame:

@@ -1,0 +1,44 @@
+"""The schemas of the `optimise:` and `report:` config sections: what the searchers and the report take.
+
+Kept apart from design.optimise and design.report so that a config can be parsed without loading JAX or
+matplotlib; sweep.config composes them into the whole config.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from design.spec import Strict
+
+
+class OptimiseSpec(Strict):
+    """`optimise:` settings for `hopsweep optimise` (see design/optimise.py for the method)."""
+
+    parameters: list[str] = Field(min_length=1)
+    bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    starts: int = Field(16, ge=1)
+    steps: int = Field(200, ge=1)
+    objective: str | None = None
+    """The column optimised (default the first of `objectives`), in the sense `objectives` gives it
+    (minimised if `objectives` does not name it)."""
+    reference: dict[str, float] = Field(default_factory=dict)
+    """A design (Design fields over `design:`) reported first; the first start if it sets every parameter."""
+    gradient: Literal["smoothed", "jvp"] = "smoothed"
+    """smoothed: slope of the Gaussian-smoothed objective (design scale); jvp: forward-mode, local."""
+    smoothing: float = Field(0.05, gt=0, le=0.5)
+    """Gaussian smoothing scale: a share of each parameter (in log space for positive bounds)."""
+    pairs: int = Field(4, ge=1)
+    """Antithetic perturbation pairs per start and step (common to every start)."""
+    learning_rate: float = Field(0.05, gt=0)
+    """Adam's step, in the unit box of the bounds."""
+    penalty: float = Field(100.0, gt=0)
+    """Weight of the squared, normalised constraint violations."""
+
+
+class ReportSpec(Strict):
+    """What `hopsweep report` adds: how many top designs it re-simulates, and the thesis's Bode plot (7.8)."""
+
+    top_designs: int = Field(3, ge=1)
+    bode: bool = False

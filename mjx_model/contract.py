@@ -1,0 +1,79 @@
+"""The engine contract: what every engine takes (designs, controller, EngineOptions) and returns (SimResult).
+
+This module imports no engine and no MuJoCo, so configs, results tables and reports can name engine
+options and results without loading MJX. An engine is any callable of the `Engine` shape; the registry
+in `mjx_model.engines` names them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from mjx_model.controller import Controller
+from mjx_model.mjcf import MODES, Mode
+from mjx_model.params import Design
+
+PRECISIONS: tuple[str, ...] = ("float64", "float32")
+MAX_TIMESTEP_S = 0.005
+"""The coarsest step any engine accepts: at 5 ms the ground spring of the default design is unresolved."""
+
+
+@dataclass(frozen=True)
+class EngineOptions:
+    """How long and how finely to simulate, and the MJX solver settings.
+
+    Solver defaults from benchmarks/bench_engine.py: 2 Newton iterations with 1 line-search step agree
+    with native MuJoCo at its own defaults (100/50) to 1e-14 on this model; 1 iteration runs about 2x
+    faster but is 0.3% off in apex and stance time. `precision="float32"` is about 10% faster and gains
+    energy step by step (about 0.5% of the hop energy per hop at a 0.1 ms step).
+    """
+
+    mode: Mode = "vertical"
+    duration_s: float = 3.0
+    timestep_s: float = 0.0005
+    iterations: int = 2
+    ls_iterations: int = 1
+    precision: str = "float64"
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"mode = {self.mode!r} is not allowed: one of {', '.join(MODES)}")
+        if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
+            raise ValueError(f"duration_s = {self.duration_s!r} is not allowed: a time > 0")
+        if not (0 < self.timestep_s <= MAX_TIMESTEP_S):
+            raise ValueError(
+                f"timestep_s = {self.timestep_s!r} is not allowed: 0 < timestep_s <= {MAX_TIMESTEP_S}"
+            )
+        if self.timestep_s > self.duration_s:
+            raise ValueError(
+                f"timestep_s = {self.timestep_s!r} is not allowed: at most duration_s = {self.duration_s!r}"
+            )
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision = {self.precision!r} is not allowed: one of {', '.join(PRECISIONS)}")
+        if self.iterations < 1 or self.ls_iterations < 1:
+            raise ValueError("iterations and ls_iterations must be >= 1")
+
+    @property
+    def n_steps(self) -> int:
+        """Steps per variant: duration over timestep, rounded."""
+        return int(round(self.duration_s / self.timestep_s))
+
+
+@dataclass
+class SimResult:
+    """Per-variant metrics (METRIC_NAMES -> (n,)) and per-hop records (-> (n, MAX_HOPS))."""
+
+    metrics: dict[str, np.ndarray]
+    hops: dict[str, np.ndarray]
+    timings_s: dict[str, float] = field(default_factory=dict)
+    """build_s (model building), compile_s (XLA compilation in this call, 0 when cached), run_s."""
+
+
+class Engine(Protocol):
+    """An engine: a batch of designs, one controller and the options -> every variant's metrics."""
+
+    def __call__(self, designs: Design, controller: Controller, options: EngineOptions) -> SimResult: ...

@@ -1,0 +1,109 @@
+"""The process-wide JAX set-up hopsweep wants, made by one explicit call (importing hopsweep changes nothing).
+
+`configure()` is called by the CLI, the test suite's conftest and the benchmarks; a library user calls it
+once before any other JAX work to get the same speed. It turns on float64 and splits the CPU into one XLA
+host device per core so a batch is sharded over every core (XLA's CPU backend otherwise runs one batch on
+about one core). The split is only possible before JAX's CPU backend starts: when it has, `configure`
+says so with a warning and the engines run on the devices there are, with the same numbers.
+
+The engines do not depend on the global float64 switch: they run under `float64()` (jax.enable_x64 as a
+context), so a user's own float32 JAX code is left as it is and results are the same either way.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ParamSpec, TypeVar
+
+import jax
+
+HOST_DEVICES_ENV = "HOPSWEEP_HOST_DEVICES"
+"""Environment variable overriding the number of XLA host devices (default: the usable cores)."""
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+@dataclass(frozen=True)
+class Runtime:
+    """What `configure` achieved: float64 on, and the host devices JAX has."""
+
+    float64: bool
+    host_devices: int
+    requested_devices: int
+    note: str | None = None
+
+
+def default_host_devices() -> int:
+    """HOPSWEEP_HOST_DEVICES, else the cores this process may run on."""
+    return int(os.environ.get(HOST_DEVICES_ENV, "0")) or len(os.sched_getaffinity(0))
+
+
+def configure(host_devices: int | None = None, *, quiet: bool = False) -> Runtime:
+    """Enable float64 and split the CPU into `host_devices` XLA devices (default: one per core).
+
+    Args:
+      host_devices: devices to create; None for default_host_devices().
+      quiet: do not warn when the split is no longer possible.
+
+    Returns:
+      Runtime; `note` says why the split did not happen (JAX had already started, or XLA_FLAGS sets it).
+    """
+    wanted = host_devices or default_host_devices()
+    note = None
+    if "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        note = "XLA_FLAGS sets xla_force_host_platform_device_count; left as it is"
+    elif jax.config.jax_num_cpu_devices != wanted:
+        try:
+            jax.config.update("jax_num_cpu_devices", wanted)
+        except RuntimeError:
+            note = (
+                f"JAX had already started, so the CPU could not be split into {wanted} devices; "
+                f"call mjx_model.runtime.configure() before any other JAX use for multi-core batches"
+            )
+    jax.config.update("jax_enable_x64", True)
+    if note and not quiet:
+        warnings.warn(f"hopsweep: {note}", RuntimeWarning, stacklevel=2)
+    return Runtime(True, jax.local_device_count(), wanted, note)
+
+
+def float64(fn: Callable[P, R]) -> Callable[P, R]:
+    """Run `fn` with JAX's 64-bit types enabled, whatever the process-wide setting."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with jax.enable_x64(True):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+class CompileCounter:
+    """Counts XLA compilations and their seconds through jax.monitoring (public events, no private API)."""
+
+    EVENTS = (
+        "/jax/core/compile/jaxpr_trace_duration",
+        "/jax/core/compile/jaxpr_to_mlir_module_duration",
+        "/jax/core/compile/backend_compile_duration",
+    )
+    """Tracing, lowering and XLA compilation: together, the wait before a new function first runs."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.seconds = 0.0
+        jax.monitoring.register_event_duration_secs_listener(self._on_event)
+
+    def _on_event(self, name: str, seconds: float, **_: object) -> None:
+        if name in self.EVENTS:
+            self.count += name == self.EVENTS[-1]
+            self.seconds += seconds
+
+
+@functools.cache
+def compile_counter() -> CompileCounter:
+    """The process's one CompileCounter (registered on first use)."""
+    return CompileCounter()

@@ -1,0 +1,72 @@
+"""From a validated config to the design layer's objects: its design space, optimisation problem, report
+settings. A setting the design layer refuses (design.spec.SettingError) becomes a ConfigError naming the
+key and its line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from design import problem as prob
+from design.report import Settings
+from design.space import DesignSpace
+from design.spec import SettingError
+from results.dataset import RunFolderError
+from sweep.config import ConfigError, SweepConfig, parse
+
+
+def design_space(cfg: SweepConfig) -> DesignSpace:
+    """The config's design space, every row checked.
+
+    Raises:
+      ConfigError: naming the key (and line) that makes the space too big or sets a non-physical value.
+    """
+    try:
+        space = DesignSpace(cfg.design, cfg.designs, cfg.samples, cfg.seed, cfg.chunk_size)
+        space.validate()
+    except SettingError as e:
+        raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
+    return space
+
+
+def optimise_problem(cfg: SweepConfig) -> prob.Problem:
+    """The optimisation problem of the config's `optimise:` section.
+
+    Raises:
+      ConfigError: no `optimise:` section, or one the search engine cannot serve.
+    """
+    if cfg.optimise is None:
+        raise ConfigError(
+            [f"{cfg.source}: no `optimise:` section; hopsweep optimise needs one (parameters, bounds, ...)"]
+        )
+    try:
+        return prob.build(
+            cfg.optimise,
+            cfg.design,
+            cfg.constraint_list(),
+            cfg.objective_list(),
+            cfg.controller.build(),
+            cfg.engine_options(),
+        )
+    except SettingError as e:
+        raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
+
+
+def stored_config(manifest: dict[str, Any], folder: Path) -> SweepConfig:
+    """The config a run folder's manifest recorded, parsed again by the config parser.
+
+    Raises:
+      RunFolderError: the manifest holds no config text, or one this hopsweep refuses.
+    """
+    text = manifest.get("config_yaml")
+    if not isinstance(text, str):
+        raise RunFolderError(f"{folder}: the manifest records no config (config_yaml)")
+    try:
+        return parse(text, f"{folder}/_manifest.json:config_yaml")
+    except ConfigError as e:
+        raise RunFolderError(f"{folder}: the run's stored config is not valid here:\n{e}") from None
+
+
+def report_settings(cfg: SweepConfig) -> Settings:
+    """What the report takes of a run's config."""
+    return Settings(report=cfg.report, options=cfg.engine_options(), controller=cfg.controller.build())

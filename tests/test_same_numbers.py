@@ -1,0 +1,43 @@
+"""The restructuring (issue 9) changed no number: a shipped config's row against values computed before it.
+
+The values below were written by `hopsweep run configs/thesis-design.yaml` at commit 8a4398d (before the
+engine contract, the explicit JAX set-up and the layering moved code around). The tolerance is 1e-12
+relative: float64 round-off only (a sum taken in another order), far below any physics tolerance.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from sweep import config, runner
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+
+BEFORE = {
+    "n_hops": 7,
+    "stance_time_s": 0.1430833333333391,
+    "flight_time_s": 0.2656666666666844,
+    "apex_first_m": 0.05811786249024739,
+    "apex_last_m": 0.11005850900910101,
+    "actuator_work_per_stance_j": 0.8985425074141801,
+    "energy_loss_per_hop_j": 0.4765490410131236,
+    "energy_margin_j": 0.42199346640105645,
+    "peak_actuator_force_n": 136.02487611634822,
+    "stroke_used_m": 0.005926655349194611,
+    "status": "ok",
+    "feasible": True,
+}
+
+
+def test_thesis_design_row_is_unchanged(tmp_path):
+    cfg = config.load(CONFIGS / "thesis-design.yaml")
+    out = runner.run(cfg, output=tmp_path / "run").output
+    row = pd.read_parquet(out).iloc[0]
+    for name, want in BEFORE.items():
+        if isinstance(want, float):
+            assert row[name] == pytest.approx(want, rel=1e-12), name
+        else:
+            assert row[name] == want, name
