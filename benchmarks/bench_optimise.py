@@ -13,12 +13,12 @@ fixed size (compiled before timing), so the times compare search strategies, not
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 
 import numpy as np
 
 from design import optimise as opt
-from design import problem as prob
 from mjx_model import runtime
 from sweep import assemble, config, runner
 
@@ -68,14 +68,15 @@ def main() -> None:
     cfg = config.parse(CONFIG.replace("{starts}", str(args.starts)).replace("{steps}", str(args.steps)))
     problem = assemble.optimise_problem(cfg)
     ev = opt.Evaluator(problem)
-    opt.run_search(problem, cfg.optimise.model_copy(update={"steps": 1}), cfg.seed, ev)  # compile
+    with tempfile.TemporaryDirectory() as tmp:
+        warm = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update={"steps": 1})})
+        runner.optimise(warm, output=tmp)  # compile the search's batch shapes
+        t0 = time.perf_counter()
+        outcome = runner.optimise(cfg, output=tmp)
+        t_opt = time.perf_counter() - t0
     ev.columns(np.full((BATCH, 2), 0.5))  # compile the grid's batch shape
-    ev.n_variants = 0
-    t0 = time.perf_counter()
-    history, _, _ = opt.run_search(problem, cfg.optimise, cfg.seed, ev)
-    t_opt = time.perf_counter() - t0
-    n_opt = ev.n_variants
-    best = opt.best_iterates(problem, history)
+    n_opt = outcome.n_search_variants
+    best = opt.best_iterates(problem, outcome.history)
     met = best["margin_stance_time_s"] >= 0
     answer = float(best.loc[met, "total_mass_kg"].min())
     print(
