@@ -197,8 +197,9 @@ def validate(
         typer.Option(
             "--format",
             case_sensitive=False,
-            help="table (rich, with notes under it); csv, json (a list of objects) or markdown (a pipe "
-            "table): every field and both verdicts, on stdout. Progress goes to stderr.",
+            help="table (rich, with notes under it); csv or json (a list of objects), full precision, "
+            "or markdown (a pipe table, 4 significant digits): every field and both verdicts on stdout, "
+            "the summary on stderr. Progress always goes to stderr.",
         ),
     ] = OutputFormat.table,
 ):
