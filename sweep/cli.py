@@ -13,6 +13,7 @@ import typer
 
 from design import search
 from design.space import DesignSpace
+from mjx_model import runtime
 from mjx_model.mjcf import MODES, build_xml, timestep_ratio
 from mjx_model.params import Design, DesignError
 from results import constraints as cons
@@ -67,6 +68,7 @@ def run(
 ) -> None:
     """Simulate every variant of CONFIG into a parquet run folder, then print a short summary."""
     cfg = config.load(config_path)
+    runtime.configure(quiet=True)
     signal.signal(signal.SIGINT, signal.default_int_handler)  # even where the parent ignores SIGINT
     try:
         result = runner.run(
@@ -112,6 +114,7 @@ def optimise(
     if cfg.optimise is not None and (starts or steps):
         changes = {k: v for k, v in (("starts", starts), ("steps", steps)) if v}
         cfg = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update=changes)})
+    runtime.configure(quiet=True)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         outcome = runner.optimise(cfg, output=output, resume=resume, progress=progress.for_stream(sys.stderr))

@@ -209,8 +209,10 @@ def validate(
     reference) and engines agree (pass / FAIL: the thesis models and MJX against the reference). The exit
     status is 1 when any engines_agree fails, else 0; a thesis that is wrong does not fail it.
     """
+    from mjx_model import runtime
     from mjx_model.thesis import checks
 
+    runtime.configure(quiet=True)
     err = Console(stderr=True)
     n_runs = len(checks.ENGINE_RUNS)
     total = n_runs * (1 if skip_mjx else 2) + len(checks.CHECKS)
