@@ -12,38 +12,32 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import psutil
 
-from mjx_model import engine, native, runtime
-from mjx_model.contract import EngineOptions, SimResult
-from mjx_model.controller import Controller
-from mjx_model.params import Design
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from design_draws import AROUND_THESIS, random_designs  # noqa: E402  (the tests' shared draws)
+
+from mjx_model import engine, native, runtime  # noqa: E402
+from mjx_model.contract import EngineOptions, SimResult  # noqa: E402
+from mjx_model.controller import Controller  # noqa: E402
+from mjx_model.params import Design  # noqa: E402
 
 MUJOCO_DEFAULT_ITERATIONS, MUJOCO_DEFAULT_LS_ITERATIONS = 100, 50
 """MuJoCo's own solver defaults: the converged reference the MJX options are judged against."""
 CONTROLLER = Controller("ramp")
 
 
-def random_designs(n: int, seed: int = 0) -> Design:
-    """n hopping designs drawn around the thesis robot (the same ranges as tests/test_native.py)."""
-    rng = np.random.default_rng(seed)
-    return Design.from_columns(
-        dict(
-            body_mass_kg=rng.uniform(3.5, 6.5, n),
-            foot_mass_kg=rng.uniform(0.2, 0.5, n),
-            spring_k_n_per_m=rng.uniform(2500.0, 6000.0, n),
-            leg_damping_n_s_per_m=rng.uniform(0.0, 8.0, n),
-            drop_height_m=rng.uniform(0.03, 0.10, n),
-            base_radius_m=rng.uniform(0.08, 0.13, n),
-            lead_m=rng.uniform(0.004, 0.01, n),
-        )
-    )
+def thesis_like(n: int, seed: int = 0) -> Design:
+    """n hopping designs around the thesis robot (the ranges of the MJX / native cross-check)."""
+    return random_designs(n, seed, AROUND_THESIS)
 
 
 class PeakRss:
@@ -97,7 +91,7 @@ def throughput_table(args) -> None:
     print("| variants | engine | variant-steps/s | MJX / native | compile s | run s | peak RSS growth MiB |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for n in args.sizes:
-        designs = random_designs(n)
+        designs = thesis_like(n)
         steps = n * base.n_steps
         _, nat_s, nat_mem = timed(lambda d=designs: native.simulate(d, CONTROLLER, base, args.threads))
         nat_rate = steps / nat_s
@@ -130,7 +124,7 @@ def _errors(result: SimResult, reference: SimResult) -> dict[str, float]:
 def sweep_table(args) -> None:
     """MJX solver options: speed at one batch size and agreement with converged native MuJoCo."""
     n = args.sweep_size
-    designs = random_designs(n, seed=1)
+    designs = thesis_like(n, seed=1)
     base = EngineOptions(args.mode, args.duration, args.timestep)
     steps = n * base.n_steps
     ref_options = replace(

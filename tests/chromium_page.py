@@ -177,3 +177,4 @@ def inspect(html: Path, screenshot: Path, width_px: int = 1200) -> PageReport:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+            proc.stderr.close()  # the pipe read for the DevTools address

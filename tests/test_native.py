@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from design_draws import AROUND_THESIS, random_designs
 
 from mjx_model import engine, native
 from mjx_model.contract import EngineOptions
@@ -44,19 +45,8 @@ engines must agree on every hop and on the fall itself."""
 
 
 def _random_designs(seed: int, n: int, tilt_deg: float = 0.0) -> Design:
-    """n hopping designs drawn around the thesis robot (masses, spring, damping, drop, base, screw lead)."""
-    rng = np.random.default_rng(seed)
-    cols = dict(
-        body_mass_kg=rng.uniform(3.5, 6.5, n),
-        foot_mass_kg=rng.uniform(0.2, 0.5, n),
-        spring_k_n_per_m=rng.uniform(2500.0, 6000.0, n),
-        leg_damping_n_s_per_m=rng.uniform(0.0, 8.0, n),
-        drop_height_m=rng.uniform(0.03, 0.10, n),
-        base_radius_m=rng.uniform(0.08, 0.13, n),
-        lead_m=rng.uniform(0.004, 0.01, n),
-        initial_tilt_deg=rng.uniform(-tilt_deg, tilt_deg, n),
-    )
-    return Design.from_columns(cols)
+    """n hopping designs around the thesis robot, the 3D ones released within +-tilt_deg."""
+    return random_designs(n, seed, {**AROUND_THESIS, "initial_tilt_deg": (-tilt_deg, tilt_deg)})
 
 
 def _run_both(designs: Design, options: EngineOptions):

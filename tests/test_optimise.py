@@ -7,6 +7,12 @@ gradient test. Compiled functions are shared through session fixtures (one Evalu
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,6 +32,7 @@ from mjx_model.engines import get_engine
 from mjx_model.params import Design
 from mjx_model.thesis import engine as thesis
 from results import constraints as cons
+from results import dataset
 from sweep import assemble, config, runner
 from sweep.cli import app
 
@@ -369,3 +376,39 @@ def test_optimise_section_errors_name_the_key_and_line():
     msg = str(e.value)
     assert f"two.yaml:{at}: optimise.parameters[1]: 'spring_k_n_per_m' has no bounds" in msg
     assert f"two.yaml:{ref}: optimise.reference.spring_k: 'spring_k' is not a design parameter" in msg
+
+
+KILLED_SEARCH = """
+import sys
+from mjx_model import runtime
+runtime.configure()
+from sweep import config, runner
+runner.optimise(config.load({cfg!r}), output={out!r})
+"""
+
+
+def test_optimise_killed_then_resumed_ends_with_the_uninterrupted_answer(two_outcome, tmp_path):
+    outcome, _ = two_outcome
+    p = tmp_path / "two.yaml"
+    p.write_text(TWO_PARAMETERS)
+    out = tmp_path / "killed"
+    folder = out / opt.FOLDER
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILLED_SEARCH.format(cfg=str(p), out=str(out))],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    deadline = time.monotonic() + 240
+    while len(dataset.finished_chunks(folder)) < 8 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL, err.decode()[-2000:]
+    done = len(dataset.finished_chunks(folder))
+    assert 8 <= done < 43  # 1 calibration + 40 steps + the final evaluation + the re-check
+    resumed = runner.optimise(config.load(p), output=out, resume=True)
+    # Replayed from the finished chunks, then continued: the same history, the same re-checked answers.
+    pd.testing.assert_frame_equal(resumed.history, outcome.history)
+    pd.testing.assert_frame_equal(resumed.designs, outcome.designs)
+    m = dataset.read_manifest(folder)
+    assert m["sessions"][-1]["chunks_run"] == 43 - done and m["status"] == "finished"

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from design_draws import THESIS_ENGINE, random_designs
 
 from mjx_model import Controller, Design, params
 from mjx_model.contract import EngineOptions
@@ -407,18 +408,8 @@ def test_thesis_engine_rejects_3d():
 # ---- thesis engine vs MJX on random designs ------------------------------------------------------------
 
 
-def random_designs(n: int, seed: int, **fixed) -> Design:
-    rng = np.random.default_rng(seed)
-    cols = dict(
-        body_mass_kg=rng.uniform(3.0, 6.0, n),
-        foot_mass_kg=rng.uniform(0.15, 0.4, n),
-        spring_k_n_per_m=rng.uniform(2500.0, 5000.0, n),
-        drop_height_m=rng.uniform(0.03, 0.06, n),
-        lead_m=rng.uniform(0.004, 0.008, n),
-        spring_travel_m=np.full(n, 0.15),
-    )
-    cols.update({k: np.full(n, v) for k, v in fixed.items()})
-    return Design.from_columns(cols)
+def thesis_designs(n: int, seed: int, **fixed) -> Design:
+    return random_designs(n, seed, THESIS_ENGINE, spring_travel_m=0.15, **fixed)
 
 
 OPTS = EngineOptions(mode="vertical", duration_s=0.9, timestep_s=0.00025)
@@ -429,7 +420,7 @@ def passive_stiff():
     """Stiff ground (K_G = 5e5 N/m), no damping: the two contact models should then agree."""
     from mjx_model.engine import simulate
 
-    d = random_designs(3, 11, ground_k_n_per_m=5e5, leg_damping_n_s_per_m=0.0)
+    d = thesis_designs(3, 11, ground_k_n_per_m=5e5, leg_damping_n_s_per_m=0.0)
     c = Controller(kind="none")
     return d, simulate(d, c, OPTS), th_engine.simulate(d, c, OPTS)
 
@@ -439,7 +430,7 @@ def ramp_default():
     """The default (softer) ground and the ramp controller."""
     from mjx_model.engine import simulate
 
-    d = random_designs(3, 12)
+    d = thesis_designs(3, 12)
     c = Controller(kind="ramp")
     return d, simulate(d, c, OPTS), th_engine.simulate(d, c, OPTS)
 
@@ -487,7 +478,7 @@ def test_stance_difference_is_the_ground_compliance():
     """
     from mjx_model.engine import simulate
 
-    d = random_designs(3, 13)
+    d = thesis_designs(3, 13)
     c = Controller(kind="none")
     mj, th = simulate(d, c, OPTS), th_engine.simulate(d, c, OPTS)
     k_series = d.spring_k_n_per_m * d.ground_k_n_per_m / (d.spring_k_n_per_m + d.ground_k_n_per_m)

@@ -7,6 +7,7 @@ import io
 import mujoco
 import numpy as np
 import pytest
+from design_draws import WIDE, random_designs
 
 from mjx_model.mjcf import build_xml
 from mjx_model.params import Design
@@ -16,25 +17,9 @@ with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
 
 
-def random_designs(n: int, seed: int) -> list[Design]:
-    rng = np.random.default_rng(seed)
-    return [
-        Design(
-            body_mass_kg=rng.uniform(2, 10),
-            foot_mass_kg=rng.uniform(0.05, 0.5),
-            leg_mass_kg=rng.uniform(0, 1),
-            spring_k_n_per_m=rng.uniform(1000, 9000),
-            leg_damping_n_s_per_m=rng.uniform(0, 10),
-            leg_rest_length_m=rng.uniform(0.25, 0.5),
-            base_radius_m=rng.uniform(0.05, 0.2),
-            drop_height_m=rng.uniform(0.02, 0.2),
-            lead_m=rng.uniform(0.002, 0.02),
-            initial_tilt_deg=rng.uniform(-5, 5),
-            ground_k_n_per_m=rng.uniform(1e4, 1e5),
-            spring_travel_m=rng.uniform(0.03, 0.1),
-        )
-        for _ in range(n)
-    ]
+def wide_designs(n: int, seed: int) -> list[Design]:
+    batch = random_designs(n, seed, WIDE)
+    return [batch.row(i) for i in range(n)]
 
 
 def numeric_fields(m: mujoco.MjModel) -> dict[str, np.ndarray]:
@@ -49,7 +34,7 @@ def numeric_fields(m: mujoco.MjModel) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize("mode", ["vertical", "3d"])
 def test_template_plus_design_equals_compiled_xml(mode):
     # Every numeric MjModel field, derived constants (subtreemass, invweight0, rbound, ...) included.
-    for d in random_designs(4, seed=1 if mode == "vertical" else 2):
+    for d in wide_designs(4, seed=1 if mode == "vertical" else 2):
         ref = numeric_fields(mujoco.MjModel.from_xml_string(build_xml(d, mode)))
         m = copy.deepcopy(template(mode, 0.0005))
         apply_design(m, d, mode)
@@ -60,7 +45,7 @@ def test_template_plus_design_equals_compiled_xml(mode):
 
 @pytest.mark.parametrize("mode", ["vertical", "3d"])
 def test_batched_mjx_model_equals_put_model_of_each_xml(mode):
-    designs = random_designs(3, seed=3)
+    designs = wide_designs(3, seed=3)
     batched, in_axes = batch_model(Design.stack(designs), mode, 0.0005)
     mjx_fields = {f.name for f in mjx.Model.fields()}
     varied = [f for f in VARIED_FIELDS if f in mjx_fields]

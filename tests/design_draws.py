@@ -1,0 +1,51 @@
+"""Random designs for tests and benchmarks: one function, with the named ranges each check draws from."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mjx_model.params import Design
+
+AROUND_THESIS = dict(
+    body_mass_kg=(3.5, 6.5),
+    foot_mass_kg=(0.2, 0.5),
+    spring_k_n_per_m=(2500.0, 6000.0),
+    leg_damping_n_s_per_m=(0.0, 8.0),
+    drop_height_m=(0.03, 0.10),
+    base_radius_m=(0.08, 0.13),
+    lead_m=(0.004, 0.01),
+)
+"""Hopping designs around the thesis robot: the MJX / native cross-check and the engine benchmark."""
+
+WIDE = dict(
+    body_mass_kg=(2.0, 10.0),
+    foot_mass_kg=(0.05, 0.5),
+    leg_mass_kg=(0.0, 1.0),
+    spring_k_n_per_m=(1000.0, 9000.0),
+    leg_damping_n_s_per_m=(0.0, 10.0),
+    leg_rest_length_m=(0.25, 0.5),
+    base_radius_m=(0.05, 0.2),
+    drop_height_m=(0.02, 0.2),
+    lead_m=(0.002, 0.02),
+    initial_tilt_deg=(-5.0, 5.0),
+    ground_k_n_per_m=(1e4, 1e5),
+    spring_travel_m=(0.03, 0.1),
+)
+"""Every model field a design moves, over wide ranges: the batched model against per-variant XML."""
+
+THESIS_ENGINE = dict(
+    body_mass_kg=(3.0, 6.0),
+    foot_mass_kg=(0.15, 0.4),
+    spring_k_n_per_m=(2500.0, 5000.0),
+    drop_height_m=(0.03, 0.06),
+    lead_m=(0.004, 0.008),
+)
+"""Where the thesis's reduced model and MJX must agree (no stop contact: see test_thesis_models)."""
+
+
+def random_designs(n: int, seed: int, ranges: dict[str, tuple[float, float]], **fixed: float) -> Design:
+    """n designs, each field in `ranges` uniform in its (low, high), seeded; `fixed` fields set as given."""
+    rng = np.random.default_rng(seed)
+    cols = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in ranges.items()}
+    cols.update({k: np.full(n, v) for k, v in fixed.items()})
+    return Design.from_columns(cols)
