@@ -6,11 +6,13 @@ vmap) and the native engine (whole batch, numpy) run the very same control law.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal, NamedTuple
 
-Kind = Literal["none", "ramp", "energy"]
-KINDS: tuple[str, ...] = ("none", "ramp", "energy")
+Kind = Literal["none", "ramp", "energy", "raibert"]
+KINDS: tuple[str, ...] = ("none", "ramp", "energy", "raibert")
+PUMPS: tuple[str, ...] = ("ramp", "energy")
 INTEGRAL_SHARE = 0.3
 """Energy law: integral gain per hop as a share of the proportional gain."""
 
@@ -23,13 +25,25 @@ class Controller:
     touchdown up to the full usable stroke and retracts them in flight (thesis 7.5), both at rated
     speed, so a short flight may not retract them fully; `energy` does the same with a per-stance
     stroke that PI feedback on the apex error sets once per hop (from zero), aiming the apex at
-    `target_apex_m`.
+    `target_apex_m`; `raibert` (3D, `mjx_model.raibert`) runs the `pump` height law on the three
+    actuators together, places the foot in flight and servos the body's attitude in stance.
     """
 
     kind: Kind = "ramp"
     target_apex_m: float = 0.10
     gain_m_per_m: float = 0.25
     """Energy law: proportional gain, per-stance stroke (m) per metre of apex error."""
+    # ---- raibert (mjx_model.raibert) ----
+    pump: str = "energy"
+    """Raibert: the height law on the three actuators together, `ramp` or `energy`."""
+    target_velocity_m_per_s: tuple[float, float] = (0.0, 0.0)
+    """Raibert: commanded horizontal velocity of the centre of mass (x, y)."""
+    foot_placement_gain_s: float = 0.05
+    """Raibert: k_x of x_S = T_s xdot / 2 + k_x (xdot - xdot_d)."""
+    attitude_kp_n_m_per_rad: float = 20.0
+    """Raibert: stance attitude stiffness (hip torque per radian of body pitch or roll)."""
+    attitude_kd_n_m_s_per_rad: float = 1.0
+    """Raibert: stance attitude damping (hip torque per rad/s of body pitch or roll rate)."""
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -38,6 +52,18 @@ class Controller:
             raise ValueError(f"target_apex_m = {self.target_apex_m!r} is not allowed: a height > 0")
         if self.gain_m_per_m < 0:
             raise ValueError(f"gain_m_per_m = {self.gain_m_per_m!r} is not allowed: a gain >= 0")
+        if self.pump not in PUMPS:
+            raise ValueError(f"pump = {self.pump!r} is not allowed: one of {', '.join(PUMPS)}")
+        v = tuple(float(x) for x in self.target_velocity_m_per_s)
+        if len(v) != 2 or not all(math.isfinite(x) for x in v):
+            raise ValueError(
+                f"target_velocity_m_per_s = {self.target_velocity_m_per_s!r} is not allowed: [vx, vy], finite"
+            )
+        object.__setattr__(self, "target_velocity_m_per_s", v)
+        for name in ("foot_placement_gain_s", "attitude_kp_n_m_per_rad", "attitude_kd_n_m_s_per_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} = {value!r} is not allowed: a gain >= 0")
 
 
 class ControlState(NamedTuple):
@@ -82,6 +108,8 @@ def command(
     """
     if c.kind == "none":
         return s
+    if c.kind == "raibert":
+        raise ValueError("controller kind raibert commands three lengths: use mjx_model.raibert.command")
     stroke_cmd, integral = s.stroke_cmd_m, s.stroke_integral_m
     if c.kind == "energy":
         # PI on the apex error, evaluated once per hop at touchdown; the integral alone (no P) rings.

@@ -21,7 +21,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params
+from mjx_model import hopstate, metrics, params, raibert, travel
 from mjx_model.mjcf import FOOT_RADIUS_M, MODES, Mode
 from mjx_model.params import Design
 from mjx_model.variants import batch_model, template
@@ -159,30 +159,68 @@ _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 
 
 def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, m, dz: Design):
-    """Simulate one variant (vmapped over the batch) and return its final hop carry."""
+    """Simulate one variant (vmapped over the batch) and return its final hop carry and, in 3D, the
+    travel carry and the raibert controller's state (None where they do not apply)."""
     dt = m.opt.timestep
     d = mjx.make_data(m)
     speed = params.actuator_speed_m_per_s(dz)
     stroke = dz.actuator_stroke_m
     d0 = d
-    carry0 = (d, ctl.init(c, stroke, jnp), hopstate.init(jnp, (), dz.drop_height_m))
+    three = c.kind == "raibert" and st.is_3d  # three lengths; in vertical mode its height law alone
+    law = raibert.pump_law(c) if c.kind == "raibert" and not st.is_3d else c
+    if three:
+        ri = raibert.indices(template(MODES[1], 0.0005))  # structural: any timestep
+        geo = raibert.geometry(
+            dz, m.tendon_length0, m.actuator_gainprm[0, 0], -m.actuator_biasprm[0, 2], speed,
+            params.actuator_force_n(dz), jnp,
+        )
+        cs = raibert.init(c, geo, params.stance_time_gravity_s(dz), jnp)
+    else:
+        cs = ctl.init(law, stroke, jnp)
+    tr = travel.init(jnp) if st.is_3d else None
+    carry0 = (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr)
+    half_time = 0.5 * n_steps * dt
 
     def body(carry, _):
-        d, cs, hs = carry
-        d = d.replace(ctrl=m.tendon_length0 + cs.extension_m)
+        d, cs, hs, tr = carry
+        d = d.replace(ctrl=cs.ctrl_m if three else m.tendon_length0 + cs.extension_m)
         d1 = mjx.step(m, d)
         obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
         hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
-        cs = ctl.command(c, cs, in_stance, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
+        if st.is_3d:
+            com = d1.subtree_com[st.base_body]
+            base_pos = d1.xpos[st.base_body]
+            live = hs.status == hopstate.STATUS_OK
+            foot = d1.geom_xpos[st.foot_geom]
+            tr = travel.update(tr, live, d.time, com, base_pos, foot, half_time, jnp)
+        if three:
+            rot = d1.xmat[st.base_body]
+            ro = raibert.Obs(
+                base_xmat=rot, base_omega=rot @ d.qvel[jnp.array(ri.omega_dof)], hip_pos=base_pos, com=com,
+                hip_q=d.qpos[jnp.array(ri.hip_qpos)], hip_qd=d.qvel[jnp.array(ri.hip_dof)],
+                axial_m=d.qpos[ri.axial_qpos],
+            )
+            cs = raibert.command(c, cs, ro, geo, in_stance, touchdown, hs, dt, jnp)
+        else:
+            cs = ctl.command(law, cs, in_stance, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
         # A variant that has diverged or fallen is parked at its release state, so it costs no NaN
         # arithmetic; only the integrated state needs resetting (the rest is recomputed from it).
         park = hs.status != hopstate.STATUS_OK
         d1 = jax.tree.map(lambda a, b: b.astype(a.dtype), d0, d1)  # MJX returns some int64 under x64
         d1 = d1.replace(**{f: jnp.where(park, getattr(d0, f), getattr(d1, f)) for f in _STATE_FIELDS})
-        return (d1, cs, hs), None
+        return (d1, cs, hs, tr), None
 
-    (_, _, hs), _ = jax.lax.scan(body, carry0, None, length=n_steps)
-    return hs
+    (_, cs, hs, tr), _ = jax.lax.scan(body, carry0, None, length=n_steps)
+    return hs, tr, (cs if three else None)
+
+
+def _extra(c: ctl.Controller, out, is_3d: bool):
+    """The 3D metrics from the rollout's travel carry and raibert state (numpy), or None in vertical mode."""
+    _, tr, cs = out
+    if not is_3d:
+        return None
+    target = c.target_velocity_m_per_s if c.kind == "raibert" else (0.0, 0.0)
+    return travel.summarise(tr, target, None if cs is None else cs._asdict(), np)
 
 
 @functools.lru_cache(maxsize=16)
@@ -259,7 +297,7 @@ def final_hopstate(
       hopstate.HopState with leading axis n (see mjx_model.metrics.summarise for the metrics).
     """
     fn, args = _call(designs.validated(), controller, options, traced)
-    return fn(*args)
+    return fn(*args)[0]
 
 
 def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions) -> SimResult:
@@ -283,9 +321,10 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
     out = jax.tree.map(np.asarray, jax.block_until_ready(out))
     t2 = time.perf_counter()
     compiled_now = fn._cache_size() > lowered_before
+    extra = _extra(controller, out, options.mode == "3d")
     result = SimResult(
-        metrics=metrics.summarise(out, designs),
-        hops=metrics.hop_table(out),
+        metrics=metrics.summarise(out[0], designs, extra),
+        hops=metrics.hop_table(out[0]),
         timings_s={"build_s": t1 - t0, ("compile_and_run_s" if compiled_now else "run_s"): t2 - t1},
     )
     return result

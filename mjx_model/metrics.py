@@ -15,16 +15,18 @@ import numpy as np
 
 from mjx_model import hopstate, params
 from mjx_model.params import Design
+from mjx_model.travel import METRIC_NAMES_3D
 
 METRIC_NAMES: tuple[str, ...] = (
     "status", "n_hops", "stance_time_s", "flight_time_s", "apex_first_m", "apex_last_m", "apex_ratio",
     "actuator_work_per_stance_j", "energy_loss_per_hop_j", "energy_loss_damping_j",
     "energy_loss_contact_j", "energy_loss_stop_j", "energy_margin_j", "energy_residual_j",
     "energy_residual_ratio", "peak_actuator_force_n", "peak_actuator_speed_m_per_s", "stroke_used_m",
-    "max_tilt_deg", "end_time_s",
+    "max_tilt_deg", "end_time_s", *METRIC_NAMES_3D,
 )
 """Every metric an engine returns, one value per variant (`status` as 0 ok, 1 diverged, 2 fell;
-`end_time_s` when it diverged or fell, NaN if it ran to the end)."""
+`end_time_s` when it diverged or fell, NaN if it ran to the end). The 3D ones (`travel.METRIC_NAMES_3D`)
+are NaN unless an engine passes them to `summarise` (3D runs)."""
 
 
 def _xp(x: Any):
@@ -75,12 +77,13 @@ def hop_table(s: hopstate.HopState) -> dict[str, Any]:
     return out
 
 
-def summarise(s: hopstate.HopState, designs: Design) -> dict[str, Any]:
+def summarise(s: hopstate.HopState, designs: Design, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """METRIC_NAMES -> arrays of the batch's shape. Unreached quantities are NaN (no hop, no stance time).
 
     Args:
       s: the final hop carry (leading batch axes; the hop axis last), numpy or jax arrays.
       designs: the designs it came from (same leading axes).
+      extra: the 3D metrics (`travel.summarise`), where the engine tracked them; NaN otherwise.
 
     Returns:
       Metric name -> array; in numpy `status` and `n_hops` are int64, in jax.numpy floats (traceable).
@@ -119,4 +122,7 @@ def summarise(s: hopstate.HopState, designs: Design) -> dict[str, Any]:
     }
     with np.errstate(divide="ignore", invalid="ignore"):  # numpy: a hop never reached gives NaN, quietly
         out["apex_ratio"] = out["apex_last_m"] / out["apex_first_m"]
+    nan = xp.full(xp.shape(out["stance_time_s"]), xp.nan)
+    out.update({k: nan for k in METRIC_NAMES_3D})
+    out.update({k: as_float(v) for k, v in (extra or {}).items()})
     return {k: out[k] for k in METRIC_NAMES}

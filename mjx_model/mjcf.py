@@ -39,6 +39,19 @@ the rest carried rigidly. tests/test_engine_physics.py measures both: static pen
 ringing at sqrt(K/m).
 d = 0.01 makes the ground and the stops the thesis's springs (K_G, B_G; K_L2, B_L2) carrying 99% of
 the load; MuJoCo's usual d ~ 0.95 would carry it nearly rigidly whatever the stiffness."""
+IMPRATIO_3D = 100.0
+"""MuJoCo's `impratio` in 3D (elliptic friction cone): the friction rows' regulariser is the normal row's
+over this. The impedance d = IMPEDANCE that makes the ground a true normal spring would otherwise apply
+to the friction rows too (regulariser (1 - d) / d = 99 times the rows' inverse mass, so the friction
+force is 1% of what stops the foot): the foot slid centimetres per stance. Over 100 the regulariser
+equals the rows' inverse mass (eps = 0.99), and friction holds (< 0.1 mm per stance, tests/test_friction.py).
+1000 grips no better and leaves MJX's two Newton iterations unconverged (1e-4 m off a converged solve
+over 1.5 s; 100 converges to 1e-14)."""
+FRICTION_RATE_DT = 2.0
+"""Friction rows' velocity feedback times the timestep: a negative `solreffriction` (0, -IMPEDANCE x this
+/ dt) is a reference acceleration -b v_slip with b = this / dt. With the regulariser eps = 0.99 (see
+IMPRATIO_3D) one step removes b dt / (1 + eps) of the slip velocity: 2.0 cancels it in one step;
+above 2 (1 + eps) the explicit feedback would overshoot and ring."""
 ACTUATOR_END_MARGIN_M = 0.01
 """Travel from the actuators' home to their retracted end stop: a servo overpowered by a landing gives way
 that far and no further (without the stop, the leg would be pushed up to the base plane)."""
@@ -65,6 +78,7 @@ class Layout:
     ground_solref: tuple[float, float]
     stop_solref: tuple[float, float]
     end_stop_solref: tuple[float, float]
+    friction_solref: tuple[float, float]  # the foot's friction rows (3D): no stiffness, damping 1 / dt
     base_height_m: float
     base_quat: tuple[float, float, float, float]  # the 3D release tilt, about the world x axis
 
@@ -128,6 +142,7 @@ def layout(d: Design, timestep_s: float) -> Layout:
         ground_solref=ground,
         stop_solref=stop,
         end_stop_solref=end_stop,
+        friction_solref=(0.0, -IMPEDANCE * FRICTION_RATE_DT / timestep_s),
         base_height_m=d.drop_height_m + d.leg_rest_length_m * math.cos(tilt),
         base_quat=(math.cos(tilt / 2.0), math.sin(tilt / 2.0), 0.0, 0.0),
     )
@@ -144,6 +159,20 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
     d = d.validated()
     lay = layout(d, timestep_s)
     condim = 1 if mode == "vertical" else 3
+    solimp = f"{IMPEDANCE} {IMPEDANCE} 0.001 0.5 2"
+    if mode == "vertical":
+        cone, collide, pair = 'cone="pyramidal"', "", ""
+    else:
+        # 3D: the foot touches the ground through one explicit pair, whose friction rows get their own
+        # solreffriction, and an elliptic cone, where impratio stiffens the friction rows alone.
+        cone = f'cone="elliptic" impratio="{IMPRATIO_3D:.17g}"'
+        collide = ' contype="0" conaffinity="0"'
+        mu = f"{d.foot_friction:.17g}"
+        pair = (
+            f'\n    <pair name="foot_ground" geom1="ground" geom2="foot" condim="3" '
+            f'friction="{mu} {mu} 0.005 0.0001 0.0001" solref="{_v(lay.ground_solref)}" '
+            f'solreffriction="{_v(lay.friction_solref)}" solimp="{solimp}"/>'
+        )
     if mode == "vertical":
         base_joint = '<joint name="base_z" type="slide" axis="0 0 1"/>'
         hip = ""
@@ -173,17 +202,16 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
         for i in range(3)
     )
     rod_bottom = -(d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M)
-    solimp = f"{IMPEDANCE} {IMPEDANCE} 0.001 0.5 2"
     return f"""<mujoco model="hopsweep-tripod-{mode}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep_s:.17g}" gravity="0 0 {-params.GRAVITY_M_PER_S2}" integrator="Euler"
-          cone="pyramidal" iterations="2" ls_iterations="1">
+          {cone} iterations="2" ls_iterations="1">
     <flag eulerdamp="disable"/>
   </option>
   <size memory="1M"/>
   <visual><global offwidth="800" offheight="600"/></visual>
   <worldbody>
-    <geom name="ground" type="plane" size="3 3 0.1" condim="{condim}" friction="1 0.005 0.0001"
+    <geom name="ground" type="plane" size="3 3 0.1" condim="{condim}" friction="1 0.005 0.0001"{collide}
           solref="{_v(lay.ground_solref)}" solimp="{solimp}" rgba="0.8 0.8 0.8 1"/>
     <body name="base" pos="0 0 {lay.base_height_m:.17g}" quat="{quat}">
       {base_joint}
@@ -210,14 +238,14 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
                    solimplimit="{solimp}"/>
             <inertial pos="0 0 0" mass="{d.foot_mass_kg:.17g}" diaginertia="{_v(lay.foot_inertia_kg_m2)}"/>
             <geom name="foot" type="sphere" size="{FOOT_RADIUS_M}" condim="{condim}" rgba="0.2 0.2 0.2 1"
-                  solref="{_v(lay.ground_solref)}" solimp="{solimp}"/>
+                  solref="{_v(lay.ground_solref)}" solimp="{solimp}"{collide}/>
           </body>
         </body>
       </body>
     </body>
   </worldbody>
   <contact>
-    <exclude body1="base" body2="foot"/>
+    <exclude body1="base" body2="foot"/>{pair}
   </contact>
   <tendon>
     {tendons}

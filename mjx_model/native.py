@@ -21,14 +21,14 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params, variants
+from mjx_model import hopstate, metrics, params, raibert, travel, variants
 from mjx_model.engine import EngineOptions, SimResult, model_indices
 from mjx_model.mjcf import FOOT_RADIUS_M
 from mjx_model.params import Design
 
 _BOUND = (
     "qpos", "qvel", "ctrl", "time", "energy", "geom_xpos", "xpos", "xmat", "xaxis", "qfrc_actuator",
-    "qfrc_constraint", "actuator_force", "ten_velocity", "ten_length",
+    "qfrc_constraint", "actuator_force", "ten_velocity", "ten_length", "subtree_com",
 )
 
 
@@ -95,7 +95,18 @@ def simulate(
     speed = np.asarray(params.actuator_speed_m_per_s(designs), dtype=np.float64)
     stroke = np.asarray(designs.actuator_stroke_m, dtype=np.float64)
     release = np.asarray(designs.drop_height_m, dtype=np.float64)  # the release counts as an apex
-    cs, hs = ctl.init(controller, stroke, np), hopstate.init(np, (n,), release)
+    three = controller.kind == "raibert" and st.is_3d  # three lengths; in vertical mode its height law
+    law = raibert.pump_law(controller) if controller.kind == "raibert" and not st.is_3d else controller
+    cs, hs = (None if three else ctl.init(law, stroke, np)), hopstate.init(np, (n,), release)
+    tr = travel.init(np, (n,)) if st.is_3d else None
+    if three:
+        ri = raibert.indices(models[0])
+        geo = raibert.geometry(
+            designs, length0, np.stack([m.actuator_gainprm[:, 0] for m in models])[:, 0],
+            -np.stack([m.actuator_biasprm[:, 2] for m in models])[:, 0], speed,
+            np.asarray(params.actuator_force_n(designs), dtype=np.float64), np,
+        )
+        rs = raibert.init(controller, geo, params.stance_time_gravity_s(designs), np)
     t1 = time.perf_counter()
 
     with np.errstate(invalid="ignore", over="ignore"):
@@ -103,17 +114,37 @@ def simulate(
             live = hs.status == hopstate.STATUS_OK
             if not live.any():
                 break  # every variant is parked: nothing can change any more
-            f["ctrl"][:] = length0 + cs.extension_m[:, None]
+            f["ctrl"][:] = rs.ctrl_m if three else length0 + cs.extension_m[:, None]
             v0 = f["qvel"].copy()
+            q0 = f["qpos"].copy() if three else None
             t = f["time"].copy()
             # Parked (diverged or fallen) variants are not stepped; their stale fields are ignored.
             sims.step(None if live.all() else np.flatnonzero(live))
             obs = _observe(st, f, v0, t, root, radius, damping, length0)
             hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
-            cs = ctl.command(controller, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, np)
+            if st.is_3d:
+                com = f["subtree_com"][:, st.base_body].copy()
+                base_pos = f["xpos"][:, st.base_body].copy()
+                live_now = hs.status == hopstate.STATUS_OK
+                foot = f["geom_xpos"][:, st.foot_geom]
+                tr = travel.update(tr, live_now, t, com, base_pos, foot, 0.5 * options.duration_s, np)
+            if three:
+                rot = f["xmat"][:, st.base_body].reshape(-1, 3, 3)
+                ro = raibert.Obs(
+                    base_xmat=rot, base_omega=np.einsum("nij,nj->ni", rot, v0[:, list(ri.omega_dof)]),
+                    hip_pos=base_pos, com=com, hip_q=q0[:, list(ri.hip_qpos)], hip_qd=v0[:, list(ri.hip_dof)],
+                    axial_m=q0[:, ri.axial_qpos],
+                )
+                rs = raibert.command(controller, rs, ro, geo, on_ground, touchdown, hs, dt, np)
+            else:
+                cs = ctl.command(law, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, np)
     t2 = time.perf_counter()
+    extra = None
+    if st.is_3d:
+        target = controller.target_velocity_m_per_s if controller.kind == "raibert" else (0.0, 0.0)
+        extra = travel.summarise(tr, target, rs._asdict() if three else None, np)
     return SimResult(
-        metrics=metrics.summarise(hs, designs),
+        metrics=metrics.summarise(hs, designs, extra),
         hops=metrics.hop_table(hs),
         timings_s={"build_s": t1 - t0, "run_s": t2 - t1},
     )

@@ -62,6 +62,7 @@ class Design:
     ground_k_n_per_m: float = _p(1.0e5, 0.0, doc="ground contact stiffness K_G (>> spring_k_n_per_m)")
     ground_damping_n_s_per_m: float = _p(100.0, 0.0, strict=False, doc="ground contact damping B_G")
     initial_tilt_deg: float = _p(0.0, -45.0, strict=False, high=45.0, doc="leg tilt at release (3D)")
+    foot_friction: float = _p(1.0, 0.0, strict=False, doc="Coulomb friction coefficient, foot on ground (3D)")
 
     # ---- construction -------------------------------------------------------------------------
     @classmethod

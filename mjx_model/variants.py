@@ -32,6 +32,7 @@ VARIED_FIELDS: tuple[str, ...] = (
     "dof_invweight0", "dof_M0", "geom_size", "geom_pos", "geom_rbound", "geom_aabb", "geom_solref",
     "site_pos", "tendon_armature", "tendon_length0", "tendon_lengthspring", "tendon_invweight0",
     "actuator_gainprm", "actuator_biasprm", "actuator_forcerange", "actuator_length0", "actuator_acc0",
+    "pair_friction", "pair_solref",
 )
 
 
@@ -60,6 +61,10 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
         m.qpos0[adr : adr + 3] = base.pos
         m.qpos0[adr + 3 : adr + 7] = base.quat
         m.qpos_spring[adr : adr + 7] = m.qpos0[adr : adr + 7]
+        pair = m.pair("foot_ground")
+        pair.friction[:2] = d.foot_friction
+        pair.solref[:] = lay.ground_solref
+        m.pair_solreffriction[pair.id] = lay.friction_solref
     axial = m.joint("leg_axial")
     axial.range[:] = (-ACTUATOR_END_MARGIN_M, d.actuator_max_stroke_m)
     axial.solref[:] = lay.end_stop_solref

@@ -281,9 +281,15 @@ class ControllerSpec(_Model):
     kind: Literal[KINDS] = _CONTROLLER_DEFAULTS.kind
     target_apex_m: float = Field(_CONTROLLER_DEFAULTS.target_apex_m, gt=0)
     gain_m_per_m: float = Field(_CONTROLLER_DEFAULTS.gain_m_per_m, ge=0)
+    # kind: raibert (mjx_model.raibert)
+    pump: Literal["ramp", "energy"] = _CONTROLLER_DEFAULTS.pump
+    target_velocity_m_per_s: tuple[float, float] = _CONTROLLER_DEFAULTS.target_velocity_m_per_s
+    foot_placement_gain_s: float = Field(_CONTROLLER_DEFAULTS.foot_placement_gain_s, ge=0)
+    attitude_kp_n_m_per_rad: float = Field(_CONTROLLER_DEFAULTS.attitude_kp_n_m_per_rad, ge=0)
+    attitude_kd_n_m_s_per_rad: float = Field(_CONTROLLER_DEFAULTS.attitude_kd_n_m_s_per_rad, ge=0)
 
     def build(self) -> Controller:
-        return Controller(kind=self.kind, target_apex_m=self.target_apex_m, gain_m_per_m=self.gain_m_per_m)
+        return Controller(**self.model_dump())
 
 
 class ConstraintSpec(_Model):

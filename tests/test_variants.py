@@ -26,7 +26,7 @@ def random_designs(n: int, seed: int) -> list[Design]:
             leg_rest_length_m=rng.uniform(0.25, 0.5), base_radius_m=rng.uniform(0.05, 0.2),
             drop_height_m=rng.uniform(0.02, 0.2), lead_m=rng.uniform(0.002, 0.02),
             initial_tilt_deg=rng.uniform(-5, 5), ground_k_n_per_m=rng.uniform(1e4, 1e5),
-            spring_travel_m=rng.uniform(0.03, 0.1),
+            spring_travel_m=rng.uniform(0.03, 0.1), foot_friction=rng.uniform(0.2, 1.5),
         )
         for _ in range(n)
     ]

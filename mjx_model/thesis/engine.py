@@ -111,6 +111,8 @@ def initial_state(d: Design):
 
 def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.HopState:
     """One variant's final hop carry (vmapped over the batch)."""
+    c = ctl.Controller(kind=c.pump, target_apex_m=c.target_apex_m, gain_m_per_m=c.gain_m_per_m) if (
+        c.kind == "raibert") else c  # vertical: raibert's height law alone
     speed = params.actuator_speed_m_per_s(d)
     stroke = d.actuator_stroke_m
     q0, v0 = initial_state(d)

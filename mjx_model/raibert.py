@@ -1,0 +1,271 @@
+"""Raibert's three-part control through the tripod (thesis chapter 5, 6.3-6.4): `controller.kind: raibert`.
+
+1. Hopping height: the existing ramp / energy law (thesis 7.5) on all three actuators together: an
+   axial travel of the leg, ramped at the actuators' rated speed.
+2. Speed by foot placement, in flight (5.1-5.3): the foot is aimed at
+       x_S = T_s xdot / 2 + k_x (xdot - xdot_d)
+   from the centre of mass, in x and in y, with T_s the measured stance time of the last hop and xdot
+   the CoM velocity; the leg angle is phi_d = arcsin(x_S / L), L the leg length (the meaning of 5.3 and
+   of 5.7, whose printed arcsin of a length lacks 5.3's 1/R). The hip angles that point the leg there
+   are worked out in the base's frame as it is now (a flight swing turns the base the other way).
+3. Body attitude, in stance (5.3-5.6): the hip torque tau = -k_p theta - k_d theta_dot about pitch and
+   roll servos the base upright about the foot. The three actuators are stiff position servos (ball
+   screws), so a torque is a small servo deflection: the actuator forces F = J^-T (Q_hip, 0) that make the
+   hip torque with no axial force, over the servo stiffness, added to the lengths the leg has now. The
+   servo's own damping on the hip motion is cancelled by a velocity feed-forward (the hip is a torque
+   source in stance, as on Raibert's hoppers); the attitude forces are capped at the actuators' force.
+
+Every command becomes three actuator lengths through the tripod's inverse kinematics (`tripod`), and
+every step each length moves at most rated speed x dt (the ball screw's speed) and stays within the
+usable stroke about home, both ways (`actuator_stroke_m`).
+
+Allocation within the speed limit: attitude (stance) or swing (flight) first, scaled as a whole so the
+direction is kept; the axial travel of the height law then gets what headroom is left on the busiest
+actuator. Counters of the steps on which each limit bound (swing and attitude speed, attitude force,
+stroke, pumping starved) become the `*_limited_share` metrics.
+
+Written over `xp` (numpy or jax.numpy) like `controller`: the MJX engine runs it per variant under vmap
+inside lax.scan, the native engine over the whole batch in numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+from mjx_model import controller as ctl
+from mjx_model import tripod
+
+MAX_LEG_ANGLE_DEG = 30.0
+"""Foot placement asks for at most this leg angle from the vertical."""
+
+
+class Geometry(NamedTuple):
+    """Per-variant numbers the control law needs (arrays with the batch's leading axes)."""
+
+    base_sites: Any  # (..., 3, 3), base frame
+    leg_sites: Any  # (..., 3, 3), leg frame
+    home_m: Any  # (..., 3) actuator lengths at home (tendon_length0)
+    servo_kp: Any  # (...) servo stiffness per actuator, N/m
+    servo_kv: Any  # (...) servo damping per actuator, N s/m
+    force_n: Any  # (...) actuator force limit
+    speed_m_per_s: Any  # (...) rated actuator speed
+    stroke_m: Any  # (...) usable stroke
+    leg_length_m: Any  # (...) hip to ground contact with spring at rest and the actuators home
+    radial_m: Any  # (...) base radius - leg attach radius
+    depth_m: Any  # (...) actuator attach depth
+
+
+def geometry(d, home_m, servo_kp, servo_kv, speed_m_per_s, force_n, xp) -> Geometry:
+    """Geometry of design batch `d` with the model's home lengths and servo gains."""
+    base, leg = tripod.sites(d, xp)
+    return Geometry(
+        base_sites=base,
+        leg_sites=leg,
+        home_m=home_m,
+        servo_kp=servo_kp,
+        servo_kv=servo_kv,
+        force_n=force_n,
+        speed_m_per_s=speed_m_per_s,
+        stroke_m=xp.asarray(d.actuator_stroke_m),
+        leg_length_m=xp.asarray(d.leg_rest_length_m),
+        radial_m=xp.asarray(d.base_radius_m - d.leg_attach_radius_m),
+        depth_m=xp.asarray(d.actuator_attach_depth_m),
+    )
+
+
+class Obs(NamedTuple):
+    """State t as the controller sees it."""
+
+    base_xmat: Any  # (..., 3, 3) base orientation in the world
+    base_omega: Any  # (..., 3) base angular velocity, world frame
+    hip_pos: Any  # (..., 3) hip (base origin), world
+    com: Any  # (..., 3) the whole robot's centre of mass, world
+    hip_q: Any  # (..., 2) hip_x, hip_y angles
+    hip_qd: Any  # (..., 2) their rates
+    axial_m: Any  # (...) axial travel of the leg
+
+
+class State(NamedTuple):
+    """Per-variant controller memory."""
+
+    ctrl_m: Any  # (..., 3) commanded actuator lengths
+    pump: ctl.ControlState  # the height law; its extension_m is the pumping extension achieved
+    axial_m: Any  # commanded axial travel (the pumping extension as leg travel)
+    stance_s: Any  # measured stance time of the last hop (T_s)
+    com_prev: Any  # (..., 3) CoM at the previous step
+    started: Any  # whether com_prev is set
+    swing_limited: Any  # steps on which the flight swing was speed-limited
+    attitude_limited: Any  # steps on which the stance attitude command was speed-limited
+    force_limited: Any  # steps on which the attitude forces were capped at the actuator force
+    stroke_limited: Any  # steps on which a length was clipped at the stroke
+    pump_starved: Any  # steps on which the height law got less travel than it asked for
+
+
+def pump_law(c: ctl.Controller) -> ctl.Controller:
+    """The height law that the raibert controller runs on the three actuators together."""
+    return ctl.Controller(kind=c.pump, target_apex_m=c.target_apex_m, gain_m_per_m=c.gain_m_per_m)
+
+
+def init(c: ctl.Controller, g: Geometry, stance_s: Any, xp: Any) -> State:
+    """At home, retracted; T_s starts at the spring-mass estimate `stance_s` until a stance is measured."""
+    zero = xp.zeros_like(g.stroke_m)
+    i = xp.zeros(zero.shape, dtype=xp.int32)
+    return State(
+        ctrl_m=g.home_m + 0.0,
+        pump=ctl.init(pump_law(c), g.stroke_m, xp),
+        axial_m=zero,
+        stance_s=zero + stance_s,
+        com_prev=xp.zeros(zero.shape + (3,)),
+        started=xp.zeros(zero.shape, bool),
+        swing_limited=i,
+        attitude_limited=i,
+        force_limited=i,
+        stroke_limited=i,
+        pump_starved=i,
+    )
+
+
+def _solve3(a: Any, b: Any, xp: Any) -> Any:
+    """x with a x = b for (..., 3, 3) a and (..., 3) b, by Cramer's rule (no batched LAPACK needed)."""
+    c0, c1, c2 = a[..., :, 0], a[..., :, 1], a[..., :, 2]
+    det = xp.sum(c0 * xp.cross(c1, c2), axis=-1)
+    x0 = xp.sum(b * xp.cross(c1, c2), axis=-1)
+    x1 = xp.sum(c0 * xp.cross(b, c2), axis=-1)
+    x2 = xp.sum(c0 * xp.cross(c1, b), axis=-1)
+    return xp.stack([x0, x1, x2], axis=-1) / det[..., None]
+
+
+def tilt(xmat: Any, xp: Any) -> tuple[Any, Any]:
+    """Base tilt about world x and about world y (radians) from its z axis."""
+    zb = xmat[..., :, 2]
+    return xp.arctan2(-zb[..., 1], zb[..., 2]), xp.arctan2(zb[..., 0], zb[..., 2])
+
+
+def command(
+    c: ctl.Controller,
+    s: State,
+    o: Obs,
+    g: Geometry,
+    on_ground: Any,
+    touchdown: Any,
+    hs: Any,
+    dt: float,
+    xp: Any,
+) -> State:
+    """Advance the three length commands by one timestep.
+
+    Args:
+      c: the controller (kind raibert) and its gains.
+      s: its state.
+      o: state t.
+      g: the variant's geometry.
+      on_ground: whether the foot touches the ground now (the foot switch).
+      touchdown: whether this step is a (debounced) touchdown.
+      hs: the hop carry (hopstate.HopState): last apex and the last stance's touchdown and lift-off.
+      dt: timestep.
+      xp: numpy or jax.numpy.
+    """
+    vel = xp.where(s.started[..., None], (o.com - s.com_prev) / dt, 0.0)
+    done = ~hs.in_stance & (hs.n_liftoffs > 0)
+    stance_s = xp.where(done, hs.t_liftoff - hs.t_touchdown, s.stance_s)
+    step = g.speed_m_per_s * dt
+
+    # ---- height law: desired pumping extension, then axial travel -----------------------------
+    pump = ctl.command(
+        pump_law(c), s.pump, on_ground, touchdown, hs.last_apex_m, g.speed_m_per_s, g.stroke_m, dt, xp
+    )
+    axial_want = xp.sqrt(xp.maximum((g.home_m[..., 0] + pump.extension_m) ** 2 - g.radial_m**2, 0.0))
+    axial_want = axial_want - g.depth_m
+
+    qx, qy = o.hip_q[..., 0], o.hip_q[..., 1]
+    length_now, jac = tripod.kinematics(g.base_sites, g.leg_sites, qx, qy, s.axial_m, xp)
+    rot = o.base_xmat
+
+    # ---- flight: foot placement -----------------------------------------------------------------
+    target_v = xp.asarray(c.target_velocity_m_per_s, dtype=vel.dtype)
+    v_xy = vel[..., :2]
+    x_s = 0.5 * stance_s[..., None] * v_xy + c.foot_placement_gain_s * (v_xy - target_v)
+    offset = o.com[..., :2] + x_s - o.hip_pos[..., :2]
+    leg_len = g.leg_length_m + s.axial_m
+    reach = leg_len * math.sin(math.radians(MAX_LEG_ANGLE_DEG))
+    norm = xp.sqrt(xp.sum(offset**2, axis=-1))
+    offset = offset * xp.minimum(1.0, reach / xp.maximum(norm, 1e-12))[..., None]
+    down = -xp.sqrt(xp.maximum(leg_len**2 - xp.sum(offset**2, axis=-1), 0.0))
+    direction = xp.concatenate([offset, down[..., None]], axis=-1) / leg_len[..., None]
+    dir_base = xp.einsum("...ji,...j->...i", rot, direction)  # R^T d
+    fqx, fqy = tripod.hip_angles(dir_base, xp)
+    swing_target = tripod.lengths(g.base_sites, g.leg_sites, fqx, fqy, s.axial_m, xp)
+
+    # ---- stance: attitude servo -----------------------------------------------------------------
+    tx, ty = tilt(rot, xp)
+    tau = xp.stack(
+        [
+            -c.attitude_kp_n_m_per_rad * tx - c.attitude_kd_n_m_s_per_rad * o.base_omega[..., 0],
+            -c.attitude_kp_n_m_per_rad * ty - c.attitude_kd_n_m_s_per_rad * o.base_omega[..., 1],
+            xp.zeros_like(tx),
+        ],
+        axis=-1,
+    )
+    axis_x = rot[..., :, 0]
+    axis_y = xp.einsum("...ij,...j->...i", rot, xp.stack([xp.zeros_like(qx), xp.cos(qx), xp.sin(qx)], -1))
+    # A hinge's torque Q turns the leg by +Q and the base by -Q about its axis.
+    q_hip = xp.stack([-xp.sum(axis_x * tau, -1), -xp.sum(axis_y * tau, -1), xp.zeros_like(tx)], axis=-1)
+    force = _solve3(xp.swapaxes(jac, -1, -2), q_hip, xp)  # J^T F = (Q_x, Q_y, 0)
+    peak = xp.max(xp.abs(force), axis=-1)
+    capped = peak > g.force_n
+    force = force * xp.minimum(1.0, g.force_n / xp.maximum(peak, 1e-12))[..., None]
+    feed = (g.servo_kv / g.servo_kp)[..., None] * xp.einsum("...ij,...j->...i", jac[..., :, :2], o.hip_qd)
+    attitude_target = length_now + force / g.servo_kp[..., None] + feed
+
+    # ---- allocation within the speed limit: attitude / swing first, pumping with what is left --
+    target = xp.where(on_ground[..., None], attitude_target, swing_target)
+    delta = target - s.ctrl_m
+    biggest = xp.max(xp.abs(delta), axis=-1)
+    scale = xp.minimum(1.0, step / xp.maximum(biggest, 1e-15))
+    moved = delta * scale[..., None]
+    want = axial_want - s.axial_m
+    sign = xp.where(want >= 0.0, 1.0, -1.0)
+    arm = xp.maximum(jac[..., :, 2], 1e-6)  # dl/ds > 0 for every actuator below the base
+    room = xp.min((step[..., None] - sign[..., None] * moved) / arm, axis=-1)
+    travel = xp.clip(room, 0.0, xp.abs(want))
+    axial = s.axial_m + sign * travel
+    ctrl = s.ctrl_m + moved + jac[..., :, 2] * (sign * travel)[..., None]
+    low, high = g.home_m - g.stroke_m[..., None], g.home_m + g.stroke_m[..., None]
+    clipped = xp.any((ctrl < low) | (ctrl > high), axis=-1)
+    ctrl = xp.clip(ctrl, low, high)
+    achieved = xp.sqrt(g.radial_m**2 + (g.depth_m + axial) ** 2) - g.home_m[..., 0]
+    one = xp.where(hs.status == 0, xp.ones_like(s.swing_limited), 0)  # count live steps only
+    return State(
+        ctrl_m=ctrl,
+        pump=pump._replace(extension_m=achieved),
+        axial_m=axial,
+        stance_s=stance_s,
+        com_prev=o.com,
+        started=xp.ones_like(s.started),
+        swing_limited=s.swing_limited + xp.where(~on_ground & (scale < 1.0), one, 0 * one),
+        attitude_limited=s.attitude_limited + xp.where(on_ground & (scale < 1.0), one, 0 * one),
+        force_limited=s.force_limited + xp.where(on_ground & capped, one, 0 * one),
+        stroke_limited=s.stroke_limited + xp.where(clipped, one, 0 * one),
+        pump_starved=s.pump_starved + xp.where(travel < xp.abs(want) - 1e-12, one, 0 * one),
+    )
+
+
+class Indices(NamedTuple):
+    """Addresses in qpos / qvel that the observation reads (3D model)."""
+
+    hip_qpos: tuple[int, int]
+    hip_dof: tuple[int, int]
+    axial_qpos: int
+    omega_dof: tuple[int, int, int]  # the free joint's angular velocity (base frame)
+
+
+def indices(m: Any) -> Indices:
+    """Indices of the hips, the axial travel and the base's angular velocity in MjModel `m`."""
+    free = int(m.joint("base_free").dofadr[0])
+    return Indices(
+        hip_qpos=(int(m.joint("hip_x").qposadr[0]), int(m.joint("hip_y").qposadr[0])),
+        hip_dof=(int(m.joint("hip_x").dofadr[0]), int(m.joint("hip_y").dofadr[0])),
+        axial_qpos=int(m.joint("leg_axial").qposadr[0]),
+        omega_dof=(free + 3, free + 4, free + 5),
+    )

@@ -1,0 +1,114 @@
+"""Kinematics of the tripod hip (thesis 6.4): three actuators from the base ring to the leg.
+
+The leg hangs from the base's centre (the hip) on two hinges, `hip_x` then `hip_y` (MuJoCo composes a
+body's joints in order, so the leg's orientation in the base frame is Rx(qx) Ry(qy)), and slides along
+its own axis by the axial travel s. Actuator i runs from base site b_i (radius R, at 120 degrees, in the
+base plane) to leg site p_i (radius r, depth a below the hip, on the leg), so its length is
+
+    l_i(qx, qy, s) = | b_i - Rx(qx) Ry(qy) (p_i - s e_z) |.
+
+This is the tripod's inverse kinematics: a leg angle and an axial travel are three actuator lengths.
+Its Jacobian dl/d(qx, qy, s) turns actuator forces into hip torques and axial force (the moment arms),
+and back. Everything is written over `xp` (numpy or jax.numpy) with the design's numbers broadcast
+over leading axes, so the MJX engine (one variant under vmap) and the native engine (the whole batch)
+use the same code.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from mjx_model.params import Design, _xp
+
+ANGLES_RAD = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
+"""Angular positions of the three actuators on the ring (as mjcf.ANGLES_RAD)."""
+
+
+def sites(d: Design, xp: Any = None) -> tuple[Any, Any]:
+    """Base sites (..., 3, 3) in the base frame and leg sites (..., 3, 3) in the leg frame (home)."""
+    xp = xp or _xp(d)
+    cos = xp.asarray([math.cos(a) for a in ANGLES_RAD])
+    sin = xp.asarray([math.sin(a) for a in ANGLES_RAD])
+    rb = xp.asarray(d.base_radius_m)[..., None]
+    rl = xp.asarray(d.leg_attach_radius_m)[..., None]
+    depth = xp.asarray(d.actuator_attach_depth_m)[..., None]
+    zero = xp.zeros_like(rb * cos)
+    base = xp.stack([rb * cos, rb * sin, zero], axis=-1)
+    leg = xp.stack([rl * cos, rl * sin, zero - depth], axis=-1)
+    return base, leg
+
+
+def _rot(qx: Any, qy: Any, xp: Any) -> tuple[Any, Any, Any]:
+    """Rx(qx) Ry(qy) and its derivatives by qx and by qy, each (..., 3, 3)."""
+    cx, sx, cy, sy = xp.cos(qx), xp.sin(qx), xp.cos(qy), xp.sin(qy)
+    z = xp.zeros_like(cx)
+
+    def m(rows):
+        return xp.stack([xp.stack(r, axis=-1) for r in rows], axis=-2)
+
+    # Rx Ry = [[cy, 0, sy], [sx sy, cx, -sx cy], [-cx sy, sx, cx cy]]
+    r = m([[cy, z, sy], [sx * sy, cx, -sx * cy], [-cx * sy, sx, cx * cy]])
+    r_qx = m([[z, z, z], [cx * sy, -sx, -cx * cy], [sx * sy, cx, -sx * cy]])
+    r_qy = m([[-sy, z, cy], [sx * cy, z, sx * sy], [-cx * cy, z, -cx * sy]])
+    return r, r_qx, r_qy
+
+
+def lengths(base: Any, leg: Any, qx: Any, qy: Any, s: Any, xp: Any) -> Any:
+    """The three actuator lengths (..., 3) for hip angles qx, qy and axial travel s."""
+    return kinematics(base, leg, qx, qy, s, xp)[0]
+
+
+def kinematics(base: Any, leg: Any, qx: Any, qy: Any, s: Any, xp: Any) -> tuple[Any, Any]:
+    """Actuator lengths (..., 3) and their Jacobian (..., 3, 3): column j is dl / d(qx, qy, s)[j]."""
+    r, r_qx, r_qy = _rot(qx, qy, xp)
+    e_z = xp.asarray([0.0, 0.0, 1.0])
+    p = leg - xp.asarray(s)[..., None, None] * e_z  # leg sites with the axial travel, leg frame
+    world = xp.einsum("...ij,...kj->...ki", r, p)  # leg sites in the base frame
+    diff = base - world
+    length = xp.sqrt(xp.sum(diff**2, axis=-1))
+    u = diff / length[..., None]  # unit vectors from leg site to base site
+    # dl = -u . d(world): by qx, by qy (rotating the sites) and by s (world moves by -R e_z per unit s).
+    d_qx = -xp.sum(u * xp.einsum("...ij,...kj->...ki", r_qx, p), axis=-1)
+    d_qy = -xp.sum(u * xp.einsum("...ij,...kj->...ki", r_qy, p), axis=-1)
+    d_s = xp.sum(u * r[..., None, :, 2], axis=-1)
+    return length, xp.stack([d_qx, d_qy, d_s], axis=-1)
+
+
+def hip_angles(direction: Any, xp: Any) -> tuple[Any, Any]:
+    """Hip angles (qx, qy) that point the leg (hip to foot) along unit `direction` (..., 3), base frame.
+
+    The leg axis is Rx(qx) Ry(qy) (0, 0, -1) = (-sin qy, sin qx cos qy, -cos qx cos qy).
+    """
+    qy = -xp.arcsin(xp.clip(direction[..., 0], -1.0, 1.0))
+    qx = xp.arctan2(direction[..., 1], -direction[..., 2])
+    return qx, qy
+
+
+def axial_travel(d: Design, extension_m: Any, xp: Any = None) -> Any:
+    """Axial travel s at which all three actuators are `extension_m` longer than home (leg upright)."""
+    xp = xp or _xp(d)
+    dx = d.base_radius_m - d.leg_attach_radius_m
+    home = xp.sqrt(dx**2 + d.actuator_attach_depth_m**2)
+    return xp.sqrt(xp.maximum((home + extension_m) ** 2 - dx**2, 0.0)) - d.actuator_attach_depth_m
+
+
+def hip_moment_arm_m(d: Design):
+    """Each actuator's largest moment arm about a horizontal axis through the hip at home: R a / l
+    (base radius R, attach depth a, home length l), metres of actuator length per radian of hip angle.
+
+    The leg-site radius r cancels: it shortens the lever in the base plane by r and adds r to the
+    lever from the leg site's rotation about the axis. About an axis at angle psi actuator i's arm is
+    R a / l sin(angle_i - psi).
+    """
+    xp = _xp(d)
+    dx = d.base_radius_m - d.leg_attach_radius_m
+    home = xp.sqrt(dx**2 + d.actuator_attach_depth_m**2)
+    return d.base_radius_m * d.actuator_attach_depth_m / home
+
+
+HIP_TORQUE_SHARE = 1.5
+"""The pure torque (no net axial force) three actuators at 120 degrees with forces within +-F make about
+the weakest horizontal axis, in units of F x the largest moment arm: 1.5 (axis through an actuator's
+radial direction's perpendicular: arms -1, 1/2, 1/2 with forces -F, F/2, F/2); about the strongest axis,
+sqrt(3). tests/test_raibert.py checks it by linear programming over every axis."""
