@@ -62,7 +62,7 @@ def _models(designs: Design, options: EngineOptions) -> list[mujoco.MjModel]:
 
 
 def simulate(
-    designs: Design, controller: ctl.Controller, options: EngineOptions, nthread: int = 0
+    designs: Design, controller: ctl.Controller, options: EngineOptions, nthread: int = 0, on_step=None
 ) -> SimResult:
     """Run every variant of `designs` in MuJoCo C for options.duration_s and return its metrics.
 
@@ -72,6 +72,8 @@ def simulate(
       options: mode, duration, timestep and solver settings, as for the MJX engine (precision is
         ignored: MuJoCo C runs float64).
       nthread: threads of the batch's pool; 0 uses every CPU.
+      on_step: optional callable(bound fields, hop carry) after every step (tests and traces read the
+        state through it: f["geom_xpos"] etc., shaped (n, ...), valid for state t).
 
     Returns:
       SimResult with METRIC_NAMES metrics and hop records, as `engine.simulate` returns them;
@@ -122,6 +124,8 @@ def simulate(
             sims.step(None if live.all() else np.flatnonzero(live))
             obs = _observe(st, f, v0, t, root, radius, damping, length0)
             hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
+            if on_step is not None:
+                on_step(f, hs)
             if st.is_3d:
                 com = f["subtree_com"][:, st.base_body].copy()
                 base_pos = f["xpos"][:, st.base_body].copy()

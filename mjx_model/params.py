@@ -238,6 +238,23 @@ def thesis_energy_estimate_j(d: Design):
     return 0.5 * d.spring_k_n_per_m * x**2
 
 
+def tip_angle_deg(d: Design):
+    """Body tilt at which the base ring meets the ground with the spring fully compressed: atan(L_min / R),
+    L_min = leg_rest_length_m - spring_travel_m (hip to ground, thesis 6.3-6.4: a wide base on a short leg
+    falls sooner)."""
+    xp = _xp(d)
+    return xp.degrees(xp.arctan((d.leg_rest_length_m - d.spring_travel_m) / d.base_radius_m))
+
+
+def hip_torque_limit_n_m(d: Design):
+    """Largest pure torque about the hip (no net axial force) that the three actuators' force limits allow
+    about every horizontal axis at home: 1.5 F R a / l (see mjx_model.tripod.HIP_TORQUE_SHARE)."""
+    xp = _xp(d)
+    dx = d.base_radius_m - d.leg_attach_radius_m
+    arm = d.base_radius_m * d.actuator_attach_depth_m / xp.sqrt(dx**2 + d.actuator_attach_depth_m**2)
+    return 1.5 * actuator_force_n(d) * arm
+
+
 def derived(d: Design) -> dict[str, np.ndarray]:
     """Every derived quantity by its column name, for results tables."""
     return {
@@ -255,6 +272,8 @@ def derived(d: Design) -> dict[str, np.ndarray]:
         "flight_time_analytic_s": flight_time_s(d),
         "stroke_per_stance_m": stroke_per_stance_m(d),
         "thesis_energy_estimate_j": thesis_energy_estimate_j(d),
+        "tip_angle_deg": tip_angle_deg(d),
+        "hip_torque_limit_n_m": hip_torque_limit_n_m(d),
     }
 
 

@@ -93,20 +93,6 @@ def axial_travel(d: Design, extension_m: Any, xp: Any = None) -> Any:
     return xp.sqrt(xp.maximum((home + extension_m) ** 2 - dx**2, 0.0)) - d.actuator_attach_depth_m
 
 
-def hip_moment_arm_m(d: Design):
-    """Each actuator's largest moment arm about a horizontal axis through the hip at home: R a / l
-    (base radius R, attach depth a, home length l), metres of actuator length per radian of hip angle.
-
-    The leg-site radius r cancels: it shortens the lever in the base plane by r and adds r to the
-    lever from the leg site's rotation about the axis. About an axis at angle psi actuator i's arm is
-    R a / l sin(angle_i - psi).
-    """
-    xp = _xp(d)
-    dx = d.base_radius_m - d.leg_attach_radius_m
-    home = xp.sqrt(dx**2 + d.actuator_attach_depth_m**2)
-    return d.base_radius_m * d.actuator_attach_depth_m / home
-
-
 HIP_TORQUE_SHARE = 1.5
 """The pure torque (no net axial force) three actuators at 120 degrees with forces within +-F make about
 the weakest horizontal axis, in units of F x the largest moment arm: 1.5 (axis through an actuator's
