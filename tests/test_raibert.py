@@ -1,0 +1,215 @@
+"""The raibert controller (issue 11): tripod kinematics, hopping in place, running, and MJX = native."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjx_model import native, params, tripod
+from mjx_model.controller import Controller
+from mjx_model.engine import EngineOptions
+from mjx_model.engines import get_engine
+from mjx_model.mjcf import build_xml
+from mjx_model.params import Design
+
+DT_S = 0.0005
+THESIS = dict(
+    body_mass_kg=5.1066,
+    actuator_mass_kg=0.0,
+    leg_mass_kg=0.0,
+    foot_mass_kg=0.3,
+    spring_k_n_per_m=3500.0,
+    drop_height_m=0.05,
+)
+"""configs/thesis-design.yaml's robot (CARE33H unless lead_m is given)."""
+IN_PLACE = Controller("raibert", target_apex_m=0.05)
+"""Hop height 5 cm (flight 0.2 s, cycle 0.35 s: about 29 hops in 10 s; the default 0.10 m gives 22)."""
+
+
+def thesis(**changes) -> Design:
+    return Design.from_catalogue("CARE33H", **{**THESIS, **changes})
+
+
+def _rows(res, i):
+    return {k: float(v[i]) for k, v in res.metrics.items()}
+
+
+# ---- kinematics --------------------------------------------------------------------------------
+
+
+def test_tripod_inverse_kinematics_is_the_models_tendon_lengths_and_moments():
+    d = Design(base_radius_m=0.13, leg_attach_radius_m=0.03)
+    m = mujoco.MjModel.from_xml_string(build_xml(d, "3d"))
+    data = mujoco.MjData(m)
+    base, leg = tripod.sites(d, np)
+    for qx, qy, s in ((0.0, 0.0, 0.0), (0.1, -0.2, 0.01), (-0.3, 0.25, 0.04)):
+        data.qpos[m.joint("hip_x").qposadr[0]] = qx
+        data.qpos[m.joint("hip_y").qposadr[0]] = qy
+        data.qpos[m.joint("leg_axial").qposadr[0]] = s
+        mujoco.mj_forward(m, data)
+        length, jac = tripod.kinematics(base, leg, qx, qy, s, np)
+        np.testing.assert_allclose(length, data.ten_length, rtol=0, atol=1e-12)
+        dofs = [m.joint(n).dofadr[0] for n in ("hip_x", "hip_y", "leg_axial")]
+        dense = np.zeros((m.ntendon, m.nv))
+        mujoco.mju_sparse2dense(dense, data.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+        np.testing.assert_allclose(jac, dense[:, dofs], rtol=0, atol=1e-12)
+        direction = data.xmat[m.body("leg_upper").id].reshape(3, 3) @ np.array([0.0, 0.0, -1.0])
+        np.testing.assert_allclose(tripod.hip_angles(direction, np), (qx, qy), atol=1e-12)
+    # Upright axial travel for an extension: inverse of the home geometry.
+    s = tripod.axial_travel(d, 0.01, np)
+    np.testing.assert_allclose(
+        tripod.lengths(base, leg, 0.0, 0.0, s, np), m.tendon_length0 + 0.01, atol=1e-12
+    )
+
+
+def test_hip_torque_limit_is_the_weakest_axis_of_the_force_box():
+    # Linear programme over every horizontal axis: maximise the torque J_axis . F with |F_i| <= F and
+    # no net axial force; the weakest axis is what params.hip_torque_limit_n_m reports.
+    from scipy.optimize import linprog
+
+    d = Design()
+    base, leg = tripod.sites(d, np)
+    _, jac = tripod.kinematics(base, leg, 0.0, 0.0, 0.0, np)
+    force = float(params.actuator_force_n(d))
+    best = []
+    for psi in np.linspace(0, 2 * np.pi, 73):
+        arm = math.cos(psi) * jac[:, 0] + math.sin(psi) * jac[:, 1]
+        lp = linprog(-arm, A_eq=jac[:, 2][None], b_eq=[0.0], bounds=[(-force, force)] * 3)
+        best.append(-lp.fun)
+    assert min(best) == pytest.approx(float(params.hip_torque_limit_n_m(d)), rel=1e-9)
+    assert max(best) == pytest.approx(min(best) * 2 / math.sqrt(3), rel=1e-6)
+    assert params.tip_angle_deg(d) == pytest.approx(math.degrees(math.atan(0.23 / 0.10)))
+
+
+def test_controller_settings_are_validated():
+    with pytest.raises(ValueError, match="pump"):
+        Controller("raibert", pump="bang")
+    with pytest.raises(ValueError, match="foot_placement_gain_s"):
+        Controller("raibert", foot_placement_gain_s=-1.0)
+    with pytest.raises(ValueError, match="target_velocity_m_per_s"):
+        Controller("raibert", target_velocity_m_per_s=(0.1,))
+    assert Controller("raibert", target_velocity_m_per_s=[0.1, 0]).target_velocity_m_per_s == (0.1, 0.0)
+
+
+# ---- hopping -------------------------------------------------------------------------------------
+
+
+def test_thesis_robot_hops_in_place_from_one_degree_short():
+    # The fast suite's version of the 10 s floor test below: 2.5 s, the same law.
+    res = native.simulate(
+        Design.stack([thesis(initial_tilt_deg=1.0)]), IN_PLACE, EngineOptions("3d", 2.5, DT_S)
+    )
+    m = _rows(res, 0)
+    assert m["status"] == 0 and m["n_hops"] >= 6
+    assert m["drift_m"] < 0.05 and m["max_tilt_deg"] < 10.0
+    assert m["swing_speed_limited_share"] > 0  # the CARE33H's 34 deg/s binds in flight
+    vertical = get_engine("native")(Design.stack([thesis()]), IN_PLACE, EngineOptions("vertical", 0.5, DT_S))
+    assert np.isnan(vertical.metrics["drift_m"]).all()  # 3D-only columns are NaN in vertical mode
+
+
+SHORT_LEG = dict(leg_rest_length_m=0.25, actuator_attach_depth_m=0.1)
+
+
+@pytest.fixture(scope="module")
+def in_place_10s():
+    designs = [
+        thesis(initial_tilt_deg=1.0),
+        thesis(initial_tilt_deg=5.0, lead_m=0.02),
+        thesis(initial_tilt_deg=1.0, base_radius_m=0.01),  # too narrow: a light base
+        thesis(initial_tilt_deg=1.0, **SHORT_LEG, base_radius_m=0.5),  # too wide for a short leg
+        thesis(initial_tilt_deg=1.0, **SHORT_LEG, base_radius_m=0.15),  # between: hops
+    ]
+    return native.simulate(Design.stack(designs), IN_PLACE, EngineOptions("3d", 10.0, DT_S))
+
+
+@pytest.mark.slow
+def test_thesis_robot_hops_in_place_for_10_s(in_place_10s):
+    m = _rows(in_place_10s, 0)
+    assert m["status"] == 0 and m["n_hops"] >= 25
+    assert m["drift_m"] < 0.2 and m["max_tilt_deg"] < 10.0
+
+
+@pytest.mark.slow
+def test_twenty_mm_lead_recovers_from_five_degrees(in_place_10s):
+    m = _rows(in_place_10s, 1)
+    assert m["status"] == 0 and m["n_hops"] >= 25 and m["drift_m"] < 0.2
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 11 floor not met: the first flight's swing tilts the light base "
+    "about 3.4x the release tilt (measured max 15 deg from 5)",
+)
+def test_twenty_mm_lead_from_five_degrees_stays_under_ten_degrees(in_place_10s):
+    assert _rows(in_place_10s, 1)["max_tilt_deg"] < 10.0
+
+
+@pytest.mark.slow
+def test_too_narrow_a_base_falls(in_place_10s):
+    # A 1 cm ring has almost no inertia: a flight swing turns it, not the leg, and it tips within a hop.
+    m = _rows(in_place_10s, 2)
+    assert m["status"] == 2 and m["end_time_s"] < 2.0
+    assert m["max_tilt_deg"] > 40.0  # it tipped past the 45-degree limit, far from its ring's tip angle
+
+
+@pytest.mark.slow
+def test_too_wide_a_base_for_its_leg_falls_one_between_hops(in_place_10s):
+    # On a 25 cm leg a 50 cm ring meets the ground at atan(0.13 / 0.5) = 14.6 degrees of tilt
+    # (tip_angle_deg); the attitude servo, slow on the long lever, lets it wander that far. 15 cm hops.
+    wide, between = _rows(in_place_10s, 3), _rows(in_place_10s, 4)
+    tip = float(params.tip_angle_deg(thesis(**SHORT_LEG, base_radius_m=0.5)))
+    assert wide["status"] == 2 and tip < wide["max_tilt_deg"] < 45.0  # the ring touched
+    assert between["status"] == 0 and between["n_hops"] >= 25 and between["max_tilt_deg"] < 10.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction_deg", [0.0, 45.0])
+def test_twenty_mm_lead_runs_at_a_tenth_of_a_metre_per_second(direction_deg):
+    a = math.radians(direction_deg)
+    target = (0.1 * math.cos(a), 0.1 * math.sin(a))
+    c = Controller("raibert", target_apex_m=0.05, target_velocity_m_per_s=target)
+    res = native.simulate(
+        Design.stack([thesis(lead_m=0.02, initial_tilt_deg=1.0)]), c, EngineOptions("3d", 10.0, DT_S)
+    )
+    m = _rows(res, 0)
+    assert m["status"] == 0
+    # Mean over the second half of the run (the last 5 s): within 10% of the command.
+    velocity = np.array([m["mean_velocity_x_m_per_s"], m["mean_velocity_y_m_per_s"]])
+    assert np.linalg.norm(velocity - target) < 0.1 * 0.1
+
+
+# ---- MJX against native MuJoCo -------------------------------------------------------------------
+
+# The tolerances of tests/test_native.py's float64 cross-check (same equations, summation order only).
+STANCE_TOL_F64_S = 1e-9
+APEX_TOL_F64_M = 1e-7
+
+
+def _agree(duration_s: float):
+    designs = Design.stack([thesis(initial_tilt_deg=1.0), thesis(initial_tilt_deg=3.0, lead_m=0.02)])
+    c = Controller("raibert", target_apex_m=0.05, target_velocity_m_per_s=(0.05, 0.02))
+    options = EngineOptions("3d", duration_s, DT_S)
+    a, b = get_engine("mjx")(designs, c, options), get_engine("native")(designs, c, options)
+    np.testing.assert_array_equal(a.metrics["status"], b.metrics["status"])
+    np.testing.assert_array_equal(a.metrics["n_hops"], b.metrics["n_hops"])
+    assert (b.metrics["n_hops"] >= 3).all()
+    np.testing.assert_allclose(a.hops["stance_s"], b.hops["stance_s"], rtol=0, atol=STANCE_TOL_F64_S)
+    np.testing.assert_allclose(a.hops["apex_m"], b.hops["apex_m"], rtol=0, atol=APEX_TOL_F64_M)
+    for key in ("mean_velocity_x_m_per_s", "mean_velocity_y_m_per_s", "drift_m"):
+        np.testing.assert_allclose(a.metrics[key], b.metrics[key], rtol=1e-5, atol=1e-7, err_msg=key)
+    for key in ("swing_speed_limited_share", "attitude_speed_limited_share", "pump_starved_share"):
+        np.testing.assert_allclose(a.metrics[key], b.metrics[key], rtol=0, atol=2e-3, err_msg=key)
+
+
+@pytest.mark.slow  # MJX compiles for about 25 s here
+def test_mjx_and_native_agree_in_3d_under_raibert_short():
+    _agree(1.5)
+
+
+@pytest.mark.slow
+def test_mjx_and_native_agree_in_3d_under_raibert_5_s():
+    _agree(5.0)
