@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_model import params
+from mjx_model import params, tripod
 from mjx_model.controller import Controller
 from mjx_model.engine import EngineOptions, SimResult
 from mjx_model.params import Design
@@ -344,6 +344,26 @@ def _checks(th: dict[str, float], mj: dict[str, float] | None) -> list[Check]:
             f"Most of it buys the thesis's T = pi sqrt(M/k) = {float(model.duration_s):.3f} s: over the "
             f"gravity stance ({t_grav:.3f} s) the same hop costs {j_grav:.2e} m^2 s "
             f"({j_star / j_grav:.0f} x less)",
+        )
+    )
+
+    # (5.7) as printed takes the arcsin of a length; (5.3) divides by the leg length R. The raibert
+    # controller implements the meaning: the leg angle that puts the foot x_S ahead of the CoM.
+    x_s, leg = 0.02, float(Design().leg_rest_length_m)
+    reach = np.array([x_s, 0.0, -math.sqrt(leg**2 - x_s**2)]) / leg
+    out.append(
+        Check(
+            "leg angle for a 2 cm foot placement, L = 0.35 m",
+            "(5.3), (5.7)",
+            "deg",
+            math.degrees(math.asin(x_s)),
+            math.degrees(math.asin(x_s / leg)),
+            -math.degrees(float(tripod.hip_angles(reach, np)[1])),
+            None,
+            1e-9,
+            "1e-9 deg: the controller's hip angle for that foot direction, exact geometry",
+            "(5.7) as printed, arcsin(x_s0 + x_sD - xdot_d t), takes the arcsin of a length: the 1/R of "
+            "(5.3) is missing; phi_d = arcsin(x_S / R) with R the leg length is what mjx_model.raibert uses",
         )
     )
 
