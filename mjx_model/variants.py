@@ -57,6 +57,8 @@ VARIED_FIELDS: tuple[str, ...] = (
     "actuator_forcerange",
     "actuator_length0",
     "actuator_acc0",
+    "pair_friction",
+    "pair_solref",
 )
 
 
@@ -85,6 +87,10 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
         m.qpos0[adr : adr + 3] = base.pos
         m.qpos0[adr + 3 : adr + 7] = base.quat
         m.qpos_spring[adr : adr + 7] = m.qpos0[adr : adr + 7]
+        pair = m.pair("foot_ground")
+        pair.friction[:2] = d.foot_friction
+        pair.solref[:] = lay.ground_solref
+        m.pair_solreffriction[pair.id] = lay.friction_solref
     axial = m.joint("leg_axial")
     axial.range[:] = (-ACTUATOR_END_MARGIN_M, d.actuator_max_stroke_m)
     axial.solref[:] = lay.end_stop_solref

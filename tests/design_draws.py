@@ -30,6 +30,7 @@ WIDE = dict(
     initial_tilt_deg=(-5.0, 5.0),
     ground_k_n_per_m=(1e4, 1e5),
     spring_travel_m=(0.03, 0.1),
+    foot_friction=(0.2, 1.5),
 )
 """Every model field a design moves, over wide ranges: the batched model against per-variant XML."""
 
