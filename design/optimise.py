@@ -80,6 +80,8 @@ class Outcome:
     n_check_variants: int
     timings_s: dict[str, float] = field(default_factory=dict)
     output: Any = None
+    search_engine: str = prob.SEARCH_ENGINE
+    method: str = "adam"
 
 
 class Evaluator:
@@ -221,7 +223,6 @@ class AdamSearcher:
     problem: prob.Problem
     spec: OptimiseSpec
     seed: int
-    search_engine: str = prob.SEARCH_ENGINE
     evaluator: Evaluator | None = None
     """Only for `gradient: jvp` (forward-mode tangents are not rows); built on first use."""
 
@@ -278,7 +279,7 @@ class AdamSearcher:
         return Ask(
             designs=self.problem.designs(t),
             actuator=names,
-            engine=self.search_engine,
+            engine=self.problem.engine,
             tags={
                 "start": start,
                 "step": np.full(len(t), step),
@@ -371,15 +372,16 @@ def best_iterates(problem: prob.Problem, history: pd.DataFrame) -> pd.DataFrame:
     return history.loc[picks]
 
 
-def candidates(problem: prob.Problem, best: pd.DataFrame) -> tuple[Design, list, list]:
-    """The reference design, each start's best iterate (duplicates dropped) and, around the best of
-    them, the same design with every catalogue actuator (its lead, torque, push load, stroke and mass)."""
+def candidates(problem: prob.Problem, best: pd.DataFrame, key: str = "start") -> tuple[Design, list, list]:
+    """The reference design, the chosen iterates `best` (duplicates dropped; named by their `key`
+    column: each start's best, or a searcher's best trials) and, around the best of them, the same
+    design with every catalogue actuator (its lead, torque, push load, stroke and mass)."""
     t = best[[f"t_{n}" for n in problem.names]].to_numpy()
     _, first = np.unique(np.round(t, 6), axis=0, return_index=True)
     order = sorted(first)
     designs = [problem.base] + [problem.designs(t[i : i + 1]).row(0) for i in order]
     names = [problem.actuator] + [problem.actuator_name()] * len(order)
-    source = ["reference"] + [f"start {int(best['start'].iloc[i])}" for i in order]
+    source = ["reference"] + [f"{key} {int(best[key].iloc[i])}" for i in order]
     top = best.iloc[int(np.argmin(best["penalised_objective"].to_numpy()))]
     top_design = problem.designs(top[[f"t_{n}" for n in problem.names]].to_numpy()[None].astype(float)).row(0)
     keep = {
@@ -390,14 +392,14 @@ def candidates(problem: prob.Problem, best: pd.DataFrame) -> tuple[Design, list,
     for name in catalogue.CATALOGUE:
         designs.append(Design.from_catalogue(name, **keep))
         names.append(name)
-        source.append(f"catalogue {name} at start {int(top['start'])}")
+        source.append(f"catalogue {name} at {key} {int(top[key])}")
     return Design.stack(designs), names, source
 
 
 def format_outcome(o: Outcome) -> str:
     """The re-checked designs by source, then the same summary as `hopsweep run`."""
     lines = [
-        f"searched {o.n_search_variants} variants on the {prob.SEARCH_ENGINE} model in "
+        f"{o.method}: searched {o.n_search_variants} variants on the {o.search_engine} engine in "
         f"{o.timings_s.get('search_s', float('nan')):.1f} s; re-checked {o.n_check_variants} with the "
         f"forward engine in {o.timings_s.get('recheck_s', float('nan')):.1f} s"
     ]

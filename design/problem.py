@@ -89,6 +89,10 @@ class Problem:
     options: EngineOptions
     penalty: float
     fixed_fields: frozenset[str] = frozenset()
+    objectives: tuple[cons.Objective, ...] = ()
+    """Every objective of the config (multi-objective searchers); `objective` is the first searched."""
+    engine: str = "thesis"
+    """The engine the search evaluates designs on (optimise.engine)."""
     """Design fields the config's `design:` (or optimise.reference) sets: a catalogue swap keeps them,
     except the screw's own (lead, torque, push load, stroke), which are the choice being made."""
 
@@ -159,13 +163,18 @@ def build(
     """The optimisation problem of a config's `optimise:` section over its `design:`.
 
     Raises:
-      SettingError: the thesis engine cannot run the config's mode (naming `mode`).
+      SettingError: the search engine cannot serve the config (naming the key).
     """
-    if options.mode != "vertical":
+    engine = opt.engine or (SEARCH_ENGINE if options.mode == "vertical" else "mjx")
+    if engine == "thesis" and options.mode != "vertical":
         raise SettingError(
-            ("mode",),
-            "hopsweep optimise searches on the vertical thesis model; allowed: mode: vertical "
-            "(re-check 3D designs with hopsweep run)",
+            ("optimise", "engine"),
+            "the thesis model is vertical only; allowed in mode: 3d: engine: mjx or native",
+        )
+    if opt.gradient == "jvp" and engine != "thesis":
+        raise SettingError(
+            ("optimise", "gradient"),
+            "gradient: jvp differentiates the thesis model; allowed with another engine: smoothed",
         )
     axes = tuple(Axis(p, *map(float, opt.bounds[p])) for p in opt.parameters)
     if opt.objective is not None:
@@ -185,6 +194,8 @@ def build(
         penalty=opt.penalty,
         fixed_fields=frozenset(f for f in Design.field_names() if getattr(design, f) is not None)
         | frozenset(opt.reference),
+        objectives=tuple(objectives) or (objective,),
+        engine=engine,
     )
 
 

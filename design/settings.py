@@ -11,12 +11,25 @@ from typing import Literal
 from pydantic import Field
 
 from design.spec import Strict
+from mjx_model.engines import ENGINE_NAMES
+
+METHODS: tuple[str, ...] = ("adam", "cmaes", "nsga2", "tpe")
+"""adam: the smoothed-gradient search (design/optimise.py); cmaes, nsga2, tpe: Optuna's samplers
+(design/optuna_search.py), derivative-free."""
 
 
 class OptimiseSpec(Strict):
-    """`optimise:` settings for `hopsweep optimise` (see design/optimise.py for the method)."""
+    """`optimise:` settings for `hopsweep optimise` (see design/optimise.py and design/optuna_search.py).
+
+    For adam, `starts` searches run at once for `steps` steps; for cmaes, nsga2 and tpe, each of `steps`
+    batches asks for `starts` designs (the population), simulated as one chunk.
+    """
 
     parameters: list[str] = Field(min_length=1)
+    method: Literal[METHODS] = "adam"
+    engine: Literal[ENGINE_NAMES] | None = None
+    """The engine the search evaluates on: default the thesis model in vertical mode (cheap and smooth),
+    MJX in 3D, which the thesis model cannot run. The config's own engine always re-checks."""
     bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
     starts: int = Field(16, ge=1)
     steps: int = Field(200, ge=1)

@@ -23,8 +23,8 @@ import jax
 import pandas as pd
 import pyarrow as pa
 
+from design import methods
 from design import optimise as opt
-from design import problem as prob
 from design.searchers import Ask, GridSearcher, Searcher
 from mjx_model.contract import Engine, EngineOptions
 from mjx_model.controller import Controller
@@ -366,8 +366,8 @@ def optimise(
     )
     if manifest is None:
         manifest = new_manifest(cfg, config_hash, job.options, job.controller)
-        manifest.update(search_engine=prob.SEARCH_ENGINE, method="adam")
-    searcher = opt.AdamSearcher(problem, cfg.optimise, cfg.seed, evaluator=evaluator)
+        manifest.update(search_engine=problem.engine, method=cfg.optimise.method)
+    searcher = methods.searcher(problem, cfg.optimise, cfg.seed, evaluator)
     state, _ = drive(searcher, job, folder, manifest, finished, progress)
     chunks = [manifest["chunks"][str(i)] for i in range(manifest["n_chunks"])]
     checked = state.designs
@@ -385,6 +385,8 @@ def optimise(
         n_check_variants=len(checked),
         timings_s=timings,
         output=out,
+        search_engine=problem.engine,
+        method=cfg.optimise.method,
     )
     _write_outcome(outcome, folder, cfg)
     return outcome
@@ -400,7 +402,8 @@ def _write_outcome(outcome: opt.Outcome, folder: Path, cfg: SweepConfig) -> None
             "name": cfg.name,
             "config": cfg.as_dict(),
             "config_hash": cfg.config_hash(include_optimise=True),
-            "search_engine": prob.SEARCH_ENGINE,
+            "search_engine": outcome.search_engine,
+            "method": outcome.method,
             "check_engine": cfg.engine,
             "n_search_variants": outcome.n_search_variants,
             "n_check_variants": outcome.n_check_variants,

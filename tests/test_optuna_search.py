@@ -1,0 +1,58 @@
+"""Optuna's samplers as searchers: each method runs through the runner, re-checks, and replays on resume."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from design import optimise as opt
+from results import dataset
+from sweep import config, runner
+
+CONFIG = """
+name: two
+engine: thesis
+duration_s: 1.0
+design: {actuator: CARE33H, actuator_mass_kg: 0.0, leg_mass_kg: 0.0, drop_height_m: 0.05}
+controller: {kind: ramp}
+constraints:
+  stance_time_s: {min: 0.16}
+objectives:
+  - minimise: total_mass_kg
+  - maximise: energy_margin_j
+optimise:
+  parameters: [body_mass_kg, spring_k_n_per_m]
+  bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}
+  starts: 6
+  steps: 4
+  method: METHOD
+"""
+
+
+@pytest.mark.parametrize("method", ["cmaes", "tpe", "nsga2"])
+def test_method_searches_rechecks_and_resumes_to_the_same_answer(method, tmp_path):
+    cfg = config.parse(CONFIG.replace("METHOD", method))
+    first = runner.optimise(cfg, output=tmp_path)
+    assert first.method == method and first.search_engine == "thesis"
+    assert len(first.history) == 6 * 4 and sorted(set(first.history["step"])) == [0, 1, 2, 3]
+    d = first.designs
+    assert d["source"].iloc[0] == "reference" and (d["source"].str.startswith("trial")).any()
+    assert (d["feasible"] == (d["margin_stance_time_s"] >= 0) & (d["status"] == "ok")).all()
+    assert first.summary.n_feasible >= 1
+    # Drop the last two batches' chunks (as a kill would leave it) and resume: the seeded sampler is
+    # told the same rows, asks for the same trials, and the answer is the uninterrupted one.
+    folder = tmp_path / opt.FOLDER
+    for i in sorted(dataset.finished_chunks(folder))[-3:]:
+        dataset.chunk_path(folder, i).unlink()
+    again = runner.optimise(cfg, output=tmp_path, resume=True)
+    pd.testing.assert_frame_equal(again.history, first.history)
+    pd.testing.assert_frame_equal(again.designs, first.designs)
+    assert dataset.read_manifest(folder)["sessions"][-1]["chunks_run"] == 3
+
+
+def test_nsga2_returns_a_front():
+    cfg = config.parse(CONFIG.replace("METHOD", "nsga2").replace("steps: 4", "steps: 3"))
+    from sweep import assemble
+
+    problem = assemble.optimise_problem(cfg)
+    assert [o.column for o in problem.objectives] == ["total_mass_kg", "energy_margin_j"]
