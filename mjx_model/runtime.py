@@ -17,12 +17,15 @@ import os
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ParamSpec, TypeVar
 
 import jax
 
 HOST_DEVICES_ENV = "HOPSWEEP_HOST_DEVICES"
 """Environment variable overriding the number of XLA host devices (default: the usable cores)."""
+CACHE_DIR_ENV = "HOPSWEEP_CACHE_DIR"
+"""Environment variable overriding where compiled engines are cached ("off": no cache)."""
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -30,12 +33,23 @@ R = TypeVar("R")
 
 @dataclass(frozen=True)
 class Runtime:
-    """What `configure` achieved: float64 on, and the host devices JAX has."""
+    """What `configure` achieved: float64 on, the host devices JAX has, the compilation cache."""
 
     float64: bool
     host_devices: int
     requested_devices: int
     note: str | None = None
+    cache_dir: str | None = None
+
+
+def cache_dir() -> Path | None:
+    """Where JAX's persistent compilation cache lives: HOPSWEEP_CACHE_DIR, else the user's cache folder
+    ($XDG_CACHE_HOME or ~/.cache)/hopsweep/jax; None when HOPSWEEP_CACHE_DIR is "off"."""
+    override = os.environ.get(CACHE_DIR_ENV)
+    if override:
+        return None if override.lower() == "off" else Path(override)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "hopsweep" / "jax"
 
 
 def default_host_devices() -> int:
@@ -66,9 +80,16 @@ def configure(host_devices: int | None = None, *, quiet: bool = False) -> Runtim
                 f"call mjx_model.runtime.configure() before any other JAX use for multi-core batches"
             )
     jax.config.update("jax_enable_x64", True)
+    cache = cache_dir()
+    if cache is not None:
+        # A compiled engine is reused by every later run, chunk and worker with the same shapes: a second
+        # `hopsweep run` skips XLA's compile (measured: 21 s -> 7 s to the first variant; the rest is
+        # tracing, which the cache does not hold).
+        jax.config.update("jax_compilation_cache_dir", str(cache))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     if note and not quiet:
         warnings.warn(f"hopsweep: {note}", RuntimeWarning, stacklevel=2)
-    return Runtime(True, jax.local_device_count(), wanted, note)
+    return Runtime(True, jax.local_device_count(), wanted, note, None if cache is None else str(cache))
 
 
 def float64(fn: Callable[P, R]) -> Callable[P, R]:
