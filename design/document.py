@@ -9,14 +9,14 @@ from __future__ import annotations
 import base64
 import html
 import io
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+
+from results.constraints import format_value
 
 FIGURE_DPI = 110
 CSS = """
@@ -29,6 +29,10 @@ figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: .9em; color: #555; margin-top: .4em; }
 table { border-collapse: collapse; margin: .8em 0; font-size: .88em; }
 th, td { border: 1px solid #ddd; padding: .3em .6em; text-align: right; }
+th { white-space: normal; vertical-align: bottom; }
+td { white-space: nowrap; }
+td.text { white-space: normal; }
+tr.reference td { background: #fff0fa; font-weight: 600; }
 th { background: #f3f5f7; }
 td.text, th.text { text-align: left; }
 tr:nth-child(even) td { background: #fafafa; }
@@ -156,13 +160,8 @@ class Document:
         return paths
 
 
-def fmt(v) -> str:
-    """A cell: floats to 4 significant digits, NaN as '-', booleans as yes/no."""
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, (float, np.floating)):
-        return "-" if not math.isfinite(float(v)) else f"{float(v):.4g}"
-    return str(v)
+fmt = format_value
+"""A cell: results.constraints.format_value, the one cell format of `run`, `analyse` and `report`."""
 
 
 def _anchor(text: str) -> str:
@@ -183,10 +182,11 @@ def _html_table(frame: pd.DataFrame) -> str:
         if not pd.api.types.is_numeric_dtype(frame[c]) or pd.api.types.is_bool_dtype(frame[c])
     }
     head = "".join(
-        f'<th class="{"text" if c in text_cols else "num"}">{html.escape(str(c))}</th>' for c in frame.columns
+        f'<th class="{"text" if c in text_cols else "num"}">{html.escape(str(c)).replace("_", "_<wbr>")}</th>'
+        for c in frame.columns
     )
     rows = "".join(
-        "<tr>"
+        ('<tr class="reference">' if str(r[0]).startswith("reference") else "<tr>")
         + "".join(
             f'<td class="{"text" if c in text_cols else "num"}">{_inline(fmt(v))}</td>'
             for c, v in zip(frame.columns, r, strict=True)

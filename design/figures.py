@@ -9,8 +9,11 @@ import numpy as np
 import pandas as pd
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.patches import Patch
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+from mjx_model.thesis import transfer
 
 UNITS: tuple[tuple[str, str], ...] = (
     ("_n_s_per_m", "N s/m"),
@@ -30,7 +33,13 @@ UNITS: tuple[tuple[str, str], ...] = (
 )
 """Column-name suffixes and the units they name (longest first, so `_n_per_m` wins over `_m`)."""
 FEASIBLE_COLOUR = "#2ca02c"
-STATUS_COLOURS = {"diverged": "#222222", "fell": "#8c564b"}
+STATUS_COLOURS = {"diverged": "#222222", "fell": "#8c564b", "too_few_hops": "#aaaaaa"}
+REFERENCE_COLOUR = "#ff00aa"
+REFERENCE_MARKER = dict(marker="*", s=260, color=REFERENCE_COLOUR, edgecolors="black", linewidths=0.8)
+"""How every figure marks the config's reference design (`report.reference` or `optimise.reference`)."""
+LOG_GRID_RATIO = 8.0
+"""A grid spread wider than this (max/min) whose steps are more even in log than in linear terms, or
+any exactly geometric grid, is drawn on a log axis."""
 CONSTRAINT_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#9467bd", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
 MAX_PAIRS = 9
 """At most this many parameter pairs get a feasible-region map (the most sensitive parameters first)."""
@@ -65,11 +74,27 @@ def category_colours(categories: list[str]) -> dict[str, str]:
     return out
 
 
-def _axis_bins(values: pd.Series) -> tuple[np.ndarray, np.ndarray, bool]:
+def log_spaced(values: pd.Series | np.ndarray) -> bool:
+    """Whether a parameter's values are spread on a log scale: a geometric grid (equal ratios, like
+    `logspace` or leads doubling), or a positive grid wider than LOG_GRID_RATIO whose steps are more
+    even in log than in linear terms, or positive samples wider than 20x."""
+    unique = np.unique(np.asarray(values, dtype=float))
+    unique = unique[np.isfinite(unique)]
+    if len(unique) < 3 or unique[0] <= 0:
+        return False
+    ratio = unique[-1] / unique[0]
+    if len(unique) > 2 * MAX_BINS:  # samples: only a wide spread says log
+        return bool(ratio >= 20.0)
+    lin, log = np.diff(unique), np.diff(np.log(unique))
+    cv_lin, cv_log = lin.std() / lin.mean(), log.std() / log.mean()
+    return bool(cv_log < 0.02 or (ratio >= LOG_GRID_RATIO and cv_log < cv_lin))
+
+
+def _axis_bins(values: pd.Series, log: bool | None = None) -> tuple[np.ndarray, np.ndarray, bool]:
     """(cell edges, index of each value's cell, log scale?) for one parameter on a map."""
     v = values.to_numpy(dtype=float)
     unique = np.unique(v)
-    log = bool(unique[0] > 0 and unique[-1] / unique[0] >= 20.0)
+    log = log_spaced(unique) if log is None else bool(log and unique[0] > 0)
     t = np.log(v) if log else v
     tu = np.log(unique) if log else unique
     if len(unique) <= 2 * MAX_BINS:  # a grid: one cell per value, edges half-way between values
@@ -91,20 +116,48 @@ def _log_scale(ax, which: str) -> None:
     axis.set_minor_formatter(NullFormatter())
 
 
-def feasible_region(
-    rows: pd.DataFrame, labels: pd.Series, params: list[str], names: dict[str, str] | None = None
-) -> Figure:
-    """Maps over pairs of varied parameters: green where some design in the cell is feasible, else
-    the colour of the constraint that rules the cell out (the most common binding label there).
+def _mark_reference(ax, x: float, y: float, label: bool = True) -> None:
+    """The reference design as a star (labelled in the legend when `label`)."""
+    if np.isfinite(x) and np.isfinite(y):
+        ax.scatter([x], [y], zorder=6, label="reference design" if label else None, **REFERENCE_MARKER)
 
-    Cells hold every design with those two values (the other parameters vary within a cell); the
-    number in a cell is the share of its designs that are feasible (shown where it is above 0).
+
+def _reference_handle() -> Line2D:
+    return Line2D(
+        [],
+        [],
+        marker="*",
+        ls="",
+        ms=14,
+        color=REFERENCE_COLOUR,
+        markeredgecolor="black",
+        label="reference design",
+    )
+
+
+def feasible_region(
+    rows: pd.DataFrame,
+    labels: pd.Series,
+    params: list[str],
+    names: dict[str, str] | None = None,
+    log_params: set[str] | None = None,
+    reference: pd.Series | None = None,
+) -> Figure:
+    """Maps over pairs of varied parameters: each cell split by its share of feasible designs.
+
+    Cells hold every design with those two values (the other parameters vary within a cell). The lower
+    part of a cell, in proportion to the share of its designs that are feasible, is green; the rest takes
+    the colour of what rules its other designs out (the most common binding label among them: a
+    constraint or a status). The number in a cell is that share (shown where the cells hold several
+    designs).
 
     Args:
       rows: the designs (with the parameters' columns).
       labels: per row, "feasible", a status or the binding constraint (analyse.binding_labels).
       params: varied parameters; every pair gets a map (up to MAX_PAIRS), one alone a strip.
       names: legend text per label (e.g. a constraint key as its bound).
+      log_params: parameters drawn on log axes (default: those `log_spaced` finds).
+      reference: the reference design's row, marked with a star, or None.
 
     Returns:
       The Figure.
@@ -120,7 +173,7 @@ def feasible_region(
     pairs = list(itertools.combinations(params, 2))[:MAX_PAIRS] if len(params) > 1 else [(params[0], None)]
     ncols = min(3, len(pairs))
     nrows = math.ceil(len(pairs) / ncols)
-    height = 3.9 * nrows + 0.9 if len(params) > 1 else 2.8  # one parameter: a strip
+    height = 3.9 * nrows + 1.1 if len(params) > 1 else 3.0  # one parameter: a strip
     fig, axes = subplots(
         nrows,
         ncols,
@@ -129,21 +182,29 @@ def feasible_region(
         layout="constrained",
     )
     feasible = (labels == "feasible").to_numpy()
+    logs = (
+        {p: log_spaced(rows[p]) for p in params}
+        if log_params is None
+        else {p: p in log_params for p in params}
+    )
     shown: set[int] = set()
     for ax, (px, py) in zip(axes.flat, pairs, strict=False):
-        ex, ix, logx = _axis_bins(rows[px])
+        ex, ix, logx = _axis_bins(rows[px], logs[px])
         if py is None:
             ey, iy, logy = np.array([0.0, 1.0]), np.zeros(len(rows), dtype=int), False
         else:
-            ey, iy, logy = _axis_bins(rows[py])
+            ey, iy, logy = _axis_bins(rows[py], logs[py])
         grid = np.full((len(ey) - 1, len(ex) - 1), np.nan)
         share = np.full_like(grid, np.nan)
         frame = pd.DataFrame({"x": ix, "y": iy, "label": labels.to_numpy(), "ok": feasible})
         for (cx, cy), cell in frame.groupby(["x", "y"]):
             share[cy, cx] = cell["ok"].mean()
-            winner = "feasible" if cell["ok"].any() else cell["label"].value_counts().index[0]
-            grid[cy, cx] = code[winner]
-            shown.add(code[winner])
+            failed = cell.loc[~cell["ok"], "label"]
+            rest = "feasible" if failed.empty else failed.value_counts().index[0]
+            grid[cy, cx] = code[rest]
+            shown.add(code[rest])
+            if share[cy, cx] > 0:
+                shown.add(code["feasible"])
         ax.pcolormesh(
             ex,
             ey,
@@ -154,9 +215,23 @@ def feasible_region(
             edgecolors="white",
             linewidth=0.5,
         )
+        for cy, cx in zip(*np.nonzero(share > 0), strict=True):  # the feasible share, from the bottom
+            y0, y1 = ey[cy], ey[cy + 1]
+            top = y0 * (y1 / y0) ** share[cy, cx] if logy else y0 + share[cy, cx] * (y1 - y0)
+            ax.add_patch(
+                Rectangle(
+                    (ex[cx], y0),
+                    ex[cx + 1] - ex[cx],
+                    top - y0,
+                    facecolor=FEASIBLE_COLOUR,
+                    edgecolor="white",
+                    linewidth=0.5,
+                    zorder=2,
+                )
+            )
         crowded = grid.shape[0] > 12 or grid.shape[1] > 12
         if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
-            for cy, cx in zip(*np.nonzero(share > 0), strict=True):  # colour alone says 0%
+            for cy, cx in zip(*np.nonzero(np.isfinite(share)), strict=True):
                 xc = math.sqrt(ex[cx] * ex[cx + 1]) if logx else (ex[cx] + ex[cx + 1]) / 2
                 yc = math.sqrt(ey[cy] * ey[cy + 1]) if logy else (ey[cy] + ey[cy + 1]) / 2
                 ax.text(
@@ -166,43 +241,62 @@ def feasible_region(
                     ha="center",
                     va="center",
                     fontsize=7,
-                    color="white" if grid[cy, cx] != code["feasible"] else "black",
+                    zorder=3,
+                    color="white" if share[cy, cx] == 0 else "black",
+                    bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.6)
+                    if 0 < share[cy, cx] < 1
+                    else None,
                 )
+        if reference is not None:
+            ry = 0.5 if py is None else float(reference[py])
+            _mark_reference(ax, float(reference[px]), ry, label=False)
         if logx:
             _log_scale(ax, "x")
+        ax.set_xlim(ex[0], ex[-1])
         ax.set_xlabel(label(px))
         if py is None:
             ax.set_yticks([])
         else:
             if logy:
                 _log_scale(ax, "y")
+            ax.set_ylim(ey[0], ey[-1])
             ax.set_ylabel(label(py))
     for ax in list(axes.flat)[len(pairs) :]:
         ax.set_visible(False)
     present = [c for c in categories if code[c] in shown]
     names = names or {}
+    names = {"feasible": "feasible (the share of a cell, from its bottom)", **names}
+    handles = [Patch(color=colours[c], label=names.get(c, c)) for c in present]
+    if reference is not None:
+        handles.append(_reference_handle())
     fig.legend(
-        handles=[Patch(color=colours[c], label=names.get(c, c)) for c in present],
+        handles=handles,
         loc="outside lower center",
-        ncols=min(len(present), ncols),  # a narrow figure: stacked
-        title="feasible, or the constraint that rules the cell out",
+        ncols=min(len(handles), max(ncols, 2)),
+        fontsize=8,
     )
     fig.suptitle("Feasible region over pairs of design parameters")
     return fig
 
 
 def pareto(
-    rows: pd.DataFrame, objectives: list[tuple[str, str]], front: np.ndarray, top: pd.DataFrame
+    rows: pd.DataFrame,
+    objectives: list[tuple[str, str]],
+    front: np.ndarray,
+    top: pd.DataFrame,
+    reference: pd.Series | None = None,
 ) -> Figure:
     """The first two objectives of every 'ok' design, the feasible ones coloured, the front joined.
 
-    With one objective: its distribution over feasible and infeasible designs, the best marked.
+    With one objective: its distribution over feasible and infeasible designs, the best marked. Top
+    designs are numbered by rank; ranks whose points print on top of each other share one label.
 
     Args:
       rows: the designs.
       objectives: (column, sense) pairs, at least one.
       front: boolean mask of the Pareto-front rows.
       top: the top designs, best first (numbered on the plot).
+      reference: the reference design's row (a star), or None.
 
     Returns:
       The Figure.
@@ -211,7 +305,7 @@ def pareto(
     feas = rows["feasible"].to_numpy(dtype=bool)
     if len(objectives) == 1:
         ((col, sense),) = objectives
-        fig, ax = subplots(figsize=(7, 4.2), layout="constrained")
+        fig, ax = subplots(figsize=(7, 4.4), layout="constrained")
         values = [rows.loc[ok & ~rows["feasible"], col].dropna(), rows.loc[rows["feasible"], col].dropna()]
         ax.hist(
             values,
@@ -222,13 +316,15 @@ def pareto(
         )
         if len(top):
             ax.axvline(top[col].iloc[0], color="#d62728", lw=2, label=f"best ({sense})")
+        if reference is not None and np.isfinite(reference[col]):
+            ax.axvline(reference[col], color=REFERENCE_COLOUR, lw=2, ls="--", label="reference design")
         ax.set_xlabel(label(col))
         ax.set_ylabel("designs")
-        ax.legend()
+        fig.legend(loc="outside lower center", ncols=4, fontsize=8)
         ax.set_title(f"Objective: {sense} {label(col)}")
         return fig
     (cx, sx), (cy, sy) = objectives[:2]
-    fig, ax = subplots(figsize=(7.5, 5), layout="constrained")
+    fig, ax = subplots(figsize=(8, 5.6), layout="constrained")
     ax.scatter(
         rows.loc[ok & ~rows["feasible"], cx],
         rows.loc[ok & ~rows["feasible"], cy],
@@ -267,21 +363,37 @@ def pareto(
             zorder=3,
             label=f"Pareto front (all {len(objectives)} objectives)",
         )
+    if reference is not None:
+        _mark_reference(ax, float(reference[cx]), float(reference[cy]))
+    shown = rows.loc[ok, [cx, cy]].replace([np.inf, -np.inf], np.nan).dropna()
+    sx_span = float(np.ptp(shown[cx])) if len(shown) else 1.0
+    sy_span = float(np.ptp(shown[cy])) if len(shown) else 1.0
+    groups: list[list] = []
     for rank, (_, r) in enumerate(top.iterrows(), start=1):
+        x, y = float(r[cx]), float(r[cy])
+        for g in groups:
+            if abs(x - g[1]) <= 0.03 * (sx_span or 1.0) and abs(y - g[2]) <= 0.03 * (sy_span or 1.0):
+                g[0].append(f"#{rank}")
+                break
+        else:
+            groups.append([[f"#{rank}"], x, y])
+    for names, x, y in groups:
         ax.annotate(
-            f"#{rank}",
-            (r[cx], r[cy]),
+            ", ".join(names),
+            (x, y),
             textcoords="offset points",
-            xytext=(6, 6),
-            fontsize=9,
+            xytext=(7, -12),
+            fontsize=8,
             color="#d62728",
             weight="bold",
+            bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75),
+            zorder=5,
         )
     ax.set_xlabel(f"{label(cx)}: {sx}")
     ax.set_ylabel(f"{label(cy)}: {sy}")
-    ax.legend(loc="best")
+    fig.legend(loc="outside lower center", ncols=4, fontsize=8)
     ax.grid(alpha=0.3)
-    ax.set_title("Pareto front of the feasible designs")
+    ax.set_title("Pareto front of the feasible designs (#n: rank in the table below)")
     return fig
 
 
@@ -313,14 +425,18 @@ def sensitivity(table: pd.DataFrame) -> Figure:
             color="white" if np.isfinite(r) and abs(r) > 0.6 else "black",
         )
     n = table.groupby("target")["n"].first()
+    over = table.groupby("target")["over"].first() if "over" in table else pd.Series(dtype=object)
     ax.set_xticks(
-        range(len(targets)), [f"{label(t)}\n{n[t]} designs" for t in targets], rotation=20, ha="right"
+        range(len(targets)),
+        [f"{label(t)}\n{n[t]} designs" + (" (all)" if over.get(t) == "all" else " (ok)") for t in targets],
+        rotation=20,
+        ha="right",
     )
     ax.set_yticks(range(len(params)), [label(p) for p in params])
     fig.colorbar(im, ax=ax, label="Spearman rank correlation")
     ax.set_title(
         "How each metric moves with each parameter\n(rank correlation; standardised regression "
-        "coefficient in brackets)",
+        "coefficient in brackets; over the ok designs, or all)",
         fontsize=10,
     )
     return fig
@@ -365,7 +481,8 @@ def trajectories(series: pd.DataFrame, titles: list[str]) -> Figure:
         ax.set_ylabel("height (m)")
         ax.set_title(title, fontsize=10, loc="left")
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", ncols=3, fontsize=8)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncols=3, fontsize=8)
     axes[-1, 0].set_xlabel("time (s)")
     fig.suptitle("Hop trajectories of the top designs (native MuJoCo, every timestep)")
     return fig
@@ -383,7 +500,7 @@ def actuation(series: pd.DataFrame, rated_force_n: float, title: str) -> Figure:
       The Figure.
     """
     t = series["time_s"].to_numpy()
-    fig, (a1, a2) = subplots(2, 1, figsize=(9, 5.2), sharex=True, layout="constrained")
+    fig, (a1, a2) = subplots(2, 1, figsize=(10, 5.2), sharex=True, layout="constrained")
     for ax in (a1, a2):
         ax.fill_between(
             t,
@@ -401,13 +518,13 @@ def actuation(series: pd.DataFrame, rated_force_n: float, title: str) -> Figure:
     a1.plot(t, 1e3 * series["actuator_command_m"], color="#d62728", ls="--", label="actuator command")
     a1.plot(t, 1e3 * series["actuator_extension_m"], color="#ff7f0e", label="actuator extension")
     a1.set_ylabel("length (mm)")
-    a1.legend(loc="upper right", ncols=2, fontsize=8)
+    a1.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     a2.plot(t, series["actuator_force_n"], color="#9467bd", label="actuator force (mean of three)")
     a2.axhline(rated_force_n, color="black", ls=":", label="rated force")
     a2.axhline(-rated_force_n, color="black", ls=":")
     a2.set_ylabel("force (N)")
     a2.set_xlabel("time (s)")
-    a2.legend(loc="upper right", fontsize=8)
+    a2.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.suptitle(title)
     return fig
 
@@ -452,20 +569,23 @@ def energy_budget(hops: pd.DataFrame, estimate_j: float | None, title: str) -> F
     return fig
 
 
-def pitch_problem(rows: pd.DataFrame, highlight: pd.Series | None) -> Figure:
+def pitch_problem(
+    rows: pd.DataFrame, bars: dict[str, pd.Series], reference: pd.Series | None = None
+) -> Figure:
     """The thesis's ½ k x² estimate (6.2) against the simulated actuator work per stance and the energy
-    lost per hop, over every 'ok' design; bars for one highlighted design.
+    lost per hop, over every 'ok' design; bars for a few named designs (the reference, the best).
 
     Args:
       rows: the designs.
-      highlight: one design's row for the bars, or None.
+      bars: title -> design row, drawn as groups of bars (none: no bar panel).
+      reference: the reference design's row (a star on the scatter), or None.
 
     Returns:
-      The Figure.
+      The Figure (a note in place of the points when no 'ok' design has a work value).
     """
     ok = rows[(rows["status"] == "ok") & np.isfinite(rows["actuator_work_per_stance_j"])]
     fig, (a1, a2) = subplots(
-        1, 2, figsize=(11, 4.6), layout="constrained", gridspec_kw={"width_ratios": [1.6, 1]}
+        1, 2, figsize=(11.5, 5.4), layout="constrained", gridspec_kw={"width_ratios": [1.5, 1]}
     )
     feas = ok["feasible"].to_numpy(dtype=bool)
     est = ok["thesis_energy_estimate_j"]
@@ -484,57 +604,148 @@ def pitch_problem(rows: pd.DataFrame, highlight: pd.Series | None) -> Figure:
         label="work per stance, feasible",
     )
     a1.scatter(est, ok["energy_loss_per_hop_j"], s=10, marker="x", color="#d62728", label="loss per hop")
-    lo, hi = float(np.nanmin(est)), float(np.nanmax(est))
-    span = np.linspace(min(lo, 0.0), hi * 1.05 if hi > 0 else 1.0, 2)
+    finite = est[np.isfinite(est)].to_numpy()
+    lo = min(float(finite.min()), 0.0) if len(finite) else 0.0
+    hi = float(finite.max()) if len(finite) else 1.0
+    span = np.linspace(lo, hi * 1.05 if hi > 0 else 1.0, 2)
     a1.plot(span, span, "k--", lw=1, label="simulated = estimate")
+    if reference is not None:
+        x = float(reference["thesis_energy_estimate_j"])
+        _mark_reference(a1, x, float(reference["actuator_work_per_stance_j"]))
+        a1.scatter(
+            [x],
+            [float(reference["energy_loss_per_hop_j"])],
+            marker="X",
+            s=90,
+            color=REFERENCE_COLOUR,
+            edgecolors="black",
+            linewidths=0.8,
+            zorder=6,
+            label="reference design: loss per hop",
+        )
+    if ok.empty:
+        a1.text(0.5, 0.5, "no design ran with status ok", ha="center", va="center", transform=a1.transAxes)
+    ys = ok[["actuator_work_per_stance_j", "energy_loss_per_hop_j"]].to_numpy(dtype=float)
+    if (
+        len(finite)
+        and finite.min() > 0
+        and finite.max() / finite.min() >= 20
+        and (ys[np.isfinite(ys)] > 0).all()
+    ):
+        _log_scale(a1, "x")  # the estimate spans decades: log axes keep the small designs apart
+        _log_scale(a1, "y")
     a1.set_xlabel("thesis estimate ½ k x² (J)")
     a1.set_ylabel("simulated energy (J)")
     a1.grid(alpha=0.3)
-    a1.legend(fontsize=8)
+    a1.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.13), ncols=2)
     a1.set_title("Estimate vs simulation, every design", fontsize=10)
-    if highlight is not None:
+    if bars:
         names = ["½ k x²\n(thesis 6.2)", "actuator work\nper stance", "energy lost\nper hop"]
-        values = [
-            highlight["thesis_energy_estimate_j"],
-            highlight["actuator_work_per_stance_j"],
-            highlight["energy_loss_per_hop_j"],
-        ]
-        bars = a2.bar(names, values, color=["#7f7f7f", "#1f77b4", "#d62728"])
-        a2.bar_label(bars, fmt="%.3g J", fontsize=8)
+        keys = ["thesis_energy_estimate_j", "actuator_work_per_stance_j", "energy_loss_per_hop_j"]
+        width = 0.8 / len(bars)
+        x = np.arange(len(names))
+        colours = ["#1f77b4", "#7f7f7f", "#ff7f0e", "#17becf"]
+        for i, (title, row) in enumerate(bars.items()):
+            colour = REFERENCE_COLOUR if title.startswith("reference") else colours[i % len(colours)]
+            values = [float(row[k]) for k in keys]
+            b = a2.bar(x + (i - (len(bars) - 1) / 2) * width, values, width, label=title, color=colour)
+            a2.bar_label(b, fmt="%.3g", fontsize=7)
+        a2.set_xticks(x, names, fontsize=8)
+        a2.axhline(0, color="black", lw=0.6)
         a2.set_ylabel("energy (J)")
-        a2.set_title("Best design", fontsize=10)
+        a2.set_title("Energy per hop of the named designs", fontsize=10)
         a2.grid(alpha=0.3, axis="y")
+        a2.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.13))
     else:
         a2.set_visible(False)
     fig.suptitle("The pitch problem: is ½ k x² the energy the actuator puts in?")
     return fig
 
 
-def transfer_7_8(
-    w_rad_per_s: np.ndarray,
-    mass_kg: float = 50.0,
-    damping_n_s_per_m: float = 500.0,
-    stiffness_n_per_m: float = 1000.0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The thesis's (7.8), H(s) = 1 / (M s² + c s + k), at s = j w, and its poles (rad/s).
+def time_to_fall(
+    rows: pd.DataFrame,
+    params: list[str],
+    duration_s: float,
+    log_params: set[str] | None = None,
+    reference: pd.Series | None = None,
+) -> Figure:
+    """How long each design lasted (end_time_s) and how far it tilted, against each varied parameter.
+
+    A design that ran to the end is drawn at the run's duration, hollow: it lasted at least that long.
 
     Args:
-      w_rad_per_s: frequencies.
-      mass_kg, damping_n_s_per_m, stiffness_n_per_m: the thesis's M = 50 kg, c = 500 N s/m, k = 1000 N/m.
+      rows: the designs (status, end_time_s, max_tilt_deg and the parameters).
+      params: the varied parameters (a column of panels each; the first 6).
+      duration_s: the simulated time.
+      log_params: parameters drawn on log axes (default: those `log_spaced` finds).
+      reference: the reference design's row (a star), or None.
 
     Returns:
-      (H(j w) in m/N, complex; the poles, sorted by magnitude).
+      The Figure: time to fall on top, the largest tilt below (where it varies).
     """
-    s = 1j * np.asarray(w_rad_per_s, dtype=float)
-    h = 1.0 / (mass_kg * s**2 + damping_n_s_per_m * s + stiffness_n_per_m)
-    poles = np.roots([mass_kg, damping_n_s_per_m, stiffness_n_per_m])
-    return h, poles[np.argsort(np.abs(poles))]
+    params = params[:6]
+    tilt = "max_tilt_deg" in rows and rows["max_tilt_deg"].nunique(dropna=True) > 1
+    shown = ["end_time_s", *(["max_tilt_deg"] if tilt else [])]
+    ncols = max(len(params), 1)
+    fig, axes = subplots(
+        len(shown),
+        ncols,
+        figsize=(3.6 * ncols + 1.2, 3.0 * len(shown) + 1.0),
+        squeeze=False,
+        sharey="row",
+        layout="constrained",
+    )
+    end = rows["end_time_s"].fillna(duration_s)
+    ran = rows["end_time_s"].isna().to_numpy()
+    statuses = list(dict.fromkeys(rows["status"]))
+    colours = {st: STATUS_COLOURS.get(st, FEASIBLE_COLOUR) for st in statuses}
+    logs = (
+        {p: log_spaced(rows[p]) for p in params}
+        if log_params is None
+        else {p: p in log_params for p in params}
+    )
+    for j, p in enumerate(params or [None]):
+        x = rows[p] if p is not None else pd.Series(np.zeros(len(rows)), index=rows.index)
+        for i, m in enumerate(shown):
+            ax = axes[i, j]
+            y = end if m == "end_time_s" else rows[m]
+            for st in statuses:
+                sel = (rows["status"] == st).to_numpy()
+                ax.scatter(x[sel & ~ran], y[sel & ~ran], s=22, color=colours[st], label=st, alpha=0.8)
+                ax.scatter(
+                    x[sel & ran],
+                    y[sel & ran],
+                    s=26,
+                    facecolors="none",
+                    edgecolors=colours[st],
+                    label=f"{st} (ran to the end)",
+                )
+            if reference is not None and p is not None:
+                value = float(reference[m])
+                _mark_reference(ax, float(reference[p]), duration_s if not np.isfinite(value) else value)
+            if m == "end_time_s":
+                ax.axhline(duration_s, color="black", ls=":", lw=1)
+            if p is not None and logs[p]:
+                _log_scale(ax, "x")
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("time to fall or diverge (s)" if m == "end_time_s" else label(m))
+            if i == len(shown) - 1:
+                ax.set_xlabel(label(p) if p is not None else "")
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    unique = {n: h for n, h in zip(names, handles, strict=True) if len(getattr(h, "get_offsets", list)())}
+    fig.legend(
+        list(unique.values()), list(unique), loc="outside lower center", ncols=min(len(unique), 4), fontsize=8
+    )
+    fig.suptitle(f"How long each design lasted (dotted: the simulated {duration_s:g} s)")
+    return fig
 
 
 def bode(
     mass_kg: float = 50.0, damping_n_s_per_m: float = 500.0, stiffness_n_per_m: float = 1000.0
 ) -> Figure:
-    """Bode plot of the thesis's transfer function (7.8), H(s) = 1 / (M s² + c s + k) (figure 7.7).
+    """Bode plot of the thesis's transfer function (7.8), H(s) = 1 / (M s² + c s + k) (figure 7.7), from
+    mjx_model.thesis.transfer (the one definition of it).
 
     Args:
       mass_kg, damping_n_s_per_m, stiffness_n_per_m: M, c, k (the thesis's by default).
@@ -543,12 +754,14 @@ def bode(
       The Figure: magnitude and phase, poles marked.
     """
     w = np.logspace(-2, 3, 600)
-    h, roots = transfer_7_8(w, mass_kg, damping_n_s_per_m, stiffness_n_per_m)
-    poles = np.abs(roots)
+    h = transfer.SecondOrder(mass_kg, damping_n_s_per_m, stiffness_n_per_m)
+    response = transfer.bode(h, w)
+    poles = np.sort(np.abs(np.asarray(transfer.poles_rad_per_s(h))))
+    phase = np.degrees(np.unwrap(np.radians(np.asarray(response.phase_deg))))
     fig, (a1, a2) = subplots(2, 1, figsize=(8, 5.6), sharex=True, layout="constrained")
-    a1.semilogx(w, 20 * np.log10(np.abs(h)), color="#1f77b4")
+    a1.semilogx(w, np.asarray(response.magnitude_db), color="#1f77b4")
     a1.set_ylabel("magnitude (dB)")
-    a2.semilogx(w, np.degrees(np.unwrap(np.angle(h))), color="#1f77b4")
+    a2.semilogx(w, phase, color="#1f77b4")
     a2.set_ylabel("phase (deg)")
     a2.set_xlabel("frequency (rad/s)")
     a2.set_yticks([0, -45, -90, -135, -180])

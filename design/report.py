@@ -1,13 +1,16 @@
 """`hopsweep report`: a run folder -> report.html (self-contained) + report.md with its figures.
 
-Reads only the run folder; the few top designs are re-simulated at full time resolution in native
-MuJoCo (`mjx_model.trajectory`) for the hop trajectories and the energy budget.
+Reads only the run folder; the few top designs and the config's reference design are re-simulated at
+full time resolution in native MuJoCo (`mjx_model.trajectory`) for the hop trajectories and the energy
+budgets. Each section is its own function and copes with a run where nothing is feasible, nothing ran
+with status ok, or there is a single design.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +21,7 @@ import yaml
 from design import figures
 from design.document import Document, fmt
 from design.settings import ReportSpec
+from mjx_model import params as mparams
 from mjx_model import trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
@@ -40,6 +44,32 @@ CROSS_CHECK_METRICS = (
     "energy_loss_per_hop_j",
     "energy_margin_j",
 )
+TOP_COLUMNS = (
+    "feasible",
+    "status",
+    "n_hops",
+    "stance_time_s",
+    "apex_last_m",
+    "energy_margin_j",
+    "actuator_work_per_stance_j",
+)
+"""Metrics of the top-designs table, after the variant, the varied parameters and the objectives."""
+LOG_SPECS = ("logspace", "loguniform")
+"""Design-space specifications whose parameter is drawn on log axes."""
+CATALOGUE_FIELDS = frozenset(
+    {
+        "lead_m",
+        "motor_speed_rev_per_s",
+        "motor_torque_n_m",
+        "screw_efficiency",
+        "push_load_n",
+        "actuator_max_stroke_m",
+        "actuator_mass_kg",
+    }
+)
+"""Design fields a catalogue actuator sets: a reference that sets one is no longer that catalogue entry."""
+REFERENCE_MATCH_RTOL = 1e-9
+"""A run's row is the reference design when each of the reference's values matches it this closely."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +80,38 @@ class Settings:
     report: ReportSpec
     options: EngineOptions
     controller: Controller
+
+
+@dataclass
+class _Report:
+    """What every section reads: the run, its analysis and the re-simulated designs."""
+
+    run: Run
+    a: analyse.Analysis
+    settings: Settings
+    doc: Document
+    params: list[str]
+    log_params: set[str]
+    top: pd.DataFrame
+    ran: pd.DataFrame  # the top designs re-simulated (status ok), best first
+    titles: list[str]  # one per re-simulated design: ran's, then the reference's
+    tr: trajectory.Trajectories | None
+    reference: pd.Series | None = None  # the reference design's row (the run's own, or re-simulated)
+    reference_source: str = ""  # where its row comes from, for the text
+    reference_index: int | None = None  # its design number in tr
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def rows(self) -> pd.DataFrame:
+        return self.a.rows
+
+    @property
+    def n_ok(self) -> int:
+        return int((self.rows["status"] == cons.OK).sum())
+
+    @property
+    def n_feasible(self) -> int:
+        return int(self.rows["feasible"].sum())
 
 
 def designs_of(rows: pd.DataFrame) -> Design:
@@ -73,15 +135,197 @@ def designs_of(rows: pd.DataFrame) -> Design:
         raise RunFolderError(f"a design in the run's data is not valid: {e}") from e
 
 
-def _design_title(rank: int, row: pd.Series, params: list[str]) -> str:
+def _design_title(rank: int | str, row: pd.Series, params: list[str]) -> str:
     shown = ", ".join(f"{figures.label(p).split(' (')[0]} {fmt(row[p])}" for p in params[:4])
-    return f"#{rank}: " + (shown or "the run's design") + ("" if row["feasible"] else " (infeasible)")
+    head = f"#{rank}" if isinstance(rank, int) else rank
+    return f"{head}: " + (shown or "the run's design") + ("" if row["feasible"] else " (infeasible)")
 
 
-def _question(doc: Document, run: Run, a: analyse.Analysis, opts: EngineOptions) -> None:
-    cfg, rows = run.config, a.rows
-    doc.heading("The question")
+def _describe(key: str, spec: dict[str, Any]) -> str:
+    try:
+        return cons.Constraint.parse(key, spec.get("min"), spec.get("max")).describe()
+    except cons.ConstraintError:
+        return f"{key}: {spec}"
+
+
+def _sensitivity_order(a: analyse.Analysis, params: list[str]) -> list[str]:
+    """The varied parameters, the most influential first (largest |Spearman rho| over the targets)."""
+    s = a.sensitivity
+    if s.empty:
+        return params
+    strength = s.assign(r=s["spearman_rho"].abs()).groupby("parameter")["r"].max()
+    return sorted(params, key=lambda p: -np.nan_to_num(strength.get(p, 0.0)))
+
+
+def _log_parameters(run: Run, rows: pd.DataFrame, params: list[str]) -> set[str]:
+    """Parameters drawn on log axes: given by logspace or loguniform, or spread like a log grid."""
+    spec = run.config.get("design") or {}
+    by_spec = {p for p in params if isinstance(spec.get(p), dict) and set(spec[p]) & set(LOG_SPECS)}
+    return by_spec | {p for p in params if figures.log_spaced(rows[p])}
+
+
+def reference_values(run: Run, settings: Settings) -> dict[str, float]:
+    """The config's reference design: `report.reference`, else `optimise.reference` (may be empty)."""
+    if settings.report.reference:
+        return dict(settings.report.reference)
+    return dict(((run.config.get("optimise") or {}).get("reference")) or {})
+
+
+def _matching_row(rows: pd.DataFrame, values: dict[str, float]) -> pd.Series | None:
+    """The first row (by variant) whose every reference value matches, or None."""
+    match = np.ones(len(rows), dtype=bool)
+    for k, v in values.items():
+        match &= np.isclose(rows[k].to_numpy(dtype=float), float(v), rtol=REFERENCE_MATCH_RTOL, atol=0.0)
+    return rows[match].iloc[0] if match.any() else None
+
+
+def _nearest_row(rows: pd.DataFrame, values: dict[str, float]) -> pd.Series:
+    """The row nearest the reference in its given values (each scaled by its spread in the run)."""
+    d = np.zeros(len(rows))
+    for k, v in values.items():
+        x = rows[k].to_numpy(dtype=float)
+        d += ((x - float(v)) / (np.ptp(x) or abs(float(v)) or 1.0)) ** 2
+    return rows.iloc[int(np.argmin(d))]
+
+
+def _reference_design(
+    rows: pd.DataFrame, values: dict[str, float]
+) -> tuple[Design, pd.Series, pd.Series | None]:
+    """(the reference as a Design, the row it was built on, the run's own row of it or None)."""
+    own = _matching_row(rows, values)
+    base = own if own is not None else _nearest_row(rows, values)
+    design = designs_of(pd.DataFrame([base])).row(0)
+    try:
+        design = dataclasses.replace(design, **{k: float(v) for k, v in values.items()}).validated()
+    except (DesignError, TypeError) as e:
+        raise RunFolderError(f"the config's reference design is not valid: {e}") from e
+    return design, base, own
+
+
+def _resimulated_row(
+    run: Run, design: Design, values: dict[str, float], base: pd.Series, metrics: pd.Series
+) -> pd.Series:
+    """A results row for a design the run does not hold, from its re-simulated metrics."""
+    row: dict[str, Any] = {"variant": np.nan, "chunk": np.nan}
+    # the run's catalogue name holds unless the reference changes what the catalogue sets
+    row["actuator"] = None if set(values) & CATALOGUE_FIELDS else base.get("actuator")
+    row.update({k: float(np.asarray(v)) for k, v in design.columns().items()})
+    row.update({k: metrics[k] for k in metrics.index if k != "design"})
+    row.update({k: float(np.asarray(v)) for k, v in mparams.derived(design).items()})
+    frame = pd.DataFrame([row])
+    frame["status"] = cons.hop_status(frame["status"].to_numpy(), frame["n_hops"].to_numpy())
+    frame = pd.concat([frame, cons.margins(frame, run.constraint_list())], axis=1)
+    return frame.iloc[0]
+
+
+def _prepare(run: Run, settings: Settings) -> _Report:
+    """Analyse the run and re-simulate the top designs and the reference in one native batch."""
+    a = analyse.analyse(run)
+    rows = a.rows
     params = analyse.varied_parameters(rows)
+    name = run.config.get("name") or run.path.name
+    top = analyse.top_designs(run, rows, n=TOP_TABLE_ROWS)
+    ran = top[top["status"] == cons.OK].head(settings.report.top_designs)
+    titles = [_design_title(i + 1, r, params) for i, (_, r) in enumerate(ran.iterrows())]
+    designs = [designs_of(ran).row(i) for i in range(len(ran))]
+    values = reference_values(run, settings)
+    reference = base = own = None
+    if values:
+        ref_design, base, own = _reference_design(rows, values)
+        designs.append(ref_design)
+    tr = (
+        trajectory.simulate(Design.stack(designs), settings.controller, settings.options) if designs else None
+    )
+    r = _Report(run, a, settings, Document(f"hopsweep report: {name}"), params, set(), top, ran, titles, tr)
+    r.log_params = _log_parameters(run, rows, params)
+    if values:
+        r.reference_index = len(designs) - 1
+        if own is not None:
+            reference = own
+            r.reference_source = f"variant {int(own['variant'])} of the run" if "variant" in own else "a row"
+        else:
+            metrics = tr.metrics.iloc[r.reference_index]
+            reference = _resimulated_row(run, designs[-1], values, base, metrics)
+            r.reference_source = "not in the run's design space: re-simulated in native MuJoCo" + (
+                f", its other parameters those of variant {int(base['variant'])}" if "variant" in base else ""
+            )
+        r.reference = reference
+        r.titles.append(_design_title("reference", reference, params))
+    return r
+
+
+def build(run_dir: str | Path | Run, settings: Settings, out_dir: str | Path | None = None) -> dict:
+    """Write the report of a run folder.
+
+    Args:
+      run_dir: the run folder (or the Run already loaded from it).
+      settings: the `report:` section, engine options and controller of the run's config.
+      out_dir: where to write report.html, report.md and figures/ (default: <run_dir>/_report; the
+        leading underscore keeps `pandas.read_parquet(run_dir)` from reading the figures as data).
+
+    Returns:
+      Paths written: "html", "markdown", "figures" (the folder).
+
+    Raises:
+      RunFolderError: the run folder cannot be read or its config cannot be re-simulated.
+    """
+    run = run_dir if isinstance(run_dir, Run) else analyse.load_run(run_dir)
+    r = _prepare(run, settings)
+    for section in (
+        _lead,
+        _question,
+        _at_a_glance,
+        _failures,
+        _feasible_region,
+        _pareto_and_top,
+        _sensitivities,
+        _reference_section,
+        _trajectories,
+        _best_budget,
+        _pitch_problem,
+        _bode,
+        _provenance,
+    ):
+        section(r)
+    return r.doc.write(Path(out_dir) if out_dir is not None else run.path / DEFAULT_DIR)
+
+
+def _summary(r: _Report) -> cons.Summary:
+    return cons.summarise(r.rows.reset_index(drop=True), r.run.constraint_list(), r.run.objective_list())
+
+
+def _failed_constraints(r: _Report, row: pd.Series) -> list[str]:
+    return [c.describe() for c in r.run.constraint_list() if not row[cons.margin_name(c.key)] >= 0.0]
+
+
+def _reference_sentence(r: _Report) -> str:
+    ref = r.reference
+    values = ", ".join(f"{k} {fmt(float(v))}" for k, v in reference_values(r.run, r.settings).items())
+    verdict = "feasible" if ref["feasible"] else "infeasible"
+    if ref["status"] != cons.OK:
+        verdict += f": {cons.STATUS_TEXT.get(ref['status'], ref['status'])}"
+    elif not ref["feasible"]:
+        verdict += ": fails " + "; ".join(_failed_constraints(r, ref))
+    return (
+        f"The reference design ({values}; {r.reference_source}): energy margin "
+        f"{fmt(ref['energy_margin_j'])} J per hop (actuator work {fmt(ref['actuator_work_per_stance_j'])} J "
+        f"against {fmt(ref['energy_loss_per_hop_j'])} J lost), {verdict}"
+    )
+
+
+def _lead(r: _Report) -> None:
+    lines = [x for x in cons.format_summary(_summary(r)).splitlines() if not x.startswith("warning:")]
+    r.doc.text(". ".join(lines) + ".", lead=True)  # the warnings are among the notes below
+    if r.reference is not None:
+        r.doc.text(_reference_sentence(r) + ".", lead=True)
+    for note in r.a.notes:
+        r.doc.text(f"Note: {note}.")
+
+
+def _question(r: _Report) -> None:
+    run, rows, doc, opts = r.run, r.rows, r.doc, r.settings.options
+    cfg, params = run.config, r.params
+    doc.heading("The question")
     spec = cfg.get("design") or {}
     space = pd.DataFrame(
         [
@@ -91,14 +335,14 @@ def _question(doc: Document, run: Run, a: analyse.Analysis, opts: EngineOptions)
                 "min": rows[p].min(),
                 "max": rows[p].max(),
                 "values": rows[p].nunique(),
+                "axes": "log" if p in r.log_params else "linear",
             }
             for p in params
         ],
-        columns=["parameter", "specification", "min", "max", "values"],
+        columns=["parameter", "specification", "min", "max", "values", "axes"],
     )
-    n = len(run.rows)
     doc.text(
-        f"{n} designs over {len(params)} varied parameter(s)"
+        f"{len(run.rows)} designs over {len(params)} varied parameter(s)"
         + (f", actuator {spec['actuator']}" if isinstance(spec.get("actuator"), str) else "")
         + "."
     )
@@ -130,222 +374,302 @@ def _question(doc: Document, run: Run, a: analyse.Analysis, opts: EngineOptions)
     if run.constraints:
         doc.text(
             "Constraints (a design is feasible when it meets all of them and its simulation ran "
-            "without diverging or falling):"
+            f"without diverging or falling, with at least {cons.MIN_HOPS} hops):"
         )
         doc.table(pd.DataFrame([{"constraint": _describe(k, v)} for k, v in run.constraints.items()]))
     if run.objectives:
         doc.text("Objectives: " + "; ".join(f"{s} `{c}`" for c, s in run.objectives) + ".")
 
 
-def _describe(key: str, spec: dict[str, Any]) -> str:
-    try:
-        return cons.Constraint.parse(key, spec.get("min"), spec.get("max")).describe()
-    except cons.ConstraintError:
-        return f"{key}: {spec}"
-
-
-def _summary_text(run: Run, rows: pd.DataFrame) -> str:
-    constraints = [cons.Constraint.parse(k, v.get("min"), v.get("max")) for k, v in run.constraints.items()]
-    objectives = [cons.Objective(s, c) for c, s in run.objectives]
-    return cons.format_summary(cons.summarise(rows.reset_index(drop=True), constraints, objectives))
-
-
-def _sensitivity_order(a: analyse.Analysis, params: list[str]) -> list[str]:
-    """The varied parameters, the most influential first (largest |Spearman rho| over the targets)."""
-    s = a.sensitivity
-    if s.empty:
-        return params
-    strength = s.assign(r=s["spearman_rho"].abs()).groupby("parameter")["r"].max()
-    return sorted(params, key=lambda p: -np.nan_to_num(strength.get(p, 0.0)))
-
-
-def build(run_dir: str | Path | Run, settings: Settings, out_dir: str | Path | None = None) -> dict:
-    """Write the report of a run folder.
-
-    Args:
-      run_dir: the run folder (or the Run already loaded from it).
-      settings: the `report:` section, engine options and controller of the run's config.
-      out_dir: where to write report.html, report.md and figures/ (default: <run_dir>/_report; the
-        leading underscore keeps `pandas.read_parquet(run_dir)` from reading the figures as data).
-
-    Returns:
-      Paths written: "html", "markdown", "figures" (the folder).
-
-    Raises:
-      RunFolderError: the run folder cannot be read or its config cannot be re-simulated.
-    """
-    run = run_dir if isinstance(run_dir, Run) else analyse.load_run(run_dir)
-    a = analyse.analyse(run)
-    rows = a.rows
-    params = analyse.varied_parameters(rows)
-    name = run.config.get("name") or run.path.name
-    doc = Document(f"hopsweep report: {name}")
-    n_feasible = int(rows["feasible"].sum())
-    doc.text(_summary_text(run, rows).replace("\n", ". ") + ".", lead=True)
-    for note in a.notes:
-        doc.text(f"Note: {note}.")
-    _question(doc, run, a, settings.options)
-
+def _at_a_glance(r: _Report) -> None:
+    doc, a = r.doc, r.a
     doc.heading("Results at a glance")
     doc.table(a.counts.assign(share=[f"{v:.1%}" for v in a.counts["share"]]))
-    if run.constraints:
+    if (r.rows["status"] == cons.TOO_FEW_HOPS).any():
         doc.text(
-            "How each constraint binds (excluded: designs whose margin is negative, or not computed; "
-            "sole: designs excluded by this constraint alone; nearest miss in the constraint's units):"
+            f"`{cons.TOO_FEW_HOPS}`: the design ran to the end but made fewer than {cons.MIN_HOPS} hops, "
+            "so its steady-state metrics (which skip the first hop, the drop's transient) rest on too "
+            "little; a longer `duration_s` evaluates it."
+        )
+    if r.run.constraints:
+        doc.text(
+            "How each constraint binds, among the designs with status ok (a design that is not ok is "
+            "excluded by its status). Excluded: designs whose margin is negative, or not computed; sole: "
+            "designs excluded by this constraint alone; nearest miss in the constraint's units:"
         )
         doc.table(a.constraints.assign(excluded_share=[f"{v:.1%}" for v in a.constraints["excluded_share"]]))
 
-    doc.heading("Feasible region")
-    if params and run.constraints:
-        shown = [p for p in params if p in _sensitivity_order(a, params)[:MAX_MAP_PARAMETERS]]
-        names = {k: f"fails {_describe(k, v)}" for k, v in run.constraints.items()}
-        doc.figure(
-            "feasible_region",
-            figures.feasible_region(rows, analyse.binding_labels(run, rows), shown, names),
-            f"Feasibility over pairs of the varied parameters ({n_feasible} of {len(rows)} designs "
-            "feasible). A cell is green if any design in it is feasible; otherwise it takes the "
-            "colour of the constraint that rules most of its designs out (the one that excludes "
-            "the most designs overall, where several do). Numbers: share of the cell's designs "
-            "that are feasible; white cells hold no design.",
-        )
-    else:
-        doc.text("The run varies no parameter or has no constraints: there is no region to map.")
 
-    top = analyse.top_designs(run, rows, n=TOP_TABLE_ROWS)
+def _failures(r: _Report) -> None:
+    """What happened to designs that diverged or fell: counts, and time to fall against each parameter."""
+    rows = r.rows
+    failed = rows["status"].isin(["diverged", "fell"])
+    if not failed.any():
+        return
+    doc = r.doc
+    duration = r.settings.options.duration_s
+    doc.heading("How the designs failed")
+    counts = rows.loc[failed, "status"].value_counts()
+    end = rows.loc[failed, "end_time_s"]
+    text = (
+        f"Of {len(rows)} designs, {cons.status_text(counts.to_dict())}, "
+        + (
+            f"after {fmt(end.min())} to {fmt(end.max())} s of the {duration:g} s simulated"
+            if end.notna().any()
+            else ""
+        )
+        + "."
+    )
+    s = r.a.sensitivity
+    fall = s[(s["target"] == "end_time_s") & np.isfinite(s["spearman_rho"])] if not s.empty else s
+    if len(fall):
+        strongest = fall.loc[fall["spearman_rho"].abs().idxmax()]
+        text += (
+            f" The time to fall moves most with `{strongest['parameter']}` (Spearman rho "
+            f"{strongest['spearman_rho']:+.2f} over all {int(strongest['n'])} designs)."
+        )
+    if r.settings.options.mode == "3d":
+        text += " 3D hoppers have no balance control here: a tilted hopper falls."
+    doc.text(text)
+    if r.params:
+        doc.figure(
+            "time_to_fall",
+            figures.time_to_fall(rows, r.params, duration, r.log_params, r.reference),
+            "When each design fell or diverged (`end_time_s`), and its largest tilt, against each varied "
+            "parameter; hollow markers ran to the end.",
+        )
+
+
+def _feasible_region(r: _Report) -> None:
+    doc, run, rows, params = r.doc, r.run, r.rows, r.params
+    doc.heading("Feasible region")
+    if not (params and run.constraints):
+        doc.text("The run varies no parameter or has no constraints: there is no region to map.")
+        return
+    if r.n_ok == 0:
+        doc.text("No design ran with status ok, so no constraint was evaluated: there is no region to map.")
+        return
+    shown = [p for p in params if p in _sensitivity_order(r.a, params)[:MAX_MAP_PARAMETERS]]
+    names = {k: f"fails {_describe(k, v)}" for k, v in run.constraints.items()}
+    names.update({s: f"status {s}" for s in figures.STATUS_COLOURS})
+    doc.figure(
+        "feasible_region",
+        figures.feasible_region(
+            rows, analyse.binding_labels(run, rows), shown, names, r.log_params, r.reference
+        ),
+        f"Feasibility over pairs of the varied parameters ({r.n_feasible} of {len(rows)} designs "
+        "feasible). The green part of a cell, from its bottom, is the share of the cell's designs that "
+        "are feasible (the number); the rest takes the colour of what rules most of the others out: the "
+        "constraint that excludes the most designs overall, where several do, or a status. White cells "
+        "hold no design." + (" The star is the reference design." if r.reference is not None else ""),
+    )
+
+
+def _pareto_and_top(r: _Report) -> None:
+    doc, run, rows, top = r.doc, r.run, r.rows, r.top
     doc.heading("Pareto front and top designs")
-    if run.objectives and n_feasible:
+    if run.objectives and r.n_feasible:
         front = np.zeros(len(rows), dtype=bool)
         feasible_idx = np.flatnonzero(rows["feasible"].to_numpy())
         front[feasible_idx[analyse.pareto_mask(rows.iloc[feasible_idx], run.objectives)]] = True
         doc.figure(
             "pareto",
-            figures.pareto(rows, run.objectives, front, top),
+            figures.pareto(rows, run.objectives, front, top, r.reference),
             f"The objectives of every design that ran; {int(front.sum())} feasible designs are on "
-            "the Pareto front (none of the others is at least as good in every objective).",
+            "the Pareto front (none of the others is at least as good in every objective). Labels are "
+            "ranks in the table below; ranks whose points coincide share a label."
+            + (" The star is the reference design." if r.reference is not None else ""),
         )
-    elif not n_feasible:
-        doc.text("No design is feasible: the table lists those that miss the constraints by least.")
-    shown_cols = ["variant"] if "variant" in rows.columns else []
-    shown_cols += [c for c in ("actuator", *params) if c in rows.columns]
-    shown_cols += [c for c, _ in run.objectives if c not in shown_cols]
-    shown_cols += [
-        c
-        for c in (
-            "feasible",
-            "n_hops",
-            "stance_time_s",
-            "apex_last_m",
-            "energy_margin_j",
-            "actuator_work_per_stance_j",
-        )
-        if c not in shown_cols
-    ]
-    table = top[shown_cols].copy()
-    table.insert(0, "rank", [f"#{i}" for i in range(1, len(top) + 1)])
+    elif not r.n_feasible and r.n_ok:
+        doc.text("No design is feasible: the table lists those that ran and miss the constraints by least.")
+    elif not r.n_ok:
+        doc.text("No design ran with status ok: the table lists those that lasted longest.")
+    cols = ["variant"] if "variant" in rows.columns else []
+    cols += [c for c in ("actuator", *r.params) if c in rows.columns]
+    cols += [c for c, _ in run.objectives if c not in cols]
+    cols += [c for c in TOP_COLUMNS if c not in cols and c in rows.columns]
+    cols += [c for c in ("end_time_s",) if not r.n_ok and c not in cols]
+    table = top[cols].copy()
+    ranks = [f"#{i}" for i in range(1, len(top) + 1)]
+    if r.reference is not None:
+        ref = r.reference
+        same = [i for i, v in enumerate(top.get("variant", [])) if "variant" in ref and v == ref["variant"]]
+        label = "reference" + (f" = {ranks[same[0]]}" if same else "")
+        table = pd.concat([pd.DataFrame([ref[cols]]), table], ignore_index=True)
+        ranks = [label, *ranks]
+    table.insert(0, "rank", ranks)
+    if "variant" in table:  # the re-simulated reference has none
+        table["variant"] = ["-" if pd.isna(v) else str(int(v)) for v in table["variant"]]
     doc.table(table)
 
-    if not a.sensitivity.empty:
-        doc.heading("Sensitivities")
-        doc.figure(
-            "sensitivity",
-            figures.sensitivity(a.sensitivity),
-            "Spearman rank correlation between each metric and each varied parameter over the designs "
-            "that ran (robust to the ruggedness of hop metrics), with the standardised regression "
-            "coefficient of a linear fit on all varied parameters in brackets.",
+
+def _sensitivities(r: _Report) -> None:
+    if r.a.sensitivity.empty:
+        return
+    r.doc.heading("Sensitivities")
+    r.doc.figure(
+        "sensitivity",
+        figures.sensitivity(r.a.sensitivity),
+        "Spearman rank correlation between each metric and each varied parameter (robust to the "
+        "ruggedness of hop metrics), with the standardised regression coefficient of a linear fit on all "
+        "varied parameters in brackets; over the designs with status ok, and for the time to fall and "
+        "the tilt over every design (a design that ran to the end counts as lasting the whole run).",
+    )
+
+
+def _budget_figure(r: _Report, name: str, i: int, row: pd.Series, title: str) -> bool:
+    """The energy-budget figure of re-simulated design i; False if it completed no whole hop."""
+    hops = r.tr.hops[r.tr.hops["design"] == i]
+    if not np.isfinite(hops["delta_energy_j"]).any():
+        return False
+    r.doc.figure(
+        name,
+        figures.energy_budget(hops, float(row.get("thesis_energy_estimate_j", np.nan)), title),
+        "Per hop (touchdown to touchdown): the actuators' work in, each loss out, the net change of "
+        "mechanical energy, and the residual of the balance (change minus work plus losses); the dashed "
+        "line is the thesis's estimate ½ k x².",
+    )
+    return True
+
+
+def _reference_section(r: _Report) -> None:
+    if r.reference is None:
+        return
+    doc, ref = r.doc, r.reference
+    doc.heading("The reference design")
+    doc.text(_reference_sentence(r) + ".")
+    shown = [
+        c
+        for c in (
+            "status",
+            "n_hops",
+            "stance_time_s",
+            "stroke_used_m",
+            "actuator_work_per_stance_j",
+            "energy_loss_per_hop_j",
+            "energy_loss_damping_j",
+            "energy_loss_contact_j",
+            "energy_loss_stop_j",
+            "energy_margin_j",
+            "apex_first_m",
+            "apex_last_m",
+            "thesis_energy_estimate_j",
+            *(cons.margin_name(k) for k in r.run.constraints),
         )
-
-    _trajectory_sections(doc, run, rows, top, params, settings)
-
-    if settings.report.bode:
-        doc.heading("Thesis transfer function (7.8)")
-        doc.figure(
-            "bode",
-            figures.bode(),
-            "Bode plot of H(s) = 1/(M s² + c s + k) with the thesis's M = 50 kg, c = 500 N s/m, "
-            "k = 1000 N/m (its figure 7.7): -60 dB (1/k) at low frequency, real poles at -2.76 and "
-            "-7.24 rad/s (damping ratio 1.118, so no resonance peak).",
-        )
-
-    _provenance(doc, run)
-    return doc.write(Path(out_dir) if out_dir is not None else run.path / DEFAULT_DIR)
+        if c in ref.index
+    ]
+    doc.table(pd.DataFrame({"quantity": shown, "value": [fmt(ref[c]) for c in shown]}))
+    if not _budget_figure(
+        r, "energy_budget_reference", r.reference_index, ref, r.titles[-1] + ": energy per hop"
+    ):
+        doc.text("The reference design completed no whole hop in the re-simulation: no energy budget.")
 
 
-def _trajectory_sections(
-    doc: Document, run: Run, rows: pd.DataFrame, top: pd.DataFrame, params: list[str], settings: Settings
-) -> None:
-    """Hop trajectories, the actuation and energy budget of the best design, and the pitch problem."""
-    ran = top[top["status"] == "ok"].head(settings.report.top_designs)
-    c = settings.controller
-    if not ran.empty:
-        tr = trajectory.simulate(designs_of(ran), c, settings.options)
-        titles = [_design_title(i + 1, r, params) for i, (_, r) in enumerate(ran.iterrows())]
-        doc.heading("Hop trajectories")
-        doc.figure(
-            "trajectories",
-            figures.trajectories(tr.series, titles),
-            "Base height and foot clearance against time of the top designs, re-simulated at every "
-            "timestep in native MuJoCo with the sweep's controller (thesis figures 7.3, 7.6, 7.10 "
-            "and 7.13 show the same view of the thesis's models); shaded while the foot is on the "
-            "ground.",
-        )
-        check = pd.DataFrame(
-            [
-                {"design": f"#{i + 1}", "metric": m, "sweep": r[m], "re-simulated": tr.metrics[m].iloc[i]}
-                for i, (_, r) in enumerate(ran.iterrows())
-                for m in CROSS_CHECK_METRICS
-                if m in r.index
-            ]
-        )
+def _trajectories(r: _Report) -> None:
+    if r.tr is None:
+        return
+    doc = r.doc
+    doc.heading("Hop trajectories")
+    doc.figure(
+        "trajectories",
+        figures.trajectories(r.tr.series, r.titles),
+        "Base height and foot clearance against time of the top designs"
+        + (" and the reference design" if r.reference is not None else "")
+        + ", re-simulated at every timestep in native MuJoCo with the sweep's controller (thesis figures "
+        "7.3, 7.6, 7.10 and 7.13 show the same view of the thesis's models); shaded while the foot is on "
+        "the ground.",
+    )
+    pairs = list(r.ran.iterrows())
+    names = [f"#{i + 1}" for i in range(len(pairs))]
+    if r.reference is not None and r.reference_source.startswith(("variant", "a row")):
+        pairs.append((None, r.reference))
+        names.append("reference")
+    check = pd.DataFrame(
+        [
+            {"design": names[i], "metric": m, "sweep": row[m], "re-simulated": r.tr.metrics[m].iloc[i]}
+            for i, (_, row) in enumerate(pairs)
+            for m in CROSS_CHECK_METRICS
+            if m in row.index
+        ],
+        columns=["design", "metric", "sweep", "re-simulated"],
+    )
+    if len(check):
         doc.text(
-            f"The sweep's metrics ({run.manifest.get('engine', '?')} engine) beside the native "
+            f"The sweep's metrics ({r.run.manifest.get('engine', '?')} engine) beside the native "
             "re-simulation's, for the same designs:"
         )
         doc.table(check)
-        best = ran.iloc[0]
-        s0 = tr.series[tr.series["design"] == 0]
-        doc.heading("Actuation and energy budget of the best design")
-        doc.figure(
-            "actuation",
-            figures.actuation(s0, float(best.get("actuator_force_n", np.nan)), titles[0] + ": actuation"),
-            "Spring compression, the actuators' commanded and actual extension (mean of the three) "
-            "and their force, with the rated force of one actuator.",
-        )
-        hops = tr.hops[tr.hops["design"] == 0]
-        if np.isfinite(hops["delta_energy_j"]).any():
-            doc.figure(
-                "energy_budget",
-                figures.energy_budget(
-                    hops, float(best.get("thesis_energy_estimate_j", np.nan)), titles[0] + ": energy per hop"
-                ),
-                "Per hop (touchdown to touchdown): the actuators' work in, each loss out, the net change "
-                "of mechanical energy, and the residual of the balance (change minus work plus losses).",
-            )
-        else:
-            doc.text("The best design completed no whole hop in the re-simulation: no energy budget.")
-    if c.kind != "none" and np.isfinite(rows["actuator_work_per_stance_j"]).any():
-        doc.heading("The pitch problem")
-        highlight = ran.iloc[0] if not ran.empty else None
-        doc.figure(
-            "pitch_problem",
-            figures.pitch_problem(rows, highlight),
-            "The thesis's estimate of the actuator's energy per stance, ½ k x² with x the rated speed "
-            "times π√(M/k) (6.2), against the work the actuators do per stance in simulation and the "
-            "energy lost per hop. Above the dashed line the thesis underestimates the work.",
-        )
-        ok = rows[rows["status"] == "ok"]
-        ratio = (
-            (ok["actuator_work_per_stance_j"] / ok["thesis_energy_estimate_j"])
-            .replace([np.inf, -np.inf], np.nan)
-            .dropna()
-        )
-        if len(ratio):
-            doc.text(
-                f"Simulated work per stance over the thesis's estimate: median {ratio.median():.3g}, "
-                f"range {ratio.min():.3g} to {ratio.max():.3g} over {len(ratio)} designs that ran."
-            )
 
 
-def _provenance(doc: Document, run: Run) -> None:
+def _best_budget(r: _Report) -> None:
+    if r.ran.empty:
+        return
+    doc, best = r.doc, r.ran.iloc[0]
+    s0 = r.tr.series[r.tr.series["design"] == 0]
+    doc.heading("Actuation and energy budget of the top design")
+    doc.figure(
+        "actuation",
+        figures.actuation(s0, float(best.get("actuator_force_n", np.nan)), r.titles[0] + ": actuation"),
+        "Spring compression, the actuators' commanded and actual extension (mean of the three) "
+        "and their force, with the rated force of one actuator.",
+    )
+    if not _budget_figure(r, "energy_budget", 0, best, r.titles[0] + ": energy per hop"):
+        doc.text("The top design completed no whole hop in the re-simulation: no energy budget.")
+
+
+def _pitch_problem(r: _Report) -> None:
+    """The thesis's ½ k x² against the simulation: for a vertical run with actuation, where designs ran."""
+    rows = r.rows
+    ok = rows[rows["status"] == cons.OK]
+    applies = (
+        r.settings.options.mode == "vertical"
+        and r.settings.controller.kind != "none"
+        and np.isfinite(ok["actuator_work_per_stance_j"]).any()
+    )
+    if not applies:
+        return
+    doc = r.doc
+    doc.heading("The pitch problem")
+    bars = {}
+    if r.reference is not None:
+        bars["reference design"] = r.reference
+    if not r.ran.empty:
+        bars["top design (#1)"] = r.ran.iloc[0]
+    doc.figure(
+        "pitch_problem",
+        figures.pitch_problem(rows, bars, r.reference),
+        "The thesis's estimate of the actuator's energy per stance, ½ k x² with x the rated speed "
+        "times π√(M/k) (6.2), against the work the actuators do per stance in simulation and the "
+        "energy lost per hop, over the designs with status ok. Above the dashed line the thesis "
+        "underestimates the work; a design sustains hopping where its work exceeds its loss.",
+    )
+    ratio = (ok["actuator_work_per_stance_j"] / ok["thesis_energy_estimate_j"])[
+        ok["thesis_energy_estimate_j"] > 0
+    ]
+    ratio = ratio.replace([np.inf, -np.inf], np.nan).dropna()
+    if len(ratio):
+        doc.text(
+            f"Simulated work per stance over the thesis's estimate: median {ratio.median():.3g}, "
+            f"range {ratio.min():.3g} to {ratio.max():.3g} over the {len(ratio)} designs with status ok "
+            f"(at least {cons.MIN_HOPS} hops)."
+        )
+
+
+def _bode(r: _Report) -> None:
+    if not r.settings.report.bode:
+        return
+    r.doc.heading("Thesis transfer function (7.8)")
+    r.doc.figure(
+        "bode",
+        figures.bode(),
+        "Bode plot of H(s) = 1/(M s² + c s + k) with the thesis's M = 50 kg, c = 500 N s/m, "
+        "k = 1000 N/m (its figure 7.7): -60 dB (1/k) at low frequency, real poles at -2.76 and "
+        "-7.24 rad/s (damping ratio 1.118, so no resonance peak).",
+    )
+
+
+def _provenance(r: _Report) -> None:
+    doc, run = r.doc, r.run
     m = run.manifest
     doc.heading("Provenance")
     chunks = m.get("chunks") or {}

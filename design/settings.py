@@ -38,7 +38,11 @@ class OptimiseSpec(Strict):
 
 
 class ReportSpec(Strict):
-    """What `hopsweep report` adds: how many top designs it re-simulates, and the thesis's Bode plot (7.8)."""
+    """What `hopsweep report` adds: how many top designs it re-simulates, the thesis's Bode plot (7.8),
+    and a reference design to mark."""
 
     top_designs: int = Field(3, ge=1)
     bode: bool = False
+    reference: dict[str, float] = Field(default_factory=dict)
+    """A design (Design fields over the run's designs) marked in every figure, with its own row in the
+    top-designs table and its own energy budget (e.g. the thesis's robot); default optimise.reference."""

@@ -15,11 +15,17 @@ import pandas as pd
 import pyarrow
 
 from mjx_model.params import Design
+from results import constraints as cons
 from results import dataset
 from results.dataset import RunFolderError
 
 SENSITIVITY_TARGETS: tuple[str, ...] = ("stance_time_s", "energy_margin_j", "apex_last_m")
-"""Metrics whose dependence on each varied parameter `sensitivities` reports (plus the objectives)."""
+"""Metrics whose dependence on each varied parameter `sensitivities` reports over the ok rows (plus the
+objectives)."""
+FAILURE_TARGETS: tuple[str, ...] = ("end_time_s", "max_tilt_deg")
+"""Metrics `sensitivities` reports over every row when some designs diverged or fell: how long a design
+lasted (end_time_s, taken as the simulated duration for a design that ran to the end) and how far it
+tilted. With every design fallen they are the only signal there is."""
 MIN_SENSITIVITY_ROWS = 5
 """Fewer rows with a finite target give NaN: a rank correlation of 3 or 4 points takes only a handful
 of values (3 points: 0, +-0.5, +-1) and says nothing about the design space."""
@@ -53,6 +59,27 @@ class Run:
     def objectives(self) -> list[tuple[str, str]]:
         """(column, "minimise" | "maximise") for each objective of the config."""
         return parse_objectives(self.config.get("objectives") or [])
+
+    def constraint_list(self) -> list[cons.Constraint]:
+        """The config's constraints as results.constraints takes them.
+
+        Raises:
+          RunFolderError: a constraint this hopsweep does not know.
+        """
+        try:
+            return [cons.Constraint.parse(k, v.get("min"), v.get("max")) for k, v in self.constraints.items()]
+        except cons.ConstraintError as e:
+            raise RunFolderError(f"the run's config has a constraint this hopsweep cannot use: {e}") from None
+
+    def objective_list(self) -> list[cons.Objective]:
+        """The config's objectives as results.constraints takes them."""
+        return [cons.Objective(sense, column) for column, sense in self.objectives]  # type: ignore[arg-type]
+
+    @property
+    def duration_s(self) -> float:
+        """The simulated time per design (NaN if the manifest does not say)."""
+        options = self.manifest.get("engine_options") or {}
+        return float(options.get("duration_s", self.config.get("duration_s", float("nan"))))
 
     @property
     def chunks_expected(self) -> int:
@@ -228,7 +255,8 @@ def pareto_mask(rows: pd.DataFrame, objectives: list[tuple[str, str]]) -> np.nda
 
 
 def best_designs(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
-    """The best row by each objective among the feasible rows (or among all "ok" rows if none is).
+    """The best feasible row by each objective (results.constraints.best: ties broken by the other
+    objectives, then by variant); an objective no feasible row has a value for is left out.
 
     Args:
       run: the run (its objectives).
@@ -238,23 +266,20 @@ def best_designs(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
       One row per objective: objective, sense, value, feasible, variant (the row number of the design
       space, for `hopsweep simulate --row`), and the varied parameters' values.
     """
-    pool = rows[rows["feasible"]] if rows["feasible"].any() else rows[rows["status"] == "ok"]
-    params = varied_parameters(rows)
-    out = []
-    for column, sense in run.objectives:
+    for column, _ in run.objectives:
         if column not in rows.columns:
             raise RunFolderError(f"objective column {column!r} is not in the run's data")
-        values = pool[column].dropna()
-        if values.empty:
+    params = varied_parameters(rows)
+    out = []
+    for obj, best in cons.best(rows, run.objective_list()):
+        if best is None:
             continue
-        idx = values.idxmin() if sense == "minimise" else values.idxmax()
-        best = pool.loc[idx]
-        variant = {"variant": int(best["variant"])} if "variant" in pool.columns else {}
+        variant = {"variant": int(best["variant"])} if "variant" in rows.columns else {}
         out.append(
             {
-                "objective": column,
-                "sense": sense,
-                "value": float(best[column]),
+                "objective": obj.column,
+                "sense": obj.sense,
+                "value": float(best[obj.column]),
                 "feasible": bool(best["feasible"]),
                 **variant,
                 **{p: float(best[p]) for p in params},
@@ -265,8 +290,8 @@ def best_designs(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def pareto_layers(rows: pd.DataFrame, objectives: list[tuple[str, str]], n: int) -> list[int]:
-    """Rows in Pareto order: the front, then the front of the rest, and so on; within a layer by the
-    first objective.
+    """Rows in Pareto order: the front, then the front of the rest, and so on; within a layer by
+    results.constraints.ranking (the first objective, ties by the others, then variant).
 
     Args:
       rows: candidate rows.
@@ -278,23 +303,26 @@ def pareto_layers(rows: pd.DataFrame, objectives: list[tuple[str, str]], n: int)
     """
     out: list[int] = []
     rest = rows
-    column, sense = objectives[0]
+    objs = [cons.Objective(sense, column) for column, sense in objectives]  # type: ignore[arg-type]
     while len(out) < n and not rest.empty:
         mask = pareto_mask(rest, objectives)
         if not mask.any():  # only rows with a NaN objective are left: worst, in their order
             out += list(rest.index)
             break
-        layer = rest[mask].sort_values(column, ascending=sense == "minimise", kind="stable")
+        layer = rest[mask]
+        layer = layer.iloc[cons.ranking(layer, objs)]
         out += list(layer.index)
         rest = rest[~mask]
     return out
 
 
 def top_designs(run: Run, rows: pd.DataFrame, n: int = 5) -> pd.DataFrame:
-    """Up to n designs to show: feasible rows in Pareto order (see pareto_layers) over the objectives.
+    """Up to n designs to show: feasible rows in Pareto order (see pareto_layers) over the objectives,
+    so the first is the best by the first objective (results.constraints.best).
 
     With no objectives, the feasible rows by largest energy margin; with no feasible rows, the "ok"
-    rows that miss the constraints by least (sum of negative margins).
+    rows that miss the constraints by least (sum of negative margins); with no "ok" row, the rows that
+    lasted longest (those that ran to the end first, then by end_time_s).
 
     Args:
       run: the run (its objectives).
@@ -305,59 +333,71 @@ def top_designs(run: Run, rows: pd.DataFrame, n: int = 5) -> pd.DataFrame:
       The chosen rows, best first.
     """
     feasible = rows[rows["feasible"]]
+    variant = rows["variant"] if "variant" in rows.columns else pd.Series(np.arange(len(rows)), rows.index)
     if feasible.empty:
-        ok = rows[rows["status"] == "ok"]
+        ok = rows[rows["status"] == cons.OK]
+        if ok.empty:
+            lasted = rows["end_time_s"].fillna(np.inf) if "end_time_s" in rows.columns else variant * 0.0
+            order = np.lexsort([variant.to_numpy(), -lasted.to_numpy(dtype=float)])
+            return rows.iloc[order[:n]]
         margins = ok[[c for c in ok.columns if c.startswith("margin_")]]
         shortfall = margins.clip(upper=0.0).fillna(-np.inf).sum(axis=1)
-        return ok.loc[shortfall.sort_values(ascending=False, kind="stable").index[:n]]
+        order = np.lexsort([variant[ok.index].to_numpy(), -shortfall.to_numpy(dtype=float)])
+        return ok.iloc[order[:n]]
     if not run.objectives:
         return feasible.sort_values("energy_margin_j", ascending=False, kind="stable").head(n)
     return feasible.loc[pareto_layers(feasible, run.objectives, n)[:n]]
 
 
-def constraint_table(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
-    """How each constraint binds: rows it excludes, rows it alone excludes, and the nearest miss.
+CONSTRAINT_COLUMNS = [
+    "constraint",
+    "limit",
+    "excluded",
+    "excluded_share",
+    "sole",
+    "unevaluated",
+    "nearest_miss",
+]
 
-    A row is excluded by a constraint when its margin is not >= 0: negative, or NaN because the
-    metric was never reached (no hop completed, or the variant diverged), as in design.constraints.
+
+def constraint_table(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
+    """How each constraint binds (results.constraints.constraint_reports, the rule `run` uses): rows it
+    excludes, rows it alone excludes, and the nearest miss.
+
+    Only rows whose status is ok count: a design that diverged, fell or made too few hops is excluded by
+    its status. An ok row is excluded by a constraint when its margin is not >= 0: negative, or NaN
+    because the metric was never reached.
 
     Args:
       run: the run (its constraints).
       rows: the rows to count.
 
     Returns:
-      One row per constraint key, most excluding first: constraint, limit, excluded, excluded_share,
-      sole (rows infeasible through this constraint only), unevaluated (excluded with a NaN margin),
-      nearest_miss (the excluded finite margin closest to zero, in the constraint's own units).
+      One row per constraint key, most binding first (results.constraints.binding_order): constraint,
+      limit, excluded, excluded_share (of all rows), sole (rows infeasible through this constraint
+      only), unevaluated (excluded with a NaN margin), nearest_miss (the excluded finite margin closest
+      to zero, in the constraint's own units).
     """
     keys = list(run.constraints)
-    missing = [k for k in keys if f"margin_{k}" not in rows.columns]
+    missing = [k for k in keys if cons.margin_name(k) not in rows.columns]
     if missing:
         raise RunFolderError(f"constraint {missing[0]!r} has no margin_{missing[0]} column in the run's data")
-    margins = pd.DataFrame({k: rows[f"margin_{k}"] for k in keys}, index=rows.index)
-    excluded = ~(margins >= 0.0)
-    n_excluded = excluded.sum(axis=1)
-    out = []
-    for k in keys:
-        limit = ", ".join(f"{bound} {value}" for bound, value in run.constraints[k].items())
-        e = excluded[k]
-        misses = margins.loc[e, k].dropna()
-        out.append(
-            {
-                "constraint": k,
-                "limit": limit,
-                "excluded": int(e.sum()),
-                "excluded_share": float(e.mean()) if len(e) else float("nan"),
-                "sole": int((e & (n_excluded == 1)).sum()),
-                "unevaluated": int(margins[k].isna().sum()),
-                "nearest_miss": float(misses.max()) if len(misses) else float("nan"),
-            }
-        )
-    table = pd.DataFrame(
-        out,
-        columns=["constraint", "limit", "excluded", "excluded_share", "sole", "unevaluated", "nearest_miss"],
-    )
-    return table.sort_values(["excluded", "sole"], ascending=False, ignore_index=True, kind="stable")
+    reports = cons.binding_order(cons.constraint_reports(rows, run.constraint_list()))
+    out = [
+        {
+            "constraint": r.constraint.key,
+            "limit": ", ".join(
+                f"{bound} {value}" for bound, value in run.constraints[r.constraint.key].items()
+            ),
+            "excluded": r.n_excluded,
+            "excluded_share": r.n_excluded / len(rows) if len(rows) else float("nan"),
+            "sole": r.n_sole,
+            "unevaluated": r.n_unevaluated,
+            "nearest_miss": r.nearest_margin,
+        }
+        for r in reports
+    ]
+    return pd.DataFrame(out, columns=CONSTRAINT_COLUMNS)
 
 
 def binding_labels(run: Run, rows: pd.DataFrame) -> pd.Series:
@@ -368,20 +408,24 @@ def binding_labels(run: Run, rows: pd.DataFrame) -> pd.Series:
       rows: the rows to label.
 
     Returns:
-      Per row: "feasible"; its status if not "ok"; else the constraint excluding it that excludes the
-      most designs in `rows` (so a map coloured by it shows which constraint to relax first).
+      Per row: "feasible"; its status if not "ok"; else the constraint excluding it that comes first in
+      results.constraints.binding_order over `rows` (so a map coloured by it shows which constraint to
+      relax first).
     """
     table = constraint_table(run, rows)
     labels = pd.Series("feasible", index=rows.index, dtype=object)
-    for k in table["constraint"][::-1]:  # most excluding last, so it wins
-        labels[~rows["feasible"] & ~(rows[f"margin_{k}"] >= 0.0)] = k
-    not_ok = rows["status"] != "ok"
+    for k in table["constraint"][::-1]:  # most binding last, so it wins
+        labels[~rows["feasible"] & ~(rows[cons.margin_name(k)] >= 0.0)] = k
+    not_ok = rows["status"] != cons.OK
     labels[not_ok] = rows.loc[not_ok, "status"]
     return labels
 
 
+SENSITIVITY_COLUMNS = ["target", "parameter", "spearman_rho", "src_beta", "n", "over"]
+
+
 def sensitivities(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
-    """How each target metric moves with each varied parameter, over the "ok" rows.
+    """How each target metric moves with each varied parameter.
 
     Two measures, because hop metrics are rugged (event timing jumps) and parameters may be sampled
     rather than gridded: Spearman's rank correlation (robust to monotone nonlinearity and outliers,
@@ -389,21 +433,38 @@ def sensitivities(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
     parameters at once, in standard deviations of the target per standard deviation of the parameter,
     so effects of parameters with different units compare and correlated samples are separated).
 
+    SENSITIVITY_TARGETS and the objectives are measured over the "ok" rows; when some rows diverged or
+    fell, FAILURE_TARGETS over every row as well (end_time_s of a design that ran to the end taken as
+    the run's duration), so a run in which every design fell still shows what made them last.
+
     Args:
       run: the run (its objectives join SENSITIVITY_TARGETS).
       rows: the rows to measure over.
 
     Returns:
       Long table: target, parameter, spearman_rho, src_beta, n (rows used; NaN measures below
-      MIN_SENSITIVITY_ROWS).
+      MIN_SENSITIVITY_ROWS), over ("ok" or "all": the rows measured). A target with no row to measure
+      over is left out.
     """
     params = varied_parameters(rows)
     targets = list(dict.fromkeys([*SENSITIVITY_TARGETS, *(c for c, _ in run.objectives)]))
     targets = [t for t in targets if t in rows.columns and t not in params]
-    ok = rows[rows["status"] == "ok"]
+    ok = rows[rows["status"] == cons.OK]
+    jobs = [(t, ok[[*params, t]], "ok") for t in targets]
+    if rows["status"].isin(["diverged", "fell"]).any():
+        for t in FAILURE_TARGETS:
+            if t not in rows.columns or t in params or t in targets:
+                continue
+            frame = rows[[*params, t]].copy()
+            if t == "end_time_s":
+                frame[t] = frame[t].fillna(run.duration_s)  # NaN: it ran to the end
+            if frame[t].nunique(dropna=True) > 1:  # a constant (max tilt in vertical mode) says nothing
+                jobs.append((t, frame, "all"))
     out = []
-    for t in targets:
-        sub = ok[[*params, t]].replace([np.inf, -np.inf], np.nan).dropna()
+    for t, frame, over in jobs:
+        sub = frame.replace([np.inf, -np.inf], np.nan).dropna()
+        if sub.empty:  # no row to measure over (every design fell): leave the target out
+            continue
         enough = len(sub) >= MIN_SENSITIVITY_ROWS
         rho = sub.rank().corr()[t] if enough else pd.Series(dtype=float)
         fit = enough and len(sub) > len(params) + 1  # more rows than coefficients and intercept
@@ -416,9 +477,10 @@ def sensitivities(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
                     "spearman_rho": float(rho.get(p, np.nan)),
                     "src_beta": float(beta[j]) if len(beta) else float("nan"),
                     "n": len(sub),
+                    "over": over,
                 }
             )
-    return pd.DataFrame(out, columns=["target", "parameter", "spearman_rho", "src_beta", "n"])
+    return pd.DataFrame(out, columns=SENSITIVITY_COLUMNS)
 
 
 def _src(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -464,6 +526,8 @@ def analyse(run: Run, where: str | None = None) -> Analysis:
         )
     if rows.empty:
         notes.append(f"no rows match --where {where!r}")
+    else:
+        notes += status_notes(run, rows)
     return Analysis(
         run=run,
         where=where,
@@ -474,3 +538,28 @@ def analyse(run: Run, where: str | None = None) -> Analysis:
         sensitivity=sensitivities(run, rows),
         notes=notes,
     )
+
+
+def status_notes(run: Run, rows: pd.DataFrame) -> list[str]:
+    """What a reader must know before the tables: designs not evaluated, and no feasible design."""
+    notes = []
+    summary = cons.summarise(rows, run.constraint_list(), run.objective_list())
+    if summary.n_too_few_hops:
+        notes.append(
+            f"{summary.n_too_few_hops} of {len(rows)} designs made fewer than {cons.MIN_HOPS} hops in "
+            f"{run.duration_s:g} s (status {cons.TOO_FEW_HOPS}): the steady-state metrics skip the first "
+            f"hop and need {cons.MIN_HOPS}, so these designs are not evaluated; a longer duration_s "
+            "gives them the hops"
+        )
+    if summary.n_designs and summary.n_designs == summary.n_not_ok:
+        notes.append(
+            f"no design ran with status ok ({cons.status_text(summary.statuses)}): every design is excluded "
+            "by its status; the sensitivities of end_time_s and max_tilt_deg over all rows show what "
+            "made designs last"
+        )
+    elif run.objectives and summary.n_feasible == 0:
+        notes.append(
+            "no design is feasible, so there is no best design; the constraints table shows how "
+            "close designs came"
+        )
+    return notes

@@ -12,6 +12,7 @@ import pandas as pd
 from rich.console import Console
 from rich.table import Table
 
+from results import constraints as cons
 from results.analyse import Analysis
 
 TABLES: tuple[str, ...] = ("counts", "best", "constraints", "sensitivity", "rows")
@@ -75,12 +76,7 @@ def to_csv(a: Analysis, table: str = "rows") -> str:
     return buf.getvalue()
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, (float, np.floating)):
-        return "-" if not math.isfinite(float(v)) else f"{float(v):.4g}"
-    return str(v)
+_fmt = cons.format_value
 
 
 def _signed(v: float) -> str:
@@ -116,14 +112,18 @@ def _best_table(best: pd.DataFrame, title: str) -> Table:
 
 def _sensitivity_table(s: pd.DataFrame) -> Table:
     t = Table(
-        title="Sensitivities: Spearman rho (standardised regression beta), over 'ok' rows",
+        title="Sensitivities: Spearman rho (standardised regression beta), over 'ok' rows (over all rows "
+        "where marked)",
         title_justify="left",
         header_style="bold",
     )
     t.add_column("parameter", overflow="fold")
     targets = list(dict.fromkeys(s["target"]))
+    over = s.groupby("target")["over"].first() if "over" in s else {}
     for target in targets:
-        t.add_column(target, justify="right", overflow="fold")
+        t.add_column(
+            target + (" (all rows)" if over.get(target) == "all" else ""), justify="right", overflow="fold"
+        )
     for p in dict.fromkeys(s["parameter"]):
         cells = []
         for target in targets:
@@ -152,8 +152,8 @@ def print_tables(a: Analysis, console: Console, table: str = "all") -> None:
     titles = {
         "counts": "Rows by status and feasibility",
         "best": "Best design by each objective",
-        "constraints": "Constraints (excluded: rows whose margin is negative or NaN; sole: rows "
-        "excluded by this constraint alone)",
+        "constraints": "Constraints (excluded: rows with status ok whose margin is negative or NaN; "
+        "sole: rows excluded by this constraint alone; a row that is not ok is excluded by its status)",
         "rows": "Rows",
     }
     for name in show:

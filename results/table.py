@@ -37,7 +37,8 @@ def chunk_table(
     """The rows of one chunk, padding dropped.
 
     Columns, in order: variant (global row number), chunk, actuator (catalogue name or null), every
-    Design field, every metric (status as a name), every params.derived column,
+    Design field, every metric (status as a name: the engine's ok, diverged or fell, and
+    too_few_hops for an ok design with fewer than constraints.MIN_HOPS hops), every params.derived column,
     stiffest_mode_dt_ratio (mjcf.timestep_ratio: above about 0.5 the step is too coarse for the design),
     margin_<key> per constraint, feasible.
 
@@ -78,7 +79,10 @@ def chunk_table(
         if clash:
             raise ValueError(f"column {sorted(clash)[0]!r} would appear twice in the results table")
         columns.update(part)
-    columns["status"] = status_names(np.asarray(columns["status"], dtype=np.int64))
+    # The engine's ok/diverged/fell; an ok design with too few hops for steady metrics is not ok.
+    columns["status"] = cons.hop_status(
+        status_names(np.asarray(columns["status"], dtype=np.int64)), columns["n_hops"]
+    )
     frame = pd.DataFrame(columns)
     columns.update({k: v.to_numpy() for k, v in cons.margins(frame, constraints).items()})
     arrays = {

@@ -316,6 +316,7 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
+        *_report_problems(cfg),
     ]
 
 
@@ -374,6 +375,17 @@ def _column_problems(cfg: SweepConfig) -> list[str]:
                 f"allowed: a metric, design or derived column name, or margin_<constraint>"
             )
     return problems
+
+
+def _report_problems(cfg: SweepConfig) -> list[str]:
+    """`report.reference` names design parameters."""
+    fields = Design.field_names()
+    return [
+        f"{cfg.where(('report', 'reference', name))}: {name!r} is not a design parameter; allowed: "
+        f"{', '.join(fields)}"
+        for name in cfg.report.reference
+        if name not in fields
+    ]
 
 
 def _optimise_problems(cfg: SweepConfig) -> list[str]:

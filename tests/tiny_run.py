@@ -1,7 +1,8 @@
 """A small real sweep for the analysis and report tests, built once per process, and broken copies of it.
 
-Eight variants (4 spring stiffnesses x 2 body masses), 0.8 s each (two touchdowns), on the native engine
-(no compile: a few seconds), with constraints that some designs meet and some do not.
+Eight variants (4 spring stiffnesses x 2 body masses), 1.5 s each, on the native engine (no compile: a
+few seconds), with constraints that some designs meet and some do not. 1.5 s gives every design 3 or 4
+hops, the results.constraints.MIN_HOPS the metrics need (at 0.8 s they made 1 or 2, now too_few_hops).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ CONFIG = """\
 name: tiny
 mode: vertical
 engine: native
-duration_s: 0.8
+duration_s: 1.5
 timestep_s: 0.0005
 chunk_size: 4
 design:
