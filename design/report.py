@@ -209,9 +209,9 @@ def _resimulated_row(
     row: dict[str, Any] = {"variant": np.nan, "chunk": np.nan}
     # the run's catalogue name holds unless the reference changes what the catalogue sets
     row["actuator"] = None if set(values) & CATALOGUE_FIELDS else base.get("actuator")
-    row.update({k: float(np.asarray(v)) for k, v in design.columns().items()})
+    row.update({k: float(np.ravel(v)[0]) for k, v in design.columns().items()})
     row.update({k: metrics[k] for k in metrics.index if k != "design"})
-    row.update({k: float(np.asarray(v)) for k, v in mparams.derived(design).items()})
+    row.update({k: float(np.ravel(v)[0]) for k, v in mparams.derived(design).items()})
     frame = pd.DataFrame([row])
     frame["status"] = cons.hop_status(frame["status"].to_numpy(), frame["n_hops"].to_numpy())
     frame = pd.concat([frame, cons.margins(frame, run.constraint_list())], axis=1)

@@ -199,3 +199,51 @@ def test_pareto_mask_keeps_exactly_the_non_dominated_rows():
     rows = pd.DataFrame({"a": [1, 2, 3, 4, 5, 2, np.nan], "b": [1, 3, 2, 4, 4, 3, 9]})
     mask = analyse.pareto_mask(rows, [("a", "minimise"), ("b", "maximise")])
     assert list(np.flatnonzero(mask)) == [0, 1, 3]
+
+
+def test_run_analyse_and_the_search_files_name_the_same_best_designs(run_dir):
+    # One rule (results.constraints.best): `run`'s summary, `analyse`'s best table and the report's
+    # first-ranked design agree, ties included.
+    from results import constraints as cons
+
+    run = analyse.load_run(run_dir)
+    summary = cons.summarise(run.rows, run.constraint_list(), run.objective_list())
+    best = analyse.best_designs(run, run.rows)
+    assert list(best["variant"]) == [int(row["variant"]) for _, row in summary.best]
+    top = analyse.top_designs(run, run.rows, n=3)
+    assert int(top["variant"].iloc[0]) == int(summary.best[0][1]["variant"])
+    table = analyse.constraint_table(run, run.rows)
+    assert table["constraint"].iloc[0] == summary.binding.constraint.key
+    assert table["excluded"].iloc[0] == summary.binding.n_excluded
+
+
+def test_with_no_feasible_design_analyse_names_no_best_design(run_dir, tmp_path):
+    run = analyse.load_run(run_dir)
+    rows = run.rows.assign(feasible=False)
+    result = analyse.analyse(analyse.Run(run.path, run.manifest, rows))
+    assert result.best.empty
+    assert any("no design is feasible" in n for n in result.notes)
+
+
+def test_sensitivities_of_time_to_fall_over_every_row_when_designs_fell():
+    # Every design fell, sooner the narrower its base: the ok-row targets have nothing to measure, the
+    # time to fall (end_time_s) over all rows shows the relation; a design that ran to the end counts
+    # as lasting the whole duration (the largest rank).
+    r = np.linspace(0.05, 0.20, 8)
+    rows = pd.DataFrame(
+        {
+            "base_radius_m": r,
+            "spring_k_n_per_m": np.tile([2500.0, 5000.0], 4),
+            "end_time_s": np.r_[0.2 + r[:-1], np.nan],
+            "max_tilt_deg": 45.0 - r,
+            "stance_time_s": np.nan,
+            "status": ["fell"] * 7 + ["too_few_hops"],
+            "feasible": False,
+        }
+    )
+    run = analyse.Run(path=None, manifest={"config": {}, "engine_options": {"duration_s": 0.5}}, rows=rows)
+    s = analyse.sensitivities(run, rows).set_index(["target", "parameter"])
+    assert set(s.index.get_level_values("target")) == {"end_time_s", "max_tilt_deg"}
+    assert (s["over"] == "all").all() and (s["n"] == 8).all()
+    assert s.loc[("end_time_s", "base_radius_m"), "spearman_rho"] == pytest.approx(1.0, abs=1e-12)
+    assert s.loc[("max_tilt_deg", "base_radius_m"), "spearman_rho"] == pytest.approx(-1.0, abs=1e-12)

@@ -69,20 +69,94 @@ def test_summary_best_and_binding(table):
     assert by_key["stance_time_s"].n_excluded == 2  # 0.09, and the NaN
     assert by_key["apex_ratio"].n_excluded == 2
     assert by_key["peak_actuator_force_n"].n_excluded == 2
-    # Ties go to the first in config order; the nearest excluded design misses by 0.01 s (variant 11).
+    # Tied on 2 excluded, stance time excludes one alone (14, NaN), the others none: it binds. The
+    # nearest excluded design misses by 0.01 s (variant 11).
     assert s.binding.constraint.key == "stance_time_s"
     assert s.binding.nearest_margin == pytest.approx(-0.01) and s.binding.nearest_variant == 11
     text = cons.format_summary(s)
-    assert "1 of 5 designs feasible (1 diverged or fell)" in text
+    assert "1 of 5 designs feasible (1 fell: excluded by their status)" in text
     assert "binding constraint: 0.1 <= stance_time_s excludes 2 of 5 designs" in text
     assert "misses it by 0.01 (variant 11)" in text
 
 
 def test_summary_when_nothing_is_feasible_names_how_close_the_best_came(table):
+    # Variant 13 fell: it is excluded by its status, not by the constraint, though its margin (-0.1)
+    # is the nearest; among the four that ran, 10 comes nearest (0.5 against 1.0).
     tight = [Constraint.parse("energy_margin_j", min=1.0)]
     df = pd.concat([table, cons.margins(table, tight)], axis=1)
     s = cons.summarise(df, tight, [Objective("minimise", "total_mass_kg")])
     assert s.n_feasible == 0 and s.best[0][1] is None
-    assert s.binding.n_excluded == 5 and s.binding.nearest_margin == pytest.approx(-0.1)
-    assert s.binding.nearest_variant == 13
+    assert s.binding.n_excluded == 4 and s.binding.nearest_margin == pytest.approx(-0.5)
+    assert s.binding.nearest_variant == 10
     assert "none (no feasible design with a value)" in cons.format_summary(s)
+
+
+def test_too_few_hops_is_not_ok_and_the_engine_statuses_stay():
+    status = np.array(["ok", "ok", "ok", "fell", "diverged", "ok"], dtype=object)
+    hops = np.array([0, 2, cons.MIN_HOPS, 0, 1, np.nan])
+    assert list(cons.hop_status(status, hops)) == [
+        "too_few_hops",
+        "too_few_hops",
+        "ok",
+        "fell",
+        "diverged",
+        "too_few_hops",
+    ]
+
+
+def test_summary_of_a_run_where_nothing_ran_ok_does_not_claim_every_constraint_is_met(table):
+    # Every design fell (with finite margins, as a fallen design's design columns and peaks can be): no
+    # constraint excludes anything, and the summary says why rather than "met by every design".
+    fell = table.assign(status="fell")
+    df = pd.concat([fell, cons.margins(fell, CONSTRAINTS)], axis=1)
+    s = cons.summarise(df, CONSTRAINTS, [Objective("minimise", "total_mass_kg")])
+    assert s.n_feasible == 0 and s.binding is None and s.statuses == {"fell": 5}
+    text = cons.format_summary(s)
+    assert "0 of 5 designs feasible (5 fell: excluded by their status)" in text
+    assert "every constraint is met" not in text
+    assert "no design ran with status ok, so every one is excluded by its status (5 fell)" in text
+
+
+def test_summary_warns_about_too_few_hops_naming_duration(table):
+    short = table.assign(status=["ok", "too_few_hops", "ok", "ok", "too_few_hops"])
+    df = pd.concat([short, cons.margins(short, CONSTRAINTS[:1])], axis=1)
+    s = cons.summarise(df, CONSTRAINTS[:1], [])
+    assert s.n_too_few_hops == 2
+    text = cons.format_summary(s)
+    assert "warning: 2 of 5 designs made fewer than 3 hops" in text and "duration_s" in text
+    # 13 met the constraint; only the ok rows count, none excluded: the others are excluded by status.
+    assert "none among the 3 designs with status ok" in text
+
+
+def test_ties_are_broken_by_the_other_objectives_then_by_variant():
+    # Five designs at 3.3 kg (one a round-off away); best by mass is the one of them with the largest
+    # margin, and among equal margins the lowest variant; best by margin, among equal margins, the
+    # lightest. The same order ranks them (the report's #1 is run's best by the first objective).
+    rows = pd.DataFrame(
+        {
+            "variant": [12, 44, 7, 3, 50, 60],
+            "total_mass_kg": [3.3, 3.3, 3.3 + 1e-15, 3.3, 5.0, 3.3],
+            "energy_margin_j": [0.17, 1.22, 1.22, 0.5, 1.22, np.nan],
+            "feasible": True,
+        }
+    )
+    objectives = [Objective("minimise", "total_mass_kg"), Objective("maximise", "energy_margin_j")]
+    best = cons.best(rows, objectives)
+    assert [int(r["variant"]) for _, r in best] == [7, 7]
+    assert list(rows["variant"].iloc[cons.ranking(rows, objectives)]) == [7, 44, 3, 12, 60, 50]
+    assert list(rows["variant"].iloc[cons.ranking(rows, objectives, 1)]) == [7, 44, 50, 3, 12, 60]
+
+
+def test_one_cell_format():
+    from design import document
+    from results import render
+
+    assert document.fmt is cons.format_value and render._fmt is cons.format_value
+    assert [cons.format_value(v) for v in (0.123456, np.nan, True, np.float64(2.0), 3, "x")] == [
+        "0.1235",
+        "-",
+        "yes",
+        "2",
+        "3",
+        "x",
+    ]

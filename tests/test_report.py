@@ -24,6 +24,8 @@ from results import analyse, dataset
 from sweep import config, runner
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+REFERENCE = "{spring_k_n_per_m: 3500, body_mass_kg: 6.0}"
+"""The report fixture's reference design: variant 5 of the tiny grid."""
 
 
 @pytest.fixture(scope="session")
@@ -37,7 +39,7 @@ def report_dir(run_dir, tmp_path_factory):
     # The same rows with a `report:` section: it is outside the config hash, so the run is resumed as is.
     run = tmp_path_factory.mktemp("report") / "run"
     shutil.copytree(run_dir, run)
-    text = tiny_run.CONFIG + "report: {bode: true, top_designs: 2}\n"
+    text = tiny_run.CONFIG + "report:\n  bode: true\n  top_designs: 2\n  reference: " + REFERENCE + "\n"
     (run.parent / "tiny.yaml").write_text(text)
     runner.run(config.load(run.parent / "tiny.yaml"), output=run, resume=True)
     out = run.parent / "out"
@@ -62,6 +64,7 @@ def test_report_writes_html_markdown_and_figures_that_decode(report_dir):
         "energy_budget",
         "pitch_problem",
         "bode",
+        "energy_budget_reference",
     } <= names
     markdown = (report_dir / "report.md").read_text()
     for p in pngs:
@@ -200,14 +203,24 @@ def test_series_is_every_step_and_agrees_with_the_hop_records(run_dir):
 
 
 def test_bode_of_the_thesis_transfer_function():
-    # (7.8) with M = 50, c = 500, k = 1000: |H(0)| = 1/k = -60 dB; poles -5 +- sqrt(5) (the quadratic
-    # formula: (-500 +- sqrt(500^2 - 4 * 50 * 1000)) / 100). At 1e-4 rad/s the magnitude is within
-    # 1e-6 dB of its static value (c w / k = 5e-5).
-    h, poles = figures.transfer_7_8(np.array([1e-4, 1e4]))
-    assert 20 * np.log10(abs(h[0])) == pytest.approx(-60.0, abs=1e-6)
-    assert 20 * np.log10(abs(h[1])) == pytest.approx(20 * np.log10(1 / (50 * 1e8)), abs=1e-3)  # M w^2
+    # The figure draws mjx_model.thesis.transfer's (7.8), the one definition of it: M = 50, c = 500,
+    # k = 1000 give |H(0)| = 1/k = -60 dB and poles -5 +- sqrt(5) (the quadratic formula:
+    # (-500 +- sqrt(500^2 - 4 * 50 * 1000)) / 100). At 1e-4 rad/s the magnitude is within 1e-6 dB of its
+    # static value (c w / k = 5e-5).
+    from mjx_model.thesis import transfer
+
+    h = transfer.SecondOrder()
+    bode = transfer.bode(h, np.array([1e-4, 1e4]))
+    assert float(bode.magnitude_db[0]) == pytest.approx(-60.0, abs=1e-6)
+    assert float(bode.magnitude_db[1]) == pytest.approx(20 * np.log10(1 / (50 * 1e8)), abs=1e-3)  # M w^2
+    poles = np.sort_complex(np.asarray(transfer.poles_rad_per_s(h)))[::-1]
     np.testing.assert_allclose(poles.real, [-5 + math.sqrt(5), -5 - math.sqrt(5)], rtol=1e-12)
     np.testing.assert_allclose(poles.imag, 0.0, atol=1e-12)
+    fig = figures.bode()
+    lines = fig.axes[0].get_lines()
+    np.testing.assert_allclose(lines[0].get_ydata()[0], 20 * np.log10(1 / 1000.0), atol=1e-3)
+    drawn = sorted(ln.get_xdata()[0] for ln in lines[1:])  # the poles' dotted lines
+    np.testing.assert_allclose(drawn, [5 - math.sqrt(5), 5 + math.sqrt(5)], rtol=1e-12)
 
 
 def test_simulate_writes_series_and_plots(run_dir, tmp_path):
@@ -264,7 +277,105 @@ def test_report_settings_are_checked():
     base = "name: x\nreport:\n  "
     with pytest.raises(config.ConfigError, match="report.top_designs"):
         config.parse(base + "top_designs: 0\n")
-    with pytest.raises(config.ConfigError, match="allowed: top_designs, bode"):
+    with pytest.raises(config.ConfigError, match="allowed: top_designs, bode, reference"):
         config.parse(base + "colour: red\n")
+    with pytest.raises(config.ConfigError, match="report.reference.stiffness.*not a design parameter"):
+        config.parse(base + "reference: {stiffness: 3500}\n")
     assert config.parse(base + "bode: true\n").report.bode
-    assert config.parse("name: x\n").report.model_dump() == {"top_designs": 3, "bode": False}
+    assert config.parse(base + "reference: {lead_m: 0.005}\n").report.reference == {"lead_m": 0.005}
+    assert config.parse("name: x\n").report.model_dump() == {"top_designs": 3, "bode": False, "reference": {}}
+
+
+FELL_CONFIG = """\
+name: all-fell
+mode: 3d
+engine: native
+duration_s: 0.5
+timestep_s: 0.0005
+chunk_size: 8
+design:
+  actuator: CARE33H
+  initial_tilt_deg: 10
+  base_radius_m: {values: [0.05, 0.08, 0.12, 0.2]}
+  spring_k_n_per_m: {values: [2500, 5000]}
+  drop_height_m: 0.05
+controller:
+  kind: ramp
+constraints:
+  stance_time_s: {min: 0.10}
+  energy_margin_j: {min: 0.0}
+  peak_actuator_force_n: {max: rated}
+objectives:
+  - minimise: total_mass_kg
+  - maximise: energy_margin_j
+"""
+"""Eight 3D hoppers released 10 degrees off vertical: with no balance control every one falls within
+0.5 s (measured: 0.24-0.31 s), the wider bases last longer."""
+
+
+@pytest.fixture(scope="module")
+def fell_run(tmp_path_factory):
+    base = tmp_path_factory.mktemp("fell")
+    (base / "fell.yaml").write_text(FELL_CONFIG)
+    result = tiny_run.invoke("run", base / "fell.yaml", "--output", base / "run")
+    assert result.exit_code == 0, result.stderr
+    return base / "run", result.stdout
+
+
+def test_run_summary_of_an_all_fell_sweep_does_not_contradict_itself(fell_run):
+    _, stdout = fell_run
+    assert "0 of 8 designs feasible (8 fell: excluded by their status)" in stdout
+    assert "every constraint is met" not in stdout
+    assert "excluded by its status (8 fell)" in stdout
+
+
+def test_report_of_a_run_where_every_design_fell_says_what_happened(fell_run, tmp_path):
+    run, _ = fell_run
+    assert set(pd.read_parquet(run)["status"]) == {"fell"}
+    out = tmp_path / "out"
+    result = tiny_run.invoke("report", run, "--output", out)
+    assert result.exit_code == 0, result.stderr
+    html = (out / "report.html").read_text()
+    assert "How the designs failed" in html and "Of 8 designs, 8 fell" in html
+    assert "moves most with <code>base_radius_m</code>" in html  # time to fall grows with the base
+    assert "The pitch problem" not in html  # a 3D run: the section does not apply
+    names = {p.stem for p in _pngs(out)}
+    assert {"time_to_fall", "sensitivity"} <= names
+    assert not names & {"pareto", "feasible_region", "trajectories", "pitch_problem"}
+    if chromium_page.find_chromium() is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed (apt-get install -y chromium)")
+        pytest.skip("chromium is not installed (apt-get install -y chromium)")
+    page = chromium_page.inspect(out / "report.html", ARTIFACTS / "report-all-fell.png")
+    assert page.console_errors == [] and page.failed_requests == []
+    assert {i["figure"] for i in page.images} == {f"fig-{n}" for n in names}
+    assert all(i["complete"] and i["width"] > 0 for i in page.images)
+
+
+def test_report_marks_the_reference_design_with_its_own_row_and_budget(report_dir, run_dir):
+    html = (report_dir / "report.html").read_text()
+    markdown = (report_dir / "report.md").read_text()
+    row = analyse.load_run(run_dir).rows.set_index("variant").loc[5]
+    assert "The reference design" in html and "variant 5 of the run" in html
+    assert '<tr class="reference"><td class="text">reference' in html
+    assert f"energy margin {row['energy_margin_j']:.4g} J per hop" in markdown
+    assert 'id="fig-energy_budget_reference"' in html
+
+
+def test_a_reference_outside_the_grid_is_re_simulated(run_dir, tmp_path):
+    # k = 3000 is not on the tiny grid: the reference's row comes from the native re-simulation, its
+    # other parameters (body mass 4) from the nearest design.
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    s = tiny_run.settings(run)
+    s = report.Settings(
+        s.report.model_copy(update={"reference": {"spring_k_n_per_m": 3000.0, "body_mass_kg": 4.0}}),
+        s.options,
+        s.controller,
+    )
+    paths = report.build(run, s)
+    html = paths["html"].read_text()
+    assert (
+        "not in the run&#x27;s design space: re-simulated" in html or "not in the run's design space" in html
+    )
+    assert (paths["figures"] / "energy_budget_reference.png").exists()
