@@ -14,6 +14,9 @@
 #
 # As in configs/thesis-design.yaml, the thesis's M is everything the spring carries, so it all goes in
 # body_mass_kg with actuator_mass_kg and leg_mass_kg at 0 (total_mass_kg is then M + the foot).
+# Unlike thesis-design.yaml (no leg damping, a 5 cm drop: it clears the balance by about +0.42 J per
+# hop), this config damps the leg at 5 N s/m and drops it from 10 cm: the thesis design then misses the
+# balance by 0.197 J per hop (variant 127 here; the report marks it as the reference design).
 #
 # Size: issue 3's example (2000 base-radius draws x 15 k values = 30,000 variants x 3 s) takes about
 # 35 min on this 2-core machine. In the vertical model the base radius acts only through the actuators'

@@ -1,5 +1,13 @@
 # The thesis's robot (chapter 6) as a single run: CARE33H actuators, k = 3500 N/m, ramp height control.
 #
+# Not the same run as configs/pitch-problem.yaml's thesis design, and it does not give the same answer:
+# here the leg has no damping (leg_damping_n_s_per_m left at its default, 0) and the drop is 5 cm, so the
+# only losses are the ground contact and the stops, and the design clears the energy balance (about
+# +0.42 J per hop, the apex climbing from 0.058 to 0.110 m in 3 s). pitch-problem.yaml puts the same M, k and actuator on a leg with
+# 5 N s/m of damping and drops it from 10 cm: there it misses by 0.197 J per hop and the apex decays
+# (0.093 -> 0.068 m in 3 s), the README's "pitch problem" numbers. Damping is what the thesis leaves
+# open; this file is the lossless bound, pitch-problem.yaml the damped case the README reports.
+#
 # The thesis's M = 5.1066 kg is everything the spring carries (body, battery, electronics, the three
 # actuators and the upper leg): pi sqrt(M / k) = 0.1200 s (6.1). Here that whole mass is put in
 # body_mass_kg, with actuator_mass_kg and leg_mass_kg set to 0, so that sprung_mass_kg is exactly the
