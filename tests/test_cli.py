@@ -108,7 +108,7 @@ def test_mjcf_from_design_arguments(tmp_path):
 
 TINY = """\
 name: tiny
-duration_s: 0.3
+duration_s: 1.5  # 3 hops or more: results.constraints.MIN_HOPS (at 0.3 s they were too_few_hops)
 chunk_size: 4
 design:
   actuator: CARE33H

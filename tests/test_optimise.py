@@ -327,7 +327,7 @@ def test_search_files_hold_the_feasible_set_the_front_and_the_best(tmp_path):
 def test_run_writes_search_files_beside_rows_that_read_parquet_ignores(tmp_path):
     p = tmp_path / "grid.yaml"
     p.write_text(
-        "name: grid\nengine: thesis\nduration_s: 1.0\n"
+        "name: grid\nengine: thesis\nduration_s: 2.0\n"  # 3 hops at k = 2000 (results.constraints.MIN_HOPS)
         "design: {actuator: CARE33H, spring_k_n_per_m: {values: [2000, 3500, 6000]}}\n"
         "constraints: {stance_time_s: {min: 0.20}}\nobjectives: [{minimise: spring_k_n_per_m}]\n"
         f"output: {tmp_path / 'run'}\n"
