@@ -272,7 +272,7 @@ def feasible_region(
     fig.legend(
         handles=handles,
         loc="outside lower center",
-        ncols=min(len(handles), max(ncols, 2)),
+        ncols=min(len(handles), ncols),  # a narrow figure: stacked
         fontsize=8,
     )
     fig.suptitle("Feasible region over pairs of design parameters")
@@ -442,12 +442,17 @@ def sensitivity(table: pd.DataFrame) -> Figure:
     return fig
 
 
-def trajectories(series: pd.DataFrame, titles: list[str]) -> Figure:
+def trajectories(
+    series: pd.DataFrame,
+    titles: list[str],
+    suptitle: str = "Hop trajectories of the top designs (native MuJoCo, every timestep)",
+) -> Figure:
     """Height against time of each re-simulated design (as thesis figures 7.3, 7.6, 7.10, 7.13).
 
     Args:
       series: trajectory.Trajectories.series of one or more designs.
       titles: one title per design, in order.
+      suptitle: the figure's title.
 
     Returns:
       The Figure, one panel per design, contact shaded.
@@ -484,7 +489,7 @@ def trajectories(series: pd.DataFrame, titles: list[str]) -> Figure:
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, names, loc="outside lower center", ncols=3, fontsize=8)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle("Hop trajectories of the top designs (native MuJoCo, every timestep)")
+    fig.suptitle(suptitle)
     return fig
 
 

@@ -572,7 +572,13 @@ def _trajectories(r: _Report) -> None:
     doc.heading("Hop trajectories")
     doc.figure(
         "trajectories",
-        figures.trajectories(r.tr.series, r.titles),
+        figures.trajectories(
+            r.tr.series,
+            r.titles,
+            "Hop trajectories of the top designs"
+            + (" and the reference design" if r.reference is not None else "")
+            + " (native MuJoCo, every timestep)",
+        ),
         "Base height and foot clearance against time of the top designs"
         + (" and the reference design" if r.reference is not None else "")
         + ", re-simulated at every timestep in native MuJoCo with the sweep's controller (thesis figures "

@@ -15,6 +15,8 @@ from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.params import Design
 
+SHOWN_WHEN_ONE = ("body_mass_kg", "spring_k_n_per_m", "lead_m")
+"""What a plot's title names of a design when only one is simulated (nothing varies between designs)."""
 MAX_DESIGNS = 8
 """Designs per call: each is stepped in native MuJoCo and every step is kept."""
 
@@ -148,11 +150,21 @@ def run(
         frame.to_parquet(path, index=False)
         written.append(path)
     varied = [c for c in Design.field_names() if design_table[c].nunique() > 1]
+    shown = varied[:4] or list(SHOWN_WHEN_ONE)  # one design: its key values, not the config's name
     titles = [
-        f"design {i}: " + (", ".join(f"{c} = {design_table[c].iloc[i]:.4g}" for c in varied[:4]) or name)
+        f"design {i}: " + ", ".join(f"{figures.label(c)} {design_table[c].iloc[i]:.4g}" for c in shown)
         for i in range(len(chosen))
     ]
-    plots = [("trajectories", figures.trajectories(tr.series, titles))]
+    plots = [
+        (
+            "trajectories",
+            figures.trajectories(
+                tr.series,
+                titles,
+                f"Hop trajectories of {name}'s chosen designs (native MuJoCo, every timestep)",
+            ),
+        )
+    ]
     for i in range(len(chosen)):
         s = tr.series[tr.series["design"] == i]
         plots.append(
