@@ -389,7 +389,8 @@ def _at_a_glance(r: _Report) -> None:
         doc.text(
             f"`{cons.TOO_FEW_HOPS}`: the design ran to the end but made fewer than {cons.MIN_HOPS} hops, "
             "so its steady-state metrics (which skip the first hop, the drop's transient) rest on too "
-            "little; a longer `duration_s` evaluates it."
+            "little; a longer `duration_s` evaluates it if it was still hopping (one that sank and stopped "
+            "stays `too_few_hops`)."
         )
     if r.run.constraints:
         doc.text(

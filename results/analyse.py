@@ -548,8 +548,8 @@ def status_notes(run: Run, rows: pd.DataFrame) -> list[str]:
         notes.append(
             f"{summary.n_too_few_hops} of {len(rows)} designs made fewer than {cons.MIN_HOPS} hops in "
             f"{run.duration_s:g} s (status {cons.TOO_FEW_HOPS}): the steady-state metrics skip the first "
-            f"hop and need {cons.MIN_HOPS}, so these designs are not evaluated; a longer duration_s "
-            "gives them the hops"
+            f"hop and need {cons.MIN_HOPS}, so these designs are not evaluated (a longer duration_s "
+            "evaluates those still hopping; a design that stopped hopping stays too_few_hops)"
         )
     if summary.n_designs and summary.n_designs == summary.n_not_ok:
         notes.append(

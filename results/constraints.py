@@ -357,7 +357,8 @@ def format_summary(s: Summary) -> str:
         lines.append(
             f"warning: {s.n_too_few_hops} of {s.n_designs} designs made fewer than {MIN_HOPS} hops in the "
             f"simulated time (status {TOO_FEW_HOPS}): the steady-state metrics skip the first hop and need "
-            f"{MIN_HOPS}, so these designs are not evaluated; a longer duration_s gives them the hops"
+            f"{MIN_HOPS}, so these designs are not evaluated (a longer duration_s evaluates those "
+            "still hopping)"
         )
     for obj, row in s.best:
         if row is None:
