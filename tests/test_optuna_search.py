@@ -12,7 +12,7 @@ from sweep import config, runner
 CONFIG = """
 name: two
 engine: thesis
-duration_s: 1.0
+duration_s: 1.5
 design: {actuator: CARE33H, actuator_mass_kg: 0.0, leg_mass_kg: 0.0, drop_height_m: 0.05}
 controller: {kind: ramp}
 constraints:

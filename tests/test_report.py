@@ -290,7 +290,7 @@ FELL_CONFIG = """\
 name: all-fell
 mode: 3d
 engine: native
-duration_s: 0.5
+duration_s: 1.0
 timestep_s: 0.0005
 chunk_size: 8
 design:
@@ -310,7 +310,7 @@ objectives:
   - maximise: energy_margin_j
 """
 """Eight 3D hoppers released 10 degrees off vertical: with no balance control every one falls within
-0.5 s (measured: 0.24-0.31 s), the wider bases last longer."""
+1 s (measured with the gripping foot: 0.39-0.54 s), the wider bases and stiffer springs last longer."""
 
 
 @pytest.fixture(scope="module")
@@ -337,7 +337,13 @@ def test_report_of_a_run_where_every_design_fell_says_what_happened(fell_run, tm
     assert result.exit_code == 0, result.stderr
     html = (out / "report.html").read_text()
     assert "How the designs failed" in html and "Of 8 designs, 8 fell" in html
-    assert "moves most with <code>base_radius_m</code>" in html  # time to fall grows with the base
+    # The report names the parameter time-to-fall moves most with, as analyse ranks it (with the gripping
+    # foot: the spring, rho +0.87, before the base radius, +0.49; both delay the fall).
+    sens = analyse.analyse(analyse.load_run(run)).sensitivity
+    fall = sens[sens["target"] == "end_time_s"]
+    top = fall.loc[fall["spearman_rho"].abs().idxmax(), "parameter"]
+    assert fall.set_index("parameter").loc["base_radius_m", "spearman_rho"] > 0
+    assert f"moves most with <code>{top}</code>" in html
     assert "The pitch problem" not in html  # a 3D run: the section does not apply
     names = {p.stem for p in _pngs(out)}
     assert {"time_to_fall", "sensitivity"} <= names
