@@ -15,6 +15,7 @@ dof is F . that slide's axis, and the rest of that dof's constraint force is its
 from __future__ import annotations
 
 import time
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -75,8 +76,34 @@ def _models(designs: Design, options: EngineOptions) -> list[mujoco.MjModel]:
     return models
 
 
+class Step(NamedTuple):
+    """One step as `simulate`'s `trace` hook sees it, after the hop logic and the controller ran.
+
+    Arrays have the batch's leading axis n; parked variants' entries are stale (`hs.status` says which
+    are live). `f`'s derived fields (xpos, xmat, geom_xpos, energy, subtree_com, ...) are state t's,
+    f["qpos"] and f["qvel"] are those of t + dt; `qpos` and `qvel` here are state t's.
+    """
+
+    f: dict[str, Any]  # the bound fields (mujoco.batch views: copy what you keep)
+    t: Any  # (n,) time of state t
+    qpos: Any  # (n, nq) at t
+    qvel: Any  # (n, nv) at t
+    ctrl: Any  # (n, nu) the actuator lengths commanded over this step
+    length0: Any  # (n, nu) the actuators' home lengths
+    obs: hopstate.Obs  # what the hop logic saw
+    hs: hopstate.HopState  # the hop carry after this step
+    on_ground: Any  # (n,) raw foot contact
+    touchdown: Any  # (n,) debounced touchdown on this step
+    control: Any  # the controller's state for the next step (controller.ControlState or raibert.State)
+
+
 def simulate(
-    designs: Design, controller: ctl.Controller, options: EngineOptions, nthread: int = 0, on_step=None
+    designs: Design,
+    controller: ctl.Controller,
+    options: EngineOptions,
+    nthread: int = 0,
+    on_step=None,
+    trace=None,
 ) -> SimResult:
     """Run every variant of `designs` in MuJoCo C for options.duration_s and return its metrics.
 
@@ -88,6 +115,8 @@ def simulate(
       nthread: threads of the batch's pool; 0 uses every CPU.
       on_step: optional callable(bound fields, hop carry) after every step (tests and traces read the
         state through it: f["geom_xpos"] etc., shaped (n, ...), valid for state t).
+      trace: optional callable(Step) at the end of every step, with state t, the command and the
+        controller's new state (`trajectory` records its time series through it).
 
     Returns:
       SimResult with METRIC_NAMES metrics and hop records, as `engine.simulate` returns them;
@@ -136,7 +165,8 @@ def simulate(
                 break  # every variant is parked: nothing can change any more
             f["ctrl"][:] = rs.ctrl_m if three else length0 + cs.extension_m[:, None]
             v0 = f["qvel"].copy()
-            q0 = f["qpos"].copy() if three else None
+            q0 = f["qpos"].copy() if three or trace is not None else None
+            ctrl = f["ctrl"].copy() if trace is not None else None
             t = f["time"].copy()
             # Parked (diverged or fallen) variants are not stepped; their stale fields are ignored.
             sims.step(None if live.all() else np.flatnonzero(live))
@@ -164,6 +194,8 @@ def simulate(
                 rs = raibert.command(controller, rs, ro, geo, on_ground, touchdown, hs, dt, np)
             else:
                 cs = ctl.command(law, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, np)
+            if trace is not None:
+                trace(Step(f, t, q0, v0, ctrl, length0, obs, hs, on_ground, touchdown, rs if three else cs))
     t2 = time.perf_counter()
     extra = None
     if st.is_3d:

@@ -1,25 +1,24 @@
-"""Full-resolution time series of a few designs, stepped in native MuJoCo with the engines' own logic.
+"""Full-resolution time series of a few designs, recorded through the native engine's own loop.
 
 The engines return summary metrics only (memory grows with the batch, not with steps). For plots of
-a handful of designs this module steps `variants.native_models` one step at a time with the same
-controller (`controller.command`) and hop logic (`hopstate.update`), both over numpy, measuring the
-same quantities as `engine.observe`, and records every step.
+a handful of designs this module runs `native.simulate` (the same models, controllers and hop logic
+as a native sweep: whatever controller the engine runs works here too) and records every step through
+its `trace` hook: the quantities of `engine.observe`, the command, and the state t's qpos (for
+`design.video`). Metrics and hop records are the native engine's own.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 import pandas as pd
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params
+from mjx_model import hopstate, native
 from mjx_model.contract import EngineOptions
-from mjx_model.mjcf import FOOT_RADIUS_M
+from mjx_model.engine import model_indices
 from mjx_model.params import Design
-from mjx_model.variants import native_models, put_options
 
 SERIES_COLUMNS: tuple[str, ...] = (
     "design",
@@ -45,153 +44,123 @@ SERIES_COLUMNS: tuple[str, ...] = (
 (what the controller sees), `in_stance` the hop logic's debounced stance (it ends LIFTOFF_DEBOUNCE_S
 after the last contact); the work and losses are cumulative from release."""
 
-_LIMIT_TYPES = (int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT), int(mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON))
-_CONTACT_TYPES = (
-    int(mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS),
-    int(mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL),
-    int(mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC),
+SERIES_COLUMNS_3D: tuple[str, ...] = (
+    "touchdown",
+    "com_x_m",
+    "com_y_m",
+    "com_z_m",
+    "foot_x_m",
+    "foot_y_m",
+    "base_tilt_deg",
+    "leg_angle_deg",
+    "velocity_x_m_per_s",
+    "velocity_y_m_per_s",
+    "command_velocity_x_m_per_s",
+    "command_velocity_y_m_per_s",
 )
+"""Further columns of `Trajectories.series` (NaN in vertical mode, but `touchdown`): the hop logic's
+debounced touchdown step, the whole robot's centre of mass, the foot's ground position, the base's tilt
+from upright, the leg's angle from the vertical (hip to foot, as `travel`), the CoM velocity over the
+last step (NaN on the first; as the raibert controller sees it) and the commanded velocity (the raibert
+controller's `target_velocity_m_per_s`; NaN for other controllers)."""
+
+ALL_COLUMNS: tuple[str, ...] = SERIES_COLUMNS + SERIES_COLUMNS_3D
 
 
 @dataclass
 class Trajectories:
     """Time series, hop records and summary metrics of a few designs.
 
-    series: SERIES_COLUMNS, one row per design and step, until the design stops (diverged or fell).
+    series: ALL_COLUMNS (SERIES_COLUMNS, then SERIES_COLUMNS_3D), one row per design and recorded
+      step, until the design stops (diverged or fell).
     hops: one row per design and completed hop: `design`, `hop`, and every `metrics.hop_table` field.
     metrics: one row per design: `design` and every `metrics.METRIC_NAMES` entry (status as a name).
+    qpos: (len(series), nq) the model's qpos at each series row's time (state t), row for row.
     """
 
     series: pd.DataFrame
     hops: pd.DataFrame
     metrics: pd.DataFrame
+    qpos: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
-@dataclass(frozen=True)
-class _Index:
-    """Model indices the observation needs (same roles as `engine._Static`)."""
+class _Recorder:
+    """native.simulate's trace hook: keeps every `every`-th step of the batch as arrays (n,)."""
 
-    foot_geom: int
-    base_body: int
-    spring_dof: int
-    spring_qpos: int
-    spring_k_n_per_m: float
-    base_z_dof: int
+    def __init__(self, options: EngineOptions, controller: ctl.Controller, designs: Design, every: int):
+        self.st = model_indices(options.mode, options.timestep_s)
+        self.dt = options.timestep_s
+        self.every = every
+        self.k = np.asarray(designs.spring_k_n_per_m, dtype=np.float64)
+        n = len(designs)
+        target = controller.target_velocity_m_per_s if controller.kind == "raibert" else (np.nan, np.nan)
+        self.target = np.broadcast_to(np.asarray(target, dtype=np.float64), (n, 2))
+        self.step = 0
+        self.com_prev = None
+        self.cols: dict[str, list] = {k: [] for k in ALL_COLUMNS if k != "design"}
+        self.live: list[np.ndarray] = []
+        self.qpos: list[np.ndarray] = []
 
-
-def _index(m: mujoco.MjModel, is_3d: bool) -> _Index:
-    spring = m.joint("spring")
-    base_z = m.joint("base_free").dofadr[0] + 2 if is_3d else m.joint("base_z").dofadr[0]
-    return _Index(
-        foot_geom=m.geom("foot").id,
-        base_body=m.body("base").id,
-        spring_dof=int(spring.dofadr[0]),
-        spring_qpos=int(spring.qposadr[0]),
-        spring_k_n_per_m=float(spring.stiffness[0]),
-        base_z_dof=int(base_z),
-    )
-
-
-def _observe(ix: _Index, m, d, q_spring0: float, v0: np.ndarray, t0: float, d_design: Design):
-    """`engine.observe` on native data: `d` has just stepped from (q0, v0) at t0, so its forward
-    quantities (positions, inertia, constraint rows) are those of time t0 and its qvel is v(t0 + dt).
-
-    Returns (hopstate.Obs with (1,)-shaped fields, dict of extra series values).
-    """
-    v1 = d.qvel.copy()
-    vm = 0.5 * (v0 + v1)
-    mv = np.zeros(m.nv)
-    mujoco.mj_mulM(m, d, mv, v0)
-    ke = 0.5 * float(v0 @ mv)
-    pe = -float(np.sum(m.body_mass * (d.xipos @ m.opt.gravity)))
-    pe_spring = 0.5 * ix.spring_k_n_per_m * q_spring0**2
-    jv = np.zeros(d.nefc)
-    if d.nefc:
-        mujoco.mj_mulJacVec(m, d, jv, vm)
-    row_power = -d.efc_force[: d.nefc] * jv
-    types = d.efc_type[: d.nefc]
-    zz = float(d.xmat[ix.base_body, 8])
-    tilt = float(np.degrees(np.arccos(np.clip(zz, -1.0, 1.0))))
-    rim = float(d.xpos[ix.base_body, 2]) - d_design.base_radius_m * np.sqrt(max(1.0 - zz**2, 0.0))
-    clearance = float(d.geom_xpos[ix.foot_geom, 2]) - FOOT_RADIUS_M
-    act_force = d.actuator_force.copy()
-    extension = float(np.mean(d.ten_length - m.tendon_length0))
-    finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(v1)))
-    one = lambda x: np.asarray([x], dtype=np.float64)  # noqa: E731 (hopstate works on (n,) arrays)
-    obs = hopstate.Obs(
-        t=one(t0),
-        foot_clearance_m=one(clearance),
-        base_vz_m_per_s=one(v0[ix.base_z_dof]),
-        energy_j=one(ke + pe + pe_spring),
-        p_actuator_w=one(float(d.qfrc_actuator @ vm)),
-        p_damping_w=one(d_design.leg_damping_n_s_per_m * v0[ix.spring_dof] * vm[ix.spring_dof]),
-        p_contact_w=one(float(np.sum(row_power[np.isin(types, _CONTACT_TYPES)]))),
-        p_stop_w=one(float(np.sum(row_power[np.isin(types, _LIMIT_TYPES)]))),
-        actuator_force_n=one(float(np.max(np.abs(act_force)))),
-        actuator_speed_m_per_s=one(float(np.max(np.abs(d.ten_velocity)))),
-        extension_m=one(extension),
-        tilt_deg=one(tilt),
-        rim_clearance_m=one(rim),
-        finite=np.asarray([finite]),
-        max_speed_m_per_s=one(float(np.max(np.abs(v1))) if finite else np.inf),
-    )
-    extra = {
-        "base_height_m": float(d.xpos[ix.base_body, 2]),
-        "spring_compression_m": float(q_spring0),
-        "actuator_extension_m": extension,
-        "actuator_force_n": float(np.mean(act_force)),
-        "kinetic_energy_j": ke,
-        "gravity_energy_j": pe,
-        "spring_energy_j": pe_spring,
-    }
-    return obs, extra
-
-
-def _one(m: mujoco.MjModel, d_design: Design, c: ctl.Controller, options: EngineOptions, every: int):
-    """Step one native model for options.duration_s; returns (rows dict of lists, final HopState)."""
-    is_3d = options.mode == "3d"
-    ix = _index(m, is_3d)
-    d = mujoco.MjData(m)
-    dt = float(m.opt.timestep)
-    speed = np.asarray([float(params.actuator_speed_m_per_s(d_design))])
-    stroke = np.asarray([d_design.actuator_stroke_m], dtype=np.float64)
-    cs = ctl.init(c, stroke, np)
-    hs = hopstate.init(np, (1,), d_design.drop_height_m)  # as the engine: the release counts as an apex
-    rows: dict[str, list] = {k: [] for k in SERIES_COLUMNS if k != "design"}
-    for step in range(options.n_steps):
-        command_m = float(cs.extension_m[0])
-        d.ctrl[:] = m.tendon_length0 + command_m
-        t0, q_spring0, v0 = float(d.time), float(d.qpos[ix.spring_qpos]), d.qvel.copy()
-        mujoco.mj_step(m, d)
-        obs, extra = _observe(ix, m, d, q_spring0, v0, t0, d_design)
-        hs, touchdown, on_ground = hopstate.update(hs, obs, dt, is_3d, np)
-        if hs.status[0] != hopstate.STATUS_OK:
-            break  # the engine parks such a variant; its series ends here
-        cs = ctl.command(c, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, np)
-        if step % every:
-            continue
-        values = dict(
-            extra,
-            time_s=t0,
-            foot_clearance_m=float(obs.foot_clearance_m[0]),
-            actuator_command_m=command_m,
-            foot_on_ground=bool(on_ground[0]),
-            in_stance=bool(hs.in_stance[0]),
-            mechanical_energy_j=float(obs.energy_j[0]),
-            actuator_work_j=float(hs.work_j[0]),
-            damping_loss_j=float(hs.damping_j[0]),
-            contact_loss_j=float(hs.contact_j[0]),
-            stop_loss_j=float(hs.stop_j[0]),
-        )
-        for k, v in values.items():
-            rows[k].append(v)
-    return rows, hs
+    def __call__(self, s: native.Step) -> None:
+        st, f = self.st, s.f
+        com = f["subtree_com"][:, st.base_body].copy()
+        vel = (com - self.com_prev) / self.dt if self.com_prev is not None else np.full_like(com, np.nan)
+        self.com_prev = com
+        step, self.step = self.step, self.step + 1
+        if step % self.every:
+            return
+        n = len(s.t)
+        hs, obs = s.hs, s.obs
+        q_spring = s.qpos[:, st.spring_qpos]
+        pe_spring = 0.5 * self.k * q_spring**2
+        nan = np.full(n, np.nan)
+        values = {
+            "time_s": s.t,
+            "base_height_m": f["xpos"][:, st.base_body, 2],
+            "foot_clearance_m": obs.foot_clearance_m,
+            "spring_compression_m": q_spring,
+            "actuator_command_m": np.mean(s.ctrl - s.length0, axis=1),
+            "actuator_extension_m": obs.extension_m,
+            "actuator_force_n": np.mean(f["actuator_force"], axis=1),
+            "foot_on_ground": s.on_ground,
+            "in_stance": hs.in_stance,
+            "kinetic_energy_j": f["energy"][:, 1],
+            "gravity_energy_j": f["energy"][:, 0] - pe_spring,
+            "spring_energy_j": pe_spring,
+            "mechanical_energy_j": obs.energy_j,
+            "actuator_work_j": hs.work_j,
+            "damping_loss_j": hs.damping_j,
+            "contact_loss_j": hs.contact_j,
+            "stop_loss_j": hs.stop_j,
+            "touchdown": s.touchdown,
+        }
+        if st.is_3d:
+            foot = f["geom_xpos"][:, st.foot_geom]
+            leg = f["xpos"][:, st.base_body] - foot
+            cos = leg[:, 2] / np.maximum(np.linalg.norm(leg, axis=1), 1e-12)
+            values |= {
+                "com_x_m": com[:, 0],
+                "com_y_m": com[:, 1],
+                "com_z_m": com[:, 2],
+                "foot_x_m": foot[:, 0],
+                "foot_y_m": foot[:, 1],
+                "base_tilt_deg": obs.tilt_deg,
+                "leg_angle_deg": np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))),
+                "velocity_x_m_per_s": vel[:, 0],
+                "velocity_y_m_per_s": vel[:, 1],
+                "command_velocity_x_m_per_s": self.target[:, 0],
+                "command_velocity_y_m_per_s": self.target[:, 1],
+            }
+        for k in self.cols:
+            self.cols[k].append(np.array(values.get(k, nan), copy=True))
+        self.live.append(hs.status == hopstate.STATUS_OK)  # a stopped design's series ends before it
+        self.qpos.append(s.qpos.copy())
 
 
 def simulate(
     designs: Design, controller: ctl.Controller, options: EngineOptions, every_n_steps: int = 1
 ) -> Trajectories:
-    """Step each design of a (small) batch in native MuJoCo and record its time series.
+    """Run a (small) batch of designs on the native engine and record its time series.
 
     Args:
       designs: a batch (arrays of shape (n,)); keep n small, every step of every design is kept.
@@ -200,32 +169,37 @@ def simulate(
       every_n_steps: keep one step in this many (1 = full resolution).
 
     Returns:
-      Trajectories with series, hop records and metrics per design (`design` = index in the batch).
+      Trajectories with series, qpos, hop records and metrics per design (`design` = index in the batch).
     """
     if every_n_steps < 1:
         raise ValueError(f"every_n_steps = {every_n_steps!r} is not allowed: an integer >= 1")
     designs = designs.validated()
-    series, hop_frames, metric_frames = [], [], []
-    for i, m in enumerate(native_models(designs, options.mode, options.timestep_s)):
-        put_options(m, options.iterations, options.ls_iterations)
-        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET  # as the native engine: no silent restart
-        row = designs.row(i)
-        rows, hs = _one(m, row, controller, options, every_n_steps)
-        frame = pd.DataFrame(rows)
+    rec = _Recorder(options, controller, designs, every_n_steps)
+    res = native.simulate(designs, controller, options, nthread=1, trace=rec)
+    n = len(designs)
+    live = np.stack(rec.live, axis=0) if rec.live else np.zeros((0, n), bool)  # (steps, n)
+    cols = {k: np.stack(v, axis=0) if v else np.zeros((0, n)) for k, v in rec.cols.items()}
+    qpos = np.stack(rec.qpos, axis=0) if rec.qpos else np.zeros((0, n, 0))
+    series, qs, hop_frames, metric_frames = [], [], [], []
+    for i in range(n):
+        keep = live[:, i]
+        frame = pd.DataFrame({k: v[keep, i] for k, v in cols.items()})
+        for k in ("foot_on_ground", "in_stance", "touchdown"):
+            frame[k] = frame[k].astype(bool)
         frame.insert(0, "design", i)
         series.append(frame)
-        table = metrics.hop_table(hs)
-        n_hops = int(np.isfinite(table["stance_s"][0]).sum())
-        hop_frame = pd.DataFrame({k: v[0, :n_hops] for k, v in table.items()})
+        qs.append(qpos[keep, i])
+        n_hops = int(np.isfinite(res.hops["stance_s"][i]).sum())
+        hop_frame = pd.DataFrame({k: np.asarray(v)[i, :n_hops] for k, v in res.hops.items()})
         hop_frame.insert(0, "hop", np.arange(n_hops))
         hop_frame.insert(0, "design", i)
         hop_frames.append(hop_frame)
-        summary = metrics.summarise(hs, Design.stack([row]))
-        values = {k: v[0] for k, v in summary.items()}
+        values = {k: np.asarray(v)[i] for k, v in res.metrics.items()}
         values["status"] = hopstate.STATUS_NAMES[int(values["status"])]
         metric_frames.append(pd.DataFrame([dict(design=i, **values)]))
     return Trajectories(
-        series=pd.concat(series, ignore_index=True)[list(SERIES_COLUMNS)],
+        series=pd.concat(series, ignore_index=True)[list(ALL_COLUMNS)],
         hops=pd.concat(hop_frames, ignore_index=True),
         metrics=pd.concat(metric_frames, ignore_index=True),
+        qpos=np.concatenate(qs, axis=0),
     )
