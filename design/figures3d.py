@@ -55,11 +55,12 @@ def path(s: pd.DataFrame, title: str) -> Figure:
         ax.plot(
             x[-1], y[-1], "s", color="black", ms=6, label=f"end, t = {s['time_s'].iloc[-1]:.2f} s", zorder=4
         )
-        span = max(np.ptp(x), np.ptp(y), 2.0)  # at least +-1 mm, so a hop in place still reads
-        cx, cy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+        ax_, ay_ = np.concatenate([x, td["foot_x_m"] * 1e3]), np.concatenate([y, td["foot_y_m"] * 1e3])
+        span = max(np.ptp(ax_), np.ptp(ay_), 2.0)  # at least +-1 mm, so a hop in place still reads
+        cx, cy = 0.5 * (ax_.max() + ax_.min()), 0.5 * (ay_.max() + ay_.min())
         ax.set_xlim(cx - 0.6 * span, cx + 0.6 * span)
         ax.set_ylim(cy - 0.6 * span, cy + 0.6 * span)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.grid(alpha=0.3)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from design import figures
+from design import figures, figures3d
 from design.space import DesignSpace
 from mjx_model import catalogue, params, trajectory
 from mjx_model.contract import EngineOptions
@@ -99,6 +99,7 @@ def run(
     rows: list[int],
     out: str | Path,
     every_n_steps: int = 1,
+    video: bool = False,
 ) -> list[Path]:
     """Simulate the named designs of a config and write their series, hops, metrics and plots.
 
@@ -111,12 +112,15 @@ def run(
       rows: row numbers of the config's design space, one design each.
       out: output folder.
       every_n_steps: keep one step in this many.
+      video: also render each design's motion to video-<i>.mp4 and a filmstrip-<i>.png
+        (`design.video`, headless OpenGL).
 
     Returns:
       The files written.
 
     Raises:
       SimulateError, DesignError: bad arguments.
+      video.GLUnavailable: --video where no headless OpenGL backend works.
     """
     chosen = [design_from(space, parse_design(t)) for t in designs]
     for r in rows:
@@ -171,8 +175,60 @@ def run(
                     ),
                 )
             )
+    if options.mode == "3d":
+        plots += _plots_3d(tr, design_table, controller)
     for name, fig in plots:
         path = folder / f"{name}.png"
         fig.savefig(path, dpi=110)
+        written.append(path)
+    if video:
+        written += _videos(batch, options, tr, design_table, controller, folder)
+    return written
+
+
+def describe(row: pd.Series, controller: Controller) -> str:
+    """A title naming a design's values (those that matter in 3D) and the commanded velocity."""
+    parts = [
+        f"R = {1e3 * row['base_radius_m']:.0f} mm",
+        f"lead {1e3 * row['lead_m']:.3g} mm ({1e3 * row['actuator_speed_m_per_s']:.3g} mm/s)",
+        f"k = {row['spring_k_n_per_m']:.4g} N/m",
+        f"M = {row['sprung_mass_kg']:.4g} kg",
+        f"L = {1e3 * row['leg_rest_length_m']:.0f} mm",
+        f"tilt0 = {row['initial_tilt_deg']:.3g} deg",
+    ]
+    if controller.kind == "raibert":
+        vx, vy = controller.target_velocity_m_per_s
+        parts.append(f"raibert v_d = ({vx:.3g}, {vy:.3g}) m/s, apex {1e3 * controller.target_apex_m:.0f} mm")
+    else:
+        parts.append(f"controller {controller.kind}")
+    return ", ".join(parts[:4]) + "\n" + ", ".join(parts[4:])
+
+
+def _plots_3d(tr: trajectory.Trajectories, table: pd.DataFrame, controller: Controller) -> list:
+    """Top-view path, tilt and leg angle, velocity against its command: per design (3D mode)."""
+    out = []
+    for i in range(len(table)):
+        s = tr.series[tr.series["design"] == i]
+        status = tr.metrics["status"].iloc[i]
+        title = describe(table.iloc[i], controller) + f" [{status}]"
+        out += [
+            (f"path-{i}", figures3d.path(s, title)),
+            (f"attitude-{i}", figures3d.attitude(s, title)),
+            (f"velocity-{i}", figures3d.velocity(s, title)),
+        ]
+    return out
+
+
+def _videos(batch: Design, options: EngineOptions, tr, table: pd.DataFrame, controller: Controller, folder):
+    """video-<i>.mp4 (real time, 30 frames/s) and filmstrip-<i>.png (8 frames) of each design."""
+    from design import video
+
+    written = []
+    for i in range(len(table)):
+        title = describe(table.iloc[i], controller)
+        _, images = video.frames(batch, options, tr, i)
+        written.append(video.write(folder / f"video-{i}.mp4", images))
+        path = folder / f"filmstrip-{i}.png"
+        video.filmstrip(batch, options, tr, i, n_frames=8, title=title).savefig(path, dpi=110)
         written.append(path)
     return written

@@ -89,9 +89,17 @@ def simulate_command(
         Path | None, typer.Option(help="Output folder (default: runs/<name>-simulate).")
     ] = None,
     every: Annotated[int, typer.Option(help="Keep one timestep in this many.")] = 1,
+    video: Annotated[
+        bool,
+        typer.Option(
+            help="Also render each design to video-N.mp4 and filmstrip-N.png (headless OpenGL: MUJOCO_GL "
+            "egl or osmesa)."
+        ),
+    ] = False,
 ) -> None:
     """Simulate one or a few designs of a config at full time resolution: parquet time series and plots."""
     from design import simulate
+    from design.video import GLUnavailable
     from mjx_model.params import DesignError
     from sweep import assemble
     from sweep.config import ConfigError, load
@@ -108,8 +116,9 @@ def simulate_command(
             row or [],
             out,
             every,
+            video,
         )
-    except (ConfigError, DesignError, simulate.SimulateError) as e:
+    except (ConfigError, DesignError, simulate.SimulateError, GLUnavailable) as e:
         raise _fail(str(e)) from None
     typer.echo("wrote " + ", ".join(str(p) for p in paths))
 
