@@ -112,6 +112,6 @@ def velocity(s: pd.DataFrame, title: str) -> Figure:
     ax.set_xlabel("time (s)  (grey: foot on the ground)")
     ax.set_ylabel("CoM velocity (m/s)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncols=3, loc="upper right")
+    fig.legend(fontsize=8, ncols=6, loc="outside lower center")
     ax.set_title(f"velocity against its command\n{title}", fontsize=9)
     return fig
