@@ -1,0 +1,68 @@
+"""Configs a determined user breaks (issue 10, B13-B15): each exits 2 naming its key, never a traceback."""
+
+from __future__ import annotations
+
+import pytest
+from typer.testing import CliRunner
+
+from sweep import config
+from sweep.cli import app
+
+BASE = "name: bad\nduration_s: 1.0\n"
+BAD = {
+    "uniform to inf": ("samples: 4\ndesign:\n  body_mass_kg: {uniform: [3, .inf]}\n", "design.body_mass_kg"),
+    "range wider than a float": (
+        "samples: 4\ndesign:\n  body_mass_kg: {uniform: [-1.0e308, 1.0e308]}\n",
+        "design.body_mass_kg",
+    ),
+    "a trillion samples": ("samples: 1000000000000\ndesign:\n  body_mass_kg: {uniform: [3, 6]}\n", "samples"),
+    "a trillion grid points": (
+        "design:\n  body_mass_kg: {linspace: [3, 6, 1000000000000]}\n",
+        "body_mass_kg",
+    ),
+    "timestep longer than the run": ("timestep_s: 0.005\nduration_s: 0.001\n", "timestep_s"),
+    "an hour and more": ("duration_s: 1.0e12\n", "duration_s"),
+    "min above max": ("constraints:\n  stance_time_s: {min: 0.2, max: 0.1}\n", "constraints.stance_time_s"),
+    "min nan": ("constraints:\n  stance_time_s: {min: .nan}\n", "constraints.stance_time_s"),
+    "target apex inf": ("controller:\n  kind: energy\n  target_apex_m: .inf\n", "controller.target_apex_m"),
+    "chunk_size true": ("chunk_size: true\n", "chunk_size"),
+    "duration yes": ("duration_s: yes\n", "duration_s"),
+    "samples without a distribution": ("samples: 10\ndesign:\n  body_mass_kg: 4.0\n", "samples"),
+    "name climbing out of runs/": ("name: ../../x\n", "name"),
+    "alias bomb": ("design:\n  body_mass_kg: &a 4.0\n  foot_mass_kg: *a\n", "alias"),
+    "unclosed brace": ("design: {body_mass_kg: 4.0\n", "not closed"),
+    "integer key": ("design:\n  1: 4.0\n", "bad.yaml:4: design[1]"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_config_exits_2_naming_the_key(case, tmp_path):
+    text, key = BAD[case]
+    body = text if text.startswith("name:") else BASE + text
+    if "duration_s" in text:
+        body = body.replace("duration_s: 1.0\n", "", 1)
+    p = tmp_path / "bad.yaml"
+    p.write_text(body)
+    result = CliRunner().invoke(app, ["check", str(p)])
+    assert result.exit_code == 2, (case, result.output)
+    assert key in result.stderr, (case, result.stderr)
+    assert (
+        "Traceback" not in result.stderr
+        and result.exception is None
+        or isinstance(result.exception, SystemExit)
+    )
+
+
+def test_exponent_notation_is_a_number_everywhere():
+    cfg = config.parse(
+        "name: x\nduration_s: 5e-1\ndesign:\n  spring_k_n_per_m: 3e3\n  body_mass_kg: {values: [4e0, 5]}\n"
+    )
+    assert cfg.duration_s == 0.5 and cfg.design.spring_k_n_per_m == 3000.0
+    assert cfg.design.body_mass_kg.values == [4.0, 5.0]
+
+
+def test_non_utf8_config_exits_2(tmp_path):
+    p = tmp_path / "latin1.yaml"
+    p.write_bytes("name: x\n# caf\xe9\n".encode("latin-1"))
+    result = CliRunner().invoke(app, ["check", str(p)])
+    assert result.exit_code == 2 and "not UTF-8" in result.stderr and "Traceback" not in result.stderr
