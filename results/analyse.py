@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import pyarrow
 
 from mjx_model.params import Design
 from results import dataset
@@ -114,18 +113,7 @@ def load_run(path: str | Path) -> Run:
             f"{path} has a manifest but no data (no finished chunk in {path / dataset.DATA_DIR}): "
             "finish it with `hopsweep run --resume CONFIG`"
         )
-    frames = []
-    for f in files:
-        try:
-            frames.append(pd.read_parquet(f))
-        except (pyarrow.ArrowException, OSError, ValueError) as e:
-            raise RunFolderError(
-                f"{f} cannot be read as parquet ({e}): the run folder is corrupt; "
-                "delete that chunk and resume the run"
-            ) from e
-    rows = pd.concat(frames, ignore_index=True)
-    if "variant" in rows.columns:
-        rows = rows.sort_values("variant", kind="stable", ignore_index=True)
+    rows = dataset.read_rows(path, manifest)  # every chunk checked against the manifest (never counted)
     missing = [c for c in REQUIRED_COLUMNS if c not in rows.columns]
     if missing:
         raise RunFolderError(f"{path} has no column {', '.join(missing)}: not a hopsweep results dataset")

@@ -1,38 +1,84 @@
-"""The `hopsweep` command line: run, check and mjcf here; report and validate commands register themselves."""
+"""The `hopsweep` command line: run, optimise, check and mjcf here; report and validate commands register
+themselves.
+
+Only typer and the standard library are imported at the top: JAX, MuJoCo and pandas take seconds to import,
+so each command imports what it needs when it runs, and `hopsweep --help` answers at once.
+"""
 
 from __future__ import annotations
 
 import functools
-import signal
+import os
+import shlex
 import sys
 from pathlib import Path
 from typing import Annotated
 
-import numpy as np
 import typer
+import typer.core
 
-from design import search
-from design.space import DesignSpace
-from mjx_model import runtime
-from mjx_model.mjcf import MODES, build_xml, timestep_ratio
-from mjx_model.params import Design, DesignError
-from results import constraints as cons
-from results import dataset
-from results.dataset import RunFolderError
-from sweep import assemble, cli_report, cli_validate, config, estimate, progress, runner
-from sweep.config import ConfigError
+from sweep import cli_report, cli_validate, signals
 
+EXIT_FAILED = 1
+"""Exit status after an OS error mid-run (a full disk, a read-only folder): finished chunks are kept."""
 EXIT_USAGE = 2
-"""Exit status for a bad config, design or run folder (as for a usage error)."""
+"""Exit status for a bad config, design or run folder, or a run folder in use (as for a usage error)."""
 EXIT_INTERRUPTED = 130
 """Exit status after SIGINT (128 + 2, the shell convention)."""
+EXIT_TERMINATED = 143
+"""Exit status after SIGTERM (128 + 15): handled as SIGINT is, the manifest says `interrupted`."""
+ONE_HOUR_S = 3600.0
+"""`check` warns when the estimated run time is above this."""
+
+EPILOG = (
+    "Exit status: 0 done; 1 an OS error mid-run (full disk, read-only folder; finished chunks are kept); "
+    "2 bad input, or a run folder in use or not this run's; 130 interrupted by SIGINT (^C), 143 by SIGTERM "
+    "(finished chunks are kept, `--resume` finishes the run)."
+)
+
+
+def _plain_flags() -> None:
+    """Help without typer's `<bool>` type label on plain flags (--resume, --help) and without braces
+    around required arguments (`CONFIG`, as `--help` shows it, not `{CONFIG}`)."""
+    option, argument = typer.core.TyperOption, typer.core.TyperArgument
+    if not getattr(option, "_hopsweep_plain", False) and hasattr(option, "display_type_rich"):
+        shown = option.display_type_rich
+
+        def display_type_rich(self, ctx):
+            return None if self.is_flag and self.metavar is None else shown(self, ctx)
+
+        option.display_type_rich = display_type_rich
+        option._hopsweep_plain = True
+    if not getattr(argument, "_hopsweep_plain", False) and hasattr(argument, "_usage_display_name"):
+        usage = argument._usage_display_name
+
+        def _usage_display_name(self):
+            name = usage(self)
+            return name[1:-1] if name.startswith("{") and name.endswith("}") else name
+
+        argument._usage_display_name = _usage_display_name
+        argument._hopsweep_plain = True
+
+
+_plain_flags()
 
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode="markdown",  # paragraphs reflow (the docstrings' line breaks are not the terminal's)
     help="Design sweeps of a one-legged tripod hopping robot in MuJoCo MJX.",
+    epilog=EPILOG,
 )
+
+
+def _user_error_types() -> tuple[type[Exception], ...]:
+    from mjx_model.params import DesignError
+    from results.constraints import ConstraintError
+    from results.dataset import RunFolderError
+    from sweep.config import ConfigError
+
+    return ConfigError, DesignError, RunFolderError, ConstraintError
 
 
 def user_errors(fn):
@@ -42,7 +88,9 @@ def user_errors(fn):
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except (ConfigError, DesignError, RunFolderError, cons.ConstraintError) as e:
+        except Exception as e:
+            if not isinstance(e, _user_error_types()):
+                raise
             typer.echo(f"error: {e}", err=True)
             raise typer.Exit(EXIT_USAGE) from None
 
@@ -50,39 +98,114 @@ def user_errors(fn):
 
 
 ConfigArg = Annotated[
-    Path, typer.Argument(metavar="CONFIG", help="the sweep config (YAML)", show_default=False)
+    Path, typer.Argument(metavar="CONFIG", help="The sweep config (YAML).", show_default=False)
 ]
 
 
-@app.command()
+def _command(*words: object) -> str:
+    """The command line a refused process is shown for this one."""
+    return shlex.join(["hopsweep", *map(str, words)])
+
+
+def _interrupted(out: Path, again: str) -> typer.Exit:
+    """The message after SIGINT or SIGTERM, and the exit to raise (130 or 143)."""
+    from results import dataset
+
+    signals.stopping()  # a further ^C now changes nothing: the message and the exit run through
+    try:
+        done = f"{len(dataset.finished_chunks(out))} chunks written"
+    except Exception:
+        done = "finished chunks kept"
+    name = "SIGTERM" if signals.received() == signals.signal.SIGTERM else "interrupt"
+    typer.echo(f"{name}: stopped; {done} in {out}; `{again}` finishes the run", err=True)
+    return typer.Exit(signals.exit_status())
+
+
+def _os_failure(e: OSError, out: Path, again: str) -> typer.Exit:
+    """One message for an OS error mid-run (no traceback), and the exit to raise (1)."""
+    from results import dataset
+
+    what = e.strerror or str(e) or type(e).__name__
+    where = f" ({e.filename})" if e.filename else ""
+    lines = [f"error: the run stopped: {what}{where} [{type(e).__name__}, errno {e.errno}]"]
+    try:
+        lines.append(f"  {len(dataset.finished_chunks(out))} finished chunks are kept in {out}")
+    except Exception:
+        pass
+    lines += [f"  {note}" for note in getattr(e, "__notes__", [])]
+    lines.append(f"  fix that (free space, permissions), then `{again}` finishes the run")
+    typer.echo("\n".join(lines), err=True)
+    return typer.Exit(EXIT_FAILED)
+
+
+def _run_flags(resume: bool, overwrite: bool, output: Path | None) -> list[str]:
+    flags = ["--resume"] if resume else []
+    flags += ["--overwrite"] if overwrite else []
+    return flags + (["--output", str(output)] if output else [])
+
+
+@app.command(epilog=EPILOG)
 @user_errors
 def run(
     config_path: ConfigArg,
-    resume: Annotated[bool, typer.Option("--resume", help="skip chunks already written")] = False,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Skip the chunks already written and finish the run.")
+    ] = False,
     output: Annotated[
-        Path | None, typer.Option("--output", help="run folder (default: the config's)")
+        Path | None,
+        typer.Option("--output", metavar="RUN_DIR", help="The run folder (default: the config's output)."),
     ] = None,
     overwrite: Annotated[
-        bool, typer.Option("--overwrite", help="replace a run already in the folder")
+        bool, typer.Option("--overwrite", help="Replace a run already in the folder.")
     ] = False,
 ) -> None:
-    """Simulate every variant of CONFIG into a parquet run folder, then print a short summary."""
+    """Simulate every variant of CONFIG into a parquet run folder, then print a short summary.
+
+    One process at a time writes a run folder: another run, resume or overwrite of it is refused (exit 2)
+    while it runs. ^C or SIGTERM stops it soon, keeping the finished chunks; --resume finishes it.
+    """
+    from sweep import config
+
     cfg = config.load(config_path)
+    from mjx_model import runtime
+    from sweep import progress, runner
+
     runtime.configure(quiet=True)
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # even where the parent ignores SIGINT
-    try:
-        result = runner.run(
-            cfg, output=output, resume=resume, overwrite=overwrite, progress=progress.for_stream(sys.stderr)
-        )
-    except KeyboardInterrupt:
-        out = output or cfg.output_dir()
-        done = len(dataset.finished_chunks(out))
-        typer.echo(
-            f"interrupted: {done} chunks written in {out}; `hopsweep run {config_path} --resume"
-            f"{f' --output {output}' if output else ''}` finishes the run",
-            err=True,
-        )
-        raise typer.Exit(EXIT_INTERRUPTED) from None
+    out = output or cfg.output_dir()
+    again = _command("run", config_path, "--resume", *(["--output", output] if output else []))
+    with signals.handling():
+        try:
+            result = runner.run(
+                cfg,
+                output=output,
+                resume=resume,
+                overwrite=overwrite,
+                progress=progress.for_stream(sys.stderr),
+                command=_command("run", config_path, *_run_flags(resume, overwrite, output)),
+            )
+        except KeyboardInterrupt:
+            raise _interrupted(out, again) from None
+        except OSError as e:
+            raise _os_failure(e, out, again) from None
+        try:
+            _summarise(result, cfg)
+        except KeyboardInterrupt:
+            signals.stopping()
+            typer.echo(
+                f"interrupt: the run is finished; `hopsweep analyse {result.output}` summarises it", err=True
+            )
+            raise typer.Exit(signals.exit_status()) from None
+
+
+def _summarise(result, cfg) -> None:
+    """The end-of-run summary on stdout, and the feasible set, Pareto front and best designs in _search/.
+
+    It reads every row (sweep.estimate counts that memory: END_READ_B_PER_ROW).
+    """
+    from design import search
+    from results import constraints as cons
+    from results import dataset
+
     df = dataset.read_run(result.output)
     typer.echo(
         f"{result.output}: {len(df)} rows ({result.chunks_run} chunks run, "
@@ -94,48 +217,121 @@ def run(
     typer.echo(f"feasible set, Pareto front and best designs: {written['best'].parent}/")
 
 
-@app.command()
+@app.command(epilog=EPILOG)
 @user_errors
 def optimise(
     config_path: ConfigArg,
     output: Annotated[
-        Path | None, typer.Option("--output", help="folder for _optimise/ (default: the config's output)")
+        Path | None,
+        typer.Option(
+            "--output", metavar="RUN_DIR", help="The folder for _optimise/ (default: the config's output)."
+        ),
     ] = None,
     resume: Annotated[
-        bool, typer.Option("--resume", help="continue the search already in the folder")
+        bool, typer.Option("--resume", help="Continue the search already in the folder.")
     ] = False,
-    starts: Annotated[int | None, typer.Option("--starts", min=1, help="override optimise.starts")] = None,
-    steps: Annotated[int | None, typer.Option("--steps", min=1, help="override optimise.steps")] = None,
+    starts: Annotated[
+        int | None, typer.Option("--starts", min=1, metavar="N", help="Override optimise.starts.")
+    ] = None,
+    steps: Annotated[
+        int | None, typer.Option("--steps", min=1, metavar="N", help="Override optimise.steps.")
+    ] = None,
 ) -> None:
     """Optimise CONFIG's `optimise.parameters` on the thesis model; re-check the answers with its engine."""
-    from design import optimise as opt
+    from sweep import config
 
     cfg = config.load(config_path)
+    from design import optimise as opt
+    from mjx_model import runtime
+    from sweep import progress, runner
+
     if cfg.optimise is not None and (starts or steps):
         changes = {k: v for k, v in (("starts", starts), ("steps", steps)) if v}
         cfg = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update=changes)})
     runtime.configure(quiet=True)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        outcome = runner.optimise(cfg, output=output, resume=resume, progress=progress.for_stream(sys.stderr))
-    except KeyboardInterrupt:
-        again = f"hopsweep optimise {config_path} --resume" + (f" --output {output}" if output else "")
-        typer.echo(f"interrupted: `{again}` continues the search from its finished batches", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
+    out = output or cfg.output_dir()
+    again = _command("optimise", config_path, "--resume", *(["--output", output] if output else []))
+    flags = _run_flags(resume, False, output)
+    flags += [*(["--starts", str(starts)] if starts else []), *(["--steps", str(steps)] if steps else [])]
+    with signals.handling():
+        try:
+            outcome = runner.optimise(
+                cfg,
+                output=output,
+                resume=resume,
+                progress=progress.for_stream(sys.stderr),
+                command=_command("optimise", config_path, *flags),
+            )
+        except KeyboardInterrupt:
+            raise _interrupted(out / opt.FOLDER, again) from None
+        except OSError as e:
+            raise _os_failure(e, out / opt.FOLDER, again) from None
     typer.echo(f"{outcome.output / opt.FOLDER}: history and re-checked designs")
     typer.echo(opt.format_outcome(outcome))
 
 
-@app.command()
+def output_problem(out: Path) -> str | None:
+    """Why a run could not write the folder `out` (a file there, a parent that is a file or read-only)."""
+    if out.exists():
+        if not out.is_dir():
+            return f"output {out} is a file, not a folder: give a folder for the run"
+        if not os.access(out, os.W_OK | os.X_OK):
+            return f"output {out} is not writable"
+        return None
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"output {out} cannot be created: {parent} is a file"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"output {out} cannot be created: {parent} is not writable"
+    return None
+
+
+def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
+    """`output: DIR` and what is there already (chunks written, another config's run, a holder)."""
+    from results import dataset, lock
+    from results.dataset import RunFolderError
+
+    notes = []
+    holder = lock.holder(out)
+    if holder is not None:
+        notes.append(f"in use by {lock.describe(holder)}: `run` is refused until it ends")
+    try:
+        written = len(dataset.finished_chunks(out))
+        if written:
+            notes.append(f"{written} of {n_chunks} chunks already written")
+        if (out / dataset.MANIFEST_NAME).exists():
+            stored = dataset.read_manifest(out).get("config_hash")
+            if stored != config_hash:
+                notes.append("it holds a run of another config: `run --resume` would refuse it")
+    except RunFolderError as e:
+        notes.append(f"not resumable: {e}")
+    return f"output: {out}" + (f" ({'; '.join(notes)})" if notes else "")
+
+
+@app.command(epilog=EPILOG)
 @user_errors
 def check(config_path: ConfigArg) -> None:
-    """Validate CONFIG and print its variants, chunks and a rough memory and run-time estimate."""
+    """Validate CONFIG and print its variants, chunks and a rough memory and run-time estimate.
+
+    Nothing is simulated. A run of more than an hour is flagged with a warning; the output folder is
+    checked (a file there, or a parent that cannot be written, exits with status 2).
+    """
+    from sweep import config
+
     cfg = config.load(config_path)
+    from results.dataset import RunFolderError
+    from sweep import assemble, estimate
+
+    out = cfg.output_dir()
+    problem = output_problem(out)
+    if problem:
+        raise RunFolderError(problem)
     sp = assemble.design_space(cfg)
     est = estimate.estimate(sp, cfg.engine_options(), len(cfg.constraints))
     last = sp.n_variants - (sp.n_chunks - 1) * sp.chunk_size
-    out = cfg.output_dir()
-    written = len(dataset.finished_chunks(out))
+    hours = est.run_s / 3600
     lines = [
         f"config: {config_path} (name {cfg.name}, engine {cfg.engine}, mode {cfg.mode})",
         f"variants: {sp.n_variants}"
@@ -147,18 +343,33 @@ def check(config_path: ConfigArg) -> None:
         f"chunks: {sp.n_chunks} of {sp.chunk_size} variants"
         + (f" (the last holds {last}, padded to {sp.chunk_size})" if last != sp.chunk_size else ""),
         f"steps per variant: {cfg.engine_options().n_steps} ({cfg.duration_s:g} s at {cfg.timestep_s:g} s)",
-        f"estimated memory: {est.memory_bytes / 2**30:.2f} GiB peak; parquet at most "
+        f"estimated memory: {est.memory_bytes / 2**30:.2f} GiB peak ({est.memory_basis}); parquet at most "
         f"{est.disk_bytes / 2**20:.1f} MiB",
-        f"estimated run time: {est.run_s:.0f} s ({est.run_s / 60:.1f} min)",
+        "estimated run time: "
+        + (
+            f"{hours:.1f} h ({est.run_s:.0f} s)"
+            if est.run_s >= ONE_HOUR_S
+            else f"{est.run_s:.0f} s ({est.run_s / 60:.1f} min)"
+        ),
         f"  ({est.basis})",
-        f"output: {out}" + (f" ({written} of {sp.n_chunks} chunks already written)" if written else ""),
+        _folder_line(out, sp.n_chunks, cfg.config_hash()),
         _timestep_line(sp, cfg.timestep_s),
     ]
     typer.echo("\n".join(lines))
+    if est.run_s >= ONE_HOUR_S:
+        typer.echo(
+            f"warning: the run would take about {hours:.1f} hours here: fewer variants, a shorter "
+            f"duration_s or a longer timestep_s shorten it (it can be stopped and resumed chunk by chunk)",
+            err=True,
+        )
 
 
-def _timestep_line(sp: DesignSpace, timestep_s: float) -> str:
+def _timestep_line(sp, timestep_s: float) -> str:
     """How many variants are too stiff for the timestep (mjcf.timestep_ratio above 0.5)."""
+    import numpy as np
+
+    from mjx_model.mjcf import timestep_ratio
+
     chunks = map(sp.chunk, range(sp.n_chunks))
     ratio = np.concatenate([np.atleast_1d(timestep_ratio(c.designs, timestep_s))[: c.n_rows] for c in chunks])
     coarse = int(np.sum(ratio > 0.5))
@@ -166,18 +377,29 @@ def _timestep_line(sp: DesignSpace, timestep_s: float) -> str:
     return f"fastest model rate x timestep: at most {ratio.max():.2f}{advice}"
 
 
-def _parse_sets(pairs: list[str]) -> dict[str, str]:
+def parse_sets(pairs: list[str]) -> dict[str, str]:
+    """--set values: each KEY=VALUE or a comma list KEY=VALUE,KEY=VALUE (as simulate's --design takes)."""
+    from mjx_model.params import Design
+    from sweep.config import ConfigError
+
     allowed = ("actuator", *Design.field_names())
     out = {}
-    for pair in pairs:
+    for pair in (p.strip() for arg in pairs for p in arg.split(",") if p.strip()):
         key, sep, value = pair.partition("=")
+        key, value = key.strip(), value.strip()
         if not sep or key not in allowed:
-            raise ConfigError([f"--set {pair}: expected KEY=VALUE with KEY one of {', '.join(allowed)}"])
+            raise ConfigError(
+                [f"--set {pair}: expected KEY=VALUE[,KEY=VALUE...] with KEY one of {', '.join(allowed)}"]
+            )
+        if key in out:
+            raise ConfigError([f"--set {pair}: {key} is given twice; give each key once"])
         out[key] = value
     return out
 
 
 def _float(key: str, value: str) -> float:
+    from sweep.config import ConfigError
+
     try:
         return float(value)
     except ValueError:
@@ -187,19 +409,41 @@ def _float(key: str, value: str) -> float:
 @app.command()
 @user_errors
 def mjcf(
-    out: Annotated[Path, typer.Option("--out", help="MJCF file to write", show_default=False)],
+    out: Annotated[
+        Path, typer.Option("--out", metavar="FILE", help="The MJCF file to write.", show_default=False)
+    ],
     config_path: Annotated[
-        Path | None, typer.Argument(metavar="[CONFIG]", help="a sweep config (optional)")
+        Path | None,
+        typer.Argument(metavar="CONFIG", help="A sweep config (optional).", show_default=False),
     ] = None,
-    variant: Annotated[int, typer.Option("--variant", help="row of the config's design space")] = 0,
+    variant: Annotated[
+        int, typer.Option("--variant", metavar="N", help="The row of the config's design space.")
+    ] = 0,
     set_: Annotated[
-        list[str] | None, typer.Option("--set", help="KEY=VALUE: a design field or actuator")
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="KEY=VALUE[,...]",
+            help="A design field or the actuator, e.g. --set lead_m=0.01,body_mass_kg=4; repeatable.",
+        ),
     ] = None,
-    mode: Annotated[str | None, typer.Option("--mode", help=f"one of {', '.join(MODES)}")] = None,
-    timestep_s: Annotated[float | None, typer.Option("--timestep-s", help="simulation timestep")] = None,
+    mode: Annotated[
+        str | None, typer.Option("--mode", metavar="MODE", help="vertical or 3d (default: the config's).")
+    ] = None,
+    timestep_s: Annotated[
+        float | None,
+        typer.Option(
+            "--timestep-s", metavar="SECONDS", help="The simulation timestep (default: the config's)."
+        ),
+    ] = None,
 ) -> None:
     """Write the MJCF of one design (a config's variant and/or --set values) for `python -m mujoco.viewer`."""
-    sets = _parse_sets(set_ or [])
+    from mjx_model.mjcf import MODES, build_xml
+    from mjx_model.params import Design
+    from sweep import assemble, config
+    from sweep.config import ConfigError
+
+    sets = parse_sets(set_ or [])
     actuator = sets.pop("actuator", None)
     fields = {k: _float(k, v) for k, v in sets.items()}
     if config_path is not None:
@@ -220,8 +464,11 @@ def mjcf(
     if not 0 < timestep_s <= 0.005:
         raise ConfigError([f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= 0.005"])
     xml = build_xml(design, mode, timestep_s)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(xml)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(xml)
+    except OSError as e:
+        raise ConfigError([f"--out {out}: cannot write it: {e.strerror or e}"]) from None
     typer.echo(f"wrote {out}; view it with: python -m mujoco.viewer --mjcf {out}")
 
 
@@ -230,5 +477,17 @@ cli_validate.register(app)
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point.
+
+    After an interrupt the process ends with os._exit once the manifest and the message are written:
+    interpreter teardown with XLA's compile threads still running is what crashed (exit 139) when ^C
+    landed in a compile.
+    """
+    try:
+        app(prog_name="hopsweep")
+    except SystemExit as e:
+        if e.code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(e.code)
+        raise

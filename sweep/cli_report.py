@@ -1,7 +1,8 @@
 """`hopsweep analyse`, `report` and `simulate` commands (registered on the main CLI app).
 
 Each parses its arguments, calls the library and turns a user error into a one-line message on stderr
-and exit status 2 (never a traceback); stdout carries only the command's output.
+and exit status 2 (never a traceback); stdout carries only the command's output. The library is imported
+inside each command (pandas, JAX and MuJoCo take seconds to import; `--help` should not wait for them).
 """
 
 from __future__ import annotations
@@ -11,7 +12,26 @@ from typing import Annotated
 
 import typer
 
-from results.render import FORMATS, TABLES
+FORMATS: tuple[str, ...] = ("table", "csv", "json")
+"""results.render.FORMATS, spelt out here so that the help needs no pandas (tests/test_cli.py checks)."""
+TABLES: tuple[str, ...] = ("counts", "best", "constraints", "sensitivity", "rows")
+"""results.render.TABLES, likewise."""
+SIMULATE_METRICS: tuple[str, ...] = (
+    "status",
+    "n_hops",
+    "stance_time_s",
+    "apex_first_m",
+    "apex_last_m",
+    "actuator_work_per_stance_j",
+    "energy_loss_per_hop_j",
+    "energy_margin_j",
+    "peak_actuator_force_n",
+)
+"""The metrics `simulate` prints for each design (all are in its metrics.parquet)."""
+RunDirArg = Annotated[
+    Path,
+    typer.Argument(metavar="RUN_DIR", help="The run folder (written by hopsweep run).", show_default=False),
+]
 
 
 def _fail(message: str) -> typer.Exit:
@@ -20,18 +40,23 @@ def _fail(message: str) -> typer.Exit:
 
 
 def analyse_command(
-    run_dir: Annotated[Path, typer.Argument(help="The run folder (written by hopsweep run).")],
+    run_dir: RunDirArg,
     where: Annotated[
         str | None,
         typer.Option(
-            help='Keep only rows for which this pandas query holds, e.g. "spring_k_n_per_m > 3000".'
+            metavar="EXPR",
+            help='Keep only the rows for which this pandas query holds, e.g. "spring_k_n_per_m > 3000".',
         ),
     ] = None,
-    format: Annotated[str, typer.Option(help=f"Output: {', '.join(FORMATS)}.")] = "table",
+    format: Annotated[
+        str, typer.Option(metavar="FORMAT", help=f"The output format: {', '.join(FORMATS)}.")
+    ] = "table",
     table: Annotated[
         str | None,
         typer.Option(
-            help=f"One table: {', '.join(TABLES)}; default: all but rows (table, json), rows (csv)."
+            metavar="TABLE",
+            help=f"Print one table: {', '.join(TABLES)} (default: all but rows for table and json, rows "
+            "for csv).",
         ),
     ] = None,
 ) -> None:
@@ -57,8 +82,10 @@ def analyse_command(
 
 
 def report_command(
-    run_dir: Annotated[Path, typer.Argument(help="The run folder (written by hopsweep run).")],
-    output: Annotated[Path | None, typer.Option(help="Output folder (default: RUN_DIR/_report).")] = None,
+    run_dir: RunDirArg,
+    output: Annotated[
+        Path | None, typer.Option(metavar="DIR", help="The output folder (default: RUN_DIR/_report).")
+    ] = None,
 ) -> None:
     """Write report.html (self-contained) and report.md with its figures for a run."""
     from design import report
@@ -74,23 +101,33 @@ def report_command(
 
 
 def simulate_command(
-    config: Annotated[Path, typer.Argument(help="A sweep config (YAML).")],
+    config: Annotated[
+        Path, typer.Argument(metavar="CONFIG", help="A sweep config (YAML).", show_default=False)
+    ],
     design: Annotated[
         list[str] | None,
         typer.Option(
+            metavar="KEY=VALUE[,...]",
             help="One design as FIELD=VALUE[,FIELD=VALUE...] (any Design field, or actuator=NAME); repeat "
-            "for more designs. Fields the config varies must be given."
+            "the option for more designs. Fields the config varies must be given.",
         ),
     ] = None,
     row: Annotated[
-        list[int] | None, typer.Option(help="A row number of the config's design space; repeatable.")
+        list[int] | None,
+        typer.Option(metavar="N", help="A row number of the config's design space; repeatable."),
     ] = None,
     output: Annotated[
-        Path | None, typer.Option(help="Output folder (default: runs/<name>-simulate).")
+        Path | None,
+        typer.Option(
+            metavar="DIR",
+            help="The output folder (default: runs/NAME-simulate under the current directory, NAME being "
+            "the config's name).",
+        ),
     ] = None,
-    every: Annotated[int, typer.Option(help="Keep one timestep in this many.")] = 1,
+    every: Annotated[int, typer.Option(metavar="N", help="Keep one timestep in this many.")] = 1,
 ) -> None:
-    """Simulate one or a few designs of a config at full time resolution: parquet time series and plots."""
+    """Simulate one or a few designs of a config at full time resolution: parquet time series, plots, and
+    each design's metrics on stdout."""
     from design import simulate
     from mjx_model.params import DesignError
     from sweep import assemble
@@ -111,7 +148,34 @@ def simulate_command(
         )
     except (ConfigError, DesignError, simulate.SimulateError) as e:
         raise _fail(str(e)) from None
-    typer.echo("wrote " + ", ".join(str(p) for p in paths))
+    metrics = next((p for p in paths if p.name == "metrics.parquet"), None)
+    if metrics is not None:
+        typer.echo(_metrics_text(metrics))
+    typer.echo(f"wrote {len(paths)} files in {out}/: " + ", ".join(p.name for p in paths))
+
+
+def _metrics_text(path: Path) -> str:
+    """Each simulated design's varied fields and metrics, one block per design."""
+    import pandas as pd
+
+    from mjx_model.params import Design
+
+    df = pd.read_parquet(path)
+    fields = ["actuator", *Design.field_names()] if "actuator" in df else list(Design.field_names())
+    varied = [c for c in fields if c in df and df[c].nunique(dropna=False) > 1]
+    lines = [
+        f"{len(df)} design{'s' if len(df) != 1 else ''} simulated"
+        + (f" (differing in {', '.join(varied)})" if varied else "")
+    ]
+    for _, r in df.iterrows():
+        title = ", ".join(f"{c} = {_num(r[c])}" for c in varied) or "the config's design"
+        lines.append(f"design {int(r['design'])}: {title}")
+        lines += [f"  {m}: {_num(r[m])}" for m in SIMULATE_METRICS if m in df]
+    return "\n".join(lines)
+
+
+def _num(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def register(app: typer.Typer) -> None:

@@ -25,6 +25,10 @@ BASE_RSS_B = 0.916e9
 """Peak resident memory of a process that imported and compiled the engine at batch 16."""
 RSS_PER_VARIANT_B = 4.8e4
 """Extra peak memory per variant of a chunk: (0.964 GB - 0.916 GB) / (1024 - 16) variants."""
+END_READ_B_PER_ROW = 2.2e3
+"""Peak memory per row of the end-of-run summary, which reads every row (results.dataset.read_run) and
+copies the feasible ones: 1.2 kB measured at 50,000 rows with 67% feasible (66 columns, 530 B of them the
+frame itself); 2.2 kB is issue 10's measurement at 1M rows (2.2 GB), kept as the bound."""
 
 
 @dataclass(frozen=True)
@@ -35,6 +39,8 @@ class Estimate:
     memory_bytes: float
     disk_bytes: float
     basis: str
+    memory_basis: str = ""
+    """What sets the memory peak: the engine's chunk or the end-of-run read of every row."""
 
 
 def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int) -> Estimate:
@@ -47,17 +53,20 @@ def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int) -> Est
 
     Returns:
       Estimate: compile once (COMPILE_S) plus padded variants x steps x
-      S_PER_VARIANT_STEP; BASE_RSS_B plus one chunk's variants x RSS_PER_VARIANT_B; parquet at 8 bytes
-      per value before compression.
+      S_PER_VARIANT_STEP; BASE_RSS_B plus the larger of one chunk's variants x RSS_PER_VARIANT_B and the
+      end-of-run summary's read of every row (END_READ_B_PER_ROW); parquet at 8 bytes per value before
+      compression.
     """
     steps = options.n_steps
     simulated = sp.n_chunks * sp.chunk_size
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     compile_s = COMPILE_S
+    engine_b, summary_b = sp.chunk_size * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
     return Estimate(
         run_s=compile_s + simulated * steps * S_PER_VARIANT_STEP,
-        memory_bytes=BASE_RSS_B + sp.chunk_size * RSS_PER_VARIANT_B,
+        memory_bytes=BASE_RSS_B + max(engine_b, summary_b),
+        memory_basis="the engine's chunk" if engine_b >= summary_b else "the summary reads every row",
         disk_bytes=sp.n_variants * n_columns * 8.0,
         basis=f"rough: {compile_s:.0f} s compile + {S_PER_VARIANT_STEP * 1e6:.1f} us per variant-step, "
         f"measured for the MJX vertical mode on a 2-core CPU; see sweep/estimate.py",

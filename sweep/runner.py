@@ -5,6 +5,10 @@ told back to the searcher. A chunk is either fully written or absent (atomic ren
 not the manifest, say what is done; so a run stopped by SIGINT or SIGKILL and then resumed replays the
 searcher over the finished chunks (reading them instead of simulating) and ends with exactly the rows and
 the answer of an uninterrupted run. The manifest is rewritten (atomically) after every chunk.
+
+One process at a time writes a folder (results.lock: a second `run`, `--resume`, `--overwrite` or
+`optimise` on it is refused, naming the holder), and every chunk carries its config hash, index and row
+range (results.dataset.CHUNK_META_KEY), which a resume checks before it trusts the file.
 """
 
 from __future__ import annotations
@@ -30,9 +34,9 @@ from mjx_model.contract import Engine, EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
 from results import constraints as cons
-from results import dataset, table
+from results import dataset, lock, table
 from results.dataset import RunFolderError
-from sweep import assemble
+from sweep import assemble, signals
 from sweep.config import SweepConfig
 from sweep.progress import RunProgress
 
@@ -91,15 +95,37 @@ def platform_info() -> dict[str, Any]:
     }
 
 
+HASH_EXCLUDES = {False: ("output", "optimise", "report"), True: ("output", "report")}
+"""Top-level keys SweepConfig.config_hash leaves out: a sweep's rows (False), an optimise's (True)."""
+
+
+def changed_keys(
+    stored: dict[str, Any], current: dict[str, Any], include_optimise: bool = False
+) -> list[str]:
+    """The top-level config keys (among those hashed) whose values differ between two configs."""
+    skip = HASH_EXCLUDES[include_optimise]
+    return sorted(k for k in set(stored) | set(current) if k not in skip and stored.get(k) != current.get(k))
+
+
+def _check_manifest_shape(out: Path, manifest: dict[str, Any]) -> None:
+    """The manifest keys a resume updates must be there, with their types (else: a corrupt manifest)."""
+    for key, kind in (("config_hash", str), ("chunks", dict), ("sessions", list), ("config", dict)):
+        if not isinstance(manifest.get(key), kind):
+            raise RunFolderError(
+                f"{out / dataset.MANIFEST_NAME} has no {key} ({kind.__name__}): the run folder is corrupt; "
+                f"--overwrite to run again"
+            )
+
+
 def _prepare(
-    out: Path, config_hash: str, resume: bool, overwrite: bool
-) -> tuple[dict | None, dict[int, int]]:
+    out: Path, config: dict[str, Any], config_hash: str, resume: bool, overwrite: bool, include_optimise: bool
+) -> tuple[dict | None, dict[int, dataset.ChunkFile]]:
     """Check the folder against the run asked for; return its manifest (when resuming) and finished chunks."""
     manifest_path = out / dataset.MANIFEST_NAME
     if overwrite:
         dataset.clear(out)
     dataset.remove_temporary(out)
-    finished = dataset.finished_chunks(out)
+    finished = dataset.chunk_files(out)
     has_manifest = manifest_path.exists()
     if not resume:
         if has_manifest or finished:
@@ -113,10 +139,17 @@ def _prepare(
             raise RunFolderError(f"{out} has chunk files but no {dataset.MANIFEST_NAME}: not a run to resume")
         return None, {}
     manifest = dataset.read_manifest(out)
-    if manifest.get("config_hash") != config_hash:
+    _check_manifest_shape(out, manifest)
+    if manifest["config_hash"] != config_hash:
+        keys = changed_keys(manifest["config"], config, include_optimise)
+        what = (
+            f"{', '.join(keys)} {'differs' if len(keys) == 1 else 'differ'}"
+            if keys
+            else "no top-level key differs (written by another hopsweep version?)"
+        )
         raise RunFolderError(
-            f"{out} holds a run of a different config (hash {manifest.get('config_hash')!r}, "
-            f"this config {config_hash!r}): use another --output, or --overwrite"
+            f"{out} holds a run of a different config: {what} (hash {manifest['config_hash'][:12]}..., "
+            f"this config {config_hash[:12]}...): use another --output, or --overwrite"
         )
     return manifest, finished
 
@@ -130,6 +163,8 @@ class Job:
     controller: Controller
     options: EngineOptions
     constraints: list[cons.Constraint]
+    compiles: bool = False
+    """Whether the first call compiles (the progress display then says so)."""
 
     def simulate(self, ask: Ask):
         """The engine's result for one ask (on the ask's own engine, when it names one)."""
@@ -163,30 +198,34 @@ def drive(
     job: Job,
     out: Path,
     manifest: dict[str, Any],
-    finished: dict[int, int],
+    finished: dict[int, dataset.ChunkFile],
     progress: RunProgress | None = None,
+    session_info: dict[str, Any] | None = None,
 ) -> tuple[Any, RunResult]:
     """Ask, simulate (or read a finished chunk), write and tell until the searcher is done.
 
     Args:
       searcher: what to simulate.
       job: the engine, controller, options and constraints of every chunk.
-      out: the run folder.
+      out: the run folder (locked by the caller).
       manifest: its manifest (new, or the one resumed); updated and rewritten after every chunk.
-      finished: chunk index -> rows of the chunks already on disk (replayed, not simulated).
+      finished: chunk index -> the chunk files already on disk (checked, then replayed, not simulated).
       progress: where to report progress (None: silent).
+      session_info: extra entries for this session's record in the manifest.
 
     Returns:
       (the searcher's final state, RunResult).
 
     Raises:
-      RunFolderError: a finished chunk whose rows are not the ones this searcher asks for.
+      RunFolderError: a finished chunk that is not this run's (another config's, a renamed or foreign
+        file, rows other than this searcher asks for, or one beyond the search's end).
       KeyboardInterrupt: re-raised after the manifest is marked interrupted; no partial chunk is left.
+      OSError (and anything else): re-raised after the manifest is marked failed; a note on the exception
+        says so, or that the manifest could not be updated.
     """
-    for i in finished:  # written before a kill, after which the manifest could not record it
-        manifest["chunks"].setdefault(
-            str(i), {"status": "done", "rows": finished[i], "note": "found on resume"}
-        )
+    config_hash = manifest["config_hash"]
+    for i, c in finished.items():  # written before a kill, after which the manifest could not record it
+        manifest["chunks"].setdefault(str(i), {"status": "done", "rows": c.rows, "note": "found on resume"})
     session = {
         "started_utc": _now(),
         "finished_utc": None,
@@ -195,33 +234,45 @@ def drive(
         "chunks_run": 0,
         "versions": versions(),
         "platform": platform_info(),
+        **(session_info or {}),
     }
     manifest["sessions"].append(session)
     manifest["status"] = "running"
-    dataset.write_manifest(out, manifest)
-    if progress is not None:
-        progress.start(searcher.total_rows() or 0, sum(finished.values()))
     state, index, start, ran = searcher.init(), 0, 0, 0
     try:
-        while (ask := searcher.ask(state)) is not None:
+        with signals.shielded():
+            dataset.write_manifest(out, manifest)
+        if progress is not None:
+            progress.start(searcher.total_rows() or 0, sum(c.rows for c in finished.values()))
+        while True:
+            signals.checkpoint()  # a signal something swallowed (e.g. during a compile) stops here
+            ask = searcher.ask(state)
+            if ask is None:
+                break
             if index in finished:
-                rows = _replay(out, index, ask, finished[index])
+                rows = _replay(finished[index], ask, config_hash, start)
             else:
-                entry, rows = _run_chunk(job, ask, index, start, out)
-                manifest["chunks"][str(index)] = entry
-                session["chunks_run"] = ran = ran + 1
-                dataset.write_manifest(out, manifest)
+                if progress is not None and ran == 0:
+                    progress.phase("compiling" if job.compiles else "simulating the first chunk")
+                entry, rows = _run_chunk(job, ask, index, start, out, config_hash, manifest, session)
+                ran += 1
                 if progress is not None:
                     progress.advance(ask.n_rows)
             state = searcher.tell(state, ask, rows)
             index, start = index + 1, start + ask.n_rows
+        extra = sorted(i for i in finished if i >= index)
+        if extra:
+            raise RunFolderError(
+                f"{finished[extra[0]].path} is not a chunk of this run (it ended after {index} chunks): "
+                f"delete it, or --overwrite to run again"
+            )
+        signals.checkpoint()
     except BaseException as e:
         interrupted = isinstance(e, KeyboardInterrupt)
-        session["status"] = manifest["status"] = "interrupted" if interrupted else "failed"
-        if not interrupted:
-            session["error"] = f"{type(e).__name__}: {e}"
-        session["finished_utc"] = _now()
-        dataset.write_manifest(out, manifest)
+        if interrupted:
+            signals.stopping()
+        with signals.shielded():
+            _record_failure(out, manifest, session, e, interrupted)
         raise
     finally:
         if progress is not None:
@@ -229,22 +280,51 @@ def drive(
     manifest.update(n_chunks=index, n_variants=start)
     session["status"] = manifest["status"] = "finished"
     session["finished_utc"] = manifest["finished_utc"] = _now()
-    dataset.write_manifest(out, manifest)
+    with signals.shielded():
+        dataset.write_manifest(out, manifest)
     return state, RunResult(out, ran, len(finished), manifest)
 
 
-def _replay(out: Path, index: int, ask: Ask, n_rows: int) -> pd.DataFrame | None:
-    """A finished chunk in place of its simulation: checked against the ask, read only if needed."""
-    if n_rows != ask.n_rows:
-        raise RunFolderError(
-            f"{dataset.chunk_path(out, index)} has {n_rows} rows, expected {ask.n_rows}: "
-            f"not this run's chunk; --overwrite to start again"
+def _record_failure(out: Path, manifest: dict, session: dict, e: BaseException, interrupted: bool) -> None:
+    """Mark the manifest interrupted or failed; if it cannot be written, say so in a note on `e`."""
+    session["status"] = manifest["status"] = "interrupted" if interrupted else "failed"
+    if not interrupted:
+        session["error"] = f"{type(e).__name__}: {e}"
+    session["finished_utc"] = _now()
+    try:
+        dataset.write_manifest(out, manifest)
+    except OSError as w:
+        e.add_note(
+            f"{out / dataset.MANIFEST_NAME} could not be updated ({w.strerror or w}): it still says "
+            f"status 'running' (the chunk files, not the manifest, say what is done)"
         )
-    return dataset.read_chunk(out, index) if ask.needs_rows else None
+    else:
+        e.add_note(f"{out / dataset.MANIFEST_NAME} says status '{manifest['status']}'")
 
 
-def _run_chunk(job: Job, ask: Ask, index: int, start: int, out: Path) -> tuple[dict[str, Any], pd.DataFrame]:
-    """Simulate and write one chunk; return its manifest entry and its rows."""
+def _replay(chunk: dataset.ChunkFile, ask: Ask, config_hash: str, start: int) -> pd.DataFrame | None:
+    """A finished chunk in place of its simulation: its provenance checked, read only if needed."""
+    problem = chunk.problem(config_hash)
+    if problem is None and (chunk.meta["start"], chunk.rows) != (start, ask.n_rows):
+        problem = (
+            f"{chunk.path} is not this run's chunk: it holds rows {chunk.meta['start']} to "
+            f"{chunk.meta['stop'] - 1}, this run's chunk {chunk.index} is rows {start} to "
+            f"{start + ask.n_rows - 1}"
+        )
+    if problem:
+        raise RunFolderError(f"{problem}; delete it, or --overwrite to start again")
+    if not ask.needs_rows:
+        return None
+    try:
+        return pd.read_parquet(chunk.path)
+    except (OSError, ValueError, pa.ArrowException) as e:
+        raise RunFolderError(f"{chunk.path} cannot be read as parquet ({e}): delete it and resume") from None
+
+
+def _run_chunk(
+    job: Job, ask: Ask, index: int, start: int, out: Path, config_hash: str, manifest: dict, session: dict
+) -> tuple[dict[str, Any], pd.DataFrame]:
+    """Simulate and write one chunk, then record it in the manifest; return its entry and its rows."""
     started, t0 = _now(), time.perf_counter()
     result = job.simulate(ask)
     t1 = time.perf_counter()
@@ -253,22 +333,35 @@ def _run_chunk(job: Job, ask: Ask, index: int, start: int, out: Path) -> tuple[d
     )
     for name, values in ask.tags.items():
         rows = rows.append_column(name, pa.array(values))
-    path = dataset.write_chunk(out, index, rows)
-    t2 = time.perf_counter()
-    entry = {
-        "status": "done",
-        "rows": ask.n_rows,
-        "padded_to": len(ask.designs),
-        "start": start,
-        "stop": start + ask.n_rows,
-        "file": str(path.relative_to(out)),
-        "started_utc": started,
-        "engine_s": t1 - t0,
-        "table_and_write_s": t2 - t1,
-        "wall_s": t2 - t0,
-        "engine_timings_s": dict(result.timings_s),
-    }
+    with signals.shielded():  # the chunk and the manifest entry that records it, unbroken by a ^C
+        path = dataset.write_chunk(out, index, rows, config_hash, start)
+        t2 = time.perf_counter()
+        entry = {
+            "status": "done",
+            "rows": ask.n_rows,
+            "padded_to": len(ask.designs),
+            "start": start,
+            "stop": start + ask.n_rows,
+            "file": str(path.relative_to(out)),
+            "started_utc": started,
+            "engine_s": t1 - t0,
+            "table_and_write_s": t2 - t1,
+            "wall_s": t2 - t0,
+            "engine_timings_s": dict(result.timings_s),
+        }
+        manifest["chunks"][str(index)] = entry
+        session["chunks_run"] += 1
+        dataset.write_manifest(out, manifest)
     return entry, rows.to_pandas()
+
+
+def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str, Any]:
+    """The session's record of a stale lock taken over (and a note on the progress display)."""
+    if held.stale is None:
+        return {}
+    if progress is not None:
+        progress.note(f"note: took over a stale lock of {lock.describe(held.stale)}: that process is gone")
+    return {"stale_lock": held.stale}
 
 
 def run(
@@ -279,6 +372,7 @@ def run(
     overwrite: bool = False,
     engine: Engine | None = None,
     progress: RunProgress | None = None,
+    command: str | None = None,
 ) -> RunResult:
     """Simulate every variant of `cfg` not yet written and write it, chunk by chunk (the grid searcher).
 
@@ -289,37 +383,44 @@ def run(
       overwrite: delete the folder's run first.
       engine: the engine to call (default get_engine(cfg.engine)); tests pass a fake one here.
       progress: where to report progress (None: silent).
+      command: what to show a process refused the folder while this run holds it (default: argv).
 
     Returns:
       RunResult.
 
     Raises:
       ConfigError: a design of the space is not physical (naming its key and line).
-      RunFolderError: the folder holds another run (or this one, without --resume).
+      RunFolderError: the folder holds another run (or this one, without --resume), another process
+        holds it (lock.FolderInUse), or a chunk in it is not this run's.
       KeyboardInterrupt: re-raised after the manifest is marked interrupted; no partial chunk is left.
+      OSError: e.g. a full disk, after the manifest is marked failed (see drive).
     """
     out = Path(output) if output is not None else cfg.output_dir()
     sp = assemble.design_space(cfg)
-    manifest, finished = _prepare(out, cfg.config_hash(), resume, overwrite)
-    extra = sorted(i for i in finished if i >= sp.n_chunks)
-    if extra:
-        raise RunFolderError(
-            f"{dataset.chunk_path(out, extra[0])} is not a chunk of this run (it has {sp.n_chunks}); "
-            f"--overwrite to start again"
-        )
     job = Job(
         engine=engine if engine is not None else get_engine(cfg.engine),
         controller=cfg.controller.build(),
         options=cfg.engine_options(),
         constraints=cfg.constraint_list(),
+        compiles=engine is None and cfg.engine != "native",
     )
-    if manifest is None:
-        manifest = new_manifest(cfg, cfg.config_hash(), job.options, job.controller)
-    # On resume the hash matched, so the rows are the same; the sections outside the hash (optimise,
-    # report) are recorded as this session ran them.
-    manifest.update(config=cfg.as_dict(), config_yaml=cfg.text, config_source=cfg.source)
-    manifest.update(n_variants=sp.n_variants, chunk_size=sp.chunk_size, n_chunks=sp.n_chunks)
-    _, result = drive(GridSearcher(sp), job, out, manifest, finished, progress)
+    config_hash = cfg.config_hash()
+    with lock.acquire(out, command) as held:
+        manifest, finished = _prepare(out, cfg.as_dict(), config_hash, resume, overwrite, False)
+        extra = sorted(i for i in finished if i >= sp.n_chunks)
+        if extra:
+            raise RunFolderError(
+                f"{finished[extra[0]].path} is not a chunk of this run (it has {sp.n_chunks}); "
+                f"delete it, or --overwrite to start again"
+            )
+        if manifest is None:
+            manifest = new_manifest(cfg, config_hash, job.options, job.controller)
+        # On resume the hash matched, so the rows are the same; the sections outside the hash (optimise,
+        # report) are recorded as this session ran them.
+        manifest.update(config=cfg.as_dict(), config_yaml=cfg.text, config_source=cfg.source)
+        manifest.update(n_variants=sp.n_variants, chunk_size=sp.chunk_size, n_chunks=sp.n_chunks)
+        info = _lock_notes(held, progress)
+        _, result = drive(GridSearcher(sp), job, out, manifest, finished, progress, info)
     return result
 
 
@@ -331,6 +432,7 @@ def optimise(
     engine: Engine | None = None,
     progress: RunProgress | None = None,
     evaluator: opt.Evaluator | None = None,
+    command: str | None = None,
 ) -> opt.Outcome:
     """Search the config's `optimise:` parameters, re-check the answers, and write `<output>/_optimise/`.
 
@@ -345,48 +447,53 @@ def optimise(
       engine: the forward engine for the re-check (default the config's); tests pass a fake one.
       progress: where to report progress (None: silent).
       evaluator: a direct evaluator for `gradient: jvp` (tests share one), or None.
+      command: what to show a process refused the folder while this search holds it (default: argv).
 
     Returns:
       Outcome.
 
     Raises:
       ConfigError: no `optimise:` section, or one the search engine cannot serve.
-      RunFolderError: `--resume` on a search of another config.
+      RunFolderError: `--resume` on a search of another config, or another process holds the folder.
     """
     problem = assemble.optimise_problem(cfg)
     out = Path(output) if output is not None else cfg.output_dir()
     folder = out / opt.FOLDER
     config_hash = cfg.config_hash(include_optimise=True)
-    manifest, finished = _prepare(folder, config_hash, resume, overwrite=not resume)
     job = Job(
         engine=engine if engine is not None else get_engine(cfg.engine),
         controller=problem.controller,
         options=problem.options,
         constraints=list(problem.constraints),
+        compiles=True,  # the search engine (the thesis model) is jitted
     )
-    if manifest is None:
-        manifest = new_manifest(cfg, config_hash, job.options, job.controller)
-        manifest.update(search_engine=prob.SEARCH_ENGINE, method="adam")
-    searcher = opt.AdamSearcher(problem, cfg.optimise, cfg.seed, evaluator=evaluator)
-    state, _ = drive(searcher, job, folder, manifest, finished, progress)
-    chunks = [manifest["chunks"][str(i)] for i in range(manifest["n_chunks"])]
-    checked = state.designs
-    n_search = sum(c["rows"] for c in chunks) - len(checked)
-    timings = {
-        "search_s": sum(c.get("wall_s", 0.0) for c in chunks[:-1]),
-        "recheck_s": chunks[-1].get("wall_s", 0.0),
-    }
-    objectives = cfg.objective_list() or [problem.objective]
-    outcome = opt.Outcome(
-        history=pd.concat(state.records, ignore_index=True),
-        designs=checked,
-        summary=cons.summarise(checked, list(problem.constraints), objectives),
-        n_search_variants=n_search,
-        n_check_variants=len(checked),
-        timings_s=timings,
-        output=out,
-    )
-    _write_outcome(outcome, folder, cfg)
+    lock.make_folder(out)
+    with lock.acquire(folder, command) as held:
+        manifest, finished = _prepare(folder, cfg.as_dict(), config_hash, resume, not resume, True)
+        if manifest is None:
+            manifest = new_manifest(cfg, config_hash, job.options, job.controller)
+            manifest.update(search_engine=prob.SEARCH_ENGINE, method="adam")
+        searcher = opt.AdamSearcher(problem, cfg.optimise, cfg.seed, evaluator=evaluator)
+        info = _lock_notes(held, progress)
+        state, _ = drive(searcher, job, folder, manifest, finished, progress, info)
+        chunks = [manifest["chunks"][str(i)] for i in range(manifest["n_chunks"])]
+        checked = state.designs
+        n_search = sum(c["rows"] for c in chunks) - len(checked)
+        timings = {
+            "search_s": sum(c.get("wall_s", 0.0) for c in chunks[:-1]),
+            "recheck_s": chunks[-1].get("wall_s", 0.0),
+        }
+        objectives = cfg.objective_list() or [problem.objective]
+        outcome = opt.Outcome(
+            history=pd.concat(state.records, ignore_index=True),
+            designs=checked,
+            summary=cons.summarise(checked, list(problem.constraints), objectives),
+            n_search_variants=n_search,
+            n_check_variants=len(checked),
+            timings_s=timings,
+            output=out,
+        )
+        _write_outcome(outcome, folder, cfg)
     return outcome
 
 

@@ -208,8 +208,24 @@ def test_plain_progress_lines(cfg, tmp_path):
     runner.run(cfg, output=tmp_path / "run", engine=FakeEngine(), progress=progress.for_stream(stream))
     lines = stream.getvalue().splitlines()
     assert lines[0] == "variants 0/10"
+    assert lines[1] == "variants 0/10: simulating the first chunk"  # a real engine says "compiling"
     assert lines[-1].startswith("variants 10/10, ") and "variants/s, ETA" in lines[-1]
-    assert len(lines) == 4
+    assert len(lines) == 5
+
+
+def test_plain_progress_repeats_the_phase_with_its_elapsed_time():
+    stream = io.StringIO()
+    p = progress.PlainProgress(stream, tick_s=0.05)
+    p.start(8, 0)
+    p.phase("compiling")
+    time.sleep(0.3)
+    p.advance(4)
+    p.stop()
+    lines = stream.getvalue().splitlines()
+    assert lines[:2] == ["variants 0/8", "variants 0/8: compiling"]
+    ticks = [line for line in lines if line.startswith("variants 0/8: compiling (")]
+    assert ticks and all(line.endswith(" s)") for line in ticks)
+    assert lines[-1].startswith("variants 4/8, ")  # the ticks stop when the chunk finishes
 
 
 def test_leftover_temporary_file_is_ignored_by_pandas_and_removed_on_resume(cfg, tmp_path, reference):
