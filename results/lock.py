@@ -105,10 +105,29 @@ def _read(fd: int) -> dict[str, Any]:
     return record if isinstance(record, dict) else {}
 
 
+def folder_problem(out: Path) -> str | None:
+    """Why a run could not write the folder `out` (a file there, a parent that is a file or read-only)."""
+    if out.exists():
+        if not out.is_dir():
+            return f"output {out} is a file, not a folder: give a folder for the run"
+        if not os.access(out, os.W_OK | os.X_OK):
+            return f"output {out} is not writable"
+        return None
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"output {out} cannot be created: {parent} is a file"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"output {out} cannot be created: {parent} is not writable"
+    return None
+
+
 def make_folder(folder: Path) -> None:
     """Create the run folder (and its parents), or say in a RunFolderError why it cannot be."""
-    if folder.exists() and not folder.is_dir():
-        raise RunFolderError(f"output {folder} is a file, not a folder: give a folder for the run")
+    problem = folder_problem(folder)
+    if problem:
+        raise RunFolderError(problem)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as e:

@@ -270,24 +270,6 @@ def optimise(
     typer.echo(opt.format_outcome(outcome))
 
 
-def output_problem(out: Path) -> str | None:
-    """Why a run could not write the folder `out` (a file there, a parent that is a file or read-only)."""
-    if out.exists():
-        if not out.is_dir():
-            return f"output {out} is a file, not a folder: give a folder for the run"
-        if not os.access(out, os.W_OK | os.X_OK):
-            return f"output {out} is not writable"
-        return None
-    parent = out.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        return f"output {out} cannot be created: {parent} is a file"
-    if not os.access(parent, os.W_OK | os.X_OK):
-        return f"output {out} cannot be created: {parent} is not writable"
-    return None
-
-
 def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
     """`output: DIR` and what is there already (chunks written, another config's run, a holder)."""
     from results import dataset, lock
@@ -322,10 +304,11 @@ def check(config_path: ConfigArg) -> None:
 
     cfg = config.load(config_path)
     from results.dataset import RunFolderError
+    from results.lock import folder_problem
     from sweep import assemble, estimate
 
     out = cfg.output_dir()
-    problem = output_problem(out)
+    problem = folder_problem(out)
     if problem:
         raise RunFolderError(problem)
     sp = assemble.design_space(cfg)

@@ -407,12 +407,10 @@ def run(
     config_hash = cfg.config_hash()
     with lock.acquire(out, command) as held:
         manifest, finished = _prepare(out, cfg.as_dict(), config_hash, resume, overwrite, False)
-        extra = sorted(i for i in finished if i >= sp.n_chunks)
-        if extra:
-            raise RunFolderError(
-                f"{finished[extra[0]].path} is not a chunk of this run (it has {sp.n_chunks}); "
-                f"delete it, or --overwrite to start again"
-            )
+        for c in finished.values():  # every file checked before any is trusted (extra ones included)
+            problem = c.problem(config_hash, sp.n_chunks)
+            if problem:
+                raise RunFolderError(f"{problem}; delete it, or --overwrite to start again")
         if manifest is None:
             manifest = new_manifest(cfg, config_hash, job.options, job.controller)
         # On resume the hash matched, so the rows are the same; the sections outside the hash (optimise,
