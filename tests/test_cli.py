@@ -147,3 +147,75 @@ def test_real_mjx_run_resume_and_summary(tmp_path):
     assert r.exit_code == 0, r.stderr
     assert "(1 chunks run, 1 already written)" in r.stdout
     pd.testing.assert_frame_equal(dataset.read_run(out), first)  # MJX is deterministic: same rows
+
+
+# ---- help, verbs, check (issue 10: A9, A10, B18) -----------------------------------------------------
+
+
+def test_help_imports_no_heavy_module_and_answers_fast(tmp_path):
+    code = (
+        "import sys, time; t = time.perf_counter(); import sweep.cli; "
+        "heavy = [m for m in ('jax', 'mujoco', 'pandas', 'pyarrow', 'numpy') if m in sys.modules]; "
+        "print(heavy, time.perf_counter() - t)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert r.returncode == 0, r.stderr
+    heavy, seconds = r.stdout.rsplit(" ", 1)
+    assert heavy == "[]", heavy  # each command imports what it needs when it runs
+    t0 = time.perf_counter()
+    r = subprocess.run(
+        [sys.executable, "-c", "from sweep.cli import main; main()", "run", "--help"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=60,
+    )
+    assert r.returncode == 0 and "Usage: hopsweep run [OPTIONS] CONFIG" in r.stdout
+    assert time.perf_counter() - t0 < 5  # about 0.3 s here; generous for a loaded machine
+
+
+@pytest.mark.parametrize("command", ["", "run", "check", "optimise", "mjcf", "simulate", "analyse", "report"])
+def test_help_labels_no_flag_bool_and_names_arguments_alike(command):
+    r = cli.invoke(app, [*([command] if command else []), "--help"], terminal_width=100)
+    assert r.exit_code == 0, r.stderr
+    assert "<bool>" not in r.stdout and "{" not in r.stdout.split("\n\n")[0]
+    usage = next(line for line in r.stdout.splitlines() if "Usage:" in line)
+    if command in ("run", "check", "optimise", "simulate"):
+        assert usage.rstrip().endswith(" CONFIG"), usage
+    if command in ("analyse", "report"):
+        assert usage.rstrip().endswith(" RUN_DIR"), usage
+    if command == "mjcf":
+        assert usage.rstrip().endswith(" [CONFIG]"), usage
+
+
+def test_analyse_help_lists_the_formats_and_tables_render_has():
+    from results import render
+    from sweep import cli_report
+
+    assert cli_report.FORMATS == render.FORMATS and cli_report.TABLES == render.TABLES
+
+
+def test_mjcf_set_takes_a_comma_list_as_simulate_design_does(tmp_path):
+    one, two = tmp_path / "one.xml", tmp_path / "two.xml"
+    r = cli.invoke(app, ["mjcf", "--set", "actuator=CARE33A,spring_k_n_per_m=5000", "--out", str(one)])
+    assert r.exit_code == 0, r.stderr
+    r = cli.invoke(
+        app, ["mjcf", "--set", "actuator=CARE33A", "--set", "spring_k_n_per_m=5000", "--out", str(two)]
+    )
+    assert r.exit_code == 0, r.stderr
+    assert one.read_text() == two.read_text()
+    r = cli.invoke(app, ["mjcf", "--set", "spring_k_n_per_m=5000,spring_k_n_per_m=6000", "--out", str(one)])
+    assert r.exit_code == 2 and "given twice" in r.stderr
+
+
+def test_check_warns_in_hours_above_an_hour_and_counts_the_end_of_run_read(tmp_path):
+    p = tmp_path / "big.yaml"
+    p.write_text(
+        "name: big\nduration_s: 30.0\nsamples: 100000\nchunk_size: 1000\n"
+        "design:\n  spring_k_n_per_m: {uniform: [2000, 5000]}\n"
+    )
+    r = cli.invoke(app, ["check", str(p)])
+    assert r.exit_code == 0, r.stderr
+    assert "estimated run time: 6.5 h (" in r.stdout  # 1e5 variants x 60,000 steps x 3.9 us + compile
+    assert r.stderr.startswith("warning: the run would take about 6.5 hours here")
+    assert "the summary reads every row" in r.stdout  # 1e5 rows x 2.2 kB > one chunk in the engine
