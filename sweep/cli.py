@@ -97,6 +97,23 @@ def user_errors(fn):
     return wrapper
 
 
+def interruptible(fn):
+    """SIGINT and SIGTERM handled by sweep.signals for the whole command (from its first import on: a ^C
+    that lands in an import or a compile and is swallowed there is still acted on at the next chunk)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with signals.handling():
+            try:
+                return fn(*args, **kwargs)
+            except KeyboardInterrupt:
+                signals.stopping()
+                typer.echo("interrupt: stopped before the run began (nothing was written)", err=True)
+                raise typer.Exit(signals.exit_status()) from None
+
+    return wrapper
+
+
 ConfigArg = Annotated[
     Path, typer.Argument(metavar="CONFIG", help="The sweep config (YAML).", show_default=False)
 ]
@@ -146,6 +163,7 @@ def _run_flags(resume: bool, overwrite: bool, output: Path | None) -> list[str]:
 
 @app.command(epilog=EPILOG)
 @user_errors
+@interruptible
 def run(
     config_path: ConfigArg,
     resume: Annotated[
@@ -173,28 +191,27 @@ def run(
     runtime.configure(quiet=True)
     out = output or cfg.output_dir()
     again = _command("run", config_path, "--resume", *(["--output", output] if output else []))
-    with signals.handling():
-        try:
-            result = runner.run(
-                cfg,
-                output=output,
-                resume=resume,
-                overwrite=overwrite,
-                progress=progress.for_stream(sys.stderr),
-                command=_command("run", config_path, *_run_flags(resume, overwrite, output)),
-            )
-        except KeyboardInterrupt:
-            raise _interrupted(out, again) from None
-        except OSError as e:
-            raise _os_failure(e, out, again) from None
-        try:
-            _summarise(result, cfg)
-        except KeyboardInterrupt:
-            signals.stopping()
-            typer.echo(
-                f"interrupt: the run is finished; `hopsweep analyse {result.output}` summarises it", err=True
-            )
-            raise typer.Exit(signals.exit_status()) from None
+    try:
+        result = runner.run(
+            cfg,
+            output=output,
+            resume=resume,
+            overwrite=overwrite,
+            progress=progress.for_stream(sys.stderr),
+            command=_command("run", config_path, *_run_flags(resume, overwrite, output)),
+        )
+    except KeyboardInterrupt:
+        raise _interrupted(out, again) from None
+    except OSError as e:
+        raise _os_failure(e, out, again) from None
+    try:
+        _summarise(result, cfg)
+    except KeyboardInterrupt:
+        signals.stopping()
+        typer.echo(
+            f"interrupt: the run is finished; `hopsweep analyse {result.output}` summarises it", err=True
+        )
+        raise typer.Exit(signals.exit_status()) from None
 
 
 def _summarise(result, cfg) -> None:
@@ -219,6 +236,7 @@ def _summarise(result, cfg) -> None:
 
 @app.command(epilog=EPILOG)
 @user_errors
+@interruptible
 def optimise(
     config_path: ConfigArg,
     output: Annotated[
@@ -253,19 +271,18 @@ def optimise(
     again = _command("optimise", config_path, "--resume", *(["--output", output] if output else []))
     flags = _run_flags(resume, False, output)
     flags += [*(["--starts", str(starts)] if starts else []), *(["--steps", str(steps)] if steps else [])]
-    with signals.handling():
-        try:
-            outcome = runner.optimise(
-                cfg,
-                output=output,
-                resume=resume,
-                progress=progress.for_stream(sys.stderr),
-                command=_command("optimise", config_path, *flags),
-            )
-        except KeyboardInterrupt:
-            raise _interrupted(out / opt.FOLDER, again) from None
-        except OSError as e:
-            raise _os_failure(e, out / opt.FOLDER, again) from None
+    try:
+        outcome = runner.optimise(
+            cfg,
+            output=output,
+            resume=resume,
+            progress=progress.for_stream(sys.stderr),
+            command=_command("optimise", config_path, *flags),
+        )
+    except KeyboardInterrupt:
+        raise _interrupted(out / opt.FOLDER, again) from None
+    except OSError as e:
+        raise _os_failure(e, out / opt.FOLDER, again) from None
     typer.echo(f"{outcome.output / opt.FOLDER}: history and re-checked designs")
     typer.echo(opt.format_outcome(outcome))
 
