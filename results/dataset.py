@@ -55,8 +55,11 @@ def _umask() -> int:
 
 def _atomic_write(path: Path, write) -> None:
     """Write via a dot-named temporary file in the same folder, fsync it, then os.replace it into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise OSError(e.errno, e.strerror, str(path)) from None  # name the file, not its temporary
     try:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a run folder is ordinary data
         with os.fdopen(fd, "wb") as f:
@@ -64,6 +67,9 @@ def _atomic_write(path: Path, write) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as e:
+        Path(tmp).unlink(missing_ok=True)
+        raise OSError(e.errno, e.strerror or str(e), str(path)) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

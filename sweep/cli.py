@@ -146,7 +146,8 @@ def _os_failure(e: OSError, out: Path, again: str) -> typer.Exit:
     where = f" ({e.filename})" if e.filename else ""
     lines = [f"error: the run stopped: {what}{where} [{type(e).__name__}, errno {e.errno}]"]
     try:
-        lines.append(f"  {len(dataset.finished_chunks(out))} finished chunks are kept in {out}")
+        n = len(dataset.finished_chunks(out))
+        lines.append(f"  {n} finished chunk{' is' if n == 1 else 's are'} kept in {out}")
     except Exception:
         pass
     lines += [f"  {note}" for note in getattr(e, "__notes__", [])]
