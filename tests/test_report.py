@@ -8,6 +8,7 @@ import math
 import os
 import re
 import shutil
+import tempfile
 from pathlib import Path
 
 import chromium_page
@@ -23,7 +24,8 @@ from mjx_model.metrics import METRIC_NAMES
 from results import analyse, dataset
 from sweep import config, runner
 
-ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+ARTIFACTS = Path(os.environ.get("HOPSWEEP_TEST_ARTIFACTS") or tempfile.gettempdir()) / "hopsweep-artifacts"
+"""Where the report screenshot goes for a person to look at (not the repository)."""
 
 
 @pytest.fixture(scope="session")
