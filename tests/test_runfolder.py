@@ -380,3 +380,32 @@ def test_a_signal_to_hopsweep_run_leaves_it_interrupted_and_resume_finishes_it(
     assert f"({10 - len(written)} chunks run, {len(written)} already written)" in r.stdout
     got = dataset.read_run(out)
     pd.testing.assert_frame_equal(got.drop(columns="chunk"), reference.drop(columns="chunk"))
+
+
+OPTIMISE = """
+name: two
+engine: thesis
+duration_s: 1.5
+design: {actuator: CARE33H, actuator_mass_kg: 0.0, leg_mass_kg: 0.0, drop_height_m: 0.05}
+constraints:
+  stance_time_s: {min: 0.16}
+objectives:
+  - minimise: total_mass_kg
+optimise:
+  parameters: [body_mass_kg, spring_k_n_per_m]
+  bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}
+  starts: 2
+  steps: 2
+"""
+
+
+def test_optimise_is_refused_while_another_process_holds_its_search_folder(tmp_path):
+    p = tmp_path / "two.yaml"
+    p.write_text(OPTIMISE)
+    out = tmp_path / "out"
+    with lock.acquire(out / "_optimise", "hopsweep optimise two.yaml"):
+        for flags in ([], ["--resume"]):
+            r = cli.invoke(app, ["optimise", str(p), "--output", str(out), *flags])
+            assert r.exit_code == 2, r.stderr
+            assert f"{out / '_optimise'} is in use by pid {os.getpid()}" in r.stderr
+            assert "(`hopsweep optimise two.yaml`)" in r.stderr and "Traceback" not in r.stderr
