@@ -219,3 +219,29 @@ def test_check_warns_in_hours_above_an_hour_and_counts_the_end_of_run_read(tmp_p
     assert "estimated run time: 6.5 h (" in r.stdout  # 1e5 variants x 60,000 steps x 3.9 us + compile
     assert r.stderr.startswith("warning: the run would take about 6.5 hours here")
     assert "the summary reads every row" in r.stdout  # 1e5 rows x 2.2 kB > one chunk in the engine
+
+
+def test_simulate_prints_each_designs_values_and_metrics(tmp_path):
+    p = tmp_path / "short.yaml"
+    p.write_text((CONFIGS / "thesis-design.yaml").read_text().replace("duration_s: 3.0", "duration_s: 0.5"))
+    out = tmp_path / "sim"
+    r = cli.invoke(
+        app,
+        [
+            "simulate",
+            str(p),
+            "--output",
+            str(out),
+            "--design",
+            "spring_k_n_per_m=3000,lead_m=0.01",
+            "--design",
+            "spring_k_n_per_m=4000",
+        ],
+    )
+    assert r.exit_code == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0] == "2 designs simulated (differing in spring_k_n_per_m, lead_m)"
+    assert lines[1] == "design 0: spring_k_n_per_m = 3000, lead_m = 0.01"
+    assert "  status: ok" in lines and any(line.startswith("  stance_time_s: 0.1") for line in lines)
+    assert "design 1: spring_k_n_per_m = 4000, lead_m = 0.005" in lines
+    assert lines[-1].startswith("wrote ") and f" files in {out}/: series.parquet, hops.parquet, " in lines[-1]
