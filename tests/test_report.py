@@ -8,6 +8,7 @@ import math
 import os
 import re
 import shutil
+import tempfile
 from pathlib import Path
 
 import chromium_page
@@ -23,7 +24,8 @@ from mjx_model.metrics import METRIC_NAMES
 from results import analyse, dataset
 from sweep import config, runner
 
-ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+ARTIFACTS = Path(os.environ.get("HOPSWEEP_TEST_ARTIFACTS") or tempfile.gettempdir()) / "hopsweep-artifacts"
+"""Where the report screenshot goes for a person to look at (not the repository)."""
 REFERENCE = "{spring_k_n_per_m: 3500, body_mass_kg: 6.0}"
 """The report fixture's reference design: variant 5 of the tiny grid."""
 
