@@ -2,8 +2,11 @@
 
 Row r of a grid-and-draws space is grid point r // samples (first design field slowest, in Design's
 field order, the actuator first) crossed with draw r % samples; every grid point sees the same draws.
-A row's design is the catalogue actuator's (if any), then the config's values on top. Rows are computed
-on demand, so chunk i (rows [i * chunk_size, (i + 1) * chunk_size)) is independent of every other.
+A row's design is the catalogue actuator's (if any), then the config's values on top. The raibert
+controller's gains (params.CONTROLLER_FIELDS, written under `controller:`) are design fields, the last
+ones, so they are axes and draws like any other (`SweepConfig.design_spec` merges them into the spec).
+Rows are computed on demand, so chunk i (rows [i * chunk_size, (i + 1) * chunk_size)) is independent
+of every other.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from design.spec import (
     Uniform,
     Values,
 )
-from mjx_model.params import Design, DesignError
+from mjx_model.params import CONTROLLER_FIELDS, Design, DesignError
 
 FIELDS = Design.field_names()
 MAX_VARIANTS = 100_000_000
@@ -122,7 +125,8 @@ class DesignSpace:
         n = math.prod(sizes.values()) * self.n_samples
         if n > MAX_VARIANTS:
             biggest = max(sizes, key=sizes.get, default=None)
-            key = ("samples",) if biggest is None or self.n_samples > sizes[biggest] else ("design", biggest)
+            section = "controller" if biggest in CONTROLLER_FIELDS else "design"
+            key = ("samples",) if biggest is None or self.n_samples > sizes[biggest] else (section, biggest)
             raise SettingError(
                 key, f"the design space has {n:.3g} variants; allowed: at most {MAX_VARIANTS:.0e} (split it)"
             )

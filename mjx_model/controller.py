@@ -30,24 +30,24 @@ class Controller:
     """
 
     kind: Kind = "ramp"
-    target_apex_m: float = 0.10
+    target_apex_m: float | None = None
+    """Energy law's apex target; None: RAIBERT_APEX_M for `raibert`, ENERGY_APEX_M for the others."""
     gain_m_per_m: float = 0.25
     """Energy law: proportional gain, per-stance stroke (m) per metre of apex error."""
     # ---- raibert (mjx_model.raibert) ----
     pump: str = "energy"
     """Raibert: the height law on the three actuators together, `ramp` or `energy`."""
     target_velocity_m_per_s: tuple[float, float] = (0.0, 0.0)
-    """Raibert: commanded horizontal velocity of the centre of mass (x, y)."""
-    foot_placement_gain_s: float = 0.05
-    """Raibert: k_x of x_S = T_s xdot / 2 + k_x (xdot - xdot_d)."""
-    attitude_kp_n_m_per_rad: float = 20.0
-    """Raibert: stance attitude stiffness (hip torque per radian of body pitch or roll)."""
-    attitude_kd_n_m_s_per_rad: float = 1.0
-    """Raibert: stance attitude damping (hip torque per rad/s of body pitch or roll rate)."""
+    """Raibert: commanded horizontal velocity of the centre of mass (x, y).
+
+    Raibert's gains (foot_placement_gain_s, attitude_kp_n_m_per_rad, attitude_kd_n_m_s_per_rad) are
+    per-variant Design fields (params.CONTROLLER_FIELDS), not settings of the compiled law."""
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"controller kind = {self.kind!r} is not allowed: one of {', '.join(KINDS)}")
+        if self.target_apex_m is None:
+            object.__setattr__(self, "target_apex_m", default_apex_m(self.kind))
         if self.target_apex_m <= 0:
             raise ValueError(f"target_apex_m = {self.target_apex_m!r} is not allowed: a height > 0")
         if self.gain_m_per_m < 0:
@@ -60,10 +60,18 @@ class Controller:
                 f"target_velocity_m_per_s = {self.target_velocity_m_per_s!r} is not allowed: [vx, vy], finite"
             )
         object.__setattr__(self, "target_velocity_m_per_s", v)
-        for name in ("foot_placement_gain_s", "attitude_kp_n_m_per_rad", "attitude_kd_n_m_s_per_rad"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} = {value!r} is not allowed: a gain >= 0")
+
+
+ENERGY_APEX_M = 0.10
+"""Default apex target of the energy law (vertical mode, thesis 7.5)."""
+RAIBERT_APEX_M = 0.05
+"""Default apex target of the raibert controller's height law: a 5 cm hop (flight about 0.2 s, cycle
+about 0.35 s) gives the thesis robot about 29 hops in 10 s; 0.10 m gives only 22 (a 0.43 s cycle)."""
+
+
+def default_apex_m(kind: str) -> float:
+    """The apex target a controller of `kind` aims at when none is given."""
+    return RAIBERT_APEX_M if kind == "raibert" else ENERGY_APEX_M
 
 
 class ControlState(NamedTuple):

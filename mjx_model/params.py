@@ -13,6 +13,13 @@ import numpy as np
 from mjx_model import catalogue
 
 GRAVITY_M_PER_S2 = 9.81
+CONTROLLER_FIELDS: tuple[str, ...] = (
+    "foot_placement_gain_s",
+    "attitude_kp_n_m_per_rad",
+    "attitude_kd_n_m_s_per_rad",
+)
+"""Design fields that are the raibert controller's gains: per variant (vmapped with the geometry, so one
+compiled function serves a whole gain sweep) and written under `controller:` in a config."""
 N_ACTUATORS = 3
 """Linear actuators around the base ring, at 120 degrees (thesis chapter 6)."""
 
@@ -65,6 +72,16 @@ class Design:
     ground_damping_n_s_per_m: float = _p(100.0, 0.0, strict=False, doc="ground contact damping B_G")
     initial_tilt_deg: float = _p(0.0, -45.0, strict=False, high=45.0, doc="leg tilt at release (3D)")
     foot_friction: float = _p(1.0, 0.0, strict=False, doc="Coulomb friction coefficient, foot on ground (3D)")
+    # ---- the raibert controller's gains (per variant; set under `controller:` in a config) ----
+    foot_placement_gain_s: float = _p(
+        0.05, 0.0, strict=False, doc="raibert: k_x of x_S = T_s xdot / 2 + k_x (xdot - xdot_d)"
+    )
+    attitude_kp_n_m_per_rad: float = _p(
+        20.0, 0.0, strict=False, doc="raibert: stance attitude stiffness, hip torque per radian of tilt"
+    )
+    attitude_kd_n_m_s_per_rad: float = _p(
+        1.0, 0.0, strict=False, doc="raibert: stance attitude damping, hip torque per rad/s of tilt rate"
+    )
 
     # ---- construction -------------------------------------------------------------------------
     @classmethod

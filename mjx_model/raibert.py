@@ -54,10 +54,16 @@ class Geometry(NamedTuple):
     leg_length_m: Any  # (...) hip to ground contact with spring at rest and the actuators home
     radial_m: Any  # (...) base radius - leg attach radius
     depth_m: Any  # (...) actuator attach depth
+    placement_gain_s: Any  # (...) k_x (Design.foot_placement_gain_s)
+    kp_n_m_per_rad: Any  # (...) attitude stiffness (Design.attitude_kp_n_m_per_rad)
+    kd_n_m_s_per_rad: Any  # (...) attitude damping (Design.attitude_kd_n_m_s_per_rad)
 
 
 def geometry(d, home_m, servo_kp, servo_kv, speed_m_per_s, force_n, xp) -> Geometry:
-    """Geometry of design batch `d` with the model's home lengths and servo gains."""
+    """Geometry and gains of design batch `d` with the model's home lengths and servo gains.
+
+    The controller's gains are design fields (params.CONTROLLER_FIELDS), so they are per variant: vmapped
+    with the rest of the design in MJX, a column of the batch in native."""
     base, leg = tripod.sites(d, xp)
     return Geometry(
         base_sites=base,
@@ -71,6 +77,9 @@ def geometry(d, home_m, servo_kp, servo_kv, speed_m_per_s, force_n, xp) -> Geome
         leg_length_m=xp.asarray(d.leg_rest_length_m),
         radial_m=xp.asarray(d.base_radius_m - d.leg_attach_radius_m),
         depth_m=xp.asarray(d.actuator_attach_depth_m),
+        placement_gain_s=xp.asarray(d.foot_placement_gain_s),
+        kp_n_m_per_rad=xp.asarray(d.attitude_kp_n_m_per_rad),
+        kd_n_m_s_per_rad=xp.asarray(d.attitude_kd_n_m_s_per_rad),
     )
 
 
@@ -156,10 +165,10 @@ def command(
     """Advance the three length commands by one timestep.
 
     Args:
-      c: the controller (kind raibert) and its gains.
+      c: the controller (kind raibert): its height law and commanded velocity.
       s: its state.
       o: state t.
-      g: the variant's geometry.
+      g: the variant's geometry and gains.
       on_ground: whether the foot touches the ground now (the foot switch).
       touchdown: whether this step is a (debounced) touchdown.
       hs: the hop carry (hopstate.HopState): last apex and the last stance's touchdown and lift-off.
@@ -185,7 +194,7 @@ def command(
     # ---- flight: foot placement -----------------------------------------------------------------
     target_v = xp.asarray(c.target_velocity_m_per_s, dtype=vel.dtype)
     v_xy = vel[..., :2]
-    x_s = 0.5 * stance_s[..., None] * v_xy + c.foot_placement_gain_s * (v_xy - target_v)
+    x_s = 0.5 * stance_s[..., None] * v_xy + g.placement_gain_s[..., None] * (v_xy - target_v)
     offset = o.com[..., :2] + x_s - o.hip_pos[..., :2]
     leg_len = g.leg_length_m + s.axial_m
     reach = leg_len * math.sin(math.radians(MAX_LEG_ANGLE_DEG))
@@ -201,8 +210,8 @@ def command(
     tx, ty = tilt(rot, xp)
     tau = xp.stack(
         [
-            -c.attitude_kp_n_m_per_rad * tx - c.attitude_kd_n_m_s_per_rad * o.base_omega[..., 0],
-            -c.attitude_kp_n_m_per_rad * ty - c.attitude_kd_n_m_s_per_rad * o.base_omega[..., 1],
+            -g.kp_n_m_per_rad * tx - g.kd_n_m_s_per_rad * o.base_omega[..., 0],
+            -g.kp_n_m_per_rad * ty - g.kd_n_m_s_per_rad * o.base_omega[..., 1],
             xp.zeros_like(tx),
         ],
         axis=-1,

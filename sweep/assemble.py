@@ -22,7 +22,7 @@ def design_space(cfg: SweepConfig) -> DesignSpace:
       ConfigError: naming the key (and line) that makes the space too big or sets a non-physical value.
     """
     try:
-        space = DesignSpace(cfg.design, cfg.designs, cfg.samples, cfg.seed, cfg.chunk_size)
+        space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, cfg.chunk_size)
         space.validate()
     except SettingError as e:
         raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
@@ -42,7 +42,7 @@ def optimise_problem(cfg: SweepConfig) -> prob.Problem:
     try:
         return prob.build(
             cfg.optimise,
-            cfg.design,
+            cfg.design_spec(),
             cfg.constraint_list(),
             cfg.objective_list(),
             cfg.controller.build(),

@@ -20,12 +20,23 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from design.settings import OptimiseSpec, ReportSpec
-from design.spec import DISTRIBUTIONS, ActuatorValues, Count, DesignRow, DesignSpec, Finite, Positive, Strict
+from design.spec import (
+    DISTRIBUTIONS,
+    ActuatorValues,
+    Count,
+    DesignRow,
+    DesignSpec,
+    Finite,
+    ParamSpec,
+    Positive,
+    Strict,
+    Values,
+)
 from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
-from mjx_model.controller import KINDS, Controller
+from mjx_model.controller import KINDS, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
-from mjx_model.params import Design
+from mjx_model.params import CONTROLLER_FIELDS, Design
 from results import constraints as cons
 from sweep.yaml_lines import KeyPath, YamlError, dotted
 from sweep.yaml_lines import load as load_yaml
@@ -45,24 +56,63 @@ class ConfigError(ValueError):
 _ENGINE_DEFAULTS = EngineOptions()
 MAX_DURATION_S = 3600.0
 """The longest simulated time a config may ask for (an hour of hopping: 7.2 million steps at 0.5 ms)."""
-_CONTROLLER_DEFAULTS = Controller()
+_DESIGN_DEFAULTS = Design()
+
+
+def _non_negative(spec: Any) -> Any:
+    """A gain's ParamSpec: every value it can take >= 0 (checked here, so the message names its line)."""
+    if isinstance(spec, float):
+        values = [spec]
+    else:
+        inner = next(iter(spec.model_dump().values()))
+        values = list(inner[:2]) if not isinstance(spec, Values) else list(inner)
+    if min(values) < 0:
+        raise PydanticCustomError(
+            "negative_gain",
+            "a gain >= 0 (got {v}); allowed: a value, grid or distribution of gains >= 0",
+            {"v": min(values)},
+        )
+    return spec
+
+
+Gain = Annotated[ParamSpec, AfterValidator(_non_negative)]
+"""A raibert gain under `controller:`: a value, a grid or a distribution, like a design parameter."""
 
 
 class ControllerSpec(Strict):
-    """`controller:` the control law (mjx_model.controller.Controller)."""
+    """`controller:` the control law (mjx_model.controller.Controller) and the raibert gains.
 
-    kind: Literal[KINDS] = _CONTROLLER_DEFAULTS.kind
-    target_apex_m: Positive = _CONTROLLER_DEFAULTS.target_apex_m
-    gain_m_per_m: Finite = Field(_CONTROLLER_DEFAULTS.gain_m_per_m, ge=0)
+    The gains (params.CONTROLLER_FIELDS) are design fields, so each may be a value, a grid or a
+    distribution: they enter the design space as axes (`SweepConfig.design_spec`) and the results table
+    as columns of the same names, and one compiled function serves a whole gain sweep."""
+
+    kind: Literal[KINDS] = "ramp"
+    target_apex_m: Positive = Field(
+        default_apex_m("ramp"), description="energy law's apex; default 0.10 m, or 0.05 m for raibert"
+    )
+    gain_m_per_m: Finite = Field(Controller().gain_m_per_m, ge=0)
     # kind: raibert (mjx_model.raibert)
-    pump: Literal["ramp", "energy"] = _CONTROLLER_DEFAULTS.pump
-    target_velocity_m_per_s: tuple[Finite, Finite] = _CONTROLLER_DEFAULTS.target_velocity_m_per_s
-    foot_placement_gain_s: Finite = Field(_CONTROLLER_DEFAULTS.foot_placement_gain_s, ge=0)
-    attitude_kp_n_m_per_rad: Finite = Field(_CONTROLLER_DEFAULTS.attitude_kp_n_m_per_rad, ge=0)
-    attitude_kd_n_m_s_per_rad: Finite = Field(_CONTROLLER_DEFAULTS.attitude_kd_n_m_s_per_rad, ge=0)
+    pump: Literal["ramp", "energy"] = Controller().pump
+    target_velocity_m_per_s: tuple[Finite, Finite] = Controller().target_velocity_m_per_s
+    foot_placement_gain_s: Gain = _DESIGN_DEFAULTS.foot_placement_gain_s
+    attitude_kp_n_m_per_rad: Gain = _DESIGN_DEFAULTS.attitude_kp_n_m_per_rad
+    attitude_kd_n_m_s_per_rad: Gain = _DESIGN_DEFAULTS.attitude_kd_n_m_s_per_rad
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apex_by_kind(cls, data: Any) -> Any:
+        """target_apex_m's default depends on the kind (a dumped config keeps the value it ran with)."""
+        if isinstance(data, dict) and "target_apex_m" not in data and isinstance(data.get("kind"), str):
+            data = {**data, "target_apex_m": default_apex_m(data["kind"])}
+        return data
 
     def build(self) -> Controller:
-        return Controller(**self.model_dump())
+        """The compiled control law (without the per-variant gains: see `gains`)."""
+        return Controller(**self.model_dump(exclude=set(CONTROLLER_FIELDS)))
+
+    def gains(self) -> dict[str, Any]:
+        """The gains' specs by Design field name (a float, a grid or a distribution)."""
+        return {f: getattr(self, f) for f in CONTROLLER_FIELDS}
 
 
 class ConstraintSpec(Strict):
@@ -160,6 +210,20 @@ class SweepConfig(Strict):
             ls_iterations=self.ls_iterations,
             precision=self.precision,
         )
+
+    def design_spec(self) -> DesignSpec:  # type: ignore[valid-type]
+        """`design:` with the controller's gains merged in: the spec the design space is built from.
+
+        A gain written under `controller:` (or left at its default) is that design field's spec; one
+        written only under `design:` keeps that (both at once is refused when the config is parsed).
+        """
+        own = self.controller.model_fields_set
+        merged = {
+            f: spec
+            for f, spec in self.controller.gains().items()
+            if f in own or getattr(self.design, f) is None
+        }
+        return self.design.model_copy(update=merged)
 
     def constraint_list(self) -> list[cons.Constraint]:
         """The constraints, checked, in config order."""
@@ -338,12 +402,20 @@ def _timing_problems(cfg: SweepConfig) -> list[str]:
 def _space_problems(cfg: SweepConfig) -> list[str]:
     """Samples exactly when there are distributions; only fixed values beside an explicit list."""
     problems = []
-    specs = {k: v for k, v in cfg.design if v is not None and k != "actuator"}
+    both = [f for f in CONTROLLER_FIELDS if f in cfg.controller.model_fields_set and getattr(cfg.design, f)]
+    for f in both:
+        problems.append(
+            f"{cfg.where(('design', f))}: {f} is set under both `controller:` and `design:`; "
+            f"allowed: one of them (a raibert gain belongs under `controller:`)"
+        )
+    # Where each spec was written: a gain under `controller:` is located there.
+    origin = {f: ("controller", f) for f in CONTROLLER_FIELDS if f in cfg.controller.model_fields_set}
+    specs = {k: v for k, v in cfg.design_spec() if v is not None and k != "actuator"}
     sampled = [k for k, v in specs.items() if isinstance(v, tuple(DISTRIBUTIONS.values()))]
     varied = [k for k, v in specs.items() if not isinstance(v, float)]
     if sampled and cfg.samples is None:
         problems.append(
-            f"{cfg.where(('design', sampled[0]))}: a distribution needs `samples: N` "
+            f"{cfg.where(origin.get(sampled[0], ('design', sampled[0])))}: a distribution needs `samples: N` "
             f"(how many draws) at the top level"
         )
     if cfg.samples is not None and not sampled:
@@ -356,8 +428,9 @@ def _space_problems(cfg: SweepConfig) -> list[str]:
             varied.insert(0, "actuator")
         if varied:
             problems.append(
-                f"{cfg.where(('design', varied[0]))}: with an explicit `designs:` list, "
-                f"`design:` may hold only fixed values (the defaults of every listed design)"
+                f"{cfg.where(origin.get(varied[0], ('design', varied[0])))}: with an explicit `designs:` "
+                f"list, `design:` and the controller's gains may hold only fixed values (the defaults of "
+                f"every listed design)"
             )
     return problems
 

@@ -25,8 +25,8 @@ THESIS = dict(
     drop_height_m=0.05,
 )
 """configs/thesis-design.yaml's robot (CARE33H unless lead_m is given)."""
-IN_PLACE = Controller("raibert", target_apex_m=0.05)
-"""Hop height 5 cm (flight 0.2 s, cycle 0.35 s: about 29 hops in 10 s; the default 0.10 m gives 22)."""
+IN_PLACE = Controller("raibert")
+"""The defaults: hop height 5 cm (flight 0.2 s, cycle 0.35 s: about 29 hops in 10 s; 0.10 m gives 22)."""
 
 
 def thesis(**changes) -> Design:
@@ -87,8 +87,9 @@ def test_hip_torque_limit_is_the_weakest_axis_of_the_force_box():
 def test_controller_settings_are_validated():
     with pytest.raises(ValueError, match="pump"):
         Controller("raibert", pump="bang")
-    with pytest.raises(ValueError, match="foot_placement_gain_s"):
-        Controller("raibert", foot_placement_gain_s=-1.0)
+    with pytest.raises(params.DesignError, match="foot_placement_gain_s"):
+        Design(foot_placement_gain_s=-1.0).validated()  # the gains are per-variant design fields
+    assert Controller("raibert").target_apex_m == 0.05 and Controller("energy").target_apex_m == 0.10
     with pytest.raises(ValueError, match="target_velocity_m_per_s"):
         Controller("raibert", target_velocity_m_per_s=(0.1,))
     assert Controller("raibert", target_velocity_m_per_s=[0.1, 0]).target_velocity_m_per_s == (0.1, 0.0)
@@ -180,6 +181,35 @@ def test_twenty_mm_lead_runs_at_a_tenth_of_a_metre_per_second(direction_deg):
     # Mean over the second half of the run (the last 5 s): within 10% of the command.
     velocity = np.array([m["mean_velocity_x_m_per_s"], m["mean_velocity_y_m_per_s"]])
     assert np.linalg.norm(velocity - target) < 0.1 * 0.1
+
+
+# ---- per-variant gains --------------------------------------------------------------------------
+
+GAINS_A = dict(foot_placement_gain_s=0.02, attitude_kp_n_m_per_rad=8.0, attitude_kd_n_m_s_per_rad=0.5)
+GAINS_B = dict(foot_placement_gain_s=0.15, attitude_kp_n_m_per_rad=40.0, attitude_kd_n_m_s_per_rad=3.0)
+GAIN_KEYS = ("drift_m", "max_tilt_deg", "max_leg_angle_deg", "mean_velocity_x_m_per_s", "n_hops")
+
+
+def _per_variant(engine: str, duration_s: float):
+    """Variants with two sets of gains in one batch get what each gets in a batch of its own kind."""
+    a = thesis(initial_tilt_deg=3.0, lead_m=0.02, **GAINS_A)
+    b = thesis(initial_tilt_deg=3.0, lead_m=0.02, **GAINS_B)
+    c = Controller("raibert", target_velocity_m_per_s=(0.1, 0.0))
+    options = EngineOptions("3d", duration_s, DT_S)
+    run = get_engine(engine)
+    mixed, aa, bb = (run(Design.stack(p), c, options).metrics for p in ([a, b], [a, a], [b, b]))
+    for key in GAIN_KEYS:
+        np.testing.assert_allclose(mixed[key], [aa[key][0], bb[key][0]], rtol=0, atol=1e-12, err_msg=key)
+    assert abs(mixed["max_tilt_deg"][0] - mixed["max_tilt_deg"][1]) > 0.1  # the gains do differ
+
+
+def test_gains_are_per_variant_native():
+    _per_variant("native", 1.0)
+
+
+@pytest.mark.slow  # one MJX compile (all three batches share the shape)
+def test_gains_are_per_variant_mjx():
+    _per_variant("mjx", 1.0)
 
 
 # ---- MJX against native MuJoCo -------------------------------------------------------------------
