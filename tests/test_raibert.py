@@ -143,7 +143,8 @@ def test_twenty_mm_lead_recovers_from_five_degrees(in_place_10s):
 @pytest.mark.xfail(
     strict=True,
     reason="issue 11 floor not met: the first flight's swing tilts the light base "
-    "about 3.4x the release tilt (measured max 15 deg from 5)",
+    "about 3.4x the release tilt (measured max 15 deg from 5); no gains help (k_x 0.02-0.1 s, "
+    "k_p 10-80 N m/rad, k_d 0.5-3 N m s/rad: 14-26 deg), and holding the swing at a tilt budget falls",
 )
 def test_twenty_mm_lead_from_five_degrees_stays_under_ten_degrees(in_place_10s):
     assert _rows(in_place_10s, 1)["max_tilt_deg"] < 10.0
