@@ -21,6 +21,10 @@ S_PER_VARIANT_STEP = 3.9e-6
 COMPILE_S = 13.0
 """First call minus second call: 13.9, 12.7 and 12.7 s at batches 16, 128 and 1024 (no growth with the
 batch; an earlier measurement that grew was taken while other jobs loaded the machine)."""
+MODE_FACTORS = {"vertical": (1.0, 1.0), "3d": (1.0 / 0.35, 25.2 / 15.5)}
+"""(time per variant-step, compile time) of each mode against the vertical constants above: 3D under
+raibert ran at 0.35x vertical's variant-steps/s and compiled in 25.2 s against 15.5 s in one process
+(benchmarks/bench_3d.py, batch 256, 2026-12-16)."""
 BASE_RSS_B = 0.916e9
 """Peak resident memory of a process that imported and compiled the engine at batch 16."""
 RSS_PER_VARIANT_B = 4.8e4
@@ -61,13 +65,15 @@ def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int) -> Est
     simulated = sp.n_chunks * sp.chunk_size
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
-    compile_s = COMPILE_S
+    step_factor, compile_factor = MODE_FACTORS[options.mode]
+    compile_s = COMPILE_S * compile_factor
+    s_per_step = S_PER_VARIANT_STEP * step_factor
     engine_b, summary_b = sp.chunk_size * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
     return Estimate(
-        run_s=compile_s + simulated * steps * S_PER_VARIANT_STEP,
+        run_s=compile_s + simulated * steps * s_per_step,
         memory_bytes=BASE_RSS_B + max(engine_b, summary_b),
         memory_basis="the engine's chunk" if engine_b >= summary_b else "the summary reads every row",
         disk_bytes=sp.n_variants * n_columns * 8.0,
-        basis=f"rough: {compile_s:.0f} s compile + {S_PER_VARIANT_STEP * 1e6:.1f} us per variant-step, "
-        f"measured for the MJX vertical mode on a 2-core CPU; see sweep/estimate.py",
+        basis=f"rough: {compile_s:.0f} s compile + {s_per_step * 1e6:.1f} us per variant-step, "
+        f"measured for the MJX {options.mode} mode on a 2-core CPU; see sweep/estimate.py",
     )

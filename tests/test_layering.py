@@ -11,6 +11,8 @@ against the layering fails here too.
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -49,3 +51,15 @@ def test_a_violation_is_seen(tmp_path):
     bad = tmp_path / "m.py"
     bad.write_text("def f():\n    from sweep import config\n")
     assert _imports(bad) == [(2, "sweep")]
+
+
+def test_importing_hopsweep_changes_no_jax_setting():
+    # A fresh process: importing the engine, the analysis and the report leaves JAX at its defaults (a
+    # user's float32 code stays float32, the CPU is not split) and loads no pyplot (no backend chosen);
+    # only runtime.configure() changes JAX's settings.
+    code = (
+        "import sys, mjx_model.engine, results.analyse, design.report, jax; "
+        "print(jax.config.jax_enable_x64, jax.config.jax_num_cpu_devices, 'matplotlib.pyplot' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.split() == ["False", "-1", "False"], out.stderr
