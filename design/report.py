@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from design import figures
+from design import figures, figures3d, video
 from design.document import Document, fmt
 from design.settings import ReportSpec
 from mjx_model import params as mparams
@@ -70,6 +71,13 @@ CATALOGUE_FIELDS = frozenset(
 """Design fields a catalogue actuator sets: a reference that sets one is no longer that catalogue entry."""
 REFERENCE_MATCH_RTOL = 1e-9
 """A run's row is the reference design when each of the reference's values matches it this closely."""
+GAIN_COLUMNS = ("foot_placement_gain_s", "attitude_kp_n_m_per_rad", "attitude_kd_n_m_s_per_rad")
+"""Raibert gains a 3D map puts against the base radius where the run varies them as columns."""
+MAX_GAIN_MAPS = 2
+"""A 3D run gets at most this many base-radius maps (one per varied gain)."""
+FILMSTRIP_FRAMES = 6
+MAX_VALUES_DESCRIBED = 8
+"""A 3D map's caption spells out what happened at each value of its x parameter up to this many."""
 
 
 @dataclass(frozen=True)
@@ -278,6 +286,7 @@ def build(run_dir: str | Path | Run, settings: Settings, out_dir: str | Path | N
         _failures,
         _feasible_region,
         _pareto_and_top,
+        _hopping_3d,
         _sensitivities,
         _reference_section,
         _trajectories,
@@ -502,6 +511,158 @@ def _pareto_and_top(r: _Report) -> None:
     if "variant" in table:  # the re-simulated reference has none
         table["variant"] = ["-" if pd.isna(v) else str(int(v)) for v in table["variant"]]
     doc.table(table)
+
+
+def _map_axes(r: _Report) -> list[tuple[str, str | None]]:
+    """(x, y) of each 3D map: the base radius (else the first varied parameter) against each varied gain
+    column, else against the varied parameter the metrics move with most; y None for a strip."""
+    rows = r.rows
+    varied = list(dict.fromkeys([*r.params, *(g for g in GAIN_COLUMNS if g in rows.columns)]))
+    varied = [c for c in varied if rows[c].nunique(dropna=True) > 1]
+    if not varied:
+        return []
+    x = "base_radius_m" if "base_radius_m" in varied else varied[0]
+    gains = [g for g in GAIN_COLUMNS if g in varied and g != x][:MAX_GAIN_MAPS]
+    if gains:
+        return [(x, g) for g in gains]
+    others = [p for p in _sensitivity_order(r.a, r.params) if p in varied and p != x]
+    return [(x, others[0] if others else None)]
+
+
+def _range(values: pd.Series, unit: str, digits: int = 2) -> str:
+    v = values.dropna()
+    if v.empty:
+        return ""
+    lo, hi = v.min(), v.max()
+    return f"{lo:.{digits}f}{unit}" if np.isclose(lo, hi) else f"{lo:.{digits}f}-{hi:.{digits}f}{unit}"
+
+
+def _outcome_by_value(rows: pd.DataFrame, column: str) -> str:
+    """What happened at each value of `column`: statuses, hops and tilt of those ok, fall times."""
+    parts = []
+    for value, g in rows.groupby(column, sort=True):
+        ok = g[g["status"] == cons.OK]
+        bits = []
+        if len(ok):
+            hops, tilt = _range(ok["n_hops"], " hops", 0), _range(ok["max_tilt_deg"], "°", 1)
+            bits.append(f"{len(ok)} ok ({hops}, max tilt {tilt})")
+        for status, f in g[g["status"] != cons.OK].groupby("status"):
+            when = _range(f["end_time_s"], " s") if status in ("fell", "diverged") else ""
+            bits.append(f"{len(f)} {status}" + (f" at {when}" if when else ""))
+        parts.append(f"{fmt(float(value))}: " + ", ".join(bits))
+    return f"{figures.label(column)} — " + "; ".join(parts)
+
+
+def _hopping_3d(r: _Report) -> None:
+    """A 3D run: the base radius x gain map, the top designs' paths and attitude, and a filmstrip."""
+    if r.settings.options.mode != "3d":
+        return
+    doc, run, rows = r.doc, r.run, r.rows
+    doc.heading("Hopping in 3D")
+    labels = analyse.binding_labels(run, rows)
+    names = {k: f"ok, fails {_describe(k, v)}" for k, v in run.constraints.items()}
+    names.update({s: cons.STATUS_TEXT.get(s, s) for s in figures.STATUS_COLOURS})
+    names["feasible"] = "ok and feasible" if run.constraints else "ok"
+    axes = _map_axes(r)
+    if not axes:
+        doc.text("The run varies no parameter: there is no map.")
+    hop = rows[rows["status"] == cons.OK]
+    for k, (px, py) in enumerate(axes):
+        shared = len(rows.groupby([px] + ([py] if py else [])).size()) < len(rows)
+        gain_note = (
+            ""
+            if py in GAIN_COLUMNS
+            else " The controller's gains are not among the run's columns: "
+            + (
+                f"the map puts {figures.label(py)} on the other axis."
+                if py
+                else "a strip over one parameter."
+            )
+        )
+        described = (
+            " By " + _outcome_by_value(rows, px) + "."
+            if rows[px].nunique() <= MAX_VALUES_DESCRIBED
+            else (
+                f" The designs with status ok span {figures.label(px)} {_range(hop[px], '', 3)}."
+                if len(hop)
+                else ""
+            )
+        )
+        doc.figure(
+            "status_map" + (f"_{k + 1}" if k else ""),
+            figures3d.status_map(rows, labels, px, py, names, r.log_params),
+            f"{len(hop)} of {len(rows)} designs hopped to the end of the {r.settings.options.duration_s:g} s "
+            "run with status ok. Each cell is coloured by its designs' status, or, where they ran ok, by the "
+            "constraint that rules them out (green: ok and feasible), and says how the design ended, its "
+            "hop count and its largest body tilt"
+            + (" (cells hold several designs: the others vary within a cell)" if shared else "")
+            + "."
+            + described
+            + gain_note,
+        )
+    if r.tr is None:
+        doc.text("No design ran with status ok and there is no reference design: no path to show.")
+        return
+    s = r.tr.series
+    who = "top designs" + (" and the reference design" if r.reference is not None else "")
+    doc.figure(
+        "paths_3d",
+        figures3d.paths(s, r.titles, f"Horizontal paths of the {who} (top view, native MuJoCo)"),
+        f"The centre of mass's path seen from above of the {who}, re-simulated at every timestep with the "
+        "sweep's controller; crosses mark where the foot touched down, circles the release and squares "
+        "the end. "
+        + "; ".join(
+            f"{t.split(':')[0]}: drift {1e3 * float(m['drift_m']):.1f} mm over {int(m['n_hops'])} hops"
+            for t, (_, m) in zip(r.titles, r.tr.metrics.iterrows(), strict=True)
+            if np.isfinite(m.get("drift_m", np.nan))
+        )
+        + ".",
+    )
+    doc.figure(
+        "attitude_3d",
+        figures3d.attitudes(s, r.titles, f"Body tilt and leg angle of the {who}"),
+        "The body's (base ring's) tilt from upright and the leg's angle from the vertical against time; "
+        "the legend gives each design's largest of both. "
+        + "; ".join(
+            f"{t.split(':')[0]}: max tilt {g['base_tilt_deg'].max():.2f}°, max leg angle "
+            f"{g['leg_angle_deg'].max():.2f}°"
+            for t, (_, g) in zip(r.titles, s.groupby("design", sort=True), strict=True)
+        )
+        + ".",
+    )
+    _filmstrip(r)
+
+
+def _filmstrip(r: _Report) -> None:
+    """Frames of the best design's last whole hop, or a note where no headless OpenGL renders."""
+    if r.ran.empty:
+        return
+    s0 = r.tr.series[r.tr.series["design"] == 0]
+    td = s0.loc[s0["touchdown"].to_numpy(bool), "time_s"].to_numpy(float)
+    span = (td[-2], td[-1]) if len(td) >= 2 else (s0["time_s"].iloc[0], s0["time_s"].iloc[-1])
+    try:
+        fig = video.filmstrip(
+            designs_of(r.ran.iloc[[0]]),
+            r.settings.options,
+            r.tr,
+            design=0,
+            n_frames=FILMSTRIP_FRAMES,
+            t_range_s=span,
+            title=r.titles[0],
+            width=240,
+            height=240,
+        )
+    except (video.GLUnavailable, subprocess.TimeoutExpired) as e:
+        r.doc.text(f"No filmstrip of the top design: headless rendering is not available here ({e}).")
+        return
+    r.doc.figure(
+        "filmstrip",
+        fig,
+        "The top design (#1) through its "
+        + ("last whole hop" if len(td) >= 2 else "run")
+        + f", t = {span[0]:.2f} to {span[1]:.2f} s, in {FILMSTRIP_FRAMES} frames (MuJoCo, headless); the "
+        f"camera follows the centre of mass and the floor grid is {video.GRID_M:g} m.",
+    )
 
 
 def _sensitivities(r: _Report) -> None:
