@@ -600,33 +600,46 @@ def _hopping_3d(r: _Report) -> None:
             + described
             + gain_note,
         )
-    if r.tr is None:
-        doc.text("No design ran with status ok and there is no reference design: no path to show.")
+    if r.ran.empty and not r.top.empty:  # nothing hopped: how the longest-lasting designs fell
+        lasted = r.top.head(r.settings.report.top_designs)
+        tr = trajectory.simulate(designs_of(lasted), r.settings.controller, r.settings.options)
+        titles = [_design_title(i + 1, row, r.params) for i, (_, row) in enumerate(lasted.iterrows())]
+        who = "longest-lasting designs (none ran with status ok)"
+    elif r.tr is not None:
+        tr, titles = r.tr, r.titles
+        who = "top designs" + (" and the reference design" if r.reference is not None else "")
+    else:
+        doc.text("No design ran with status ok: no path to show.")
         return
-    s = r.tr.series
-    who = "top designs" + (" and the reference design" if r.reference is not None else "")
+    s = tr.series
     doc.figure(
         "paths_3d",
-        figures3d.paths(s, r.titles, f"Horizontal paths of the {who} (top view, native MuJoCo)"),
-        f"The centre of mass's path seen from above of the {who}, re-simulated at every timestep with the "
+        figures3d.paths(s, titles, f"Horizontal paths of the {who} (top view, native MuJoCo)"),
+        f"The centre of mass's path, seen from above, of the {who}, re-simulated at every timestep with the "
         "sweep's controller; crosses mark where the foot touched down, circles the release and squares "
         "the end. "
         + "; ".join(
-            f"{t.split(':')[0]}: drift {1e3 * float(m['drift_m']):.1f} mm over {int(m['n_hops'])} hops"
-            for t, (_, m) in zip(r.titles, r.tr.metrics.iterrows(), strict=True)
+            f"{t.split(':')[0]}: drift {1e3 * float(m['drift_m']):.1f} mm"
+            + (
+                f" over {int(m['n_hops'])} hop{'' if int(m['n_hops']) == 1 else 's'}"
+                if np.isfinite(m.get("n_hops", np.nan))
+                else ""
+            )
+            + (f", {m['status']} at {m['end_time_s']:.2f} s" if m["status"] in ("fell", "diverged") else "")
+            for t, (_, m) in zip(titles, tr.metrics.iterrows(), strict=True)
             if np.isfinite(m.get("drift_m", np.nan))
         )
         + ".",
     )
     doc.figure(
         "attitude_3d",
-        figures3d.attitudes(s, r.titles, f"Body tilt and leg angle of the {who}"),
+        figures3d.attitudes(s, titles, f"Body tilt and leg angle of the {who}"),
         "The body's (base ring's) tilt from upright and the leg's angle from the vertical against time; "
         "the legend gives each design's largest of both. "
         + "; ".join(
             f"{t.split(':')[0]}: max tilt {g['base_tilt_deg'].max():.2f}°, max leg angle "
             f"{g['leg_angle_deg'].max():.2f}°"
-            for t, (_, g) in zip(r.titles, s.groupby("design", sort=True), strict=True)
+            for t, (_, g) in zip(titles, s.groupby("design", sort=True), strict=True)
         )
         + ".",
     )

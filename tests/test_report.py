@@ -346,7 +346,8 @@ def test_report_of_a_run_where_every_design_fell_says_what_happened(fell_run, tm
     assert f"moves most with <code>{top}</code>" in html
     assert "The pitch problem" not in html  # a 3D run: the section does not apply
     names = {p.stem for p in _pngs(out)}
-    assert {"time_to_fall", "sensitivity"} <= names
+    assert {"time_to_fall", "sensitivity", "status_map", "paths_3d", "attitude_3d"} <= names
+    assert "Hopping in 3D" in html and "seen from above, of the longest-lasting designs" in html
     assert not names & {"pareto", "feasible_region", "trajectories", "pitch_problem"}
     if chromium_page.find_chromium() is None:
         if os.environ.get("CI"):
