@@ -4,6 +4,7 @@ paths, tilt and leg angle, filmstrip), loading cleanly in headless Chromium."""
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -15,7 +16,7 @@ import tiny_run
 
 from design import report, video
 
-ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+ARTIFACTS = Path(os.environ.get("HOPSWEEP_TEST_ARTIFACTS") or tempfile.gettempdir()) / "hopsweep-artifacts"
 CONFIG_3D = """\
 name: tiny-3d
 mode: 3d
