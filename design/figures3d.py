@@ -53,40 +53,6 @@ def hop_velocity(s: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame({"t_start_s": t[:-1], "t_end_s": t[1:], "vx": np.diff(x) / dt, "vy": np.diff(y) / dt})
 
 
-def path(s: pd.DataFrame, title: str) -> Figure:
-    """Top view of the centre of mass's path, with the foot's touchdown points marked."""
-    fig, ax = subplots(figsize=(5.6, 5.0))
-    x, y = s["com_x_m"].to_numpy(float) * 1e3, s["com_y_m"].to_numpy(float) * 1e3
-    ax.plot(x, y, color="#444444", lw=1.0, label="centre of mass")
-    td = s[s["touchdown"].to_numpy(bool)]
-    ax.scatter(
-        td["foot_x_m"] * 1e3,
-        td["foot_y_m"] * 1e3,
-        marker="x",
-        color=Y_COLOUR,
-        s=30,
-        zorder=3,
-        label=f"foot touchdowns ({len(td)})",
-    )
-    if len(x):
-        ax.plot(x[0], y[0], "o", color="#2ca02c", ms=7, label="release", zorder=4)
-        ax.plot(
-            x[-1], y[-1], "s", color="black", ms=6, label=f"end, t = {s['time_s'].iloc[-1]:.2f} s", zorder=4
-        )
-        ax_, ay_ = np.concatenate([x, td["foot_x_m"] * 1e3]), np.concatenate([y, td["foot_y_m"] * 1e3])
-        span = max(np.ptp(ax_), np.ptp(ay_), 2.0)  # at least +-1 mm, so a hop in place still reads
-        cx, cy = 0.5 * (ax_.max() + ax_.min()), 0.5 * (ay_.max() + ay_.min())
-        ax.set_xlim(cx - 0.6 * span, cx + 0.6 * span)
-        ax.set_ylim(cy - 0.6 * span, cy + 0.6 * span)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    ax.set_title(f"horizontal path (top view)\n{title}", fontsize=9)
-    return fig
-
-
 def attitude(s: pd.DataFrame, title: str) -> Figure:
     """Body (base) tilt from upright and leg angle from the vertical against time; stance shaded."""
     fig, axes = subplots(2, 1, figsize=(8.0, 5.0), sharex=True)

@@ -224,7 +224,7 @@ def _plots_3d(tr: trajectory.Trajectories, table: pd.DataFrame, controller: Cont
         status = tr.metrics["status"].iloc[i]
         title = describe(table.iloc[i], controller) + f" [{status}]"
         out += [
-            (f"path-{i}", figures3d.path(s, title)),
+            (f"path-{i}", figures3d.paths(s, ["centre of mass"], title)),
             (f"attitude-{i}", figures3d.attitude(s, title)),
             (f"velocity-{i}", figures3d.velocity(s, title)),
         ]
