@@ -256,7 +256,8 @@ def optimise(
         int | None, typer.Option("--steps", min=1, metavar="N", help="Override optimise.steps.")
     ] = None,
 ) -> None:
-    """Optimise CONFIG's `optimise.parameters` on the thesis model; re-check the answers with its engine."""
+    """Search CONFIG's `optimise.parameters` (optimise.method on optimise.engine); re-check the answers
+    with the config's engine."""
     from sweep import config
 
     cfg = config.load(config_path)

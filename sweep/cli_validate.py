@@ -190,16 +190,22 @@ def _progress(console: Console, total: int) -> Iterator[Callable[[str], None]]:
 
 def validate(
     skip_mjx: Annotated[
-        bool, typer.Option("--skip-mjx", help="leave MJX out (its column stays empty)")
+        bool,
+        typer.Option(
+            "--skip-mjx",
+            help="Leave MJX out (its column stays empty): the check takes about 10 s instead of 50 s.",
+        ),
     ] = False,
     output_format: Annotated[
         OutputFormat,
         typer.Option(
             "--format",
             case_sensitive=False,
-            help="table (rich, with notes under it); csv or json (a list of objects), full precision, "
-            "or markdown (a pipe table, 4 significant digits): every field and both verdicts on stdout, "
-            "the summary on stderr. Progress always goes to stderr.",
+            metavar="FORMAT",
+            help="How to print the rows: table (rich, with notes under it); csv or json (a list of "
+            "objects), full precision; or markdown (a pipe table, 4 significant digits). Every format "
+            "prints every field and both verdicts on stdout and the summary on stderr; progress always "
+            "goes to stderr.",
         ),
     ] = OutputFormat.table,
 ):
