@@ -190,6 +190,11 @@ def run(
     from sweep import progress, runner
 
     runtime.configure(quiet=True)
+    from sweep import assemble
+
+    warning = _timestep_warning(assemble.design_space(cfg), cfg.timestep_s)
+    if warning:
+        typer.echo(warning, err=True)
     out = output or cfg.output_dir()
     again = _command("run", config_path, "--resume", *(["--output", output] if output else []))
     try:
@@ -366,17 +371,42 @@ def check(config_path: ConfigArg) -> None:
         )
 
 
-def _timestep_line(sp, timestep_s: float) -> str:
-    """How many variants are too stiff for the timestep (mjcf.timestep_ratio above 0.5)."""
+MAX_RATE_DT = 0.5
+"""Above this fastest-rate x timestep (mjcf.timestep_ratio) semi-implicit Euler no longer resolves a design:
+its energy books drift by more than a few per cent, and near 2 it diverges."""
+
+
+def _coarse_step(sp, timestep_s: float) -> tuple[float, int, float]:
+    """(largest timestep_ratio, variants above MAX_RATE_DT, the step that resolves them all)."""
     import numpy as np
 
     from mjx_model.mjcf import timestep_ratio
 
     chunks = map(sp.chunk, range(sp.n_chunks))
     ratio = np.concatenate([np.atleast_1d(timestep_ratio(c.designs, timestep_s))[: c.n_rows] for c in chunks])
-    coarse = int(np.sum(ratio > 0.5))
-    advice = f"; {coarse} variants above 0.5: shorten timestep_s for them" if coarse else ""
-    return f"fastest model rate x timestep: at most {ratio.max():.2f}{advice}"
+    worst = float(ratio.max())
+    return worst, int(np.sum(ratio > MAX_RATE_DT)), timestep_s * MAX_RATE_DT / worst
+
+
+def _timestep_warning(sp, timestep_s: float) -> str | None:
+    """A warning naming timestep_s when some designs are too stiff for it, and the step they need."""
+    _, coarse, needed = _coarse_step(sp, timestep_s)
+    if not coarse:
+        return None
+    return (
+        f"warning: timestep_s = {timestep_s:g} is too coarse for {coarse} of {sp.n_variants} designs "
+        f"(fastest model rate x timestep above {MAX_RATE_DT}, column stiffest_mode_dt_ratio): they need "
+        f"timestep_s <= {needed:.3g}; they may diverge or their energy books drift"
+    )
+
+
+def _timestep_line(sp, timestep_s: float) -> str:
+    """How many variants are too stiff for the timestep (mjcf.timestep_ratio above MAX_RATE_DT)."""
+    worst, coarse, needed = _coarse_step(sp, timestep_s)
+    advice = (
+        f"; {coarse} variants above {MAX_RATE_DT}: timestep_s <= {needed:.3g} resolves them" if coarse else ""
+    )
+    return f"fastest model rate x timestep: at most {worst:.2f}{advice}"
 
 
 def parse_sets(pairs: list[str]) -> dict[str, str]:

@@ -66,3 +66,16 @@ def test_non_utf8_config_exits_2(tmp_path):
     p.write_bytes("name: x\n# caf\xe9\n".encode("latin-1"))
     result = CliRunner().invoke(app, ["check", str(p)])
     assert result.exit_code == 2 and "not UTF-8" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_timestep_too_coarse_for_some_designs_is_named_before_the_run(tmp_path):
+    # A 5 g foot on the default ground and stops rings at 2e4 rad/s: 0.5 ms is 20x too coarse for it.
+    p = tmp_path / "light.yaml"
+    p.write_text("name: light\nduration_s: 0.2\ndesign:\n  foot_mass_kg: {values: [0.005, 0.3]}\n")
+    result = CliRunner().invoke(app, ["check", str(p)])
+    assert result.exit_code == 0
+    assert "1 variants above 0.5: timestep_s <= 1.25e-05 resolves them" in result.stdout
+    from sweep import assemble, cli
+
+    warning = cli._timestep_warning(assemble.design_space(config.load(p)), 0.0005)
+    assert warning.startswith("warning: timestep_s = 0.0005 is too coarse for 1 of 2 designs")
