@@ -6,10 +6,14 @@
        x_S = T_s xdot / 2 + k_x (xdot - xdot_d)
    from the centre of mass, in x and in y, with T_s the measured stance time of the last hop and xdot
    the CoM velocity; the leg angle is phi_d = arcsin(x_S / L), L the leg length (the meaning of 5.3 and
-   of 5.7, whose printed arcsin of a length lacks 5.3's 1/R). The hip angles that point the leg there
-   are worked out in the base's frame as it is now (a flight swing turns the base the other way).
-3. Body attitude, in stance (5.3-5.6): the hip torque tau = -k_p theta - k_d theta_dot about pitch and
-   roll servos the base upright about the foot. The three actuators are stiff position servos (ball
+   of 5.7, whose printed arcsin of a length lacks 5.3's 1/R). The target is a direction in the world;
+   the hip angles that point the leg there are worked out in the base's frame as it is now (a flight
+   swing turns the base the other way, by `swing_ratio` x the leg's world turn). In the flight after
+   release the target is held within RELEASE_TILT_BUDGET_DEG of predicted touchdown tilt.
+3. Body attitude, in stance (5.3-5.6): the hip torque tau = -k_p (theta - theta_pre) - k_d theta_dot
+   about pitch and roll servos the base about the foot, to a pre-tilt theta_pre = PRE_TILT_SHARE x
+   ratio x the next flight's predicted leg turn (so the flight's reaction ends the other side of upright
+   rather than twice as far out). The three actuators are stiff position servos (ball
    screws), so a torque is a small servo deflection: the actuator forces F = J^-T (Q_hip, 0) that make the
    hip torque with no axial force, over the servo stiffness, added to the lengths the leg has now. The
    servo's own damping on the hip motion is cancelled by a velocity feed-forward (the hip is a torque
@@ -39,6 +43,29 @@ from mjx_model import tripod
 MAX_LEG_ANGLE_DEG = 30.0
 """Foot placement asks for at most this leg angle from the vertical."""
 
+PRE_TILT_SHARE = 0.5
+"""Stance pre-tilt (issue 11): the share of the next flight's predicted base turn that the stance servo
+leans the body against beforehand. In flight no torque acts about the centre of mass, so a leg turn of
+dphi in the world turns the base by -ratio dphi (`swing_ratio`, 2.42 on the thesis robot); 0.5 centres
+the flight's excursion on upright instead of starting it there (running at 0.1 m/s the tilt peaks at
+5.8 degrees, not 10.4)."""
+MAX_PRE_TILT_DEG = 8.0
+"""The stance pre-tilt is capped at this."""
+LEG_RATE_SHARE = 1.5
+"""The pre-tilt's prediction of the next flight's leg turn: from the leg's world angle now plus this
+share of its rate now times the flight time, to the foot-placement target. 1 is the leg's own momentum
+alone; 1.5 (measured) keeps the 0.1 m/s run's mean speed closer to the command (0.0927 against 0.0910 m/s;
+0.0941 without pre-tilt)."""
+RELEASE_TILT_BUDGET_DEG = 12.0
+"""In the flight after release, the leg's world target is held where the predicted base tilt at
+touchdown (the tilt now minus ratio x the leg's world turn still to come) stays within this. A tilted
+release starts with the leg tilted as much as the base; bringing it under the centre of mass turns the
+base by ratio x the release tilt (5 -> 17 degrees on the thesis robot with the 20 mm lead). Landing
+the foot off the centre of mass instead makes the stance throw the robot over (the inverted pendulum
+doubles the leg angle in one stance), and the next flight must swing back the further: below about 11
+degrees it falls. Later flights are not limited (foot placement is what keeps the robot up)."""
+G = 9.81
+
 
 class Geometry(NamedTuple):
     """Per-variant numbers the control law needs (arrays with the batch's leading axes)."""
@@ -57,6 +84,7 @@ class Geometry(NamedTuple):
     placement_gain_s: Any  # (...) k_x (Design.foot_placement_gain_s)
     kp_n_m_per_rad: Any  # (...) attitude stiffness (Design.attitude_kp_n_m_per_rad)
     kd_n_m_s_per_rad: Any  # (...) attitude damping (Design.attitude_kd_n_m_s_per_rad)
+    swing_ratio: Any  # (...) I_leg / I_base in flight: a leg turn of dphi turns the base by -ratio dphi
 
 
 def geometry(d, home_m, servo_kp, servo_kv, speed_m_per_s, force_n, xp) -> Geometry:
@@ -80,7 +108,28 @@ def geometry(d, home_m, servo_kp, servo_kv, speed_m_per_s, force_n, xp) -> Geome
         placement_gain_s=xp.asarray(d.foot_placement_gain_s),
         kp_n_m_per_rad=xp.asarray(d.attitude_kp_n_m_per_rad),
         kd_n_m_s_per_rad=xp.asarray(d.attitude_kd_n_m_s_per_rad),
+        swing_ratio=swing_ratio(d, xp),
     )
+
+
+def swing_ratio(d, xp) -> Any:
+    """I_leg / I_base about the hip axes in flight (mjcf.layout's masses; the pair's CoM is fixed).
+
+    With no torque about the centre of mass, I_base w_base + I_leg w_leg = const, where I_base is the
+    base's inertia about its centre (the hip) and I_leg the leg's inertia about its own centre plus the
+    reduced mass of base and leg at the leg centre's distance from the hip."""
+    from mjx_model import mjcf
+
+    r_base, foot_r = xp.asarray(d.base_radius_m), mjcf.FOOT_RADIUS_M
+    i_base = d.body_mass_kg * r_base**2 / 4.0 + 1.5 * d.actuator_mass_kg * r_base**2 + 1e-6
+    m_base = d.body_mass_kg + 3.0 * d.actuator_mass_kg
+    rod = d.leg_rest_length_m - 2.0 * foot_r
+    foot_z = d.leg_rest_length_m - foot_r
+    m_leg = d.leg_mass_kg + d.foot_mass_kg + 2e-6
+    about_hip = d.leg_mass_kg * rod**2 / 3.0 + d.foot_mass_kg * foot_z**2 + 0.4 * d.foot_mass_kg * foot_r**2
+    arm = (d.leg_mass_kg * rod / 2.0 + d.foot_mass_kg * foot_z) / m_leg
+    i_leg = about_hip - m_leg * arm**2 + m_base * m_leg / (m_base + m_leg) * arm**2
+    return xp.asarray(i_leg / i_base)
 
 
 class Obs(NamedTuple):
@@ -202,22 +251,49 @@ def command(
     offset = offset * xp.minimum(1.0, reach / xp.maximum(norm, 1e-12))[..., None]
     down = -xp.sqrt(xp.maximum(leg_len**2 - xp.sum(offset**2, axis=-1), 0.0))
     direction = xp.concatenate([offset, down[..., None]], axis=-1) / leg_len[..., None]
+    tx, ty = tilt(rot, xp)
+    # The leg now, in the world: its axis (hip to foot) and its rate.
+    axis_x = rot[..., :, 0]
+    axis_y = xp.einsum("...ij,...j->...i", rot, xp.stack([xp.zeros_like(qx), xp.cos(qx), xp.sin(qx)], -1))
+    leg_now = xp.einsum(
+        "...ij,...j->...i",
+        rot,
+        xp.stack([-xp.sin(qy), xp.sin(qx) * xp.cos(qy), -xp.cos(qx) * xp.cos(qy)], axis=-1),
+    )
+    leg_omega = o.base_omega + axis_x * o.hip_qd[..., :1] + axis_y * o.hip_qd[..., 1:]
+    lx, ly = _leg_tilt(leg_now, xp)
+    wx, wy = _leg_tilt(direction, xp)
+    ratio = g.swing_ratio
+    # Flight: a leg turn dphi turns the base by -ratio dphi; after release, keep the touchdown tilt
+    # within RELEASE_TILT_BUDGET_DEG.
+    budget = xp.where(hs.n_liftoffs > 0, math.inf, math.radians(RELEASE_TILT_BUDGET_DEG))
+    wx = xp.clip(wx, lx + (tx - budget) / ratio, lx + (tx + budget) / ratio)
+    wy = xp.clip(wy, ly + (ty - budget) / ratio, ly + (ty + budget) / ratio)
+    up = xp.stack([xp.tan(wy), -xp.tan(wx), xp.ones_like(wx)], axis=-1)
+    direction = -up / xp.sqrt(xp.sum(up**2, axis=-1))[..., None]
     dir_base = xp.einsum("...ji,...j->...i", rot, direction)  # R^T d
     fqx, fqy = tripod.hip_angles(dir_base, xp)
     swing_target = tripod.lengths(g.base_sites, g.leg_sites, fqx, fqy, s.axial_m, xp)
 
     # ---- stance: attitude servo -----------------------------------------------------------------
-    tx, ty = tilt(rot, xp)
+    # Pre-tilt: the next flight swings the leg from about where it is (plus its rate over the flight)
+    # to the foot-placement target, and turns the base by -ratio x that; lean the body against a share.
+    flight_s = 2.0 * math.sqrt(2.0 * c.target_apex_m / G)
+    cap = math.radians(MAX_PRE_TILT_DEG)
+    pre_x = xp.clip(
+        PRE_TILT_SHARE * ratio * (wx - lx - LEG_RATE_SHARE * leg_omega[..., 0] * flight_s), -cap, cap
+    )
+    pre_y = xp.clip(
+        PRE_TILT_SHARE * ratio * (wy - ly - LEG_RATE_SHARE * leg_omega[..., 1] * flight_s), -cap, cap
+    )
     tau = xp.stack(
         [
-            -g.kp_n_m_per_rad * tx - g.kd_n_m_s_per_rad * o.base_omega[..., 0],
-            -g.kp_n_m_per_rad * ty - g.kd_n_m_s_per_rad * o.base_omega[..., 1],
+            -g.kp_n_m_per_rad * (tx - pre_x) - g.kd_n_m_s_per_rad * o.base_omega[..., 0],
+            -g.kp_n_m_per_rad * (ty - pre_y) - g.kd_n_m_s_per_rad * o.base_omega[..., 1],
             xp.zeros_like(tx),
         ],
         axis=-1,
     )
-    axis_x = rot[..., :, 0]
-    axis_y = xp.einsum("...ij,...j->...i", rot, xp.stack([xp.zeros_like(qx), xp.cos(qx), xp.sin(qx)], -1))
     # A hinge's torque Q turns the leg by +Q and the base by -Q about its axis.
     q_hip = xp.stack([-xp.sum(axis_x * tau, -1), -xp.sum(axis_y * tau, -1), xp.zeros_like(tx)], axis=-1)
     force = _solve3(xp.swapaxes(jac, -1, -2), q_hip, xp)  # J^T F = (Q_x, Q_y, 0)
@@ -257,6 +333,13 @@ def command(
         force_limited=s.force_limited + xp.where(on_ground & capped, one, 0 * one),
         stroke_limited=s.stroke_limited + xp.where(clipped, one, 0 * one),
         pump_starved=s.pump_starved + xp.where(travel < xp.abs(want) - 1e-12, one, 0 * one),
+    )
+
+
+def _leg_tilt(direction: Any, xp: Any) -> tuple[Any, Any]:
+    """A leg's tilt about world x and y (radians), as `tilt` measures the base: from its axis up."""
+    return xp.arctan2(direction[..., 1], -direction[..., 2]), xp.arctan2(
+        -direction[..., 0], -direction[..., 2]
     )
 
 

@@ -142,9 +142,12 @@ def test_twenty_mm_lead_recovers_from_five_degrees(in_place_10s):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 11 floor not met: the first flight's swing tilts the light base "
-    "about 3.4x the release tilt (measured max 15 deg from 5); no gains help (k_x 0.02-0.1 s, "
-    "k_p 10-80 N m/rad, k_d 0.5-3 N m s/rad: 14-26 deg), and holding the swing at a tilt budget falls",
+    reason="issue 11 floor not met: in the release flight no torque acts about the centre of mass, so "
+    "bringing the leg (tilted with the base) under it turns the light base by I_leg / I_base = 2.42 x "
+    "the leg's turn (5 -> 17 deg); landing it off the centre instead, the stance's inverted pendulum "
+    "doubles the leg angle and the next flight must swing back the further. With the stance pre-tilt "
+    "and the release-flight tilt budget (raibert.RELEASE_TILT_BUDGET_DEG) it peaks at 12.2 deg; a budget "
+    "of 11 or less falls. Earlier: gains k_x 0.02-0.1 s, k_p 10-80, k_d 0.5-3 gave 14-26 deg",
 )
 def test_twenty_mm_lead_from_five_degrees_stays_under_ten_degrees(in_place_10s):
     assert _rows(in_place_10s, 1)["max_tilt_deg"] < 10.0
