@@ -65,6 +65,27 @@ def test_tripod_inverse_kinematics_is_the_models_tendon_lengths_and_moments():
     )
 
 
+def test_swing_ratio_is_the_models_leg_over_base_inertia():
+    # In flight I_base w_base + I_leg w_leg = 0: I_base about the hip, I_leg the leg bodies' inertia about
+    # their centre plus the base-leg reduced mass at that centre's distance from the hip (home pose).
+    from mjx_model import raibert
+
+    for d in (thesis(lead_m=0.02), Design(leg_mass_kg=0.4, actuator_mass_kg=0.2)):
+        m = mujoco.MjModel.from_xml_string(build_xml(d, "3d"))
+        data = mujoco.MjData(m)
+        mujoco.mj_forward(m, data)
+        base = m.body("base").id
+        hip = data.xpos[base]
+        legs = [i for i in range(m.nbody) if m.body_rootid[i] == base and i != base]
+        mass = sum(m.body_mass[i] for i in legs)
+        centre = sum(m.body_mass[i] * data.xipos[i] for i in legs) / mass
+        own = sum(m.body_inertia[i][0] + m.body_mass[i] * (data.xipos[i] - centre)[2] ** 2 for i in legs)
+        arm = float(np.linalg.norm(centre - hip))
+        m_base = m.body_mass[base]
+        i_leg = own + m_base * mass / (m_base + mass) * arm**2
+        assert float(raibert.swing_ratio(d, np)) == pytest.approx(i_leg / m.body_inertia[base][0], rel=1e-4)
+
+
 def test_hip_torque_limit_is_the_weakest_axis_of_the_force_box():
     # Linear programme over every horizontal axis: maximise the torque J_axis . F with |F_i| <= F and
     # no net axial force; the weakest axis is what params.hip_torque_limit_n_m reports.
