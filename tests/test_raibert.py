@@ -65,6 +65,27 @@ def test_tripod_inverse_kinematics_is_the_models_tendon_lengths_and_moments():
     )
 
 
+def test_swing_ratio_is_the_models_leg_over_base_inertia():
+    # In flight I_base w_base + I_leg w_leg = 0: I_base about the hip, I_leg the leg bodies' inertia about
+    # their centre plus the base-leg reduced mass at that centre's distance from the hip (home pose).
+    from mjx_model import raibert
+
+    for d in (thesis(lead_m=0.02), Design(leg_mass_kg=0.4, actuator_mass_kg=0.2)):
+        m = mujoco.MjModel.from_xml_string(build_xml(d, "3d"))
+        data = mujoco.MjData(m)
+        mujoco.mj_forward(m, data)
+        base = m.body("base").id
+        hip = data.xpos[base]
+        legs = [i for i in range(m.nbody) if m.body_rootid[i] == base and i != base]
+        mass = sum(m.body_mass[i] for i in legs)
+        centre = sum(m.body_mass[i] * data.xipos[i] for i in legs) / mass
+        own = sum(m.body_inertia[i][0] + m.body_mass[i] * (data.xipos[i] - centre)[2] ** 2 for i in legs)
+        arm = float(np.linalg.norm(centre - hip))
+        m_base = m.body_mass[base]
+        i_leg = own + m_base * mass / (m_base + mass) * arm**2
+        assert float(raibert.swing_ratio(d, np)) == pytest.approx(i_leg / m.body_inertia[base][0], rel=1e-4)
+
+
 def test_hip_torque_limit_is_the_weakest_axis_of_the_force_box():
     # Linear programme over every horizontal axis: maximise the torque J_axis . F with |F_i| <= F and
     # no net axial force; the weakest axis is what params.hip_torque_limit_n_m reports.
@@ -142,9 +163,12 @@ def test_twenty_mm_lead_recovers_from_five_degrees(in_place_10s):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 11 floor not met: the first flight's swing tilts the light base "
-    "about 3.4x the release tilt (measured max 15 deg from 5); no gains help (k_x 0.02-0.1 s, "
-    "k_p 10-80 N m/rad, k_d 0.5-3 N m s/rad: 14-26 deg), and holding the swing at a tilt budget falls",
+    reason="issue 11 floor not met: in the release flight no torque acts about the centre of mass, so "
+    "bringing the leg (tilted with the base) under it turns the light base by I_leg / I_base = 2.42 x "
+    "the leg's turn (5 -> 17 deg); landing it off the centre instead, the stance's inverted pendulum "
+    "doubles the leg angle and the next flight must swing back the further. With the stance pre-tilt "
+    "and the release-flight tilt budget (raibert.RELEASE_TILT_BUDGET_DEG) it peaks at 12.2 deg; a budget "
+    "of 11 or less falls. Earlier: gains k_x 0.02-0.1 s, k_p 10-80, k_d 0.5-3 gave 14-26 deg",
 )
 def test_twenty_mm_lead_from_five_degrees_stays_under_ten_degrees(in_place_10s):
     assert _rows(in_place_10s, 1)["max_tilt_deg"] < 10.0
