@@ -260,13 +260,7 @@ class AdamSearcher:
             start = np.concatenate([np.arange(s), np.repeat(np.arange(s), k), np.repeat(np.arange(s), k)])
             return self._points(pts, step=state.step, point=point.astype(np.int64), start=start)
         if state.phase == "recheck":
-            designs, names, source = state.candidates
-            return Ask(
-                designs=designs,
-                actuator=np.asarray(names, dtype=object),
-                tags={"source": np.asarray(source)},
-                engine=None,
-            )
+            return recheck_ask(state.candidates)
         return None
 
     def _perturbed(self, state: AdamState) -> tuple[np.ndarray, np.ndarray]:
@@ -294,10 +288,7 @@ class AdamSearcher:
             scales = prob.calibrate(self.problem, _numeric(rows))
             return replace(state, phase="step" if self.spec.steps else "final", scales=scales)
         if state.phase == "recheck":
-            # Candidates are numbered from 0 (`variant`), their source beside: the rows a sweep writes.
-            designs = rows.drop(columns=["chunk", "source"]).assign(variant=np.arange(len(rows)))
-            designs.insert(1, "source", rows["source"].to_numpy())
-            return replace(state, phase="done", designs=designs)
+            return replace(state, phase="done", designs=checked_designs(rows))
         parts = self._parts(rows, state.scales)
         s = len(state.t)
         centre = {k: v[:s] for k, v in parts.items()}
@@ -348,6 +339,19 @@ class AdamSearcher:
         for c in self.problem.constraints:
             cols[cons.margin_name(c.key)] = np.asarray(parts[cons.margin_name(c.key)])
         return pd.DataFrame(cols)
+
+
+def recheck_ask(candidates: tuple[Design, list, list]) -> Ask:
+    """Every searcher's last ask: the candidates (`candidates`) on the config's own engine."""
+    designs, names, source = candidates
+    return Ask(designs=designs, actuator=np.asarray(names, dtype=object), tags={"source": np.asarray(source)})
+
+
+def checked_designs(rows: pd.DataFrame) -> pd.DataFrame:
+    """The re-check's rows as a sweep writes them: candidates numbered from 0 (`variant`), source beside."""
+    designs = rows.drop(columns=["chunk", "source"]).assign(variant=np.arange(len(rows)))
+    designs.insert(1, "source", rows["source"].to_numpy())
+    return designs
 
 
 def _numeric(rows: pd.DataFrame) -> dict[str, np.ndarray]:

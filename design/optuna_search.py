@@ -28,7 +28,7 @@ import optuna
 import pandas as pd
 
 from design import problem as prob
-from design.optimise import _numeric, candidates
+from design.optimise import _numeric, candidates, checked_designs, recheck_ask
 from design.searchers import Ask
 from design.settings import OptimiseSpec
 from mjx_model import catalogue
@@ -112,17 +112,12 @@ class OptunaSearcher:
                 },
             )
         if state.phase == "recheck":
-            designs, names, source = state.candidates
-            return Ask(
-                designs=designs, actuator=np.asarray(names, dtype=object), tags={"source": np.asarray(source)}
-            )
+            return recheck_ask(state.candidates)
         return None
 
     def tell(self, state: OptunaState, ask: Ask, rows: pd.DataFrame | None) -> OptunaState:
         if state.phase == "recheck":
-            designs = rows.drop(columns=["chunk", "source"]).assign(variant=np.arange(len(rows)))
-            designs.insert(1, "source", rows["source"].to_numpy())
-            return replace(state, phase="done", designs=designs)
+            return replace(state, phase="done", designs=checked_designs(rows))
         cols = _numeric(rows)
         scales = state.scales or prob.calibrate(self.problem, cols)
         ok = (rows["status"] == "ok").to_numpy()
@@ -162,12 +157,8 @@ class OptunaSearcher:
         """Per trial and constraint: -margin / scale (<= 0 met), 1 where not computed or not ok."""
         out = np.zeros((len(ok), len(self.problem.constraints)))
         for j, c in enumerate(self.problem.constraints):
-            m = c.margin(cols)
-            s = prob.constraint_scale(c, cols)
-            s = scales[cons.margin_name(c.key)] if s is None else s
-            with np.errstate(invalid="ignore", divide="ignore"):
-                v = np.where(np.isfinite(m), -m / s, 1.0)
-            out[:, j] = np.where(ok, v, np.maximum(v, 1.0))
+            _, r = prob.normalised_margin(c, cols, scales, np)
+            out[:, j] = np.where(ok, -r, np.maximum(-r, 1.0))
         return out
 
     def _record(self, state: OptunaState, rows: pd.DataFrame, parts: dict) -> pd.DataFrame:

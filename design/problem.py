@@ -223,6 +223,16 @@ def columns(problem: Problem, t) -> dict:
     return jmetrics.columns(fn(d), d)
 
 
+def normalised_margin(c: cons.Constraint, cols: dict, scales: dict, xp):
+    """(margin, margin / its scale): the scale the penalty and Optuna's constraints share; a margin never
+    computed (NaN) counts as -1, a violation of one whole scale."""
+    m = c.margin(cols)
+    s = constraint_scale(c, cols)
+    s = scales[cons.margin_name(c.key)] if s is None else s
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return m, xp.where(xp.isfinite(m), m / s, -1.0)
+
+
 def penalised(problem: Problem, cols: dict, ok, scales: dict) -> dict:
     """The penalised objective J and its parts, over numpy (result rows) or jax (traced) columns alike.
 
@@ -242,11 +252,7 @@ def penalised(problem: Problem, cols: dict, ok, scales: dict) -> dict:
     pen = xp.where(ok, 0.0, 1.0)
     out = {"objective": f}
     for c in problem.constraints:
-        m = c.margin(cols)
-        s = constraint_scale(c, cols)
-        s = scales[cons.margin_name(c.key)] if s is None else s
-        with np.errstate(invalid="ignore", divide="ignore"):
-            r = xp.where(xp.isfinite(m), m / s, -1.0)
+        m, r = normalised_margin(c, cols, scales, xp)
         pen = pen + xp.maximum(BUFFER - r, 0.0) ** 2
         out[cons.margin_name(c.key)] = m
     out["penalty"] = pen

@@ -4,29 +4,20 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
+from test_optimise import TWO_PARAMETERS
 
 from design import optimise as opt
 from results import dataset
 from sweep import config, runner
 
-CONFIG = """
-name: two
-engine: thesis
-duration_s: 1.5
-design: {actuator: CARE33H, actuator_mass_kg: 0.0, leg_mass_kg: 0.0, drop_height_m: 0.05}
-controller: {kind: ramp}
-constraints:
-  stance_time_s: {min: 0.16}
-objectives:
-  - minimise: total_mass_kg
-  - maximise: energy_margin_j
-optimise:
-  parameters: [body_mass_kg, spring_k_n_per_m]
-  bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}
-  starts: 6
-  steps: 4
-  method: METHOD
-"""
+CONFIG = (
+    TWO_PARAMETERS.replace(
+        "  - minimise: total_mass_kg\n", "  - minimise: total_mass_kg\n  - maximise: energy_margin_j\n"
+    )
+    .replace("starts: 4", "starts: 6")
+    .replace("steps: 40", "steps: 4\n  method: METHOD")
+)
+"""test_optimise's two-parameter problem with a second objective, 6 trials x 4 batches per method."""
 
 
 @pytest.mark.parametrize("method", ["cmaes", "tpe", "nsga2"])

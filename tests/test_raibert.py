@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mjx_model import native, params, tripod
+from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
-from mjx_model.engine import EngineOptions
 from mjx_model.engines import get_engine
 from mjx_model.mjcf import build_xml
 from mjx_model.params import Design
