@@ -76,9 +76,10 @@ def _user_error_types() -> tuple[type[Exception], ...]:
     from mjx_model.params import DesignError
     from results.constraints import ConstraintError
     from results.dataset import RunFolderError
+    from sweep.cluster import ClusterError
     from sweep.config import ConfigError
 
-    return ConfigError, DesignError, RunFolderError, ConstraintError
+    return ConfigError, DesignError, RunFolderError, ConstraintError, ClusterError
 
 
 def user_errors(fn):
@@ -177,15 +178,35 @@ def run(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace a run already in the folder.")
     ] = False,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            min=1,
+            metavar="N",
+            help="Run the chunks on a local Dask cluster of N worker processes (overrides cluster:).",
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="Run the chunks on the Dask cluster of this scheduler, e.g. tcp://head:8786 (overrides "
+            "cluster:).",
+        ),
+    ] = None,
 ) -> None:
     """Simulate every variant of CONFIG into a parquet run folder, then print a short summary.
 
     One process at a time writes a run folder: another run, resume or overwrite of it is refused (exit 2)
-    while it runs. ^C or SIGTERM stops it soon, keeping the finished chunks; --resume finishes it.
+    while it runs. ^C or SIGTERM stops it soon, keeping the finished chunks; --resume finishes it, with or
+    without a cluster.
     """
     from sweep import config
 
     cfg = config.load(config_path)
+    plan = _cluster_plan(cfg, workers, scheduler)
     from mjx_model import runtime
     from sweep import progress, runner
 
@@ -205,6 +226,7 @@ def run(
             overwrite=overwrite,
             progress=progress.for_stream(sys.stderr),
             command=_command("run", config_path, *_run_flags(resume, overwrite, output)),
+            cluster=plan,
         )
     except KeyboardInterrupt:
         raise _interrupted(out, again) from None
@@ -218,6 +240,23 @@ def run(
             f"interrupt: the run is finished; `hopsweep analyse {result.output}` summarises it", err=True
         )
         raise typer.Exit(signals.exit_status()) from None
+
+
+def _cluster_plan(cfg, workers: int | None, scheduler: str | None):
+    """Where the chunks run: --workers or --scheduler (checked as cluster: would be), else cfg.cluster."""
+    from pydantic import ValidationError
+
+    from sweep import cluster
+    from sweep.config import ConfigError
+
+    if workers is not None and scheduler is not None:
+        raise ConfigError(["--workers and --scheduler: give one of them (a local cluster, or an existing)"])
+    if scheduler is not None:
+        try:
+            cluster.ClusterSpec(scheduler=scheduler)
+        except ValidationError as e:
+            raise ConfigError([f"--scheduler {scheduler}: {e.errors()[0]['msg']}"]) from None
+    return cluster.plan(cfg.cluster, workers, scheduler)
 
 
 def _summarise(result, cfg) -> None:

@@ -38,6 +38,7 @@ from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
 from mjx_model.params import CONTROLLER_FIELDS, Design
 from results import constraints as cons
+from sweep.cluster import ClusterSpec
 from sweep.yaml_lines import KeyPath, YamlError, dotted
 from sweep.yaml_lines import load as load_yaml
 
@@ -171,6 +172,10 @@ RunName = Annotated[str, AfterValidator(_check_name)]
 """A run's name: a plain folder name, so runs/<name> stays inside runs/."""
 
 
+HASH_EXCLUDES = {False: ("output", "optimise", "report", "cluster"), True: ("output", "report", "cluster")}
+"""Top-level keys config_hash leaves out: for a sweep's rows (False), for an optimise's (True)."""
+
+
 class SweepConfig(Strict):
     """A whole sweep config (issue 3's shape; see configs/ for examples)."""
 
@@ -192,6 +197,7 @@ class SweepConfig(Strict):
     objectives: list[ObjectiveSpec] = Field(default_factory=list)
     optimise: OptimiseSpec | None = None
     report: ReportSpec = Field(default_factory=ReportSpec)
+    cluster: ClusterSpec | None = None
     output: str | None = None
 
     # Where each key was written, for messages after loading (not part of the config).
@@ -242,10 +248,10 @@ class SweepConfig(Strict):
         return self.model_dump(mode="json", exclude_none=True)
 
     def config_hash(self, include_optimise: bool = False) -> str:
-        """sha256 of what decides a folder's rows: the config without `output` and `report`, and without
-        `optimise` for a sweep's rows (they do not depend on it; an optimise's search rows do)."""
+        """sha256 of what decides a folder's rows: the config without `output`, `report` and `cluster`, and
+        without `optimise` for a sweep's rows (they do not depend on it; an optimise's search rows do)."""
         d = self.as_dict()
-        for key in ("output", "report") if include_optimise else ("output", "optimise", "report"):
+        for key in HASH_EXCLUDES[include_optimise]:
             d.pop(key, None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 

@@ -13,11 +13,14 @@ range (results.dataset.CHUNK_META_KEY), which a resume checks before it trusts t
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import importlib.metadata
 import os
 import platform
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -37,7 +40,8 @@ from results import constraints as cons
 from results import dataset, lock, table
 from results.dataset import RunFolderError
 from sweep import assemble, signals
-from sweep.config import SweepConfig
+from sweep.cluster import ClusterPlan
+from sweep.config import HASH_EXCLUDES, SweepConfig
 from sweep.progress import RunProgress
 
 PACKAGES = (
@@ -93,10 +97,6 @@ def platform_info() -> dict[str, Any]:
         "jax_backend": jax.default_backend(),
         "jax_local_devices": jax.local_device_count(),
     }
-
-
-HASH_EXCLUDES = {False: ("output", "optimise", "report"), True: ("output", "report")}
-"""Top-level keys SweepConfig.config_hash leaves out: a sweep's rows (False), an optimise's (True)."""
 
 
 def changed_keys(
@@ -193,6 +193,47 @@ def new_manifest(cfg: SweepConfig, config_hash: str, options: EngineOptions, con
     }
 
 
+ChunkLoop = Callable[
+    [Searcher, Job, Path, dict[str, Any], dict[int, dataset.ChunkFile], dict[str, Any], RunProgress | None],
+    tuple[Any, int, int, int],
+]
+"""Runs a searcher's chunks (serial_chunks here; sweep.distributed's on Dask workers): (searcher, job,
+out, manifest, finished, session, progress) -> (final state, chunks asked, rows asked, chunks run)."""
+
+
+def serial_chunks(
+    searcher: Searcher,
+    job: Job,
+    out: Path,
+    manifest: dict[str, Any],
+    finished: dict[int, dataset.ChunkFile],
+    session: dict[str, Any],
+    progress: RunProgress | None,
+) -> tuple[Any, int, int, int]:
+    """Ask, simulate (or replay a finished chunk), write and tell, one chunk at a time in this process."""
+    config_hash = manifest["config_hash"]
+    state, index, start, ran = searcher.init(), 0, 0, 0
+    while True:
+        signals.checkpoint()  # a signal something swallowed (e.g. during a compile) stops here
+        ask = searcher.ask(state)
+        if ask is None:
+            break
+        if index in finished:
+            rows = replay(finished[index], ask, config_hash, start)
+        else:
+            if progress is not None and ran == 0:
+                progress.phase("compiling" if job.compiles else "simulating the first chunk")
+            record = functools.partial(record_chunk, out, manifest, session, index)
+            _, table_ = simulate_chunk(job, ask, index, start, out, config_hash, record)
+            rows = table_.to_pandas()
+            ran += 1
+            if progress is not None:
+                progress.advance(ask.n_rows)
+        state = searcher.tell(state, ask, rows)
+        index, start = index + 1, start + ask.n_rows
+    return state, index, start, ran
+
+
 def drive(
     searcher: Searcher,
     job: Job,
@@ -201,6 +242,7 @@ def drive(
     finished: dict[int, dataset.ChunkFile],
     progress: RunProgress | None = None,
     session_info: dict[str, Any] | None = None,
+    chunks: ChunkLoop = serial_chunks,
 ) -> tuple[Any, RunResult]:
     """Ask, simulate (or read a finished chunk), write and tell until the searcher is done.
 
@@ -212,6 +254,7 @@ def drive(
       finished: chunk index -> the chunk files already on disk (checked, then replayed, not simulated).
       progress: where to report progress (None: silent).
       session_info: extra entries for this session's record in the manifest.
+      chunks: what runs the chunks (serial_chunks: this process; sweep.distributed: Dask workers).
 
     Returns:
       (the searcher's final state, RunResult).
@@ -223,7 +266,6 @@ def drive(
       OSError (and anything else): re-raised after the manifest is marked failed; a note on the exception
         says so, or that the manifest could not be updated.
     """
-    config_hash = manifest["config_hash"]
     for i, c in finished.items():  # written before a kill, after which the manifest could not record it
         manifest["chunks"].setdefault(str(i), {"status": "done", "rows": c.rows, "note": "found on resume"})
     session = {
@@ -238,28 +280,12 @@ def drive(
     }
     manifest["sessions"].append(session)
     manifest["status"] = "running"
-    state, index, start, ran = searcher.init(), 0, 0, 0
     try:
         with signals.shielded():
             dataset.write_manifest(out, manifest)
         if progress is not None:
             progress.start(searcher.total_rows() or 0, sum(c.rows for c in finished.values()))
-        while True:
-            signals.checkpoint()  # a signal something swallowed (e.g. during a compile) stops here
-            ask = searcher.ask(state)
-            if ask is None:
-                break
-            if index in finished:
-                rows = _replay(finished[index], ask, config_hash, start)
-            else:
-                if progress is not None and ran == 0:
-                    progress.phase("compiling" if job.compiles else "simulating the first chunk")
-                entry, rows = _run_chunk(job, ask, index, start, out, config_hash, manifest, session)
-                ran += 1
-                if progress is not None:
-                    progress.advance(ask.n_rows)
-            state = searcher.tell(state, ask, rows)
-            index, start = index + 1, start + ask.n_rows
+        state, index, start, ran = chunks(searcher, job, out, manifest, finished, session, progress)
         extra = sorted(i for i in finished if i >= index)
         if extra:
             raise RunFolderError(
@@ -302,7 +328,7 @@ def _record_failure(out: Path, manifest: dict, session: dict, e: BaseException, 
         e.add_note(f"{out / dataset.MANIFEST_NAME} says status '{manifest['status']}'")
 
 
-def _replay(chunk: dataset.ChunkFile, ask: Ask, config_hash: str, start: int) -> pd.DataFrame | None:
+def replay(chunk: dataset.ChunkFile, ask: Ask, config_hash: str, start: int) -> pd.DataFrame | None:
     """A finished chunk in place of its simulation: its provenance checked, read only if needed."""
     problem = chunk.problem(config_hash)
     if problem is None and (chunk.meta["start"], chunk.rows) != (start, ask.n_rows):
@@ -321,10 +347,17 @@ def _replay(chunk: dataset.ChunkFile, ask: Ask, config_hash: str, start: int) ->
         raise RunFolderError(f"{chunk.path} cannot be read as parquet ({e}): delete it and resume") from None
 
 
-def _run_chunk(
-    job: Job, ask: Ask, index: int, start: int, out: Path, config_hash: str, manifest: dict, session: dict
-) -> tuple[dict[str, Any], pd.DataFrame]:
-    """Simulate and write one chunk, then record it in the manifest; return its entry and its rows."""
+def simulate_chunk(
+    job: Job,
+    ask: Ask,
+    index: int,
+    start: int,
+    out: Path,
+    config_hash: str,
+    record: Callable[[dict[str, Any]], None] | None = None,
+) -> tuple[dict[str, Any], pa.Table]:
+    """Simulate one chunk and write its file atomically (here or on a Dask worker); return its manifest
+    entry and its rows. `record(entry)` runs in the same signal-shielded block as the write."""
     started, t0 = _now(), time.perf_counter()
     result = job.simulate(ask)
     t1 = time.perf_counter()
@@ -349,10 +382,16 @@ def _run_chunk(
             "wall_s": t2 - t0,
             "engine_timings_s": dict(result.timings_s),
         }
-        manifest["chunks"][str(index)] = entry
-        session["chunks_run"] += 1
-        dataset.write_manifest(out, manifest)
-    return entry, rows.to_pandas()
+        if record is not None:
+            record(entry)
+    return entry, rows
+
+
+def record_chunk(out: Path, manifest: dict, session: dict, index: int, entry: dict[str, Any]) -> None:
+    """Enter a written chunk in the manifest and rewrite it."""
+    manifest["chunks"][str(index)] = entry
+    session["chunks_run"] += 1
+    dataset.write_manifest(out, manifest)
 
 
 def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str, Any]:
@@ -373,6 +412,7 @@ def run(
     engine: Engine | None = None,
     progress: RunProgress | None = None,
     command: str | None = None,
+    cluster: ClusterPlan | None = None,
 ) -> RunResult:
     """Simulate every variant of `cfg` not yet written and write it, chunk by chunk (the grid searcher).
 
@@ -384,6 +424,8 @@ def run(
       engine: the engine to call (default get_engine(cfg.engine)); tests pass a fake one here.
       progress: where to report progress (None: silent).
       command: what to show a process refused the folder while this run holds it (default: argv).
+      cluster: where the chunks run (None or a plan that is not distributed: this process; else Dask
+        workers, sweep.distributed).
 
     Returns:
       RunResult.
@@ -392,6 +434,7 @@ def run(
       ConfigError: a design of the space is not physical (naming its key and line).
       RunFolderError: the folder holds another run (or this one, without --resume), another process
         holds it (lock.FolderInUse), or a chunk in it is not this run's.
+      ClusterError: the cluster cannot be reached or started, or lost a chunk's workers too often.
       KeyboardInterrupt: re-raised after the manifest is marked interrupted; no partial chunk is left.
       OSError: e.g. a full disk, after the manifest is marked failed (see drive).
     """
@@ -418,8 +461,21 @@ def run(
         manifest.update(config=cfg.as_dict(), config_yaml=cfg.text, config_source=cfg.source)
         manifest.update(n_variants=sp.n_variants, chunk_size=sp.chunk_size, n_chunks=sp.n_chunks)
         info = _lock_notes(held, progress)
-        _, result = drive(GridSearcher(sp), job, out, manifest, finished, progress, info)
+        with _chunk_loop(cluster) as chunks:
+            _, result = drive(GridSearcher(sp), job, out, manifest, finished, progress, info, chunks)
     return result
+
+
+@contextlib.contextmanager
+def _chunk_loop(cluster: ClusterPlan | None) -> Iterator[ChunkLoop]:
+    """This process's chunk loop, or one on the plan's Dask cluster (connected for the block)."""
+    if cluster is None or not cluster.distributed:
+        yield serial_chunks
+        return
+    from sweep import distributed
+
+    with distributed.connect(cluster) as chunks:
+        yield chunks
 
 
 def optimise(

@@ -1,0 +1,164 @@
+"""Where a run's chunks are simulated: the `cluster:` section of a config, `--workers` / `--scheduler`, and
+the plan they resolve to. Pure data (no Dask import): sweep.distributed turns a plan into a Dask client.
+
+    cluster:
+      workers: 4                  # a LocalCluster of 4 worker processes on this machine, or
+      scheduler: tcp://head:8786  # an existing Dask scheduler, or
+      kind: slurm                 # a dask-jobqueue cluster submitted to a batch queue
+      cores: 16                   # per job (its worker's threads = XLA host devices)
+      memory: 32GB                # per job
+      walltime: "02:00:00"
+      jobs: 8
+
+The section is outside the config hash (it decides where rows are computed, not what they are), so a run
+started on one machine resumes on a cluster and back.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Annotated, Any, Literal
+
+from pydantic import AfterValidator, Field, model_validator
+from pydantic_core import PydanticCustomError
+
+from design.spec import Count, Positive, Strict
+
+
+class ClusterError(ValueError):
+    """A cluster that cannot be reached or started, or a chunk it could not finish (the CLI exits 2)."""
+
+
+JOBQUEUE_CLASSES = {
+    "slurm": "SLURMCluster",
+    "pbs": "PBSCluster",
+    "sge": "SGECluster",
+    "lsf": "LSFCluster",
+    "htcondor": "HTCondorCluster",
+}
+"""`cluster.kind` -> the dask_jobqueue class that submits its workers."""
+KINDS = ("local", *JOBQUEUE_CLASSES)
+CONNECT_TIMEOUT_S = 10.0
+"""How long a client waits for a scheduler (`cluster.connect_timeout_s`): then it stops with a message."""
+_BATCH_KEYS = ("cores", "memory", "walltime", "jobs", "queue", "account", "job_extra_directives")
+_ADDRESS_RE = re.compile(r"((tcp|tls|ws|wss|ucx|inproc)://)?[^\s:/]+(:\d{1,5})?")
+_MEMORY_RE = re.compile(r"\d+(\.\d+)?\s*([kKMGTP]i?B|B)")
+_WALLTIME_RE = re.compile(r"(\d+-)?\d{1,4}:\d{2}(:\d{2})?")
+
+
+def _matching(pattern: re.Pattern, what: str, allowed: str) -> Any:
+    """A string key that must match `pattern` (checked per key, so the message names its line)."""
+
+    def check(value: str) -> str:
+        if not pattern.fullmatch(value.strip()):
+            raise PydanticCustomError(
+                "cluster_value",
+                "{v!r} is not {what}; allowed: {allowed}",
+                {"v": value, "what": what, "allowed": allowed},
+            )
+        return value.strip()
+
+    return Annotated[str, AfterValidator(check)]
+
+
+Address = _matching(_ADDRESS_RE, "a scheduler address", "tcp://HOST:PORT (or HOST:PORT)")
+Memory = _matching(_MEMORY_RE, "an amount of memory", "e.g. 32GB, 500MB, 64GiB")
+Walltime = _matching(_WALLTIME_RE, "a time", "HH:MM:SS or D-HH:MM:SS (quoted in YAML)")
+
+
+class ClusterSpec(Strict):
+    """`cluster:` where the chunks run (default: this process, as without the section)."""
+
+    kind: Literal[KINDS] = "local"
+    workers: Count | None = None
+    scheduler: Address | None = None
+    connect_timeout_s: Positive = Field(CONNECT_TIMEOUT_S, le=600)
+    cache_dir: str | None = None
+    """JAX's compilation cache for the workers (default: the client's, runtime.cache_dir())."""
+    # kind: slurm | pbs | sge | lsf | htcondor (dask_jobqueue's arguments of the same names)
+    cores: Count | None = None
+    memory: Memory | None = None
+    walltime: Walltime | None = None
+    jobs: Count | None = None
+    queue: str | None = None
+    account: str | None = None
+    job_extra_directives: list[str] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ClusterSpec:
+        if self.workers is not None and self.scheduler is not None:
+            raise PydanticCustomError(
+                "cluster",
+                "workers and scheduler both given; allowed: one of them (workers: N starts a "
+                "local cluster, scheduler: ADDRESS joins one)",
+            )
+        if self.kind == "local":
+            extra = [k for k in _BATCH_KEYS if getattr(self, k) is not None]
+            if extra:
+                raise PydanticCustomError(
+                    "cluster",
+                    "{k} is for a batch queue; allowed: kind: {kinds} with it (kind is local)",
+                    {"k": extra[0], "kinds": " | ".join(JOBQUEUE_CLASSES)},
+                )
+            return self
+        if self.workers is not None or self.scheduler is not None:
+            key = "workers" if self.workers is not None else "scheduler"
+            raise PydanticCustomError(
+                "cluster",
+                "{key} with kind: {kind}; allowed: jobs: N (how many batch jobs to submit)",
+                {"key": key, "kind": self.kind},
+            )
+        missing = [k for k in ("cores", "memory") if getattr(self, k) is None]
+        if missing:
+            raise PydanticCustomError(
+                "cluster",
+                "kind: {kind} needs {k} (per job, e.g. cores: 16, memory: 32GB)",
+                {"kind": self.kind, "k": " and ".join(missing)},
+            )
+        return self
+
+
+@dataclass(frozen=True)
+class ClusterPlan:
+    """Where the chunks of one run are simulated: `local` with `workers`, a `scheduler`, or a batch queue
+    (`kind` with the jobqueue arguments and `jobs`)."""
+
+    kind: str = "local"
+    workers: int | None = None
+    scheduler: Address | None = None
+    connect_timeout_s: float = CONNECT_TIMEOUT_S
+    cache_dir: str | None = None
+    jobqueue: dict[str, Any] = field(default_factory=dict)
+    jobs: int = 1
+
+    @property
+    def distributed(self) -> bool:
+        """Whether the chunks go to Dask workers (False: this process, as a run always did)."""
+        return self.kind != "local" or self.workers is not None or self.scheduler is not None
+
+    def describe(self) -> str:
+        """A line for the progress display and the manifest."""
+        if self.scheduler is not None:
+            return f"the Dask scheduler at {self.scheduler}"
+        if self.kind != "local":
+            jobs = f"{self.jobs} {self.kind} job{'s' if self.jobs != 1 else ''}"
+            return f"{jobs} ({JOBQUEUE_CLASSES[self.kind]})"
+        if self.workers is not None:
+            return f"a local Dask cluster of {self.workers} worker process{'es' * (self.workers != 1)}"
+        return "this process"
+
+
+def plan(spec: ClusterSpec | None, workers: int | None = None, scheduler: str | None = None) -> ClusterPlan:
+    """The plan for a run: `--workers` or `--scheduler` when given (the flag wins over the file), else the
+    config's `cluster:` section, else this process."""
+    spec = spec or ClusterSpec()
+    common = dict(connect_timeout_s=spec.connect_timeout_s, cache_dir=spec.cache_dir)
+    if workers is not None:
+        return ClusterPlan(workers=workers, **common)
+    if scheduler is not None:
+        return ClusterPlan(scheduler=scheduler, **common)
+    if spec.kind == "local":
+        return ClusterPlan(workers=spec.workers, scheduler=spec.scheduler, **common)
+    args = {k: getattr(spec, k) for k in _BATCH_KEYS if k != "jobs" and getattr(spec, k) is not None}
+    return ClusterPlan(kind=spec.kind, jobqueue=args, jobs=spec.jobs or 1, **common)

@@ -1,0 +1,250 @@
+"""A run's chunks as Dask tasks: a LocalCluster (`--workers N`), an existing scheduler (`--scheduler`), or a
+dask-jobqueue cluster (`cluster: {kind: slurm, ...}`). Dask is imported only here, and only when used.
+
+Who does what:
+- a worker simulates one chunk per task and writes its parquet file into the run folder itself, atomically
+  (results.dataset writes a temporary name, then os.replace onto the chunk's own name), so a worker
+  killed mid-chunk leaves at most a dot-named temporary file (removed at the end of the run and by any
+  resume), never a half chunk. Dask reruns a lost worker's task elsewhere; if the lost worker had in fact
+  finished the file, the rerun replaces it with the same bytes' content (the same rows from the same
+  designs), so the folder never holds a chunk twice or half.
+- the client (the `hopsweep run` process) holds the folder's lock, asks the searcher for chunks, submits
+  them, and as each future completes (distributed.as_completed) enters it in the manifest and advances
+  the one progress bar (the cluster's variants/s and ETA).
+- each worker process configures JAX once (runtime.configure: float64, one XLA host device per Dask
+  thread of the worker, the persistent compilation cache of the client unless cluster.cache_dir says
+  another) and runs one chunk at a time; the engine's compiled function stays cached in the worker
+  process (the engines' lru_cache and jit cache), so it compiles once per worker per run, and a worker
+  whose cache directory already holds it (a second worker, a second run) loads it instead of compiling.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import threading
+import uuid
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from design.searchers import Ask, Searcher
+from results import dataset
+from sweep import runner, signals
+from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterPlan
+from sweep.progress import RunProgress
+
+IN_FLIGHT_PER_THREAD = 2
+"""Chunks submitted ahead per worker thread (at least MIN_IN_FLIGHT): enough that no worker waits for the
+client, few enough that a million-variant plan is not all in memory at once."""
+MIN_IN_FLIGHT = 8
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """One chunk for a worker: its designs, where it goes in the run, and the run folder it is written to."""
+
+    index: int
+    start: int
+    ask: Ask
+    out: str
+    config_hash: str
+    cache_dir: str | None
+
+
+# ---- on the worker ------------------------------------------------------------------------------
+
+_one_chunk_at_a_time = threading.Lock()
+_worker_runtime: Any = None
+
+
+def _configure_worker(cache_dir: str | None) -> Any:
+    """runtime.configure once per worker process, with the worker's Dask threads as XLA host devices
+    (HOPSWEEP_HOST_DEVICES overrides) and the run's compilation cache."""
+    global _worker_runtime
+    if _worker_runtime is None:
+        from mjx_model import runtime
+
+        if cache_dir is not None and not os.environ.get(runtime.CACHE_DIR_ENV):
+            os.environ[runtime.CACHE_DIR_ENV] = cache_dir
+        devices = None
+        if not os.environ.get(runtime.HOST_DEVICES_ENV):
+            from distributed import get_worker
+
+            devices = get_worker().state.nthreads
+        _worker_runtime = runtime.configure(devices, quiet=True)
+    return _worker_runtime
+
+
+def run_task(job: runner.Job, task: ChunkTask) -> dict[str, Any]:
+    """Simulate and write one chunk on a Dask worker; its manifest entry (with the worker that ran it)."""
+    with _one_chunk_at_a_time:  # one batch uses all the worker's devices
+        rt = _configure_worker(task.cache_dir)
+        entry, _ = runner.simulate_chunk(
+            job, task.ask, task.index, task.start, Path(task.out), task.config_hash
+        )
+    from distributed import get_worker
+
+    return {
+        **entry,
+        "worker": get_worker().address,
+        "worker_pid": os.getpid(),
+        "host_devices": rt.host_devices,
+    }
+
+
+# ---- on the client ------------------------------------------------------------------------------
+
+
+def _local_threads(workers: int) -> int:
+    """Each local worker's share of the cores this process may use (its Dask threads and XLA devices)."""
+    return max(1, len(os.sched_getaffinity(0)) // workers)
+
+
+def _start(plan: ClusterPlan):
+    """(client, cluster or None) for the plan; ClusterError when it cannot be reached or started."""
+    from distributed import Client, LocalCluster
+
+    timeout = plan.connect_timeout_s
+    if plan.scheduler is not None:
+        try:
+            return Client(plan.scheduler, timeout=timeout, set_as_default=False), None
+        except (OSError, TimeoutError) as e:
+            raise ClusterError(
+                f"cannot reach the Dask scheduler at {plan.scheduler} within {timeout:g} s ({e}): is "
+                f"`dask scheduler` running there, and the address right? (--scheduler or cluster.scheduler; "
+                f"cluster.connect_timeout_s sets the wait)"
+            ) from None
+    if plan.kind == "local":
+        cluster = LocalCluster(
+            n_workers=plan.workers,
+            threads_per_worker=_local_threads(plan.workers),
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    else:
+        try:
+            import dask_jobqueue
+        except ImportError:
+            raise ClusterError(
+                f"cluster.kind: {plan.kind} needs dask-jobqueue (pip install dask-jobqueue)"
+            ) from None
+        cls = getattr(dask_jobqueue, JOBQUEUE_CLASSES[plan.kind])
+        try:  # one worker process per job: its cores are its threads and XLA devices
+            cluster = cls(processes=1, **plan.jobqueue)
+            cluster.scale(jobs=plan.jobs)
+        except Exception as e:
+            raise ClusterError(f"cluster.kind: {plan.kind}: could not start the cluster ({e})") from None
+    try:
+        return Client(cluster, timeout=timeout, set_as_default=False), cluster
+    except BaseException:
+        cluster.close()
+        raise
+
+
+@contextlib.contextmanager
+def connect(plan: ClusterPlan) -> Iterator[DaskChunks]:
+    """The chunk loop (runner.ChunkLoop) on the plan's cluster; the cluster (if started here) closes after."""
+    client, cluster = _start(plan)
+    try:
+        yield DaskChunks(client, plan)
+    finally:
+        with signals.shielded():
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+class DaskChunks:
+    """runner.ChunkLoop on Dask: every chunk a task, submitted ahead while the searcher needs no rows."""
+
+    def __init__(self, client: Any, plan: ClusterPlan):
+        self.client = client
+        self.plan = plan
+
+    def _threads(self) -> int:
+        return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
+
+    def __call__(
+        self,
+        searcher: Searcher,
+        job: runner.Job,
+        out: Path,
+        manifest: dict[str, Any],
+        finished: dict[int, dataset.ChunkFile],
+        session: dict[str, Any],
+        progress: RunProgress | None,
+    ) -> tuple[Any, int, int, int]:
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+
+        from mjx_model import runtime
+
+        config_hash = manifest["config_hash"]
+        cache = self.plan.cache_dir or (str(runtime.cache_dir()) if runtime.cache_dir() else None)
+        workers = len(self.client.scheduler_info()["workers"])
+        session.update(cluster=self.plan.describe(), workers_at_start=workers)
+        token = uuid.uuid4().hex[:8]
+        state, index, start, ran = searcher.init(), 0, 0, 0
+        pending: dict[Any, tuple[int, Ask]] = {}
+        done = as_completed(loop=self.client.loop)
+        exhausted = False
+
+        def submit_more() -> None:
+            nonlocal state, index, start, exhausted
+            limit = max(MIN_IN_FLIGHT, IN_FLIGHT_PER_THREAD * self._threads())
+            while not exhausted and len(pending) < limit:
+                signals.checkpoint()
+                ask = searcher.ask(state)
+                if ask is None:
+                    exhausted = True
+                    return
+                if ask.needs_rows:
+                    raise ClusterError(
+                        "this search needs each batch's rows before it asks the next: it runs in one "
+                        "process (without --workers, --scheduler or cluster:)"
+                    )
+                if index in finished:
+                    runner.replay(finished[index], ask, config_hash, start)
+                else:
+                    task = ChunkTask(index, start, ask, str(out), config_hash, cache)
+                    key = f"hopsweep-chunk-{index:05d}-{token}"
+                    future = self.client.submit(run_task, job, task, key=key, pure=False)
+                    pending[future] = (index, ask)
+                    done.add(future)
+                state = searcher.tell(state, ask, None)
+                index, start = index + 1, start + ask.n_rows
+
+        try:
+            submit_more()
+            if progress is not None and pending:
+                what = "compiling" if job.compiles else "simulating the first chunks"
+                progress.phase(
+                    f"{what} on {workers} worker{'s' if workers != 1 else ''}"
+                    if workers
+                    else "waiting for a worker to join the cluster"
+                )
+            for future in done:
+                i, ask = pending.pop(future)
+                try:
+                    entry = future.result()
+                except KilledWorker as e:
+                    raise ClusterError(
+                        f"chunk {i} was lost with its worker too often ({e}); the finished chunks are kept: "
+                        f"resume the run"
+                    ) from None
+                with signals.shielded():
+                    runner.record_chunk(out, manifest, session, i, entry)
+                ran += 1
+                if progress is not None:
+                    progress.advance(ask.n_rows)
+                submit_more()
+        finally:
+            if pending:
+                with signals.shielded():
+                    self.client.cancel(list(pending))
+        dataset.remove_temporary(out)  # what workers killed mid-write left
+        return state, index, start, ran
