@@ -7,7 +7,9 @@ row to row, and to include NaNs and non-ok statuses.
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -21,16 +23,23 @@ FALL_RADIUS_M = 0.15
 
 
 class FakeEngine:
-    """Records the batch sizes it was called with; can sleep per call, or raise on the k-th call."""
+    """Records the batch sizes it was called with; can sleep per call, or raise on the k-th call; with
+    `marker_dir`, leaves a file `<pid>-<time ns>` there as each call starts (which process is
+    simulating what, for the tests that kill a Dask worker mid-chunk)."""
 
-    def __init__(self, delay_s: float = 0.0, interrupt_on_call: int | None = None):
+    def __init__(
+        self, delay_s: float = 0.0, interrupt_on_call: int | None = None, marker_dir: str | None = None
+    ):
         self.calls: list[int] = []
         self.delay_s = delay_s
         self.interrupt_on_call = interrupt_on_call
+        self.marker_dir = marker_dir
 
     def __call__(self, designs, controller, options) -> SimResult:
         if self.interrupt_on_call is not None and len(self.calls) == self.interrupt_on_call:
             raise KeyboardInterrupt
+        if self.marker_dir is not None:
+            (Path(self.marker_dir) / f"{os.getpid()}-{time.time_ns()}").touch()
         self.calls.append(len(designs))
         time.sleep(self.delay_s)
         n = len(designs)

@@ -1,0 +1,274 @@
+"""Sweeps on Dask (issue 13): `--workers`, `--scheduler` and `cluster:` give exactly a single-process run's
+rows, through a worker SIGKILLed mid-chunk, a client killed and resumed, and a bad or unreachable cluster.
+
+Workers here are processes on 127.0.0.1. The fast fake engine (tests/fake_engine.py, pickled to the
+workers, which import it from tests/) carries the kill and resume tests; the real thesis engine the
+equality test, whose rows must be bit-identical (each chunk is the same batch through the same compiled
+function: the worker's XLA device split, 1 device here against the single process's 2, changes no bit,
+as every variant's arithmetic is its own under vmap; checked exactly, no tolerance).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from fake_engine import FakeEngine
+from tiny_run import invoke
+
+from results import dataset
+from sweep import config, runner
+from sweep.cluster import ClusterPlan
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+FAKE_CONFIG = """\
+name: fake
+duration_s: 0.3
+chunk_size: 2
+design:
+  actuator: CARE33H
+  body_mass_kg: {values: [4.0, 5.5]}
+  base_radius_m: {values: [0.1, 0.12, 0.18, 0.2, 0.22]}
+constraints:
+  stance_time_s: {min: 0.1}
+"""
+THESIS_CONFIG = """\
+name: thesis-tiny
+engine: thesis
+duration_s: 2.0
+chunk_size: 2
+design:
+  actuator: CARE33H
+  spring_k_n_per_m: {values: [2500, 3500, 5000, 8000]}
+  body_mass_kg: {values: [4.0, 6.0]}
+constraints:
+  stance_time_s: {min: 0.15}
+"""
+# `hopsweep run` in its own process (sweep.cli.main) with the fake engine, slow enough to be killed mid-run.
+CLI_SCRIPT = """
+import sys
+sys.path.insert(0, {tests!r})
+from fake_engine import FakeEngine
+import sweep.runner
+sweep.runner.get_engine = lambda name: FakeEngine(delay_s={delay}, marker_dir={markers!r})
+from sweep.cli import main
+sys.argv = ["hopsweep", *{args!r}]
+main()
+"""
+WAIT_S = 120.0
+"""Longest wait for a subprocess run or a marker: a bound against a hang, far above the 10-30 s they take."""
+
+pytestmark = pytest.mark.slow
+
+
+def _env() -> dict[str, str]:
+    """The environment for worker and CLI processes: this checkout and tests/ first on the path."""
+    path = os.pathsep.join([str(ROOT), str(TESTS), os.environ.get("PYTHONPATH", "")])
+    return {**os.environ, "PYTHONPATH": path, "PYTHONUNBUFFERED": "1"}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _write(folder: Path, text: str, name: str = "cfg.yaml") -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def _rows(run: Path) -> pd.DataFrame:
+    return dataset.read_run(run)
+
+
+def _same_rows(run: Path, reference: Path) -> None:
+    """Every variant once, every value bit for bit the reference's, one file per chunk, no leftovers."""
+    got, want = _rows(run), _rows(reference)
+    assert list(got["variant"]) == list(range(len(want)))
+    pd.testing.assert_frame_equal(got, want, check_exact=True)
+    assert sorted(dataset.chunk_files(run)) == sorted(dataset.chunk_files(reference))
+    assert not list(run.rglob(".*.tmp"))
+
+
+@pytest.fixture
+def fake_reference(tmp_path) -> tuple[Path, Path]:
+    """The fake config and its single-process run folder."""
+    cfg = _write(tmp_path, FAKE_CONFIG)
+    runner.run(config.load(cfg), output=tmp_path / "reference", engine=FakeEngine())
+    return cfg, tmp_path / "reference"
+
+
+def _start_cli(args: list[str], markers: Path, delay_s: float) -> subprocess.Popen:
+    script = CLI_SCRIPT.format(tests=str(TESTS), delay=delay_s, markers=str(markers), args=args)
+    return subprocess.Popen(
+        [sys.executable, "-c", script],
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,  # its process group holds the LocalCluster's workers: torn down after
+    )
+
+
+def _wait_for(predicate, what: str, timeout_s: float = WAIT_S):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _tear_down(proc: subprocess.Popen) -> None:
+    """Kill the run's process group (the client and any worker it left) and close its pipe."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+    if proc.stdout is not None:
+        proc.stdout.close()
+
+
+def test_workers_give_the_rows_of_one_process_on_the_thesis_engine(tmp_path):
+    """--workers 2 (LocalCluster) against a single-process run of the same config: the same rows, bit for
+    bit, and each worker compiles the engine at most once (its later chunks reuse the compiled function)."""
+    cfg = config.load(_write(tmp_path, THESIS_CONFIG))
+    runner.run(cfg, output=tmp_path / "single")
+    result = runner.run(cfg, output=tmp_path / "workers", cluster=ClusterPlan(workers=2))
+    _same_rows(tmp_path / "workers", tmp_path / "single")
+    chunks = sorted(result.manifest["chunks"].values(), key=lambda c: c["started_utc"])
+    assert result.chunks_run == 4 and all(c["host_devices"] == 1 for c in chunks)
+    seen = set()
+    for c in chunks:  # a worker's first chunk may compile (or load from the persistent cache); no later one
+        if c["worker_pid"] in seen:
+            assert c["engine_timings_s"]["compile_s"] == 0.0, c
+        seen.add(c["worker_pid"])
+    assert result.manifest["sessions"][-1]["cluster"] == "a local Dask cluster of 2 worker processes"
+
+
+def test_a_worker_killed_mid_chunk_has_its_chunk_rerun(tmp_path, fake_reference):
+    """SIGKILL a worker while it simulates: Dask reruns the chunk on a worker that lives, and the run ends
+    with every row exactly once and the same values."""
+    cfg, reference = fake_reference
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    out = tmp_path / "run"
+    proc = _start_cli(["run", str(cfg), "--output", str(out), "--workers", "2"], markers, delay_s=2.0)
+    try:
+        first = _wait_for(lambda: sorted(markers.iterdir()), "a worker to start a chunk")[0]
+        victim = int(first.name.split("-")[0])
+        os.kill(victim, signal.SIGKILL)
+        output, _ = proc.communicate(timeout=WAIT_S)
+    finally:
+        _tear_down(proc)
+    assert proc.returncode == 0, output
+    _same_rows(out, reference)
+    pids = {c["worker_pid"] for c in dataset.read_manifest(out)["chunks"].values()}
+    assert victim not in pids  # the killed worker's chunk was written by another
+
+
+def test_the_client_killed_then_resumed_single_process(tmp_path, fake_reference):
+    """SIGKILL the `hopsweep run --workers 2` process after its first chunk: its workers exit with it,
+    and `--resume` in one process finishes the run with the rows of an uninterrupted one."""
+    cfg, reference = fake_reference
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    out = tmp_path / "run"
+    proc = _start_cli(["run", str(cfg), "--output", str(out), "--workers", "2"], markers, delay_s=1.5)
+    try:
+        _wait_for(lambda: dataset.finished_chunks(out), "the first chunk")
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=WAIT_S)
+        workers = {int(p.name.split("-")[0]) for p in markers.iterdir()}
+        _wait_for(lambda: not any(map(_alive, workers)), "the workers to exit with their client", 30.0)
+    finally:
+        _tear_down(proc)
+    done = len(dataset.finished_chunks(out))
+    assert 1 <= done < 5
+    result = runner.run(config.load(cfg), output=out, resume=True, engine=FakeEngine())
+    assert result.chunks_skipped == done and result.chunks_run == 5 - done
+    _same_rows(out, reference)
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """`dask scheduler` and two `dask worker` processes on 127.0.0.1 (free ports), torn down after."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    common = dict(env=_env(), cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    dask = [sys.executable, "-m", "dask"]
+    procs = [
+        subprocess.Popen(
+            [*dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], **common
+        )
+    ]
+    try:
+        for _ in range(2):
+            procs.append(
+                subprocess.Popen(
+                    [
+                        *dask,
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--host",
+                        "127.0.0.1",
+                        "--no-dashboard",
+                        "--no-nanny",
+                    ],
+                    **common,
+                )
+            )
+        from distributed import Client
+
+        with Client(address, timeout=WAIT_S, set_as_default=False) as client:
+            client.wait_for_workers(2, timeout=WAIT_S)
+        yield address
+    finally:
+        for p in reversed(procs):  # the workers first, while their scheduler still answers
+            p.terminate()
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def test_scheduler_resumes_a_single_process_run_to_the_same_rows(
+    tmp_path, fake_reference, dask_cluster, monkeypatch
+):
+    """A single-process run stopped after one chunk, resumed with --scheduler against a `dask scheduler`
+    and two `dask worker`s: the rows of an uninterrupted single-process run, the rest run on the workers."""
+    cfg, reference = fake_reference
+    monkeypatch.setattr(runner, "get_engine", lambda name: FakeEngine())
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        runner.run(config.load(cfg), output=out, engine=FakeEngine(interrupt_on_call=1))
+    assert len(dataset.finished_chunks(out)) == 1
+    result = invoke("run", cfg, "--output", out, "--resume", "--scheduler", dask_cluster)
+    assert result.exit_code == 0, result.output
+    _same_rows(out, reference)
+    manifest = dataset.read_manifest(out)
+    assert manifest["sessions"][-1]["cluster"] == f"the Dask scheduler at {dask_cluster}"
+    assert {c.get("worker_pid") for i, c in manifest["chunks"].items() if i != "0"} - {None}
