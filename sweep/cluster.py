@@ -41,7 +41,7 @@ JOBQUEUE_CLASSES = {
 KINDS = ("local", *JOBQUEUE_CLASSES)
 CONNECT_TIMEOUT_S = 10.0
 """How long a client waits for a scheduler (`cluster.connect_timeout_s`): then it stops with a message."""
-_BATCH_KEYS = ("cores", "memory", "walltime", "jobs", "queue", "account", "job_extra_directives")
+_BATCH_KEYS = ("cores", "memory", "walltime", "jobs", "queue", "account", "interface", "job_extra_directives")
 _ADDRESS_RE = re.compile(r"((tcp|tls|ws|wss|ucx|inproc)://)?[^\s:/]+(:\d{1,5})?")
 _MEMORY_RE = re.compile(r"\d+(\.\d+)?\s*([kKMGTP]i?B|B)")
 _WALLTIME_RE = re.compile(r"(\d+-)?\d{1,4}:\d{2}(:\d{2})?")
@@ -54,7 +54,7 @@ def _matching(pattern: re.Pattern, what: str, allowed: str) -> Any:
         if not pattern.fullmatch(value.strip()):
             raise PydanticCustomError(
                 "cluster_value",
-                "{v!r} is not {what}; allowed: {allowed}",
+                "'{v}' is not {what}; allowed: {allowed}",
                 {"v": value, "what": what, "allowed": allowed},
             )
         return value.strip()
@@ -83,6 +83,8 @@ class ClusterSpec(Strict):
     jobs: Count | None = None
     queue: str | None = None
     account: str | None = None
+    interface: str | None = None
+    """The network interface workers and scheduler talk over (e.g. ib0), where the default is not it."""
     job_extra_directives: list[str] | None = None
 
     @model_validator(mode="after")

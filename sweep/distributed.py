@@ -126,23 +126,31 @@ def _start(plan: ClusterPlan):
             silence_logs=logging.ERROR,
         )
     else:
+        cluster = jobqueue_cluster(plan)
         try:
-            import dask_jobqueue
-        except ImportError:
-            raise ClusterError(
-                f"cluster.kind: {plan.kind} needs dask-jobqueue (pip install dask-jobqueue)"
-            ) from None
-        cls = getattr(dask_jobqueue, JOBQUEUE_CLASSES[plan.kind])
-        try:  # one worker process per job: its cores are its threads and XLA devices
-            cluster = cls(processes=1, **plan.jobqueue)
             cluster.scale(jobs=plan.jobs)
         except Exception as e:
-            raise ClusterError(f"cluster.kind: {plan.kind}: could not start the cluster ({e})") from None
+            cluster.close()
+            raise ClusterError(f"cluster.kind: {plan.kind}: could not submit the jobs ({e})") from None
     try:
         return Client(cluster, timeout=timeout, set_as_default=False), cluster
     except BaseException:
         cluster.close()
         raise
+
+
+def jobqueue_cluster(plan: ClusterPlan) -> Any:
+    """The dask-jobqueue cluster of a batch-queue plan, before any job is submitted (`job_script()` shows
+    what would be): one worker process per job, so its cores are its Dask threads and XLA devices."""
+    try:
+        import dask_jobqueue
+    except ImportError:
+        raise ClusterError(f"cluster.kind: {plan.kind} needs dask-jobqueue (pip install it)") from None
+    cls = getattr(dask_jobqueue, JOBQUEUE_CLASSES[plan.kind])
+    try:
+        return cls(processes=1, **plan.jobqueue)
+    except Exception as e:
+        raise ClusterError(f"cluster.kind: {plan.kind}: could not set up the cluster ({e})") from None
 
 
 @contextlib.contextmanager
