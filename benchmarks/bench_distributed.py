@@ -8,7 +8,7 @@ cache), the steady simulation and table + parquet write per chunk, and the gap p
 chunk's end and the next's start on the same worker (scheduling, transfer, the client's manifest).
 Those are the terms of the cost model in the README's "Running on a cluster".
 
-    python benchmarks/bench_distributed.py configs/sweep-10k.yaml --workers 2
+    python benchmarks/bench_distributed.py configs/sweep-10k.yaml --workers 2 [--host-devices 2]
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from collections import defaultdict
 from datetime import datetime
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from results import dataset
@@ -30,13 +31,14 @@ from results import dataset
 CLI = "from sweep.cli import main; main()"
 
 
-def _run(config: Path, out: Path, *flags: str) -> float:
+def _run(config: Path, out: Path, *flags: str, env: dict[str, str] | None = None) -> float:
     """Wall seconds of `hopsweep run CONFIG --output OUT FLAGS` in a child process."""
     t0 = time.perf_counter()
     subprocess.run(
         [sys.executable, "-c", CLI, "run", str(config), "--output", str(out), *flags],
         check=True,
         stdout=subprocess.DEVNULL,
+        env={**os.environ, **(env or {})},
     )
     return time.perf_counter() - t0
 
@@ -75,25 +77,45 @@ def _split(manifest: dict) -> dict[str, float]:
     }
 
 
+def _worst(a: pd.DataFrame, b: pd.DataFrame) -> str:
+    """How far apart two runs' float columns are: rows that differ, and the largest relative difference."""
+    cols = [c for c in a.columns if a[c].dtype.kind == "f"]
+    x, y = a[cols].to_numpy(), b[cols].to_numpy()
+    differ = ~((x == y) | (np.isnan(x) & np.isnan(y)))
+    rel = np.abs(x - y)[differ] / np.maximum(np.abs(x[differ]), 1e-300)
+    exact = [c for c in a.columns if a[c].dtype.kind != "f" and not a[c].equals(b[c])]
+    return (
+        f"{int(differ.any(axis=1).sum())} of {len(a)} rows differ, largest relative difference "
+        f"{rel.max() if rel.size else 0:.2g}; non-float columns that differ: {exact or 'none'}"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("config", type=Path)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument(
+        "--host-devices",
+        type=int,
+        help="XLA host devices per worker (HOPSWEEP_HOST_DEVICES; default: the worker's threads)",
+    )
     args = p.parse_args()
+    env = {"HOPSWEEP_HOST_DEVICES": str(args.host_devices)} if args.host_devices else {}
     with tempfile.TemporaryDirectory() as tmp:
         single, workers = Path(tmp) / "single", Path(tmp) / "workers"
         wall_1 = _run(args.config, single)
-        wall_n = _run(args.config, workers, "--workers", str(args.workers))
+        wall_n = _run(args.config, workers, "--workers", str(args.workers), env=env)
         a, b = dataset.read_run(single), dataset.read_run(workers)
         try:
             pd.testing.assert_frame_equal(a, b, check_exact=True)
             same = "bit-identical"
         except AssertionError as e:
-            same = f"NOT identical: {str(e).splitlines()[:3]}"
+            same = f"NOT identical: {str(e).splitlines()[:3]}; {_worst(a, b)}"
         m1, mn = dataset.read_manifest(single), dataset.read_manifest(workers)
     split_1, split_n = _split(m1), _split(mn)
     rows = len(a)
-    print(f"# bench_distributed: {args.config} ({rows} variants) on {os.cpu_count()} cores")
+    devices = f", {args.host_devices} XLA devices per worker" if args.host_devices else ""
+    print(f"# bench_distributed: {args.config} ({rows} variants) on {os.cpu_count()} cores{devices}")
     print(f"rows of the two runs: {same}")
     print(f"| | one process | --workers {args.workers} |")
     print("| --- | --- | --- |")

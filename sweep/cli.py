@@ -400,6 +400,8 @@ def check(config_path: ConfigArg) -> None:
         f"  ({est.basis})",
         _folder_line(out, sp.n_chunks, cfg.config_hash()),
         _timestep_line(sp, cfg.timestep_s),
+        f"chunks run on: {_cluster_plan(cfg, None, None).describe()} (run --workers N or --scheduler "
+        f"ADDRESS to change)",
     ]
     typer.echo("\n".join(lines))
     if est.run_s >= ONE_HOUR_S:

@@ -9,8 +9,9 @@ Who does what:
   finished the file, the rerun replaces it with the same bytes' content (the same rows from the same
   designs), so the folder never holds a chunk twice or half.
 - the client (the `hopsweep run` process) holds the folder's lock, asks the searcher for chunks, submits
-  them, and as each future completes (distributed.as_completed) enters it in the manifest and advances
-  the one progress bar (the cluster's variants/s and ETA).
+  them, and as futures complete (distributed.as_completed, in batches: one manifest write for all the
+  chunks finished since the last, as a 1000-chunk manifest takes ~0.2 s to write) enters them in the
+  manifest and advances the one progress bar (the cluster's variants/s and ETA).
 - each worker process configures JAX once (runtime.configure: float64, one XLA host device per Dask
   thread of the worker, the persistent compilation cache of the client unless cluster.cache_dir says
   another) and runs one chunk at a time; the engine's compiled function stays cached in the worker
@@ -235,20 +236,26 @@ class DaskChunks:
                     if workers
                     else "waiting for a worker to join the cluster"
                 )
-            for future in done:
-                i, ask = pending.pop(future)
-                try:
-                    entry = future.result()
-                except KilledWorker as e:
-                    raise ClusterError(
-                        f"chunk {i} was lost with its worker too often ({e}); the finished chunks are kept: "
-                        f"resume the run"
-                    ) from None
+            for batch in done.batches():  # every future finished by now: one manifest write for them all
+                entries = []
+                for future in batch:
+                    i, ask = pending.pop(future)
+                    try:
+                        entries.append((i, ask, future.result()))
+                    except KilledWorker as e:
+                        raise ClusterError(
+                            f"chunk {i} was lost with its worker too often ({e}); the finished chunks are "
+                            f"kept: resume the run"
+                        ) from None
                 with signals.shielded():
-                    runner.record_chunk(out, manifest, session, i, entry)
-                ran += 1
+                    for i, _, entry in entries:
+                        manifest["chunks"][str(i)] = entry
+                    session["chunks_run"] += len(entries)
+                    dataset.write_manifest(out, manifest)
+                ran += len(entries)
                 if progress is not None:
-                    progress.advance(ask.n_rows)
+                    for _, ask, _ in entries:
+                        progress.advance(ask.n_rows)
                 submit_more()
         finally:
             if pending:

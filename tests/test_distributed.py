@@ -246,13 +246,10 @@ def dask_cluster(tmp_path):
             client.wait_for_workers(2, timeout=WAIT_S)
         yield address
     finally:
-        for p in reversed(procs):  # the workers first, while their scheduler still answers
-            p.terminate()
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        for p in procs:  # nothing of theirs is needed after the test: no graceful shutdown to wait for
+            p.kill()
+        for p in procs:
+            p.wait()
 
 
 def test_scheduler_resumes_a_single_process_run_to_the_same_rows(
