@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import shutil
 import threading
 import uuid
 from collections.abc import Iterator
@@ -127,6 +128,12 @@ def _start(plan: ClusterPlan):
             silence_logs=logging.ERROR,
         )
     else:
+        submit = _jobqueue_class(plan).job_cls.submit_command
+        if shutil.which(submit) is None:
+            raise ClusterError(
+                f"cluster.kind: {plan.kind} submits its workers with `{submit}`, which is not on this "
+                f"machine's PATH: run hopsweep on the cluster's login node (or without cluster:)"
+            )
         cluster = jobqueue_cluster(plan)
         try:
             cluster.scale(jobs=plan.jobs)
@@ -140,14 +147,18 @@ def _start(plan: ClusterPlan):
         raise
 
 
-def jobqueue_cluster(plan: ClusterPlan) -> Any:
-    """The dask-jobqueue cluster of a batch-queue plan, before any job is submitted (`job_script()` shows
-    what would be): one worker process per job, so its cores are its Dask threads and XLA devices."""
+def _jobqueue_class(plan: ClusterPlan) -> Any:
     try:
         import dask_jobqueue
     except ImportError:
         raise ClusterError(f"cluster.kind: {plan.kind} needs dask-jobqueue (pip install it)") from None
-    cls = getattr(dask_jobqueue, JOBQUEUE_CLASSES[plan.kind])
+    return getattr(dask_jobqueue, JOBQUEUE_CLASSES[plan.kind])
+
+
+def jobqueue_cluster(plan: ClusterPlan) -> Any:
+    """The dask-jobqueue cluster of a batch-queue plan, before any job is submitted (`job_script()` shows
+    what would be): one worker process per job, so its cores are its Dask threads and XLA devices."""
+    cls = _jobqueue_class(plan)
     try:
         return cls(processes=1, **plan.jobqueue)
     except Exception as e:

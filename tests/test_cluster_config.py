@@ -140,3 +140,13 @@ def test_an_unreachable_scheduler_fails_within_its_timeout(tmp_path, monkeypatch
     assert "Traceback" not in result.output
     assert elapsed < 60  # a bound against a hang (the wait itself is 2 s), not a speed check
     assert not list((tmp_path / "run").glob("_manifest.json"))
+
+
+def test_a_batch_queue_without_its_submit_command_says_so(tmp_path, monkeypatch):
+    """kind: slurm where there is no `sbatch` (as here): exit 2 naming it, before any scheduler starts."""
+    monkeypatch.setattr(runner, "get_engine", lambda name: FakeEngine())
+    monkeypatch.setenv("PATH", str(tmp_path))  # no sbatch on it, wherever this test runs
+    section = "kind: slurm\n  cores: 2\n  memory: 4GB"
+    result = invoke("run", _config(tmp_path, section), "--output", tmp_path / "run")
+    assert result.exit_code == 2, result.output
+    assert "submits its workers with `sbatch`, which is not on this machine's PATH" in result.stderr
