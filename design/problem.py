@@ -225,8 +225,10 @@ def columns(problem: Problem, t) -> dict:
 
 def normalised_margin(c: cons.Constraint, cols: dict, scales: dict, xp):
     """(margin, margin / its scale): the scale the penalty and Optuna's constraints share; a margin never
-    computed (NaN) counts as -1, a violation of one whole scale."""
-    m = c.margin(cols)
+    computed (NaN) counts as -1, a violation of one whole scale. Result rows carry their margins (robust
+    rows their robust margins, results.robust), which are used as they are."""
+    name = cons.margin_name(c.key)
+    m = cols[name] if name in cols else c.margin(cols)
     s = constraint_scale(c, cols)
     s = scales[cons.margin_name(c.key)] if s is None else s
     with np.errstate(invalid="ignore", divide="ignore"):

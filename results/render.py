@@ -169,3 +169,29 @@ def print_tables(a: Analysis, console: Console, table: str = "all") -> None:
             console.print(_best_table(frame, titles[name]))
         else:
             console.print(_frame_table(frame, titles[name], share=("share", "excluded_share")))
+
+
+def scenarios_json(run, where: str | None, per: pd.DataFrame, notes: list[str]) -> str:
+    """`analyse --scenarios --format json`: {run, where, notes, scenarios: [records]} (NaN as null)."""
+    doc = {"run": str(run.path), "where": where, "notes": notes, "scenarios": _records(per)}
+    return json.dumps(doc, indent=2)
+
+
+def print_scenarios(run, where: str | None, per: pd.DataFrame, notes: list[str], console: Console) -> None:
+    """`analyse --scenarios`: what breaks each design, then its rows under every scenario."""
+    console.print(
+        f"[bold]{run.path}[/]  {per['variant'].nunique() if len(per) else 0} designs under their scenarios"
+        + (f" where {where}" if where else "")
+    )
+    for note in notes:
+        console.print(note)
+    if per.empty:
+        console.print("Scenario rows: none.")
+        return
+    console.print(
+        _frame_table(
+            per,
+            "Rows by design and scenario (scenario 0: nominal; critical: the scenario the "
+            "design's robust row reads)",
+        )
+    )

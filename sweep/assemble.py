@@ -7,7 +7,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from design import problem as prob
+from design import scenarios as scen
 from design.report import Settings
 from design.space import DesignSpace
 from design.spec import SettingError
@@ -21,12 +24,25 @@ def design_space(cfg: SweepConfig) -> DesignSpace:
     Raises:
       ConfigError: naming the key (and line) that makes the space too big or sets a non-physical value.
     """
+    sc = scenarios(cfg)
+    chunk_size = cfg.chunk_size if sc is None else sc.designs_per_chunk(cfg.chunk_size)
     try:
-        space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, cfg.chunk_size)
+        space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, chunk_size)
         space.validate()
+        for i in range(space.n_chunks if sc is not None else 0):
+            sc.check(space.chunk(i).designs)
     except SettingError as e:
         raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
     return space
+
+
+def scenarios(cfg: SweepConfig, objectives: list | None = None) -> scen.Scenarios | None:
+    """The config's scenarios (None without a `scenarios:` section), judged by its constraints and
+    `objectives` (default the config's)."""
+    if cfg.scenarios is None:
+        return None
+    objectives = cfg.objective_list() if objectives is None else objectives
+    return scen.Scenarios.build(cfg.scenarios, cfg.seed, cfg.constraint_list(), objectives)
 
 
 def optimise_problem(cfg: SweepConfig) -> prob.Problem:
@@ -40,7 +56,7 @@ def optimise_problem(cfg: SweepConfig) -> prob.Problem:
             [f"{cfg.source}: no `optimise:` section; hopsweep optimise needs one (parameters, bounds, ...)"]
         )
     try:
-        return prob.build(
+        problem = prob.build(
             cfg.optimise,
             cfg.design_spec(),
             cfg.constraint_list(),
@@ -48,6 +64,10 @@ def optimise_problem(cfg: SweepConfig) -> prob.Problem:
             cfg.controller.build(),
             cfg.engine_options(),
         )
+        sc = scenarios(cfg)
+        if sc is not None:  # the box's corners and centre under every scenario
+            sc.check(problem.designs(np.array([[0.0], [0.5], [1.0]]) * np.ones(len(problem.axes))))
+        return problem
     except SettingError as e:
         raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
 

@@ -59,6 +59,14 @@ def analyse_command(
             "for csv).",
         ),
     ] = None,
+    scenarios: Annotated[
+        bool,
+        typer.Option(
+            "--scenarios",
+            help="Instead, every design (that passes --where) under each of its scenarios, the critical one "
+            "marked, and which scenarios break each design (a run with a `scenarios:` section).",
+        ),
+    ] = False,
 ) -> None:
     """Counts by status and feasibility, best designs, binding constraints and sensitivities of a run."""
     from rich.console import Console
@@ -69,6 +77,9 @@ def analyse_command(
         raise _fail(f"--format {format!r} is not allowed: one of {', '.join(FORMATS)}")
     if table is not None and table not in TABLES:
         raise _fail(f"--table {table!r} is not allowed: one of {', '.join(TABLES)}")
+    if scenarios:
+        _scenarios(run_dir, where, format)
+        return
     try:
         result = analyse.analyse(analyse.load_run(run_dir), where)
     except (analyse.RunFolderError, analyse.FilterError) as e:
@@ -79,6 +90,27 @@ def analyse_command(
         typer.echo(render.to_csv(result, table or "rows"), nl=False)
     else:
         render.print_tables(result, Console(), table or "all")
+
+
+def _scenarios(run_dir: Path, where: str | None, format: str) -> None:
+    """`analyse --scenarios`: the per-scenario rows in the chosen format."""
+    from rich.console import Console
+
+    from results import analyse, render, scenario_view
+
+    try:
+        run = analyse.load_run(run_dir)
+        per = scenario_view.scenario_rows(run, where)
+    except (analyse.RunFolderError, analyse.FilterError) as e:
+        raise _fail(str(e)) from None
+    if format == "csv":
+        typer.echo(per.to_csv(index=False), nl=False)
+    elif format == "json":
+        typer.echo(render.scenarios_json(run, where, per, scenario_view.breaking_notes(per)))
+    else:
+        render.print_scenarios(
+            run, where, scenario_view.compact(run, per), scenario_view.breaking_notes(per), Console()
+        )
 
 
 def report_command(

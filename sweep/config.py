@@ -19,6 +19,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from design import scenarios as scen
 from design.settings import OptimiseSpec, ReportSpec
 from design.spec import (
     DISTRIBUTIONS,
@@ -191,6 +192,7 @@ class SweepConfig(Strict):
     constraints: dict[str, ConstraintSpec] = Field(default_factory=dict)
     objectives: list[ObjectiveSpec] = Field(default_factory=list)
     optimise: OptimiseSpec | None = None
+    scenarios: scen.ScenarioSpec | None = None  # type: ignore[valid-type]
     report: ReportSpec = Field(default_factory=ReportSpec)
     output: str | None = None
 
@@ -386,6 +388,7 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
+        *(_scenario_problems(cfg) if cfg.scenarios is not None else []),
         *_report_problems(cfg),
     ]
 
@@ -454,6 +457,18 @@ def _column_problems(cfg: SweepConfig) -> list[str]:
                 f"allowed: a metric, design or derived column name, or margin_<constraint>"
             )
     return problems
+
+
+def _scenario_problems(cfg: SweepConfig) -> list[str]:
+    """`scenarios:` against `design:` and `optimise:` (design.scenarios.problems)."""
+    opt = cfg.optimise
+    found = scen.problems(
+        cfg.scenarios,
+        cfg.design_spec(),
+        list(opt.parameters) if opt is not None else [],
+        opt.gradient if opt is not None else None,
+    )
+    return [f"{cfg.where(path)}: {message}" for path, message in found]
 
 
 def _report_problems(cfg: SweepConfig) -> list[str]:

@@ -29,12 +29,13 @@ import pyarrow as pa
 
 from design import methods
 from design import optimise as opt
+from design import scenarios as scen
 from design.searchers import Ask, GridSearcher, Searcher
 from mjx_model.contract import Engine, EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
 from results import constraints as cons
-from results import dataset, lock, table
+from results import dataset, lock, scenario_files, table
 from results.dataset import RunFolderError
 from sweep import assemble, signals
 from sweep.config import SweepConfig
@@ -124,6 +125,7 @@ def _prepare(
     manifest_path = out / dataset.MANIFEST_NAME
     if overwrite:
         dataset.clear(out)
+        scenario_files.clear(out)
     dataset.remove_temporary(out)
     finished = dataset.chunk_files(out)
     has_manifest = manifest_path.exists()
@@ -165,11 +167,34 @@ class Job:
     constraints: list[cons.Constraint]
     compiles: bool = False
     """Whether the first call compiles (the progress display then says so)."""
+    scenarios: scen.Scenarios | None = None
+    """Every design under every scenario: a chunk's rows are then robust rows (design.scenarios)."""
+    max_batch: int | None = None
+    """With scenarios: the most variants (design x scenario) per engine call (the config's chunk_size)."""
+
+    def engine_for(self, ask: Ask) -> Engine:
+        """The engine of one ask (the ask's own, when it names one)."""
+        return self.engine if ask.engine is None else get_engine(ask.engine)
 
     def simulate(self, ask: Ask):
-        """The engine's result for one ask (on the ask's own engine, when it names one)."""
-        engine = self.engine if ask.engine is None else get_engine(ask.engine)
-        return engine(ask.designs, self.controller, self.options)
+        """The engine's result for one ask."""
+        return self.engine_for(ask)(ask.designs, self.controller, self.options)
+
+    def rows(self, ask: Ask, index: int, start: int) -> tuple[pa.Table, pa.Table | None, dict]:
+        """Simulate one ask: (its rows, its per-scenario rows or None, the engine's timings)."""
+        if self.scenarios is None:
+            result = self.simulate(ask)
+            rows = table.chunk_table(
+                start, index, ask.designs, ask.actuator, result, self.constraints, self.options.timestep_s
+            )
+            return rows, None, result.timings_s
+        expanded, result = self.scenarios.simulate(
+            self.engine_for(ask), ask.designs, self.controller, self.options, self.max_batch
+        )
+        rows, per = self.scenarios.chunk_tables(
+            start, index, expanded, ask.actuator, result, self.constraints, self.options.timestep_s
+        )
+        return rows, per, result.timings_s
 
 
 def new_manifest(cfg: SweepConfig, config_hash: str, options: EngineOptions, controller: Controller) -> dict:
@@ -326,14 +351,13 @@ def _run_chunk(
 ) -> tuple[dict[str, Any], pd.DataFrame]:
     """Simulate and write one chunk, then record it in the manifest; return its entry and its rows."""
     started, t0 = _now(), time.perf_counter()
-    result = job.simulate(ask)
+    rows, per_scenario, engine_timings = job.rows(ask, index, start)
     t1 = time.perf_counter()
-    rows = table.chunk_table(
-        start, index, ask.designs, ask.actuator, result, job.constraints, job.options.timestep_s
-    )
     for name, values in ask.tags.items():
         rows = rows.append_column(name, pa.array(values))
     with signals.shielded():  # the chunk and the manifest entry that records it, unbroken by a ^C
+        if per_scenario is not None:  # first: a finished chunk always has its scenario rows
+            scenario_files.write(out, index, per_scenario, config_hash, start, job.scenarios.n)
         path = dataset.write_chunk(out, index, rows, config_hash, start)
         t2 = time.perf_counter()
         entry = {
@@ -347,7 +371,7 @@ def _run_chunk(
             "engine_s": t1 - t0,
             "table_and_write_s": t2 - t1,
             "wall_s": t2 - t0,
-            "engine_timings_s": dict(result.timings_s),
+            "engine_timings_s": dict(engine_timings),
         }
         manifest["chunks"][str(index)] = entry
         session["chunks_run"] += 1
@@ -403,6 +427,8 @@ def run(
         options=cfg.engine_options(),
         constraints=cfg.constraint_list(),
         compiles=engine is None and cfg.engine != "native",
+        scenarios=assemble.scenarios(cfg),
+        max_batch=cfg.chunk_size,
     )
     config_hash = cfg.config_hash()
     with lock.acquire(out, command) as held:
@@ -464,6 +490,8 @@ def optimise(
         options=problem.options,
         constraints=list(problem.constraints),
         compiles=True,  # the search engine (the thesis model) is jitted
+        scenarios=assemble.scenarios(cfg, cfg.objective_list() or [problem.objective]),
+        max_batch=cfg.chunk_size,
     )
     lock.make_folder(out)
     with lock.acquire(folder, command) as held:
