@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from design import figures, figures3d, video
+from design import figures, figures3d, report_scenarios, video
 from design.document import Document, fmt
 from design.settings import ReportSpec
 from mjx_model import params as mparams
@@ -286,6 +286,7 @@ def build(run_dir: str | Path | Run, settings: Settings, out_dir: str | Path | N
         _failures,
         _feasible_region,
         _pareto_and_top,
+        _scenario_spread,
         _hopping_3d,
         _sensitivities,
         _reference_section,
@@ -511,6 +512,10 @@ def _pareto_and_top(r: _Report) -> None:
     if "variant" in table:  # the re-simulated reference has none
         table["variant"] = ["-" if pd.isna(v) else str(int(v)) for v in table["variant"]]
     doc.table(table)
+
+
+def _scenario_spread(r: _Report) -> None:
+    report_scenarios.section(r.doc, r.run, r.top)
 
 
 def _map_axes(r: _Report) -> list[tuple[str, str | None]]:
