@@ -336,7 +336,9 @@ def check(config_path: ConfigArg) -> None:
     if problem:
         raise RunFolderError(problem)
     sp = assemble.design_space(cfg)
-    est = estimate.estimate(sp, cfg.engine_options(), len(cfg.constraints))
+    sc = assemble.scenarios(cfg)
+    n_scenarios = sc.n if sc is not None else 1
+    est = estimate.estimate(sp, cfg.engine_options(), len(cfg.constraints), n_scenarios)
     last = sp.n_variants - (sp.n_chunks - 1) * sp.chunk_size
     hours = est.run_s / 3600
     lines = [
@@ -349,6 +351,14 @@ def check(config_path: ConfigArg) -> None:
         ),
         f"chunks: {sp.n_chunks} of {sp.chunk_size} variants"
         + (f" (the last holds {last}, padded to {sp.chunk_size})" if last != sp.chunk_size else ""),
+        *(
+            [
+                f"scenarios: {n_scenarios} per design (the nominal and {n_scenarios - 1} more): "
+                f"{sp.n_variants * n_scenarios} simulations"
+            ]
+            if sc is not None
+            else []
+        ),
         f"steps per variant: {cfg.engine_options().n_steps} ({cfg.duration_s:g} s at {cfg.timestep_s:g} s)",
         f"estimated memory: {est.memory_bytes / 2**30:.2f} GiB peak ({est.memory_basis}); parquet at most "
         f"{est.disk_bytes / 2**20:.1f} MiB",

@@ -47,13 +47,15 @@ class Estimate:
     """What sets the memory peak: the engine's chunk or the end-of-run read of every row."""
 
 
-def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int) -> Estimate:
+def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int, scenarios: int = 1) -> Estimate:
     """Estimate a run of `sp` without simulating.
 
     Args:
       sp: the design space (chunks are simulated padded to the chunk size).
       options: the run's duration and timestep.
       n_constraints: constraints (one margin column each).
+      scenarios: scenarios per design (design.scenarios): each is one more simulation of every design,
+        and its per-scenario row is written beside the robust one.
 
     Returns:
       Estimate: compile once (COMPILE_S) plus padded variants x steps x
@@ -62,18 +64,18 @@ def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int) -> Est
       compression.
     """
     steps = options.n_steps
-    simulated = sp.n_chunks * sp.chunk_size
+    simulated = sp.n_chunks * sp.chunk_size * scenarios
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     step_factor, compile_factor = MODE_FACTORS[options.mode]
     compile_s = COMPILE_S * compile_factor
     s_per_step = S_PER_VARIANT_STEP * step_factor
-    engine_b, summary_b = sp.chunk_size * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
+    engine_b, summary_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
     return Estimate(
         run_s=compile_s + simulated * steps * s_per_step,
         memory_bytes=BASE_RSS_B + max(engine_b, summary_b),
         memory_basis="the engine's chunk" if engine_b >= summary_b else "the summary reads every row",
-        disk_bytes=sp.n_variants * n_columns * 8.0,
+        disk_bytes=sp.n_variants * n_columns * 8.0 * (1 if scenarios == 1 else scenarios + 2),
         basis=f"rough: {compile_s:.0f} s compile + {s_per_step * 1e6:.1f} us per variant-step, "
         f"measured for the MJX {options.mode} mode on a 2-core CPU; see sweep/estimate.py",
     )
