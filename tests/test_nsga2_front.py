@@ -1,0 +1,60 @@
+"""nsga2 on a 2-objective problem (issue 14): no grid row dominates its front by more than FRONT_MARGIN.
+
+The problem is test_optimise's two-parameter one (thesis engine, stance >= 0.16 s) with a second
+objective: the lightest hopper against the largest energy margin per hop, a trade-off along the softest
+springs that keep the stance (the heavier the body, the more the screw puts in). The reference is a 21 x
+21 log grid over the same bounds (441 designs, the same engine); nsga2 gets 16 trials x 10 generations
+(160 trials), and its front is the re-checked feasible trial designs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from test_optimise import TWO_PARAMETERS
+
+from results.analyse import pareto_mask
+from sweep import config, runner
+
+OBJECTIVES = [("total_mass_kg", "minimise"), ("energy_margin_j", "maximise")]
+PROBLEM = TWO_PARAMETERS.replace(
+    "  - minimise: total_mass_kg\n", "  - minimise: total_mass_kg\n  - maximise: energy_margin_j\n"
+)
+GRID = PROBLEM.replace(
+    "design: {actuator: CARE33H,",
+    "design: {body_mass_kg: {logspace: [1.0, 10.0, 21]}, spring_k_n_per_m: {logspace: [1000, 8000, 21]}, "
+    "actuator: CARE33H,",
+).replace("name: two", "name: two\nchunk_size: 441")
+NSGA2 = PROBLEM.replace("starts: 4", "starts: 16\n  method: nsga2").replace("steps: 40", "steps: 10")
+FRONT_MARGIN = 0.03
+"""How far a grid row may beat a front point in every objective at once, as a share of each objective's
+range over the grid's feasible designs (8.2 kg of mass, 2.2 J of margin). A 21-point log grid steps 12%
+in body mass (7% of the mass range at 5 kg), so 3% is under half a grid step: a front point the grid
+beats by less is as good as the grid can tell. Measured: 2.0% (1.3% against a 31 x 31 grid); at 12
+trials x 8 generations it was 5.1%, at 8 x 6 3.6% (against the 31 x 31 grid)."""
+
+
+def dominance(front: pd.DataFrame, grid: pd.DataFrame) -> float:
+    """The most any grid row beats any front point in its least-beaten objective, in shares of each
+    objective's range over `grid` (<= 0: no grid row dominates any front point)."""
+    cols = [c for c, _ in OBJECTIVES]
+    sign = np.array([1.0 if s == "minimise" else -1.0 for _, s in OBJECTIVES])
+    g, f = grid[cols].to_numpy() * sign, front[cols].to_numpy() * sign
+    span = g.max(axis=0) - g.min(axis=0)
+    return float(np.min((f[:, None, :] - g[None, :, :]) / span, axis=2).max())
+
+
+@pytest.mark.slow
+def test_nsga2_front_is_not_dominated_by_the_grid(tmp_path):
+    rows = pd.read_parquet(runner.run(config.parse(GRID), output=tmp_path / "grid").output)
+    grid = rows[rows["feasible"]]
+    assert len(rows) == 441 and 50 < len(grid) < 441  # the constraint cuts the box
+    out = runner.optimise(config.parse(NSGA2), output=tmp_path / "nsga2")
+    d = out.designs
+    front = d[d["feasible"] & d["source"].str.startswith("trial")]
+    assert len(front) >= 8  # a front, not a point
+    assert pareto_mask(front, OBJECTIVES).sum() >= 8
+    assert dominance(front, grid) <= FRONT_MARGIN
+    # The front spans the trade-off: from under 3.5 kg to over 9 kg, as the grid's front does.
+    assert front["total_mass_kg"].min() < 3.5 and front["total_mass_kg"].max() > 9.0
