@@ -49,7 +49,7 @@ optimise:
 BUDGETS = {
     "adam": (2, 24, {"pairs": 1, "learning_rate": 0.1}),
     "cmaes": (6, 24, {}),
-    "tpe": (8, 18, {}),
+    "tpe": (16, 9, {}),
     "nsga2": (16, 9, {}),
 }
 """starts x steps per method, and its other optimise settings, sized to a tenth of the 41 x 41 grid's 1,681
