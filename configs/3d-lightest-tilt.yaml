@@ -37,8 +37,8 @@ optimise:
   method: tpe
   parameters: [body_mass_kg, base_radius_m, foot_placement_gain_s, attitude_kp_n_m_per_rad]
   bounds:
-    body_mass_kg: [1.0, 8.0]
-    base_radius_m: [0.05, 0.30]
+    body_mass_kg: [0.2, 8.0]
+    base_radius_m: [0.05, 0.40]
     foot_placement_gain_s: [0.01, 0.15]
     attitude_kp_n_m_per_rad: [5.0, 80.0]
   starts: 16
