@@ -54,9 +54,9 @@ BUDGETS = {
 }
 """starts x steps per method, and its other optimise settings, sized to a tenth of the 41 x 41 grid's 1,681
 simulations with the re-check (adam's starts each cost 1 + 2 x pairs designs per step). Chosen on the
-thesis engine, then run unchanged on MJX: cmaes 8 x 18 / 12 x 12 / 6 x 24 reached +0.7 / +5.2 / -0.6%
-there, tpe 8 x 12 / 8 x 18 / 16 x 9 +1.2 / -1.0 / -0.5%, nsga2 8 x 18 / 12 x 12 / 16 x 9 / 6 x 24 /
-24 x 6 +12 / +8.3 / +4.8 / +14 / +60%."""
+thesis engine, then run unchanged on MJX. There: adam 2 x 24 (1 pair, rate 0.1) reached +0.06%; cmaes
+8 x 18 / 12 x 12 / 6 x 24 +0.7 / +5.2 / -0.6%; tpe 8 x 12 / 8 x 18 / 16 x 9 +1.2 / -1.0 / -0.5%; nsga2
+8 x 18 / 12 x 12 / 16 x 9 / 6 x 24 / 24 x 6 +12 / +8.3 / +4.8 / +14 / +60%."""
 
 
 def _cfg(engine: str, grid: int, method: str, scale: float = 1.0):
