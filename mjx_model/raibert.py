@@ -18,6 +18,11 @@
    hip torque with no axial force, over the servo stiffness, added to the lengths the leg has now. The
    servo's own damping on the hip motion is cancelled by a velocity feed-forward (the hip is a torque
    source in stance, as on Raibert's hoppers); the attitude forces are capped at the actuators' force.
+   The first stance after release differs: at its touchdown the robot has no speed yet, so the pre-tilt
+   sees no next swing and starts too late. There the base's rate is servoed to the rate that, held to
+   the next touchdown, makes lift-off and touchdown tilt opposite (the next flight's excursion centred
+   on upright), from a prediction of the lift-off state by the angular momentum about the foot
+   (`liftoff_prediction`) and the flight's reaction (tilt + (w_base + ratio w_leg) T_f - ratio dphi).
 
 Every command becomes three actuator lengths through the tripod's inverse kinematics (`tripod`), and
 every step each length moves at most rated speed x dt (the ball screw's speed) and stays within the
@@ -56,14 +61,19 @@ LEG_RATE_SHARE = 1.5
 share of its rate now times the flight time, to the foot-placement target. 1 is the leg's own momentum
 alone; 1.5 (measured) keeps the 0.1 m/s run's mean speed closer to the command (0.0927 against 0.0910 m/s;
 0.0941 without pre-tilt)."""
-RELEASE_TILT_BUDGET_DEG = 12.0
+RELEASE_TILT_BUDGET_DEG = 11.0
 """In the flight after release, the leg's world target is held where the predicted base tilt at
 touchdown (the tilt now minus ratio x the leg's world turn still to come) stays within this. A tilted
 release starts with the leg tilted as much as the base; bringing it under the centre of mass turns the
 base by ratio x the release tilt (5 -> 17 degrees on the thesis robot with the 20 mm lead). Landing
-the foot off the centre of mass instead makes the stance throw the robot over (the inverted pendulum
-doubles the leg angle in one stance), and the next flight must swing back the further: below about 11
-degrees it falls. Later flights are not limited (foot placement is what keeps the robot up)."""
+the foot off the centre of mass instead makes the first stance throw the robot off faster, and the next
+flight must swing the leg the further: measured from 5 degrees on the 20 mm lead, 12 peaks at 12.2
+degrees (0.17 m/s after the first stance), 11 at 11.2 (0.22 m/s), 10.75 at 13.2, 10.5 or less falls.
+Later flights are not limited (foot placement is what keeps the robot up)."""
+FIRST_STANCE_RATE_GAIN = 10.0
+"""The first stance's rate servo runs at this multiple of attitude_kd_n_m_s_per_rad (1 N m s / rad by
+default: with the base's 0.013 kg m^2 a 13 ms lag, and the reaction through the leg left it 30-60 deg/s
+behind its rate target; at 10x the stance uses the actuators' full speed, measured)."""
 G = 9.81
 
 
@@ -294,6 +304,27 @@ def command(
         ],
         axis=-1,
     )
+    # The first stance after release: servo the base's rate to the lift-off state that centres the
+    # next flight's excursion (the pre-tilt law above starts too late: it sees no speed at touchdown).
+    elapsed = hs.t_last_contact - hs.t_touchdown
+    t_s = xp.maximum(stance_s - elapsed, 0.0)
+    v_lo, p_lo = liftoff_prediction(o.com, vel, leg_now, leg_len, t_s, c.target_apex_m, xp)
+    lo_x, lo_y, om_x, om_y = _leg_tilt_and_rate(p_lo, v_lo, leg_len, c.target_apex_m, xp)
+    x_lo = 0.5 * stance_s[..., None] * v_lo + g.placement_gain_s[..., None] * (v_lo - target_v)
+    w_lo_x, w_lo_y = xp.arctan2(x_lo[..., 1], leg_len), xp.arctan2(-x_lo[..., 0], leg_len)
+    horizon = 2.0 * t_s + flight_s
+    rate_x = -(2.0 * tx + ratio * (lo_x + om_x * flight_s - w_lo_x)) / horizon
+    rate_y = -(2.0 * ty + ratio * (lo_y + om_y * flight_s - w_lo_y)) / horizon
+    k_rate = FIRST_STANCE_RATE_GAIN * g.kd_n_m_s_per_rad
+    first = xp.stack(
+        [
+            -k_rate * (o.base_omega[..., 0] - rate_x),
+            -k_rate * (o.base_omega[..., 1] - rate_y),
+            xp.zeros_like(tx),
+        ],
+        axis=-1,
+    )
+    tau = xp.where((hs.n_liftoffs == 0)[..., None], first, tau)
     # A hinge's torque Q turns the leg by +Q and the base by -Q about its axis.
     q_hip = xp.stack([-xp.sum(axis_x * tau, -1), -xp.sum(axis_y * tau, -1), xp.zeros_like(tx)], axis=-1)
     force = _solve3(xp.swapaxes(jac, -1, -2), q_hip, xp)  # J^T F = (Q_x, Q_y, 0)
@@ -333,6 +364,43 @@ def command(
         force_limited=s.force_limited + xp.where(on_ground & capped, one, 0 * one),
         stroke_limited=s.stroke_limited + xp.where(clipped, one, 0 * one),
         pump_starved=s.pump_starved + xp.where(travel < xp.abs(want) - 1e-12, one, 0 * one),
+    )
+
+
+def liftoff_prediction(
+    com: Any, vel: Any, leg: Any, leg_len: Any, t_s: Any, apex_m: float, xp: Any
+) -> tuple[Any, Any]:
+    """Predicted horizontal CoM velocity (..., 2) and CoM-minus-foot offset (..., 2) at lift-off.
+
+    In stance the ground force acts at the foot, so about the foot only gravity changes the angular
+    momentum: per horizontal axis H / M = p vz - z v (p = CoM - foot, z = CoM height above the ground)
+    changes at -g p. Over the t_s left, with p moving at the mean of the velocity now and at lift-off
+    and the CoM leaving along the leg at the vertical speed of the target apex, at height leg_len:
+        v_lo = ((p + v t_s / 2) vz_lo - H_lo / M) / leg_len / (1 - t_s vz_lo / (2 leg_len)).
+    The CoM lies on the leg's line (the base's centre is the hip, the rest of the mass is on the leg),
+    so p follows from the leg's direction `leg` (hip to foot, world) and z."""
+    z = com[..., 2]
+    p = leg[..., :2] * (z / leg[..., 2])[..., None]
+    v = vel[..., :2]
+    ts = t_s[..., None]
+    h_lo = p * vel[..., 2:3] - z[..., None] * v - G * (p + v * ts / 2.0) * ts
+    vz_lo = math.sqrt(2.0 * G * apex_m)
+    z_lo = leg_len[..., None]
+    # (the last factor is 0.8 on the thesis robot; floored so that no design divides by zero)
+    v_lo = ((p + v * ts / 2.0) * vz_lo - h_lo) / z_lo / xp.maximum(1.0 - ts * vz_lo / (2.0 * z_lo), 0.25)
+    return v_lo, p + (v + v_lo) * ts / 2.0
+
+
+def _leg_tilt_and_rate(p: Any, v: Any, leg_len: Any, apex_m: float, xp: Any) -> tuple[Any, Any, Any, Any]:
+    """The leg's tilt about world x and y (as `_leg_tilt`) and their rates at lift-off, from the CoM's
+    offset p from the foot and velocity v there (the CoM rising at the target apex's speed)."""
+    vz = math.sqrt(2.0 * G * apex_m)
+    den = leg_len**2 + xp.sum(p**2, axis=-1)
+    return (
+        xp.arctan2(-p[..., 1], leg_len),
+        xp.arctan2(p[..., 0], leg_len),
+        (-v[..., 1] * leg_len + p[..., 1] * vz) / den,
+        (v[..., 0] * leg_len - p[..., 0] * vz) / den,
     )
 
 

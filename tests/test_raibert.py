@@ -86,6 +86,43 @@ def test_swing_ratio_is_the_models_leg_over_base_inertia():
         assert float(raibert.swing_ratio(d, np)) == pytest.approx(i_leg / m.body_inertia[base][0], rel=1e-4)
 
 
+def test_liftoff_prediction_is_the_simulated_liftoff_velocity():
+    # The first stance's servo predicts the lift-off velocity from the angular momentum about the foot
+    # (only gravity changes it). Against MuJoCo's own first stance from a 5-degree release (given the
+    # stance time left, as measured here): 6% low 20 ms after touchdown, 2% from mid-stance on. What is
+    # left is the model's: the lift-off speed along the leg taken as the target apex's, the offset moving
+    # at the mean of the velocities now and at lift-off. Tolerances: those, with a third to spare.
+    from mjx_model import raibert
+    from mjx_model.engine import model_indices
+
+    d = thesis(lead_m=0.02, initial_tilt_deg=5.0)
+    st = model_indices("3d", DT_S)
+    rows = []
+
+    def record(s):
+        f = s.f
+        rows.append(
+            (s.t[0], s.on_ground[0], s.hs.n_liftoffs[0])
+            + tuple(f[k][0, i].copy() for k, i in (("subtree_com", st.base_body), ("xpos", st.base_body)))
+            + (f["geom_xpos"][0, st.foot_geom].copy(),)
+        )
+
+    native.simulate(Design.stack([d]), IN_PLACE, EngineOptions("3d", 0.3, DT_S), trace=record)
+    t, ground, n_lo = (np.array([r[i] for r in rows]) for i in range(3))
+    com, hip, foot = (np.array([r[i] for r in rows]) for i in range(3, 6))
+    vel = np.gradient(com, DT_S, axis=0)
+    first = np.flatnonzero(ground & (n_lo == 0))
+    td, lo = first[0], first[-1]
+    actual = vel[lo + 2, 1]  # just after the last contact
+    assert abs(actual) > 0.15  # thrown off sideways (y: the release tilts about x)
+    for k, tol in ((td + 40, 0.08), ((td + lo) // 2, 0.03)):
+        leg = (foot[k] - hip[k]) / np.linalg.norm(foot[k] - hip[k])
+        v_lo, _ = raibert.liftoff_prediction(
+            com[k], vel[k], leg, np.float64(d.leg_rest_length_m), np.float64(t[lo] - t[k]), 0.05, np
+        )
+        assert v_lo[1] == pytest.approx(actual, rel=tol)
+
+
 def test_hip_torque_limit_is_the_weakest_axis_of_the_force_box():
     # Linear programme over every horizontal axis: maximise the torque J_axis . F with |F_i| <= F and
     # no net axial force; the weakest axis is what params.hip_torque_limit_n_m reports.
@@ -163,12 +200,18 @@ def test_twenty_mm_lead_recovers_from_five_degrees(in_place_10s):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 11 floor not met: in the release flight no torque acts about the centre of mass, so "
-    "bringing the leg (tilted with the base) under it turns the light base by I_leg / I_base = 2.42 x "
-    "the leg's turn (5 -> 17 deg); landing it off the centre instead, the stance's inverted pendulum "
-    "doubles the leg angle and the next flight must swing back the further. With the stance pre-tilt "
-    "and the release-flight tilt budget (raibert.RELEASE_TILT_BUDGET_DEG) it peaks at 12.2 deg; a budget "
-    "of 11 or less falls. Earlier: gains k_x 0.02-0.1 s, k_p 10-80, k_d 0.5-3 gave 14-26 deg",
+    reason="issue 11 floor not met, measured (native, 0.5 ms): the 20 mm lead's 167 mm/s is a hip rate of "
+    "123 deg/s, a leg swing of about 8.4 deg in a 0.2 s flight, and the robot holds 0.1 m/s but falls at "
+    "0.15. From 5 deg the first stance throws the centre of mass off at 0.17-0.26 m/s, the less the further "
+    "the release flight brings the leg under it; but nothing turns the robot as a whole in that flight, so "
+    "the light base turns the other way by I_leg / I_base = 2.42 x the leg's turn. Release tilt budget "
+    "(raibert.RELEASE_TILT_BUDGET_DEG) 12 deg: peak 12.2 (0.17 m/s); 11: 11.2 (0.22 m/s; the first-stance "
+    "centring servo makes it survivable, the pre-tilt law fell); 10.75: 13.2 (the next flights saturate); "
+    "10.5 or less (8-10.5 tried) falls: the next flight cannot swing the leg to the neutral point. Also "
+    "tried: a tilt budget in every flight (9-9.5 deg) falls in 1.2 s (the speed runs away), the swing "
+    "spread over the whole flight lands short and falls, a 0.03 or 0.10 m hop target changes nothing (the "
+    "first stance's pumping is starved by the attitude); gains k_x 0.02-0.1 s, k_p 10-80, k_d 0.5-3 gave "
+    "14-26 deg with the earlier law",
 )
 def test_twenty_mm_lead_from_five_degrees_stays_under_ten_degrees(in_place_10s):
     assert _rows(in_place_10s, 1)["max_tilt_deg"] < 10.0
