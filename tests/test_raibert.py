@@ -200,18 +200,18 @@ def test_twenty_mm_lead_recovers_from_five_degrees(in_place_10s):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 11 floor not met, measured (native, 0.5 ms): the 20 mm lead's 167 mm/s is a hip rate of "
-    "123 deg/s, a leg swing of about 8.4 deg in a 0.2 s flight, and the robot holds 0.1 m/s but falls at "
-    "0.15. From 5 deg the first stance throws the centre of mass off at 0.17-0.26 m/s, the less the further "
-    "the release flight brings the leg under it; but nothing turns the robot as a whole in that flight, so "
-    "the light base turns the other way by I_leg / I_base = 2.42 x the leg's turn. Release tilt budget "
-    "(raibert.RELEASE_TILT_BUDGET_DEG) 12 deg: peak 12.2 (0.17 m/s); 11: 11.2 (0.22 m/s; the first-stance "
-    "centring servo makes it survivable, the pre-tilt law fell); 10.75: 13.2 (the next flights saturate); "
-    "10.5 or less (8-10.5 tried) falls: the next flight cannot swing the leg to the neutral point. Also "
-    "tried: a tilt budget in every flight (9-9.5 deg) falls in 1.2 s (the speed runs away), the swing "
-    "spread over the whole flight lands short and falls, a 0.03 or 0.10 m hop target changes nothing (the "
-    "first stance's pumping is starved by the attitude); gains k_x 0.02-0.1 s, k_p 10-80, k_d 0.5-3 gave "
-    "14-26 deg with the earlier law",
+    reason="issue 11 floor not met, measured (native, 0.5 ms): the 20 mm lead's 167 mm/s is a hip rate "
+    "of 123 deg/s, a leg swing of about 8.4 deg in a 0.2 s flight, and the robot holds about 0.13 m/s, falls "
+    "at 0.2. From 5 deg the first stance throws the centre of mass off at 0.17-0.26 m/s, the less the "
+    "further the release flight brings the leg under it; but nothing turns the robot as a whole in that "
+    "flight, so the light base turns the other way by I_leg / I_base = 2.42 x the leg's turn. Release "
+    "tilt budget (raibert.RELEASE_TILT_BUDGET_DEG) 12 deg: peak 12.2 (0.17 m/s); 11: 11.2 (0.22 m/s; "
+    "the first-stance centring servo makes it survivable, the pre-tilt law fell); 10.75: 13.2 (the next "
+    "flights saturate); 10.5 or less (8-10.5 tried) falls: the next flight cannot swing the leg to the "
+    "neutral point. Also tried: a tilt budget in every flight (9-9.5 deg) falls in 1.2 s (the speed "
+    "runs away), the swing spread over the whole flight lands short and falls, a 0.03 or 0.10 m hop "
+    "target changes nothing (the first stance's pumping is starved by the attitude); gains k_x 0.02-0.1 "
+    "s, k_p 10-80, k_d 0.5-3 gave 14-26 deg with the earlier law",
 )
 def test_twenty_mm_lead_from_five_degrees_stays_under_ten_degrees(in_place_10s):
     assert _rows(in_place_10s, 1)["max_tilt_deg"] < 10.0
