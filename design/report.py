@@ -374,8 +374,13 @@ def _question(r: _Report) -> None:
     ctl = cfg.get("controller") or {}
     doc.text(
         f"Engine **{run.manifest.get('engine', cfg.get('engine', '?'))}**, mode `{opts.mode}`, "
-        f"{opts.duration_s:g} s simulated at a {opts.timestep_s * 1e3:g} ms timestep "
-        f"(solver iterations {opts.iterations}, line-search iterations {opts.ls_iterations}); "
+        f"{opts.duration_s:g} s simulated at "
+        + (
+            f"each design's step of the ladder {opts.timestep_s * 1e3:g} ms / 2^k (column timestep_s) "
+            if opts.auto_timestep
+            else f"a {opts.timestep_s * 1e3:g} ms timestep "
+        )
+        + f"(solver iterations {opts.iterations}, line-search iterations {opts.ls_iterations}); "
         f"controller `{ctl.get('kind', 'ramp')}`"
         + (f" aiming the apex at {ctl['target_apex_m']} m" if ctl.get("kind") == "energy" else "")
         + "."

@@ -38,6 +38,9 @@ class EngineOptions:
     iterations: int = 2
     ls_iterations: int = 1
     precision: str = "float64"
+    auto_timestep: bool = False
+    """Run each design at the largest step of the ladder timestep_s / 2^k that resolves its fastest mode
+    (mjx_model.timestep); timestep_s is then the top of the ladder."""
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -59,7 +62,7 @@ class EngineOptions:
 
     @property
     def n_steps(self) -> int:
-        """Steps per variant: duration over timestep, rounded."""
+        """Steps per variant: duration over timestep, rounded (at the ladder's top step when auto)."""
         return int(round(self.duration_s / self.timestep_s))
 
 
@@ -71,6 +74,8 @@ class SimResult:
     hops: dict[str, np.ndarray]
     timings_s: dict[str, float] = field(default_factory=dict)
     """build_s (model building), compile_s (XLA compilation in this call, 0 when cached), run_s."""
+    timestep_s: np.ndarray | None = None
+    """(n,) the step each variant ran at (mjx_model.timestep); None: EngineOptions.timestep_s for all."""
 
 
 class Engine(Protocol):

@@ -21,7 +21,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params, raibert, travel
+from mjx_model import hopstate, metrics, params, raibert, timestep, travel
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import FOOT_RADIUS_M, Mode
 from mjx_model.params import Design
@@ -280,6 +280,8 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
       compilation (first call of a shape) and simulation.
     """
     designs = designs.validated()
+    if options.auto_timestep:  # one call per step of the ladder (issue 12)
+        return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()
     fn, args = _call(designs, controller, options, None)

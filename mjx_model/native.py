@@ -14,6 +14,7 @@ dof is F . that slide's axis, and the rest of that dof's constraint force is its
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Any, NamedTuple
 
@@ -22,7 +23,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params, raibert, travel, variants
+from mjx_model import hopstate, metrics, params, raibert, timestep, travel, variants
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.engine import model_indices
 from mjx_model.mjcf import FOOT_RADIUS_M
@@ -123,6 +124,11 @@ def simulate(
       timings_s splits model building (build_s) from simulation (run_s).
     """
     designs = designs.validated()
+    if options.auto_timestep:  # one call per step of the ladder (issue 12)
+        if on_step is not None or trace is not None:
+            raise ValueError("on_step and trace need a fixed timestep_s (auto_timestep=False)")
+        split = functools.partial(simulate, nthread=nthread)
+        return timestep.simulate_split(split, designs, controller, options)
     t0 = time.perf_counter()
     st = model_indices(options.mode, options.timestep_s)
     n, dt = len(designs), options.timestep_s

@@ -9,13 +9,14 @@ its `trace` hook: the quantities of `engine.observe`, the command, and the state
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, native
+from mjx_model import hopstate, native, timestep
 from mjx_model.contract import EngineOptions
 from mjx_model.engine import model_indices
 from mjx_model.params import Design
@@ -174,6 +175,8 @@ def simulate(
     if every_n_steps < 1:
         raise ValueError(f"every_n_steps = {every_n_steps!r} is not allowed: an integer >= 1")
     designs = designs.validated()
+    if options.auto_timestep:  # each design at its own step of the ladder (mjx_model.timestep)
+        return _each_at_its_step(designs, controller, options, every_n_steps)
     rec = _Recorder(options, controller, designs, every_n_steps)
     res = native.simulate(designs, controller, options, nthread=1, trace=rec)
     n = len(designs)
@@ -202,4 +205,24 @@ def simulate(
         hops=pd.concat(hop_frames, ignore_index=True),
         metrics=pd.concat(metric_frames, ignore_index=True),
         qpos=np.concatenate(qs, axis=0),
+    )
+
+
+def _each_at_its_step(
+    designs: Design, controller: ctl.Controller, options: EngineOptions, every_n_steps: int
+) -> Trajectories:
+    """`simulate` one design at a time, each at its ladder step, with `design` numbering the batch."""
+    steps = timestep.timesteps_s(designs, options)
+    parts = []
+    for i, dt in enumerate(steps):
+        fixed = dataclasses.replace(options, timestep_s=float(dt), auto_timestep=False)
+        part = simulate(Design.stack([designs.row(i)]), controller, fixed, every_n_steps)
+        for frame in (part.series, part.hops, part.metrics):
+            frame["design"] = i
+        parts.append(part)
+    return Trajectories(
+        series=pd.concat([p.series for p in parts], ignore_index=True),
+        hops=pd.concat([p.hops for p in parts], ignore_index=True),
+        metrics=pd.concat([p.metrics for p in parts], ignore_index=True),
+        qpos=np.concatenate([p.qpos for p in parts], axis=0),
     )

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from mjx_model import mjcf, params
+from mjx_model import mjcf, params, timestep
 from mjx_model.contract import SimResult
 from mjx_model.hopstate import STATUS_NAMES
 from mjx_model.metrics import METRIC_NAMES
@@ -39,8 +39,9 @@ def chunk_table(
     Columns, in order: variant (global row number), chunk, actuator (catalogue name or null), every
     Design field, every metric (status as a name: the engine's ok, diverged or fell, and
     too_few_hops for an ok design with fewer than constraints.MIN_HOPS hops), every params.derived column,
-    stiffest_mode_dt_ratio (mjcf.timestep_ratio: above about 0.5 the step is too coarse for the design),
-    margin_<key> per constraint, feasible.
+    timestep_s (the step the row ran at), stiffest_mode_dt_ratio (mjcf.timestep_ratio at that step),
+    timestep_too_coarse (that ratio above mjx_model.timestep.MAX_RATE_DT: the step did not resolve the
+    design), margin_<key> per constraint, feasible.
 
     Args:
       start: the global row number of the chunk's first row.
@@ -49,7 +50,7 @@ def chunk_table(
       actuator: (n,) catalogue name per real row, None where none.
       result: the engine's output for `designs`.
       constraints: the run's constraints.
-      timestep_s: the engine's timestep.
+      timestep_s: the engine's timestep (for every row, unless the result says each row's own).
 
     Returns:
       A pyarrow table with len(actuator) rows.
@@ -72,7 +73,7 @@ def chunk_table(
         design.columns(),
         {k: np.asarray(v)[:n] for k, v in result.metrics.items() if k in METRIC_NAMES},
         {k: np.asarray(v, dtype=np.float64) for k, v in params.derived(design).items()},
-        {"stiffest_mode_dt_ratio": np.asarray(mjcf.timestep_ratio(design, timestep_s), dtype=np.float64)},
+        _step_columns(design, timestep_s if result.timestep_s is None else np.asarray(result.timestep_s)[:n]),
     ]
     for part in parts:
         clash = set(part) & set(columns)
@@ -92,3 +93,14 @@ def chunk_table(
     }
     arrays.update({k: pa.array(v, type=pa.string() if k == "status" else None) for k, v in columns.items()})
     return pa.table(arrays)
+
+
+def _step_columns(design: Design, timestep_s) -> dict[str, np.ndarray]:
+    """timestep_s, stiffest_mode_dt_ratio and timestep_too_coarse of each row (issue 12)."""
+    steps = np.broadcast_to(np.asarray(timestep_s, dtype=np.float64), (len(design),)).copy()
+    ratio = np.asarray(mjcf.timestep_ratio(design, steps), dtype=np.float64)
+    return {
+        "timestep_s": steps,
+        "stiffest_mode_dt_ratio": ratio,
+        "timestep_too_coarse": ratio > timestep.MAX_RATE_DT,
+    }

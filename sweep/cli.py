@@ -192,7 +192,7 @@ def run(
     runtime.configure(quiet=True)
     from sweep import assemble
 
-    warning = _timestep_warning(assemble.design_space(cfg), cfg.timestep_s)
+    warning = _timestep_warning(assemble.design_space(cfg), cfg.engine_options())
     if warning:
         typer.echo(warning, err=True)
     out = output or cfg.output_dir()
@@ -349,7 +349,8 @@ def check(config_path: ConfigArg) -> None:
         ),
         f"chunks: {sp.n_chunks} of {sp.chunk_size} variants"
         + (f" (the last holds {last}, padded to {sp.chunk_size})" if last != sp.chunk_size else ""),
-        f"steps per variant: {cfg.engine_options().n_steps} ({cfg.duration_s:g} s at {cfg.timestep_s:g} s)",
+        f"steps per variant: {cfg.engine_options().n_steps} ({cfg.duration_s:g} s at {cfg.step_s:g} s"
+        + (", more where the auto step is finer)" if cfg.timestep_s == "auto" else ")"),
         f"estimated memory: {est.memory_bytes / 2**30:.2f} GiB peak ({est.memory_basis}); parquet at most "
         f"{est.disk_bytes / 2**20:.1f} MiB",
         "estimated run time: "
@@ -360,9 +361,12 @@ def check(config_path: ConfigArg) -> None:
         ),
         f"  ({est.basis})",
         _folder_line(out, sp.n_chunks, cfg.config_hash()),
-        _timestep_line(sp, cfg.timestep_s),
+        _timestep_line(sp, cfg.engine_options()),
     ]
     typer.echo("\n".join(lines))
+    warning = _timestep_warning(sp, cfg.engine_options())
+    if warning:
+        typer.echo(warning, err=True)
     if est.run_s >= ONE_HOUR_S:
         typer.echo(
             f"warning: the run would take about {hours:.1f} hours here: fewer variants, a shorter "
@@ -371,42 +375,60 @@ def check(config_path: ConfigArg) -> None:
         )
 
 
-MAX_RATE_DT = 0.5
-"""Above this fastest-rate x timestep (mjcf.timestep_ratio) semi-implicit Euler no longer resolves a design:
-its energy books drift by more than a few per cent, and near 2 it diverges."""
-
-
-def _coarse_step(sp, timestep_s: float) -> tuple[float, int, float]:
-    """(largest timestep_ratio, variants above MAX_RATE_DT, the step that resolves them all)."""
+def _step_scan(sp, options):
+    """Per real row of the space: (its step, fastest model rate x that step, the step that resolves it)."""
     import numpy as np
 
+    from mjx_model import timestep
     from mjx_model.mjcf import timestep_ratio
 
-    chunks = map(sp.chunk, range(sp.n_chunks))
-    ratio = np.concatenate([np.atleast_1d(timestep_ratio(c.designs, timestep_s))[: c.n_rows] for c in chunks])
-    worst = float(ratio.max())
-    return worst, int(np.sum(ratio > MAX_RATE_DT)), timestep_s * MAX_RATE_DT / worst
+    parts = []
+    for c in map(sp.chunk, range(sp.n_chunks)):
+        steps = timestep.timesteps_s(c.designs, options)[: c.n_rows]
+        rows = type(c.designs)(**{k: v[: c.n_rows] for k, v in c.designs.columns().items()})
+        ratio = np.atleast_1d(timestep_ratio(rows, steps))
+        parts.append((steps, ratio, timestep.resolving_timestep_s(rows, steps)))
+    return tuple(np.concatenate(p) for p in zip(*parts, strict=True))
 
 
-def _timestep_warning(sp, timestep_s: float) -> str | None:
-    """A warning naming timestep_s when some designs are too stiff for it, and the step they need."""
-    _, coarse, needed = _coarse_step(sp, timestep_s)
-    if not coarse:
+def _timestep_warning(sp, options) -> str | None:
+    """A warning naming timestep_s when some designs are too stiff for their step, and the step they need."""
+    from mjx_model.timestep import MAX_RATE_DT
+
+    steps, ratio, needed = _step_scan(sp, options)
+    coarse = ratio > MAX_RATE_DT
+    if not coarse.any():
         return None
+    what = "auto (the ladder's finest step)" if options.auto_timestep else f"{options.timestep_s:g}"
     return (
-        f"warning: timestep_s = {timestep_s:g} is too coarse for {coarse} of {sp.n_variants} designs "
+        f"warning: timestep_s = {what} is too coarse for {int(coarse.sum())} of {sp.n_variants} designs "
         f"(fastest model rate x timestep above {MAX_RATE_DT}, column stiffest_mode_dt_ratio): they need "
-        f"timestep_s <= {needed:.3g}; they may diverge or their energy books drift"
+        f"timestep_s <= {needed[coarse].min():.3g}"
+        + ("" if options.auto_timestep else " (or timestep_s: auto)")
+        + "; they may diverge or their energy books drift, and their rows say timestep_too_coarse"
     )
 
 
-def _timestep_line(sp, timestep_s: float) -> str:
-    """How many variants are too stiff for the timestep (mjcf.timestep_ratio above MAX_RATE_DT)."""
-    worst, coarse, needed = _coarse_step(sp, timestep_s)
+def _timestep_line(sp, options) -> str:
+    """The steps the run takes (under auto, how many designs at each) and how many are too stiff for it."""
+    import numpy as np
+
+    from mjx_model.timestep import MAX_RATE_DT
+
+    steps, ratio, needed = _step_scan(sp, options)
+    coarse = ratio > MAX_RATE_DT
+    line = ""
+    if options.auto_timestep:
+        values, counts = np.unique(steps, return_counts=True)
+        each = ", ".join(f"{c} at {v:.3g} s" for v, c in zip(values[::-1], counts[::-1], strict=True))
+        line = f"timestep_s: auto ({each}); "
     advice = (
-        f"; {coarse} variants above {MAX_RATE_DT}: timestep_s <= {needed:.3g} resolves them" if coarse else ""
+        f"; {int(coarse.sum())} variants above {MAX_RATE_DT}: timestep_s <= {needed[coarse].min():.3g} "
+        "resolves them"
+        if coarse.any()
+        else ""
     )
-    return f"fastest model rate x timestep: at most {worst:.2f}{advice}"
+    return f"{line}fastest model rate x timestep: at most {ratio.max():.2f}{advice}"
 
 
 def parse_sets(pairs: list[str]) -> dict[str, str]:
@@ -470,6 +492,8 @@ def mjcf(
     ] = None,
 ) -> None:
     """Write the MJCF of one design (a config's variant and/or --set values) for `python -m mujoco.viewer`."""
+    from mjx_model import timestep
+    from mjx_model.contract import EngineOptions
     from mjx_model.mjcf import MODES, build_xml
     from mjx_model.params import Design
     from sweep import assemble, config
@@ -487,10 +511,13 @@ def mjcf(
             raise ConfigError([f"--variant {variant}: allowed 0 to {sp.n_variants - 1}"])
         cols, _ = sp.rows([variant])
         design = Design.from_columns(cols, 1).row(0).replace(**fields).validated()
-        mode, timestep_s = mode or cfg.mode, timestep_s or cfg.timestep_s
+        mode, options = mode or cfg.mode, cfg.engine_options()
     else:
         design = Design.from_catalogue(actuator, **fields) if actuator else Design(**fields).validated()
-    mode, timestep_s = mode or "vertical", timestep_s or 0.0005
+        options = EngineOptions(auto_timestep=True)
+    if timestep_s is None:  # the step the design runs at (under auto, its own step of the ladder)
+        timestep_s = float(timestep.timesteps_s(Design.stack([design]), options)[0])
+    mode = mode or "vertical"
     if mode not in MODES:
         raise ConfigError([f"--mode {mode}: allowed {', '.join(MODES)}"])
     if not 0 < timestep_s <= 0.005:

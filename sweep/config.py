@@ -178,7 +178,8 @@ class SweepConfig(Strict):
     mode: Literal[MODES] = _ENGINE_DEFAULTS.mode
     engine: Literal[ENGINE_NAMES] = "mjx"
     duration_s: Positive = Field(_ENGINE_DEFAULTS.duration_s, le=MAX_DURATION_S)
-    timestep_s: Positive = Field(_ENGINE_DEFAULTS.timestep_s, le=MAX_TIMESTEP_S)
+    timestep_s: Literal["auto"] | Annotated[float, Field(gt=0, le=MAX_TIMESTEP_S, strict=True)] = "auto"
+    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it (issue 12)."""
     iterations: Count = _ENGINE_DEFAULTS.iterations
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
@@ -205,11 +206,17 @@ class SweepConfig(Strict):
         return EngineOptions(
             mode=self.mode,
             duration_s=self.duration_s,
-            timestep_s=self.timestep_s,
+            timestep_s=self.step_s,
             iterations=self.iterations,
             ls_iterations=self.ls_iterations,
             precision=self.precision,
+            auto_timestep=self.timestep_s == "auto",
         )
+
+    @property
+    def step_s(self) -> float:
+        """The fixed timestep, or under `timestep_s: auto` the top of the ladder (the engine's default)."""
+        return _ENGINE_DEFAULTS.timestep_s if self.timestep_s == "auto" else float(self.timestep_s)
 
     def design_spec(self) -> DesignSpec:  # type: ignore[valid-type]
         """`design:` with the controller's gains merged in: the spec the design space is built from.
@@ -392,9 +399,9 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
 
 def _timing_problems(cfg: SweepConfig) -> list[str]:
     """The step must fit in the duration (else no step is simulated and every metric is NaN)."""
-    if cfg.timestep_s > cfg.duration_s:
+    if cfg.step_s > cfg.duration_s:
         return [
-            f"{cfg.where(('timestep_s',))}: timestep_s = {cfg.timestep_s:g} is longer than duration_s = "
+            f"{cfg.where(('timestep_s',))}: timestep_s = {cfg.step_s:g} is longer than duration_s = "
             f"{cfg.duration_s:g}; allowed: timestep_s <= duration_s"
         ]
     return []

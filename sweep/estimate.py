@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from design.space import DesignSpace
-from mjx_model import params
+from mjx_model import params, timestep
 from mjx_model.contract import EngineOptions
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
@@ -56,24 +56,38 @@ def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int) -> Est
       n_constraints: constraints (one margin column each).
 
     Returns:
-      Estimate: compile once (COMPILE_S) plus padded variants x steps x
-      S_PER_VARIANT_STEP; BASE_RSS_B plus the larger of one chunk's variants x RSS_PER_VARIANT_B and the
-      end-of-run summary's read of every row (END_READ_B_PER_ROW); parquet at 8 bytes per value before
-      compression.
+      Estimate: COMPILE_S per compiled (step, batch shape) plus padded variants x steps x
+      S_PER_VARIANT_STEP (under auto_timestep each design's ladder step, mjx_model.timestep.plan);
+      BASE_RSS_B plus the larger of one chunk's variants x RSS_PER_VARIANT_B and the end-of-run
+      summary's read of every row (END_READ_B_PER_ROW); parquet at 8 bytes per value before compression.
     """
-    steps = options.n_steps
-    simulated = sp.n_chunks * sp.chunk_size
+    variant_steps, shapes = _variant_steps(sp, options)
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     step_factor, compile_factor = MODE_FACTORS[options.mode]
-    compile_s = COMPILE_S * compile_factor
+    compile_s = COMPILE_S * compile_factor * shapes
     s_per_step = S_PER_VARIANT_STEP * step_factor
     engine_b, summary_b = sp.chunk_size * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
     return Estimate(
-        run_s=compile_s + simulated * steps * s_per_step,
+        run_s=compile_s + variant_steps * s_per_step,
         memory_bytes=BASE_RSS_B + max(engine_b, summary_b),
         memory_basis="the engine's chunk" if engine_b >= summary_b else "the summary reads every row",
         disk_bytes=sp.n_variants * n_columns * 8.0,
-        basis=f"rough: {compile_s:.0f} s compile + {s_per_step * 1e6:.1f} us per variant-step, "
+        basis=f"rough: {compile_s:.0f} s compile ({shapes} compiled shape{'s' if shapes > 1 else ''}) + "
+        f"{s_per_step * 1e6:.1f} us per variant-step, "
         f"measured for the MJX {options.mode} mode on a 2-core CPU; see sweep/estimate.py",
     )
+
+
+def _variant_steps(sp: DesignSpace, options: EngineOptions) -> tuple[float, int]:
+    """(variant-steps simulated, distinct (step, batch shape) compiled) over every padded chunk."""
+    if not options.auto_timestep:
+        return float(sp.n_chunks * sp.chunk_size * options.n_steps), 1
+    total, shapes = 0.0, set()
+    for i in range(sp.n_chunks):
+        calls = timestep.plan(sp.chunk(i).designs, options)
+        for dt, rows in calls:
+            size = len(rows) if len(calls) == 1 else timestep.padded_size(len(rows))
+            total += size * round(options.duration_s / dt)
+            shapes.add((dt, size))
+    return total, len(shapes)

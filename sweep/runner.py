@@ -348,11 +348,21 @@ def _run_chunk(
             "table_and_write_s": t2 - t1,
             "wall_s": t2 - t0,
             "engine_timings_s": dict(result.timings_s),
+            "timesteps_s": _step_counts(result, job.options, ask.n_rows),
         }
         manifest["chunks"][str(index)] = entry
         session["chunks_run"] += 1
         dataset.write_manifest(out, manifest)
     return entry, rows.to_pandas()
+
+
+def _step_counts(result, options: EngineOptions, n_rows: int) -> dict[str, int]:
+    """The chunk's rows per timestep, as {"<step in s>": rows} (one entry unless timestep_s is auto)."""
+    steps = [options.timestep_s] * n_rows if result.timestep_s is None else list(result.timestep_s[:n_rows])
+    counts: dict[str, int] = {}
+    for dt in steps:
+        counts[f"{float(dt):.6g}"] = counts.get(f"{float(dt):.6g}", 0) + 1
+    return counts
 
 
 def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str, Any]:

@@ -71,3 +71,16 @@ def actuated(hopper_designs):
 def finite(x: np.ndarray) -> np.ndarray:
     """The recorded (finite) entries of a hop record."""
     return x[np.isfinite(x)]
+
+
+# Issue 12: a foot-mass sweep at the config defaults (timestep_s: auto). The 5 g foot runs at 0.5 ms / 2^6,
+# the 0.3 and 1 kg feet at 0.5 ms: two compiled functions (batch 2 each); 1.8 s holds 5 hops.
+FOOT_SWEEP_KG = (0.005, 0.3, 1.0)
+FOOT_SWEEP_OPTIONS = EngineOptions(duration_s=1.8, auto_timestep=True)
+
+
+@pytest.fixture(scope="session")
+def foot_sweep():
+    lean = dict(actuator_mass_kg=0.0, leg_mass_kg=0.0, drop_height_m=0.05)  # the thesis's M on the spring
+    designs = Design.from_columns({"foot_mass_kg": FOOT_SWEEP_KG, **lean})
+    return designs, simulate(designs, Controller("none"), FOOT_SWEEP_OPTIONS)

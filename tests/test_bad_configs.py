@@ -69,13 +69,32 @@ def test_non_utf8_config_exits_2(tmp_path):
 
 
 def test_a_timestep_too_coarse_for_some_designs_is_named_before_the_run(tmp_path):
-    # A 5 g foot on the default ground and stops rings at 2e4 rad/s: 0.5 ms is 20x too coarse for it.
+    # A 5 g foot on the default ground and stops: its stop damping B / m is 4e4 /s, so a user-fixed
+    # 0.5 ms step is 40x too coarse for it. check (and run, through the same function) warn on stderr.
     p = tmp_path / "light.yaml"
-    p.write_text("name: light\nduration_s: 0.2\ndesign:\n  foot_mass_kg: {values: [0.005, 0.3]}\n")
+    p.write_text(
+        "name: light\nduration_s: 0.2\ntimestep_s: 0.0005\ndesign:\n  foot_mass_kg: {values: [0.005, 0.3]}\n"
+    )
     result = CliRunner().invoke(app, ["check", str(p)])
     assert result.exit_code == 0
     assert "1 variants above 0.5: timestep_s <= 1.25e-05 resolves them" in result.stdout
+    assert result.stderr.startswith("warning: timestep_s = 0.0005 is too coarse for 1 of 2 designs")
+    assert "they need timestep_s <= 1.25e-05 (or timestep_s: auto)" in result.stderr
     from sweep import assemble, cli
 
-    warning = cli._timestep_warning(assemble.design_space(config.load(p)), 0.0005)
+    cfg = config.load(p)
+    warning = cli._timestep_warning(assemble.design_space(cfg), cfg.engine_options())
     assert warning.startswith("warning: timestep_s = 0.0005 is too coarse for 1 of 2 designs")
+
+
+def test_the_auto_step_fits_every_design_and_check_says_which_steps(tmp_path):
+    # The default, timestep_s: auto, puts the 5 g foot on 0.5 ms / 2^6 (ratio 0.31) and the 0.3 kg foot
+    # on 0.5 ms: no warning.
+    p = tmp_path / "light.yaml"
+    p.write_text("name: light\nduration_s: 0.2\ndesign:\n  foot_mass_kg: {values: [0.005, 0.3]}\n")
+    result = CliRunner().invoke(app, ["check", str(p)])
+    assert result.exit_code == 0 and result.stderr == ""
+    assert (
+        "timestep_s: auto (1 at 0.0005 s, 1 at 7.81e-06 s); fastest model rate x timestep: at most 0.41"
+        in (result.stdout)
+    )

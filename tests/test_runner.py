@@ -90,7 +90,9 @@ def test_columns(cfg, tmp_path):
             *Design.field_names(),
             *METRIC_NAMES,
             *derived,
+            "timestep_s",
             "stiffest_mode_dt_ratio",
+            "timestep_too_coarse",
             *margins,
             "feasible",
         ]

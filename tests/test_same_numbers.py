@@ -32,8 +32,11 @@ BEFORE = {
 }
 
 
-def test_thesis_design_row_is_unchanged(tmp_path):
-    cfg = config.load(CONFIGS / "thesis-design.yaml")
+@pytest.mark.parametrize("step", [0.0005, "auto"])
+def test_thesis_design_row_is_unchanged(tmp_path, step):
+    # Under timestep_s: auto (issue 12) the design's ladder step is the old fixed 0.5 ms, so its row must
+    # be the same to the same 1e-12 (one compiled function serves both).
+    cfg = config.load(CONFIGS / "thesis-design.yaml").model_copy(update={"timestep_s": step})
     out = runner.run(cfg, output=tmp_path / "run").output
     row = pd.read_parquet(out).iloc[0]
     for name, want in BEFORE.items():
@@ -41,3 +44,4 @@ def test_thesis_design_row_is_unchanged(tmp_path):
             assert row[name] == pytest.approx(want, rel=1e-12), name
         else:
             assert row[name] == want, name
+    assert row["timestep_s"] == 0.0005 and not row["timestep_too_coarse"]

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params
+from mjx_model import hopstate, metrics, params, timestep
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import servo_gains
 from mjx_model.params import N_ACTUATORS, Design
@@ -156,6 +156,8 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
             "(the thesis's chapter 3-4 models move along the vertical only)"
         )
     designs = designs.validated()
+    if options.auto_timestep:  # one call per step of the ladder (issue 12)
+        return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()
     fn = compiled(controller, options.n_steps, options.timestep_s)
