@@ -23,7 +23,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, params, raibert, timestep, travel
 from mjx_model.contract import EngineOptions, SimResult
-from mjx_model.mjcf import FOOT_RADIUS_M, Mode
+from mjx_model.mjcf import FOOT_RADIUS_M, Mode, friction_key, friction_template
 from mjx_model.params import Design
 from mjx_model.runtime import compile_counter, float64
 from mjx_model.variants import batch_model, template
@@ -48,12 +48,16 @@ class ModelIndices:
     n_limit_start: int
     n_contact_start: int
     is_3d: bool
+    n_friction_start: int = 0  # the dry-friction rows (issue 12) run from here to n_limit_start
+    friction: tuple[bool, bool] = (False, False)  # mjcf.friction_key of the structure
 
 
 @functools.lru_cache(maxsize=8)
-def model_indices(mode: Mode, timestep_s: float) -> ModelIndices:
+def model_indices(
+    mode: Mode, timestep_s: float, friction: tuple[bool, bool] = (False, False)
+) -> ModelIndices:
     """Indices of the bodies, joints and constraint rows that observations read (fixed by the structure)."""
-    m = template(mode, timestep_s)
+    m = template(mode, timestep_s, friction)
     d = mjx.make_data(mjx.put_model(m))
     ne, nf, nl = d._impl.ne, d._impl.nf, d._impl.nl
     base_z = 0 if mode == "vertical" else m.joint("base_free").dofadr[0] + 2
@@ -69,6 +73,8 @@ def model_indices(mode: Mode, timestep_s: float) -> ModelIndices:
         n_limit_start=int(ne + nf),
         n_contact_start=int(ne + nf + nl),
         is_3d=mode == "3d",
+        n_friction_start=int(ne),
+        friction=friction,
     )
 
 
@@ -107,6 +113,7 @@ def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
         rim_clearance_m=rim,
         finite=jnp.all(jnp.isfinite(d1.qpos)) & jnp.all(jnp.isfinite(v1)),
         max_speed_m_per_s=jnp.max(jnp.abs(v1)),
+        p_friction_w=jnp.sum(row_power[st.n_friction_start : st.n_limit_start]),
     )
 
 
@@ -191,8 +198,9 @@ def _extra(c: ctl.Controller, out, is_3d: bool):
 @functools.lru_cache(maxsize=16)
 def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions):
     """The jitted batch function; jit's own cache keys it further by batch shape and sharding."""
+    like = Design.stack([friction_template(st.friction)])  # in_axes of the batch's structure
     _, in_axes = batch_model(
-        Design.stack([Design()]), options.mode, options.timestep_s, options.iterations, options.ls_iterations
+        like, options.mode, options.timestep_s, options.iterations, options.ls_iterations
     )
     fn = jax.vmap(functools.partial(_rollout, st, c, n_steps), in_axes=(in_axes, 0))
     return jax.jit(fn)
@@ -228,7 +236,7 @@ def _shard(tree, in_axes, n_devices: int):
 
 def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, dz: Design | None):
     """The compiled batch function and its arguments; `dz` replaces the (sharded) designs when given."""
-    st = model_indices(options.mode, options.timestep_s)
+    st = model_indices(options.mode, options.timestep_s, friction_key(designs))
     mx, in_axes = batch_model(
         designs, options.mode, options.timestep_s, options.iterations, options.ls_iterations
     )
@@ -280,7 +288,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
       compilation (first call of a shape) and simulation.
     """
     designs = designs.validated()
-    if options.auto_timestep:  # one call per step of the ladder (issue 12)
+    if timestep.split_needed(designs, options):  # one call per step and friction structure (issue 12)
         return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()

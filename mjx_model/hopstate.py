@@ -5,7 +5,7 @@ MAX_HOPS-long hop records. Written over `xp` (numpy or jax.numpy) so both engine
 
 A hop i runs from touchdown i to touchdown i+1 (stance i, then flight i). Energies at touchdowns and
 the cumulative work and losses between them give each hop's balance:
-    E(td_{i+1}) - E(td_i) = W_actuator - (damping + contact + stop) + residual.
+    E(td_{i+1}) - E(td_i) = W_actuator - (damping + contact + stop + friction) + residual.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ HOP_FIELDS = (
     "damping_j",
     "contact_j",
     "stop_j",
+    "friction_j",
     "peak_force_n",
     "stroke_m",
 )
@@ -58,6 +59,7 @@ class Obs(NamedTuple):
     rim_clearance_m: Any
     finite: Any
     max_speed_m_per_s: Any
+    p_friction_w: Any  # dry friction of the planariser and leg slides (issue 12)
 
 
 class HopState(NamedTuple):
@@ -84,6 +86,7 @@ class HopState(NamedTuple):
     max_tilt_deg: Any
     end_time_s: Any  # when the variant diverged or fell (NaN while ok)
     hops: dict
+    friction_j: Any = 0.0  # cumulative dry-friction loss (issue 12)
 
 
 def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
@@ -113,6 +116,7 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
         max_tilt_deg=z,
         end_time_s=z + xp.nan,
         hops=hops,
+        friction_j=z,
     )
 
 
@@ -154,6 +158,7 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
     damping = s.damping_j + xp.where(live, o.p_damping_w * dt, 0.0)
     contact_e = s.contact_j + xp.where(live, o.p_contact_w * dt, 0.0)
     stop = s.stop_j + xp.where(live, o.p_stop_w * dt, 0.0)
+    friction = s.friction_j + xp.where(live, o.p_friction_w * dt, 0.0)
 
     hops = dict(s.hops)
     # Touchdown i (i = number of earlier touchdowns): close flight i-1 and open hop i.
@@ -167,6 +172,7 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         ("damping_j", damping),
         ("contact_j", contact_e),
         ("stop_j", stop),
+        ("friction_j", friction),
     ):
         hops[key] = _put(xp, hops[key], i_td, val, touchdown)
     # Lift-off i: stance i ends at the last contact.
@@ -208,5 +214,6 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         max_tilt_deg=xp.where(live, xp.maximum(s.max_tilt_deg, o.tilt_deg), s.max_tilt_deg),
         end_time_s=xp.where(ok & ~live, o.t, s.end_time_s),
         hops=hops,
+        friction_j=friction,
     )
     return new, touchdown, live & contact

@@ -30,6 +30,7 @@ METRIC_NAMES: tuple[str, ...] = (
     "energy_loss_damping_j",
     "energy_loss_contact_j",
     "energy_loss_stop_j",
+    "energy_loss_friction_j",
     "energy_margin_j",
     "energy_residual_j",
     "energy_residual_ratio",
@@ -85,10 +86,10 @@ def hop_table(s: hopstate.HopState) -> dict[str, Any]:
     xp = _xp(s.hops["apex_m"])
     h = s.hops if xp is jnp else {k: np.asarray(v, dtype=np.float64) for k, v in s.hops.items()}
     out = {k: h[k] for k in ("stance_s", "flight_s", "apex_m", "peak_force_n", "stroke_m")}
-    for key in ("work_j", "damping_j", "contact_j", "stop_j"):
+    for key in ("work_j", "damping_j", "contact_j", "stop_j", "friction_j"):
         out[key] = _diff(xp, h[key])
     out["delta_energy_j"] = _diff(xp, h["energy_td_j"])
-    out["loss_j"] = out["damping_j"] + out["contact_j"] + out["stop_j"]
+    out["loss_j"] = out["damping_j"] + out["contact_j"] + out["stop_j"] + out["friction_j"]
     out["residual_j"] = out["delta_energy_j"] - (out["work_j"] - out["loss_j"])
     return out
 
@@ -127,6 +128,7 @@ def summarise(s: hopstate.HopState, designs: Design, extra: dict[str, Any] | Non
         "energy_loss_damping_j": _steady_mean(xp, hops["damping_j"]),
         "energy_loss_contact_j": _steady_mean(xp, hops["contact_j"]),
         "energy_loss_stop_j": _steady_mean(xp, hops["stop_j"]),
+        "energy_loss_friction_j": _steady_mean(xp, hops["friction_j"]),
         "energy_margin_j": work - loss,
         "energy_residual_j": _nanmax(xp, residual),
         "energy_residual_ratio": _nanmax(xp, xp.where(xp.isfinite(apex), residual / hop_energy, xp.nan)),

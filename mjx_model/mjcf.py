@@ -183,8 +183,15 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
             f'friction="{mu} {mu} 0.005 0.0001 0.0001" solref="{_v(lay.ground_solref)}" '
             f'solreffriction="{_v(lay.friction_solref)}" solimp="{solimp}"/>'
         )
+    if mode == "3d" and d.planariser_friction_n > 0:
+        raise ValueError(
+            f"planariser_friction_n = {d.planariser_friction_n!r} is not allowed in mode '3d': 0 (the 3D "
+            "base is free; the planariser is the vertical mode's slide)"
+        )
     if mode == "vertical":
-        base_joint = '<joint name="base_z" type="slide" axis="0 0 1"/>'
+        base_joint = (
+            f'<joint name="base_z" type="slide" axis="0 0 1"{_frictionloss(d.planariser_friction_n)}/>'
+        )
         hip = ""
         quat = "1 0 0 0"
     else:
@@ -243,7 +250,7 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
           {sites_leg}
           <body name="foot" pos="0 0 {lay.foot_z_m:.17g}">
             <joint name="spring" type="slide" axis="0 0 1" stiffness="{d.spring_k_n_per_m:.17g}"
-                   springref="0" damping="{d.leg_damping_n_s_per_m:.17g}"
+                   springref="0" damping="{d.leg_damping_n_s_per_m:.17g}"{_frictionloss(d.leg_friction_n)}
                    range="0 {d.spring_travel_m:.17g}" solreflimit="{_v(lay.stop_solref)}"
                    solimplimit="{solimp}"/>
             <inertial pos="0 0 0" mass="{d.foot_mass_kg:.17g}" diaginertia="{_v(lay.foot_inertia_kg_m2)}"/>
@@ -265,6 +272,35 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
   </actuator>
 </mujoco>
 """
+
+
+# ---- dry friction (issue 12): MuJoCo frictionloss rows on the planariser and leg slides -------------
+
+
+def _frictionloss(force_n: float) -> str:
+    """The joint's frictionloss attribute, written only when there is friction: a row with zero friction
+    is not free in MJX (its rows are fixed by the model's structure and would act as a velocity lock)."""
+    return f' frictionloss="{force_n:.17g}"' if force_n > 0 else ""
+
+
+def friction_keys(d: Design) -> np.ndarray:
+    """(n, 2) per design: whether the planariser and the leg slide have friction rows (the structure)."""
+    return np.stack(
+        [np.atleast_1d(d.planariser_friction_n) > 0, np.atleast_1d(d.leg_friction_n) > 0], axis=-1
+    )
+
+
+def friction_key(d: Design) -> tuple[bool, bool]:
+    """The one friction structure of a batch (mjx_model.timestep.plan splits a mixed batch)."""
+    keys = friction_keys(d)
+    if not (keys == keys[0]).all():
+        raise ValueError("a batch mixes designs with and without dry friction: run it through timestep.plan")
+    return bool(keys[0, 0]), bool(keys[0, 1])
+
+
+def friction_template(key: tuple[bool, bool]) -> Design:
+    """A design of the friction structure `key` (for the template models that fix the rows)."""
+    return Design(planariser_friction_n=float(key[0]), leg_friction_n=float(key[1]))
 
 
 def timestep_ratio(d: Design, timestep_s: float):

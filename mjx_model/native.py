@@ -23,7 +23,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params, raibert, timestep, travel, variants
+from mjx_model import hopstate, metrics, mjcf, params, raibert, timestep, travel, variants
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.engine import model_indices
 from mjx_model.mjcf import FOOT_RADIUS_M
@@ -54,8 +54,11 @@ def _check_structure(m: mujoco.MjModel, spring_jnt: int, axial_jnt: int) -> None
     contacting = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
     foot_body = m.body("foot").id
     problems = []
-    if m.neq or (m.ntendon and m.tendon_limited.any()) or (m.dof_frictionloss > 0).any():
-        problems.append("equality, tendon-limit or friction-loss constraints")
+    if m.neq or (m.ntendon and m.tendon_limited.any()) or (m.ntendon and (m.tendon_frictionloss > 0).any()):
+        problems.append("equality, tendon-limit or tendon friction-loss constraints")
+    slides = [m.joint(name).dofadr[0] for name in ("base_z", "spring") if name in _joint_names(m)]
+    if (np.delete(m.dof_frictionloss, slides) > 0).any():
+        problems.append("friction loss on dofs other than the planariser and leg slides")
     if sorted(limited_joints) != sorted([spring_jnt, axial_jnt]):
         problems.append(f"joint limits on joints {list(limited_joints)}, not only the spring and actuators")
     if any(m.geom_bodyid[g] not in (0, foot_body) for g in contacting):
@@ -64,6 +67,25 @@ def _check_structure(m: mujoco.MjModel, spring_jnt: int, axial_jnt: int) -> None
         problems.append("springs other than the leg spring (the energy would not match engine.observe)")
     if problems:
         raise RuntimeError("native engine: the model has " + "; ".join(problems))
+
+
+def _joint_names(m: mujoco.MjModel) -> set[str]:
+    return {m.joint(j).name for j in range(m.njnt)}
+
+
+def _friction_qfrc(sims, datas: list[mujoco.MjData], ids: np.ndarray) -> np.ndarray:
+    """(n, nv) the dof forces of the dry-friction (frictionloss) rows of the last step (issue 12).
+
+    They mix with the contact's and the stops' in qfrc_constraint, and mujoco.batch binds no efc_* field,
+    so each stepped variant's MjData is copied out of the (persistent) batch and its friction rows read;
+    a dof row's Jacobian is that dof's unit vector. Only models with friction rows pay for it.
+    """
+    out = np.zeros((len(datas), datas[0].qvel.size))
+    for i in ids:
+        d = sims.get_data(int(i), datas[i])
+        rows = np.flatnonzero(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+        np.add.at(out[i], d.efc_id[rows], d.efc_force[rows])
+    return out
 
 
 def _models(designs: Design, options: EngineOptions) -> list[mujoco.MjModel]:
@@ -124,7 +146,7 @@ def simulate(
       timings_s splits model building (build_s) from simulation (run_s).
     """
     designs = designs.validated()
-    if options.auto_timestep:  # one call per step of the ladder (issue 12)
+    if timestep.split_needed(designs, options):  # one call per step and friction structure (issue 12)
         if on_step is not None or trace is not None:
             raise ValueError("on_step and trace need a fixed timestep_s (auto_timestep=False)")
         split = functools.partial(simulate, nthread=nthread)
@@ -134,7 +156,9 @@ def simulate(
     n, dt = len(designs), options.timestep_s
     models = _models(designs, options)
     _check_structure(models[0], st.spring_jnt, st.axial_jnt)
-    sims = mjbatch.Batch(models[0], nsim=n, nthread=nthread)
+    friction = any(mjcf.friction_key(designs))  # then each step's friction rows are read (_friction_qfrc)
+    sims = mjbatch.Batch(models[0], nsim=n, nthread=nthread, persistent=friction)
+    datas = [mujoco.MjData(m) for m in models] if friction else []
     sims.set_models(models)
     sims.reset()
     f = {name: sims.bind(name) for name in _BOUND}
@@ -176,7 +200,8 @@ def simulate(
             t = f["time"].copy()
             # Parked (diverged or fallen) variants are not stepped; their stale fields are ignored.
             sims.step(None if live.all() else np.flatnonzero(live))
-            obs = _observe(st, f, v0, t, root, radius, damping, length0)
+            qfrc_fr = _friction_qfrc(sims, datas, np.flatnonzero(live)) if friction else None
+            obs = _observe(st, f, v0, t, root, radius, damping, length0, qfrc_fr)
             hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
             if on_step is not None:
                 on_step(f, hs)
@@ -214,15 +239,20 @@ def simulate(
     )
 
 
-def _observe(st, f, v0, t, root, radius, damping, length0) -> hopstate.Obs:
+def _observe(st, f, v0, t, root, radius, damping, length0, qfrc_friction=None) -> hopstate.Obs:
     """engine.observe in numpy over the batch: f's derived fields are state t's, f["qvel"] is v_{t+1}.
 
     MuJoCo's energy (mjENBL_ENERGY) is engine.observe's sum at state t: 1/2 v M v from mj_mulM, and
     gravity plus joint springs, of which the leg spring is the only one (`_check_structure`).
+    `qfrc_friction` (n, nv): the dry-friction rows' dof forces (_friction_qfrc), or None for none.
     """
     v1 = f["qvel"]
     vm = 0.5 * (v0 + v1)
     qfrc_c = f["qfrc_constraint"]
+    p_friction = np.zeros(len(v0))
+    if qfrc_friction is not None:  # split off first: the rest is the contact's and the stops'
+        qfrc_c = qfrc_c - qfrc_friction
+        p_friction = -np.einsum("ij,ij->i", qfrc_friction, vm)
     # Contact force on the foot (world frame) from the root's translational dofs; its share of the
     # spring dof is F . axis; what the spring dof carries beyond it is the stop's (limit rows).
     if st.is_3d:
@@ -254,4 +284,5 @@ def _observe(st, f, v0, t, root, radius, damping, length0) -> hopstate.Obs:
         rim_clearance_m=base_z - radius * np.sqrt(np.maximum(1.0 - zz**2, 0.0)),
         finite=np.isfinite(qpos1).all(axis=1) & np.isfinite(v1).all(axis=1),
         max_speed_m_per_s=np.max(np.abs(v1), axis=1),
+        p_friction_w=p_friction,
     )

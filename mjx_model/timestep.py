@@ -1,5 +1,5 @@
 """Per-design timesteps (issue 12): the largest step of a power-of-two ladder that resolves a design's
-fastest mode, and a batch run as one engine call per step.
+fastest mode, and a batch run as one engine call per step (and per dry-friction structure).
 
 A design's step depends on the design alone (never on the others in its chunk), so its metrics do too.
 The ladder keeps the number of distinct steps, and so of compiled functions, small: the top step is the
@@ -58,10 +58,23 @@ def padded_size(n: int) -> int:
     return max(2, 1 << int(n - 1).bit_length())
 
 
+def split_needed(designs: Design, options: EngineOptions) -> bool:
+    """Whether `designs` must be run as several engine calls: auto steps, or mixed dry-friction structure
+    (mjcf.friction_keys: a friction row is part of a compiled model's structure)."""
+    keys = mjcf.friction_keys(designs)
+    return options.auto_timestep or not (keys == keys[0]).all()
+
+
 def plan(designs: Design, options: EngineOptions) -> list[tuple[float, np.ndarray]]:
-    """The engine calls a batch takes: (step, rows of the batch) per call, coarsest step first."""
+    """The engine calls a batch takes: (step, rows of the batch) per call, one per step (coarsest first)
+    and friction structure."""
     steps = timesteps_s(designs, options)
-    return [(float(dt), np.flatnonzero(steps == dt)) for dt in np.unique(steps)[::-1]]
+    keys = mjcf.friction_keys(designs) @ np.array([1, 2])
+    calls = []
+    for dt in np.unique(steps)[::-1]:
+        for key in np.unique(keys[steps == dt]):
+            calls.append((float(dt), np.flatnonzero((steps == dt) & (keys == key))))
+    return calls
 
 
 def _padded(designs: Design, rows: np.ndarray) -> Design:

@@ -175,7 +175,7 @@ def simulate(
     if every_n_steps < 1:
         raise ValueError(f"every_n_steps = {every_n_steps!r} is not allowed: an integer >= 1")
     designs = designs.validated()
-    if options.auto_timestep:  # each design at its own step of the ladder (mjx_model.timestep)
+    if timestep.split_needed(designs, options):  # each design at its own step (mjx_model.timestep)
         return _each_at_its_step(designs, controller, options, every_n_steps)
     rec = _Recorder(options, controller, designs, every_n_steps)
     res = native.simulate(designs, controller, options, nthread=1, trace=rec)

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_model.mjcf import ACTUATOR_END_MARGIN_M, Mode, build_xml, layout
+from mjx_model.mjcf import ACTUATOR_END_MARGIN_M, Mode, build_xml, friction_key, friction_template, layout
 from mjx_model.params import Design
 
 with contextlib.redirect_stdout(io.StringIO()):  # mujoco.mjx prints a notice when Warp is absent
@@ -40,6 +40,7 @@ VARIED_FIELDS: tuple[str, ...] = (
     "jnt_solref",
     "jnt_stiffness",
     "dof_damping",
+    "dof_frictionloss",
     "dof_invweight0",
     "dof_M0",
     "geom_size",
@@ -63,9 +64,10 @@ VARIED_FIELDS: tuple[str, ...] = (
 
 
 @functools.lru_cache(maxsize=8)
-def template(mode: Mode, timestep_s: float) -> mujoco.MjModel:
-    """The compiled reference model whose structure every variant shares."""
-    return mujoco.MjModel.from_xml_string(build_xml(Design(), mode, timestep_s))
+def template(mode: Mode, timestep_s: float, friction: tuple[bool, bool] = (False, False)) -> mujoco.MjModel:
+    """The compiled reference model whose structure every variant shares (`friction`: which slides have
+    dry-friction rows, mjcf.friction_key)."""
+    return mujoco.MjModel.from_xml_string(build_xml(friction_template(friction), mode, timestep_s))
 
 
 def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
@@ -99,6 +101,9 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
     spring.range[:] = (0.0, d.spring_travel_m)
     spring.solref[:] = lay.stop_solref
     m.dof_damping[spring.dofadr[0]] = d.leg_damping_n_s_per_m
+    m.dof_frictionloss[spring.dofadr[0]] = d.leg_friction_n  # a row only where the template has one
+    if mode == "vertical":
+        m.dof_frictionloss[m.joint("base_z").dofadr[0]] = d.planariser_friction_n
     for name in ("ground", "foot"):
         m.geom(name).solref[:] = lay.ground_solref
     ring = m.geom("base_ring")
@@ -124,7 +129,7 @@ def native_models(designs: Design, mode: Mode, timestep_s: float) -> list[mujoco
     """One native MjModel per variant, from the shared template (for the native engine and tests)."""
     out = []
     for i in range(len(designs)):
-        m = copy.deepcopy(template(mode, timestep_s))  # copy
+        m = copy.deepcopy(template(mode, timestep_s, friction_key(designs)))  # copy
         apply_design(m, designs.row(i), mode)
         out.append(m)
     return out
@@ -132,7 +137,7 @@ def native_models(designs: Design, mode: Mode, timestep_s: float) -> list[mujoco
 
 def varied_arrays(designs: Design, mode: Mode, timestep_s: float) -> dict[str, np.ndarray]:
     """Field name -> (n_variants, ...) array for every VARIED_FIELDS entry."""
-    m = copy.deepcopy(template(mode, timestep_s))
+    m = copy.deepcopy(template(mode, timestep_s, friction_key(designs)))
     n = len(designs)
     out = {f: np.empty((n,) + getattr(m, f).shape) for f in VARIED_FIELDS}
     for i in range(n):
@@ -156,7 +161,7 @@ def batch_model(
     ls_iterations: int = 1,
 ) -> tuple[mjx.Model, mjx.Model]:
     """A batched mjx.Model for `designs` and its vmap in_axes (0 on varied fields, None elsewhere)."""
-    base = copy.deepcopy(template(mode, timestep_s))
+    base = copy.deepcopy(template(mode, timestep_s, friction_key(designs)))
     put_options(base, iterations, ls_iterations)
     mx = mjx.put_model(base)
     arrays = varied_arrays(designs, mode, timestep_s)

@@ -50,6 +50,8 @@ def model_params(d: Design) -> models.Ch4Params:
         stop_damping_n_s_per_m=d.stop_damping_n_s_per_m,
         ground_k_n_per_m=d.ground_k_n_per_m,
         ground_damping_n_s_per_m=d.ground_damping_n_s_per_m,
+        planariser_friction_n=d.planariser_friction_n,
+        leg_friction_n=d.leg_friction_n,
     )
 
 
@@ -68,7 +70,10 @@ def step(q, v, extension_cmd_m, d: Design, dt: float):
     f_one = jnp.clip(kp * (length0 + extension_cmd_m - length) - kv * length_dot, -f_max, f_max)
     f_axial = N_ACTUATORS * cos * f_one
     a = models.ch4_accel(q, v, f_axial, par)
-    q1, v1 = semi_implicit_euler(q, v, a, dt)
+    _, v1 = semi_implicit_euler(q, v, a, dt)
+    q_fr, _ = models.ch4_friction_impulse(q, v1, dt, par)  # dry friction, implicit (issue 12)
+    v1 = v1 + dt * jnp.linalg.solve(models.ch4_mass_matrix(q, par), q_fr)
+    q1 = q + dt * v1
     vm = 0.5 * (v + v1)
     f = models.ch4_forces(q, v, f_axial, par)
     d_dot0 = v[2] + v[1] - v[0]
@@ -88,6 +93,7 @@ def step(q, v, extension_cmd_m, d: Design, dt: float):
         rim_clearance_m=jnp.ones_like(q[0]),
         finite=jnp.all(jnp.isfinite(q1)) & jnp.all(jnp.isfinite(v1)),
         max_speed_m_per_s=jnp.max(jnp.abs(v1)),
+        p_friction_w=-jnp.dot(q_fr, vm),
     )
     return q1, v1, obs
 
@@ -156,7 +162,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
             "(the thesis's chapter 3-4 models move along the vertical only)"
         )
     designs = designs.validated()
-    if options.auto_timestep:  # one call per step of the ladder (issue 12)
+    if timestep.split_needed(designs, options):  # one call per step and friction structure (issue 12)
         return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()

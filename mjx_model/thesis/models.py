@@ -181,6 +181,8 @@ class Ch4Params(NamedTuple):
     stop_damping_n_s_per_m: Any  # B_L2
     ground_k_n_per_m: Any  # K_G
     ground_damping_n_s_per_m: Any  # B_G
+    planariser_friction_n: Any = 0.0  # F_fr,p on z' (3.30), issue 12
+    leg_friction_n: Any = 0.0  # F_fr,s on the compression rate d' (the leg sliding), issue 12
 
 
 def ch4_actuator_length_m(p_m, par: Ch4Params):
@@ -283,6 +285,44 @@ def ch4_accel(q, v, actuator_n, par: Ch4Params):
     return jnp.stack(
         [(a22 * rz - a12 * rp) / det, (a11 * rp - a12 * rz) / det, (-mu * G + fd + f.ground_n) / mu]
     )
+
+
+def ch4_mass_matrix(q, par: Ch4Params):
+    """Mass matrix of ch4_kinetic_j in (z, p, y): [[M + m_s, -m_s, 0], [-m_s, m_s + I(p), 0], [0, 0, m_u]]."""
+    m, ms, mu = par.body_mass_kg, par.slide_mass_kg, par.foot_mass_kg
+    i = ch4_reflected_kg(q[1], par)
+    z = jnp.zeros_like(m + ms + mu + i)
+    return jnp.stack(
+        [jnp.stack([m + ms, -ms + z, z]), jnp.stack([-ms + z, ms + i, z]), jnp.stack([z, z, mu + z])]
+    )
+
+
+CH4_FRICTION_JACOBIAN = ((1.0, 0.0, 0.0), (-1.0, 1.0, 1.0))
+"""Rows of the dry frictions in (z, p, y): the planariser on z', the leg slide on d' = y' + p' - z'."""
+FRICTION_SWEEPS = 4
+"""Projected Gauss-Seidel sweeps over the two friction rows (they couple only through the mass matrix)."""
+
+
+def ch4_friction_impulse(q, v1_free, dt, par: Ch4Params):
+    """Coulomb friction of the planariser and the leg slide, implicit (backward Euler) over one step.
+
+    Each row's force f_r in [-F_r, F_r] is the one that stops its sliding within the step if it can, else
+    it is F_r against the sliding: the exact Coulomb law at the end-of-step velocity, so friction cannot
+    overshoot or ring whatever the step (the tanh of _sign would be a stiff damper F / v0 near rest).
+
+    Returns:
+      (generalised friction force J^T f in (z, p, y), the row forces f).
+    """
+    jac = jnp.asarray(CH4_FRICTION_JACOBIAN)
+    bound = jnp.stack([par.planariser_friction_n, par.leg_friction_n])
+    minv_jt = jnp.linalg.solve(ch4_mass_matrix(q, par), jac.T)  # (3, 2)
+    a = jac @ minv_jt  # rows' inverse effective masses
+    f = jnp.zeros(2)
+    for _ in range(FRICTION_SWEEPS):
+        for r in range(2):
+            slip = jac[r] @ (v1_free + dt * minv_jt @ f)
+            f = f.at[r].set(jnp.clip(f[r] - slip / (dt * a[r, r]), -bound[r], bound[r]))
+    return jac.T @ f, f
 
 
 # ---- chapter 7: one mass on a spring (Simulink cases 7.1, 7.2, 7.3, 7.5) -----------------------------
