@@ -36,6 +36,7 @@ HOP_FIELDS = (
     "contact_j",
     "stop_j",
     "friction_j",
+    "td_step_j",
     "peak_force_n",
     "stroke_m",
 )
@@ -173,6 +174,9 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         ("contact_j", contact_e),
         ("stop_j", stop),
         ("friction_j", friction),
+        # The touchdown step's own net work: the cumulative records above include it, the energy_td_j
+        # of state t does not (metrics.hop_table takes it back out of the residual, issue 12).
+        ("td_step_j", (o.p_actuator_w - o.p_damping_w - o.p_contact_w - o.p_stop_w - o.p_friction_w) * dt),
     ):
         hops[key] = _put(xp, hops[key], i_td, val, touchdown)
     # Lift-off i: stance i ends at the last contact.

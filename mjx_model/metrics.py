@@ -90,7 +90,11 @@ def hop_table(s: hopstate.HopState) -> dict[str, Any]:
         out[key] = _diff(xp, h[key])
     out["delta_energy_j"] = _diff(xp, h["energy_td_j"])
     out["loss_j"] = out["damping_j"] + out["contact_j"] + out["stop_j"] + out["friction_j"]
-    out["residual_j"] = out["delta_energy_j"] - (out["work_j"] - out["loss_j"])
+    # The powers recorded at a touchdown include that step, which its state-t energy does not: the
+    # residual pairs each energy with the powers before it (hops whose touchdowns differ, as a decaying
+    # one's impacts do, otherwise show the difference of two impact steps, up to 0.06 J at 0.5 ms).
+    step_shift = _diff(xp, h["td_step_j"])
+    out["residual_j"] = out["delta_energy_j"] - (out["work_j"] - out["loss_j"] - step_shift)
     return out
 
 

@@ -9,7 +9,9 @@ from `qfrc_constraint`, which is exact for this model (checked in `_check_struct
 constraint rows are the limits of the spring and of the actuators' travel (rows on one slide dof each)
 and the foot's ground contacts. The contact force F on the foot then appears whole on the root joint's
 translational dofs (their Jacobian columns are the identity for every point), its share of each slide
-dof is F . that slide's axis, and the rest of that dof's constraint force is its stop's.
+dof is F . that slide's axis, and the rest of that dof's constraint force is its stop's. Dry-friction
+rows (frictionloss on the planariser and leg slides, issue 12) are read from each variant's MjData of a
+persistent batch and split off first (`_friction_qfrc`).
 """
 
 from __future__ import annotations

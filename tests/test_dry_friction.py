@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -18,8 +20,10 @@ LEAN = dict(actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, drop_height
 CASES = {"planariser": (5.0, 0.0), "leg": (0.0, 5.0), "both": (5.0, 5.0)}
 
 
+@functools.cache
 def _drop(pf: float, lf: float, duration_s: float = 1.2):
-    """A passive drop on the native engine, with each step's mean velocity and hop number."""
+    """A passive drop on the native engine, with each step's mean velocity and hop number (cached: the
+    native engine reads the friction rows from each step's MjData, about 4 ms a step)."""
     d = Design.stack([Design(planariser_friction_n=pf, leg_friction_n=lf, **LEAN)])
     steps = []
     res = native.simulate(
@@ -54,17 +58,17 @@ def test_friction_loss_per_hop_is_the_force_times_the_distance_slid(case):
     assert np.all(np.diff(np.concatenate([[d.drop_height_m[0]], apex])) < 0)
 
 
-@pytest.mark.xfail(strict=True, reason="open: with friction the per-hop residual is 2-18% of the hop energy")
 def test_books_close_with_friction():
-    # The issue's 2% of each hop's energy. Measured at 0.5 ms with both frictions: residual 0.061 and
-    # 0.038 J (5% and 18% of the hops' energies; the frictionless design 0.006 and 0.030 J), at 0.125 ms
-    # 0.023 and 0.013 J: it shrinks with the step but is not the friction rows' own power (the whole
-    # constraint power is exact in the native books), so where it comes from is not yet known.
+    # The issue's 2% of each hop's energy, with both frictions: measured 0.12% and 0.74% (the second hop
+    # is a 5 mm one). Before the touchdown step's own work was taken out of the residual (metrics.hop_table)
+    # it read 5% and 18%: a decaying hop's two touchdown impacts differ, and each hop counted one of them.
     d, res, _, _ = _drop(5.0, 5.0)
     apex = res.hops["apex_m"][0]
     ok = np.isfinite(res.hops["residual_j"][0])
+    assert ok.sum() >= 2
     hop_energy = params.total_mass_kg(d)[0] * params.GRAVITY_M_PER_S2 * apex[ok]
     assert np.all(np.abs(res.hops["residual_j"][0][ok]) < 0.02 * hop_energy)
+    assert np.all(res.hops["friction_j"][0][ok] > 0)
 
 
 def test_native_engine_takes_friction_rows_and_refuses_others():

@@ -72,3 +72,31 @@ def test_foot_mass_sweep_has_no_diverged_rows_and_neighbours_change_nothing(foot
     for name, values in res.metrics.items():
         np.testing.assert_array_equal(again.metrics[name], values[[2, 1]], err_msg=name)
         np.testing.assert_array_equal(at_fixed.metrics[name], values[1:], err_msg=name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("step", ["auto", "0.0005"])
+def test_rows_and_manifest_record_each_designs_step(tmp_path, step):
+    # Through the runner on the (cheap) thesis engine: each row's timestep_s, whether it was too coarse,
+    # and the manifest's count of rows per step. A fixed 0.5 ms is too coarse for the 5 g foot: its row
+    # says so (and the 5 g foot diverges there).
+    from results import dataset
+    from sweep import runner
+
+    text = (
+        f"name: steps\nengine: thesis\nduration_s: 0.05\ntimestep_s: {step}\ncontroller: {{kind: none}}\n"
+        "design:\n  foot_mass_kg: {values: [0.005, 0.3]}\n"
+    )
+    out = runner.run(config.parse(text), output=tmp_path / "run").output
+    rows = dataset.read_run(out).sort_values("variant")
+    manifest = dataset.read_manifest(out)
+    if step == "auto":
+        assert rows["timestep_s"].tolist() == [0.0005 / 64, 0.0005]
+        assert not rows["timestep_too_coarse"].any()
+        assert manifest["chunks"]["0"]["timesteps_s"] == {"7.8125e-06": 1, "0.0005": 1}
+        assert manifest["engine_options"]["auto_timestep"] is True
+    else:
+        assert rows["timestep_s"].tolist() == [0.0005, 0.0005]
+        assert rows["timestep_too_coarse"].tolist() == [True, False]
+        assert rows["stiffest_mode_dt_ratio"].iloc[0] > 20
+        assert manifest["chunks"]["0"]["timesteps_s"] == {"0.0005": 2}

@@ -25,7 +25,7 @@ import numpy as np
 from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, params, timestep
 from mjx_model.contract import EngineOptions, SimResult
-from mjx_model.mjcf import servo_gains
+from mjx_model.mjcf import friction_key, servo_gains
 from mjx_model.params import N_ACTUATORS, Design
 from mjx_model.runtime import compile_counter, float64
 from mjx_model.thesis import models
@@ -55,8 +55,11 @@ def model_params(d: Design) -> models.Ch4Params:
     )
 
 
-def step(q, v, extension_cmd_m, d: Design, dt: float):
+def step(q, v, extension_cmd_m, d: Design, dt: float, friction: bool = True):
     """One step of one variant: the actuator force, semi-implicit Euler, and the step's Obs (without t).
+
+    `friction` (static): apply the slides' dry friction (models.ch4_friction_impulse); a batch without
+    any skips its cost (with zero friction it adds exact zeros).
 
     Returns:
       (q1, v1, obs fields as a dict), the powers over the step taken at its mean velocity as MJX does.
@@ -71,8 +74,10 @@ def step(q, v, extension_cmd_m, d: Design, dt: float):
     f_axial = N_ACTUATORS * cos * f_one
     a = models.ch4_accel(q, v, f_axial, par)
     _, v1 = semi_implicit_euler(q, v, a, dt)
-    q_fr, _ = models.ch4_friction_impulse(q, v1, dt, par)  # dry friction, implicit (issue 12)
-    v1 = v1 + dt * jnp.linalg.solve(models.ch4_mass_matrix(q, par), q_fr)
+    q_fr = jnp.zeros_like(v1)
+    if friction:  # dry friction, implicit (issue 12)
+        q_fr, _ = models.ch4_friction_impulse(q, v1, dt, par)
+        v1 = v1 + dt * jnp.linalg.solve(models.ch4_mass_matrix(q, par), q_fr)
     q1 = q + dt * v1
     vm = 0.5 * (v + v1)
     f = models.ch4_forces(q, v, f_axial, par)
@@ -104,7 +109,7 @@ def initial_state(d: Design):
     return q0, jnp.zeros_like(q0)
 
 
-def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.HopState:
+def _rollout(c: ctl.Controller, n_steps: int, dt: float, friction: bool, d: Design) -> hopstate.HopState:
     """One variant's final hop carry (vmapped over the batch)."""
     c = (
         ctl.Controller(kind=c.pump, target_apex_m=c.target_apex_m, gain_m_per_m=c.gain_m_per_m)
@@ -119,7 +124,7 @@ def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.
 
     def body(carry, _):
         t, q, v, cs, hs = carry
-        q1, v1, obs = step(q, v, cs.extension_m, d, dt)
+        q1, v1, obs = step(q, v, cs.extension_m, d, dt, friction)
         hs, touchdown, on_ground = hopstate.update(hs, hopstate.Obs(t=t, **obs), dt, False, jnp)
         cs = ctl.command(c, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
         park = hs.status != hopstate.STATUS_OK  # diverged: parked at rest, no NaN arithmetic
@@ -130,9 +135,10 @@ def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.
 
 
 @functools.lru_cache(maxsize=16)
-def compiled(c: ctl.Controller, n_steps: int, timestep_s: float):
-    """The jitted, vmapped batch function (jit's own cache keys it further by batch shape)."""
-    return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s)))
+def compiled(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool = True):
+    """The jitted, vmapped batch function (jit's own cache keys it further by batch shape); `friction`
+    False leaves the dry-friction step out (for batches without any: simulate)."""
+    return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction)))
 
 
 def designs_jax(designs: Design, precision: str = "float64") -> Design:
@@ -166,7 +172,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
         return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()
-    fn = compiled(controller, options.n_steps, options.timestep_s)
+    fn = compiled(controller, options.n_steps, options.timestep_s, any(friction_key(designs)))
     compiles_before = counter.seconds
     dz = designs_jax(designs, options.precision)
     out = jax.tree.map(np.asarray, jax.block_until_ready(fn(dz)))
