@@ -43,7 +43,7 @@ def flops_per_variant_step(designs: Design, dt: float, precision: str) -> float:
     dz = th.designs_jax(designs, precision)
 
     def one(d, q, v, cs, hs, t):
-        q1, v1, obs = th.step(q, v, cs.extension_m, d, dt)
+        q1, v1, obs = th.step(q, v, cs.extension_m, d, dt, False)
         hs, td, on = hopstate.update(hs, hopstate.Obs(t=t, **obs), dt, False, jnp)
         cs = ctl.command(
             c, cs, on, td, hs.last_apex_m, params.actuator_speed_m_per_s(d), d.actuator_stroke_m, dt, jnp
@@ -67,7 +67,7 @@ def model_flops_per_variant_step(designs: Design, dt: float, precision: str) -> 
     dz = th.designs_jax(designs, precision)
     q, v = jax.vmap(th.initial_state)(dz)
     ext = jnp.zeros(len(designs), q.dtype)
-    fn = jax.vmap(lambda q_, v_, e_, d_: th.step(q_, v_, e_, d_, dt))
+    fn = jax.vmap(lambda q_, v_, e_, d_: th.step(q_, v_, e_, d_, dt, False))
     cost = jax.jit(fn).lower(q, v, ext, dz).compile().cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     return float(cost["flops"]) / len(designs)

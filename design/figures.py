@@ -555,6 +555,7 @@ def energy_budget(hops: pd.DataFrame, estimate_j: float | None, title: str) -> F
         ("damping_j", "#ff7f0e", "damping"),
         ("contact_j", "#d62728", "contact (impact)"),
         ("stop_j", "#9467bd", "mechanical stop"),
+        ("friction_j", "#8c564b", "dry friction"),
     )
     for col, colour, name in losses:
         ax.bar(x + w / 2, -h[col], w, bottom=bottom, color=colour, label=f"{name} loss")

@@ -219,7 +219,11 @@ def columns(problem: Problem, t) -> dict:
     from mjx_model.thesis import engine as thesis
 
     d = problem.designs(t)
-    fn = thesis.compiled(problem.controller, problem.options.n_steps, problem.options.timestep_s)
+    slides = ("planariser_friction_n", "leg_friction_n")  # the thesis step skips friction where none can be
+    friction = any(float(getattr(problem.base, f)) > 0 for f in slides) or bool(
+        set(slides) & set(problem.names)
+    )
+    fn = thesis.compiled(problem.controller, problem.options.n_steps, problem.options.timestep_s, friction)
     return jmetrics.columns(fn(d), d)
 
 

@@ -730,6 +730,7 @@ def _reference_section(r: _Report) -> None:
             "energy_loss_damping_j",
             "energy_loss_contact_j",
             "energy_loss_stop_j",
+            "energy_loss_friction_j",
             "energy_margin_j",
             "apex_first_m",
             "apex_last_m",

@@ -40,6 +40,7 @@ SERIES_COLUMNS: tuple[str, ...] = (
     "damping_loss_j",
     "contact_loss_j",
     "stop_loss_j",
+    "friction_loss_j",
 )
 """Columns of `Trajectories.series`, one row per design and timestep. `foot_on_ground` is raw contact
 (what the controller sees), `in_stance` the hop logic's debounced stance (it ends LIFTOFF_DEBOUNCE_S
@@ -133,6 +134,7 @@ class _Recorder:
             "damping_loss_j": hs.damping_j,
             "contact_loss_j": hs.contact_j,
             "stop_loss_j": hs.stop_j,
+            "friction_loss_j": hs.friction_j,
             "touchdown": s.touchdown,
         }
         if st.is_3d:

@@ -390,6 +390,7 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
     """Checks that span keys, each job in its own function."""
     return [
         *_timing_problems(cfg),
+        *_planariser_problems(cfg),
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
@@ -405,6 +406,23 @@ def _timing_problems(cfg: SweepConfig) -> list[str]:
             f"{cfg.duration_s:g}; allowed: timestep_s <= duration_s"
         ]
     return []
+
+
+def _planariser_problems(cfg: SweepConfig) -> list[str]:
+    """The planariser is the vertical mode's slide: in 3D its friction must stay 0 (issue 12)."""
+    if cfg.mode != "3d":
+        return []
+    specs = [(("design", "planariser_friction_n"), cfg.design.planariser_friction_n)]
+    specs += [
+        (("designs", i, "planariser_friction_n"), getattr(r, "planariser_friction_n", None))
+        for i, r in enumerate(cfg.designs or [])
+    ]
+    return [
+        f"{cfg.where(key)}: planariser_friction_n is not allowed in mode 3d; allowed: 0 (the planariser is "
+        "the vertical mode's slide; the 3D base is free)"
+        for key, spec in specs
+        if spec is not None and spec != 0
+    ]
 
 
 def _space_problems(cfg: SweepConfig) -> list[str]:

@@ -32,6 +32,10 @@ BAD = {
     "alias bomb": ("design:\n  body_mass_kg: &a 4.0\n  foot_mass_kg: *a\n", "alias"),
     "unclosed brace": ("design: {body_mass_kg: 4.0\n", "not closed"),
     "integer key": ("design:\n  1: 4.0\n", "bad.yaml:4: design[1]"),
+    "planariser friction in 3d": (
+        "mode: 3d\ndesign:\n  planariser_friction_n: 1.0\n",
+        "design.planariser_friction_n",
+    ),
 }
 
 

@@ -135,9 +135,10 @@ def _rollout(c: ctl.Controller, n_steps: int, dt: float, friction: bool, d: Desi
 
 
 @functools.lru_cache(maxsize=16)
-def compiled(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool = True):
+def compiled(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool = False):
     """The jitted, vmapped batch function (jit's own cache keys it further by batch shape); `friction`
-    False leaves the dry-friction step out (for batches without any: simulate)."""
+    applies the slides' dry friction (simulate and design.problem pass it: a step 5x dearer, so it is
+    left out where no design has any; benchmarks/bench_timestep.py)."""
     return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction)))
 
 
