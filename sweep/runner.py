@@ -348,7 +348,7 @@ def _run_chunk(
             "table_and_write_s": t2 - t1,
             "wall_s": t2 - t0,
             "engine_timings_s": dict(result.timings_s),
-            "timesteps_s": _step_counts(result, job.options, ask.n_rows),
+            "timesteps_s": _step_counts(rows),
         }
         manifest["chunks"][str(index)] = entry
         session["chunks_run"] += 1
@@ -356,12 +356,12 @@ def _run_chunk(
     return entry, rows.to_pandas()
 
 
-def _step_counts(result, options: EngineOptions, n_rows: int) -> dict[str, int]:
-    """The chunk's rows per timestep, as {"<step in s>": rows} (one entry unless timestep_s is auto)."""
-    steps = [options.timestep_s] * n_rows if result.timestep_s is None else list(result.timestep_s[:n_rows])
+def _step_counts(rows: pa.Table) -> dict[str, int]:
+    """The chunk's rows per timestep (its timestep_s column), as {"<step in s>": rows}: one entry unless
+    timestep_s is auto (issue 12)."""
     counts: dict[str, int] = {}
-    for dt in steps:
-        counts[f"{float(dt):.6g}"] = counts.get(f"{float(dt):.6g}", 0) + 1
+    for dt in rows.column("timestep_s").to_pylist():
+        counts[f"{dt:.6g}"] = counts.get(f"{dt:.6g}", 0) + 1
     return counts
 
 
