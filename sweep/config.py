@@ -184,7 +184,8 @@ class SweepConfig(Strict):
     mode: Literal[MODES] = _ENGINE_DEFAULTS.mode
     engine: Literal[ENGINE_NAMES] = "mjx"
     duration_s: Positive = Field(_ENGINE_DEFAULTS.duration_s, le=MAX_DURATION_S)
-    timestep_s: Positive = Field(_ENGINE_DEFAULTS.timestep_s, le=MAX_TIMESTEP_S)
+    timestep_s: Literal["auto"] | Annotated[float, Field(gt=0, le=MAX_TIMESTEP_S, strict=True)] = "auto"
+    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it (issue 12)."""
     iterations: Count = _ENGINE_DEFAULTS.iterations
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
@@ -213,11 +214,17 @@ class SweepConfig(Strict):
         return EngineOptions(
             mode=self.mode,
             duration_s=self.duration_s,
-            timestep_s=self.timestep_s,
+            timestep_s=self.step_s,
             iterations=self.iterations,
             ls_iterations=self.ls_iterations,
             precision=self.precision,
+            auto_timestep=self.timestep_s == "auto",
         )
+
+    @property
+    def step_s(self) -> float:
+        """The fixed timestep, or under `timestep_s: auto` the top of the ladder (the engine's default)."""
+        return _ENGINE_DEFAULTS.timestep_s if self.timestep_s == "auto" else float(self.timestep_s)
 
     def design_spec(self) -> DesignSpec:  # type: ignore[valid-type]
         """`design:` with the controller's gains merged in: the spec the design space is built from.
@@ -391,6 +398,7 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
     """Checks that span keys, each job in its own function."""
     return [
         *_timing_problems(cfg),
+        *_planariser_problems(cfg),
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
@@ -401,12 +409,29 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
 
 def _timing_problems(cfg: SweepConfig) -> list[str]:
     """The step must fit in the duration (else no step is simulated and every metric is NaN)."""
-    if cfg.timestep_s > cfg.duration_s:
+    if cfg.step_s > cfg.duration_s:
         return [
-            f"{cfg.where(('timestep_s',))}: timestep_s = {cfg.timestep_s:g} is longer than duration_s = "
+            f"{cfg.where(('timestep_s',))}: timestep_s = {cfg.step_s:g} is longer than duration_s = "
             f"{cfg.duration_s:g}; allowed: timestep_s <= duration_s"
         ]
     return []
+
+
+def _planariser_problems(cfg: SweepConfig) -> list[str]:
+    """The planariser is the vertical mode's slide: in 3D its friction must stay 0 (issue 12)."""
+    if cfg.mode != "3d":
+        return []
+    specs = [(("design", "planariser_friction_n"), cfg.design.planariser_friction_n)]
+    specs += [
+        (("designs", i, "planariser_friction_n"), getattr(r, "planariser_friction_n", None))
+        for i, r in enumerate(cfg.designs or [])
+    ]
+    return [
+        f"{cfg.where(key)}: planariser_friction_n is not allowed in mode 3d; allowed: 0 (the planariser is "
+        "the vertical mode's slide; the 3D base is free)"
+        for key, spec in specs
+        if spec is not None and spec != 0
+    ]
 
 
 def _space_problems(cfg: SweepConfig) -> list[str]:

@@ -405,6 +405,7 @@ def simulate_chunk(
             "table_and_write_s": t2 - t1,
             "wall_s": t2 - t0,
             "engine_timings_s": dict(engine_timings),
+            "timesteps_s": _step_counts(rows),
         }
         if record is not None:
             record(entry)
@@ -416,6 +417,15 @@ def record_chunk(out: Path, manifest: dict, session: dict, index: int, entry: di
     manifest["chunks"][str(index)] = entry
     session["chunks_run"] += 1
     dataset.write_manifest(out, manifest)
+
+
+def _step_counts(rows: pa.Table) -> dict[str, int]:
+    """The chunk's rows per timestep (its timestep_s column), as {"<step in s>": rows}: one entry unless
+    timestep_s is auto (issue 12)."""
+    counts: dict[str, int] = {}
+    for dt in rows.column("timestep_s").to_pylist():
+        counts[f"{dt:.6g}"] = counts.get(f"{dt:.6g}", 0) + 1
+    return counts
 
 
 def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str, Any]:
