@@ -205,7 +205,12 @@ class Scenarios:
             }
 
         timings = {k: sum(float(r.timings_s.get(k, 0.0)) for r in parts) for k in parts[0].timings_s}
-        return expanded, SimResult(metrics=joined("metrics"), hops=joined("hops"), timings_s=timings)
+        steps = None  # each variant's own step (timestep_s: auto), when the engine reports it
+        if parts[0].timestep_s is not None:
+            steps = np.concatenate([np.asarray(r.timestep_s) for r in parts])[:total]
+        return expanded, SimResult(
+            metrics=joined("metrics"), hops=joined("hops"), timings_s=timings, timestep_s=steps
+        )
 
     def chunk_tables(
         self,
