@@ -8,9 +8,6 @@ from dataclasses import dataclass
 MOTOR_SPEED_REV_PER_S = 25.0 / 3.0
 """Motor speed shared by the family (500 rpm): it puts each model's speed inside its catalogue range."""
 
-SCREW_EFFICIENCY = 0.9
-"""Ball-screw efficiency assumed for the family (ball screws run 0.85-0.95)."""
-
 
 @dataclass(frozen=True)
 class CatalogueActuator:
@@ -24,10 +21,29 @@ class CatalogueActuator:
     duty_cycle: float
     lead_m: float
 
+    # ---- the DC motor from the catalogue's electrical data (issue 12) ----------------------------
+    @property
+    def motor_torque_constant_n_m_per_a(self) -> float:
+        """K_t = K_e from the no-load speed: at no load I = 0, so V = K_e omega_0, omega_0 = 2 pi v_0 / lead."""
+        return SUPPLY_VOLTAGE_V * self.lead_m / (2.0 * math.pi * self.speed_range_m_per_s[1])
+
+    @property
+    def motor_resistance_ohm(self) -> float:
+        """R from the full-load speed at the rated current: V = R I + K_e omega_1, so R = V (1 - v_1 / v_0) / I."""
+        slow, fast = self.speed_range_m_per_s
+        return SUPPLY_VOLTAGE_V * (1.0 - slow / fast) / RATED_CURRENT_A
+
+    @property
+    def efficiency(self) -> float:
+        """Overall efficiency eta (gear and screw) that makes the rated current push the rated load:
+        F = 2 pi eta K_t I / lead."""
+        kt = self.motor_torque_constant_n_m_per_a
+        return self.push_load_n * self.lead_m / (2.0 * math.pi * kt * RATED_CURRENT_A)
+
     @property
     def motor_torque_n_m(self) -> float:
         """Motor torque that gives the rated push load through the screw: F = 2 pi eta tau / lead."""
-        return self.push_load_n * self.lead_m / (2.0 * math.pi * SCREW_EFFICIENCY)
+        return self.push_load_n * self.lead_m / (2.0 * math.pi * self.efficiency)
 
     @property
     def speed_m_per_s(self) -> float:
@@ -35,6 +51,16 @@ class CatalogueActuator:
         return self.lead_m * MOTOR_SPEED_REV_PER_S
 
 
+SUPPLY_VOLTAGE_V = 24.0
+"""Figure 6.5: every CARE33 runs on 24 V DC."""
+RATED_CURRENT_A = 3.5
+"""Figure 6.5's current consumption, read as the current at the rated push load, and used as the drive's
+current limit (so the limit pushes exactly the rated load)."""
+
+# The DC motor of each model comes from figure 6.5 alone (properties above): the no-load speed (the top of
+# the speed range) gives K_t = K_e, the full-load speed (the bottom, at the rated push load and 3.5 A) gives
+# R, and the push load at 3.5 A gives the overall efficiency. CARE33A/M/H: K_t 0.398/0.434/0.424 N m/A,
+# R 2.29/1.87/1.98 ohm (one motor family, about 2 ohm), eta 0.29/0.37/0.43 (more reduction, more loss).
 # Leads are chosen so that lead x 500 rpm falls in each catalogue speed range: 1.25 mm -> 10.4 mm/s
 # (8-12), 2.5 mm -> 20.8 mm/s (16-22), 5 mm -> 41.7 mm/s (32-45). The 5 mm lead of the CARE33H is the
 # thesis's "5 mm pitch": one screw turn per 0.120 s stance. Masses are the catalogue's 1.5-2.0 kg midpoint.

@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from mjx_model.controller import Controller
-from mjx_model.mjcf import MODES, Mode
+from mjx_model.mjcf import MODES, Mode, check_actuator_model
 from mjx_model.params import Design
 
 PRECISIONS: tuple[str, ...] = ("float64", "float32")
@@ -38,8 +38,12 @@ class EngineOptions:
     iterations: int = 2
     ls_iterations: int = 1
     precision: str = "float64"
+    actuator_model: str = "ideal"
+    """`ideal` (the constant-speed servo) or `dc_motor` (mjx_model.motor; vertical mode). The library keeps
+    the old servo as its default; configs default to dc_motor (sweep.config)."""
 
     def __post_init__(self):
+        check_actuator_model(self.actuator_model, self.mode)
         if self.mode not in MODES:
             raise ValueError(f"mode = {self.mode!r} is not allowed: one of {', '.join(MODES)}")
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):

@@ -21,7 +21,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params, raibert, travel
+from mjx_model import hopstate, metrics, motor, params, raibert, travel
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import FOOT_RADIUS_M, Mode
 from mjx_model.params import Design
@@ -114,12 +114,13 @@ _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 """The fields of mjx.Data that one step integrates from the last."""
 
 
-def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, m, dz: Design):
+def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, dc: bool, m, dz: Design):
     """Simulate one variant (vmapped over the batch) and return its final hop carry and, in 3D, the
-    travel carry and the raibert controller's state (None where they do not apply)."""
+    travel carry and the raibert controller's state (None where they do not apply). `dc`: the actuators
+    are DC motors (mjx_model.motor), their duty set each step from the commanded lengths."""
     dt = m.opt.timestep
     d = mjx.make_data(m)
-    speed = params.actuator_speed_m_per_s(dz)
+    speed = motor.no_load_speed_m_per_s(dz) if dc else params.actuator_speed_m_per_s(dz)
     stroke = dz.actuator_stroke_m
     d0 = d
     three = c.kind == "raibert" and st.is_3d  # three lengths; in vertical mode its height law alone
@@ -139,14 +140,20 @@ def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, m, dz: Design):
     else:
         cs = ctl.init(law, stroke, jnp)
     tr = travel.init(jnp) if st.is_3d else None
-    carry0 = (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr)
+    # The motor's measurement of each actuator's length and speed at the state it acts from.
+    sense0 = (m.tendon_length0, jnp.zeros_like(m.tendon_length0)) if dc else None
+    carry0 = (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
     half_time = 0.5 * n_steps * dt
 
     def body(carry, _):
-        d, cs, hs, tr = carry
-        d = d.replace(ctrl=cs.ctrl_m if three else m.tendon_length0 + cs.extension_m)
+        d, cs, hs, tr, sense = carry
+        length_cmd = cs.ctrl_m if three else m.tendon_length0 + cs.extension_m
+        u = motor.duty(dz, length_cmd, sense[0], sense[1], dt, jnp) if dc else None
+        d = d.replace(ctrl=u if dc else length_cmd)
         d1 = mjx.step(m, d)
         obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
+        if dc:
+            obs, sense = _motor_obs(st, obs, dz, u, d, d1, dt)
         hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
         if st.is_3d:
             com = d1.subtree_com[st.base_body]
@@ -173,10 +180,34 @@ def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, m, dz: Design):
         park = hs.status != hopstate.STATUS_OK
         d1 = jax.tree.map(lambda a, b: b.astype(a.dtype), d0, d1)  # MJX returns some int64 under x64
         d1 = d1.replace(**{f: jnp.where(park, getattr(d0, f), getattr(d1, f)) for f in _STATE_FIELDS})
-        return (d1, cs, hs, tr), None
+        return (d1, cs, hs, tr, sense), None
 
-    (_, cs, hs, tr), _ = jax.lax.scan(body, carry0, None, length=n_steps)
+    (_, cs, hs, tr, _), _ = jax.lax.scan(body, carry0, None, length=n_steps)
     return hs, tr, (cs if three else None)
+
+
+def _motor_obs(st: ModelIndices, obs: hopstate.Obs, dz: Design, u, d0, d1, dt):
+    """The step's observation under dc_motor, and the motor's measurement for the next step.
+
+    implicitfast applies the actuator force and the leg damping at the step's end velocity v1, so the
+    books take them there: F = G u - B J v1 per actuator (J the tendon Jacobian of state t), damping c v1.
+    The next length is measured as l(t) + dt J v1 (exact to O(dt^2) for semi-implicit position updates).
+    """
+    v_end = d1._impl.ten_J @ d1.qvel
+    v_mean = 0.5 * (d1._impl.ten_velocity + v_end)
+    el = motor.electrics(dz, u, v_end, v_mean, jnp)
+    vm = 0.5 * (d0.qvel + d1.qvel)
+    obs = obs._replace(
+        p_actuator_w=jnp.sum(el.force_n * v_mean),
+        p_damping_w=dz.leg_damping_n_s_per_m * d1.qvel[st.spring_dof] * vm[st.spring_dof],
+        actuator_force_n=jnp.max(jnp.abs(el.force_n)),
+        p_electrical_w=el.p_electrical_w,
+        p_copper_w=el.p_copper_w,
+        p_transmission_w=el.p_transmission_w,
+        current_sq_a2=el.current_sq_a2,
+        motor_current_a=el.peak_current_a,
+    )
+    return obs, (d1.ten_length + dt * v_end, v_end)
 
 
 def _extra(c: ctl.Controller, out, is_3d: bool):
@@ -192,9 +223,15 @@ def _extra(c: ctl.Controller, out, is_3d: bool):
 def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions):
     """The jitted batch function; jit's own cache keys it further by batch shape and sharding."""
     _, in_axes = batch_model(
-        Design.stack([Design()]), options.mode, options.timestep_s, options.iterations, options.ls_iterations
+        Design.stack([Design()]),
+        options.mode,
+        options.timestep_s,
+        options.iterations,
+        options.ls_iterations,
+        options.actuator_model,
     )
-    fn = jax.vmap(functools.partial(_rollout, st, c, n_steps), in_axes=(in_axes, 0))
+    dc = options.actuator_model == "dc_motor"
+    fn = jax.vmap(functools.partial(_rollout, st, c, n_steps, dc), in_axes=(in_axes, 0))
     return jax.jit(fn)
 
 
@@ -230,7 +267,12 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
     """The compiled batch function and its arguments; `dz` replaces the (sharded) designs when given."""
     st = model_indices(options.mode, options.timestep_s)
     mx, in_axes = batch_model(
-        designs, options.mode, options.timestep_s, options.iterations, options.ls_iterations
+        designs,
+        options.mode,
+        options.timestep_s,
+        options.iterations,
+        options.ls_iterations,
+        options.actuator_model,
     )
     n = len(designs)
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device

@@ -37,6 +37,11 @@ HOP_FIELDS = (
     "stop_j",
     "peak_force_n",
     "stroke_m",
+    # ---- the DC motor's books (mjx_model.motor; NaN under the ideal servo) ----
+    "electrical_j",
+    "copper_j",
+    "transmission_j",
+    "current_sq_a2_s",
 )
 
 
@@ -58,6 +63,12 @@ class Obs(NamedTuple):
     rim_clearance_m: Any
     finite: Any
     max_speed_m_per_s: Any
+    # ---- the DC motor (mjx_model.motor.Electrics, summed over the actuators); NaN: no motor model ----
+    p_electrical_w: Any = float("nan")
+    p_copper_w: Any = float("nan")
+    p_transmission_w: Any = float("nan")
+    current_sq_a2: Any = float("nan")
+    motor_current_a: Any = float("nan")
 
 
 class HopState(NamedTuple):
@@ -84,6 +95,12 @@ class HopState(NamedTuple):
     max_tilt_deg: Any
     end_time_s: Any  # when the variant diverged or fell (NaN while ok)
     hops: dict
+    # ---- the DC motor's cumulative books and peak current ----
+    electrical_j: Any
+    copper_j: Any
+    transmission_j: Any
+    current_sq_a2_s: Any
+    peak_current_a: Any
 
 
 def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
@@ -113,6 +130,11 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
         max_tilt_deg=z,
         end_time_s=z + xp.nan,
         hops=hops,
+        electrical_j=z,
+        copper_j=z,
+        transmission_j=z,
+        current_sq_a2_s=z,
+        peak_current_a=z,
     )
 
 
@@ -154,6 +176,10 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
     damping = s.damping_j + xp.where(live, o.p_damping_w * dt, 0.0)
     contact_e = s.contact_j + xp.where(live, o.p_contact_w * dt, 0.0)
     stop = s.stop_j + xp.where(live, o.p_stop_w * dt, 0.0)
+    electrical = s.electrical_j + xp.where(live, o.p_electrical_w * dt, 0.0)
+    copper = s.copper_j + xp.where(live, o.p_copper_w * dt, 0.0)
+    transmission = s.transmission_j + xp.where(live, o.p_transmission_w * dt, 0.0)
+    current_sq = s.current_sq_a2_s + xp.where(live, o.current_sq_a2 * dt, 0.0)
 
     hops = dict(s.hops)
     # Touchdown i (i = number of earlier touchdowns): close flight i-1 and open hop i.
@@ -167,6 +193,10 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         ("damping_j", damping),
         ("contact_j", contact_e),
         ("stop_j", stop),
+        ("electrical_j", electrical),
+        ("copper_j", copper),
+        ("transmission_j", transmission),
+        ("current_sq_a2_s", current_sq),
     ):
         hops[key] = _put(xp, hops[key], i_td, val, touchdown)
     # Lift-off i: stance i ends at the last contact.
@@ -208,5 +238,10 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         max_tilt_deg=xp.where(live, xp.maximum(s.max_tilt_deg, o.tilt_deg), s.max_tilt_deg),
         end_time_s=xp.where(ok & ~live, o.t, s.end_time_s),
         hops=hops,
+        electrical_j=electrical,
+        copper_j=copper,
+        transmission_j=transmission,
+        current_sq_a2_s=current_sq,
+        peak_current_a=xp.where(live, xp.maximum(s.peak_current_a, o.motor_current_a), s.peak_current_a),
     )
     return new, touchdown, live & contact

@@ -17,6 +17,20 @@ from mjx_model import hopstate, params
 from mjx_model.params import Design
 from mjx_model.travel import METRIC_NAMES_3D
 
+METRIC_NAMES_MOTOR: tuple[str, ...] = (
+    "electrical_energy_per_hop_j",
+    "copper_loss_per_hop_j",
+    "transmission_loss_per_hop_j",
+    "electrical_residual_j",
+    "peak_motor_current_a",
+    "rms_motor_current_a",
+    "motor_efficiency",
+    "electrical_margin_j",
+)
+"""The DC motor's books (actuator_model dc_motor; NaN under the ideal servo): battery energy in per hop,
+its copper and transmission losses, the largest |electrical - (work + copper + transmission)| of a hop,
+peak and rms current of one actuator, mechanical work over electrical energy, and the energy margin as
+battery energy (energy_margin_j / motor_efficiency)."""
 METRIC_NAMES: tuple[str, ...] = (
     "status",
     "n_hops",
@@ -39,6 +53,7 @@ METRIC_NAMES: tuple[str, ...] = (
     "max_tilt_deg",
     "end_time_s",
     *METRIC_NAMES_3D,
+    *METRIC_NAMES_MOTOR,
 )
 """Every metric an engine returns, one value per variant (`status` as 0 ok, 1 diverged, 2 fell;
 `end_time_s` when it diverged or fell, NaN if it ran to the end). The 3D ones (`travel.METRIC_NAMES_3D`)
@@ -80,12 +95,33 @@ def _last_finite(xp, x):
     return xp.where(xp.any(ok, axis=-1), last, xp.nan)
 
 
+def _motor(xp, s: hopstate.HopState, hops: dict, out: dict) -> dict[str, Any]:
+    """The METRIC_NAMES_MOTOR columns: steady-hop means of the motor's books (NaN under the ideal servo)."""
+    electrical = _steady_mean(xp, hops["electrical_j"])
+    motor_residual = hops["electrical_j"] - (hops["work_j"] + hops["copper_j"] + hops["transmission_j"])
+    hop_s = out["stance_time_s"] + out["flight_time_s"]
+    current_sq = _steady_mean(xp, hops["current_sq_a2_s"]) / (params.N_ACTUATORS * hop_s)
+    efficiency = out["actuator_work_per_stance_j"] / electrical
+    return {
+        "electrical_energy_per_hop_j": electrical,
+        "copper_loss_per_hop_j": _steady_mean(xp, hops["copper_j"]),
+        "transmission_loss_per_hop_j": _steady_mean(xp, hops["transmission_j"]),
+        "electrical_residual_j": _nanmax(xp, xp.abs(motor_residual)),
+        "peak_motor_current_a": xp.asarray(s.peak_current_a, dtype=electrical.dtype),
+        "rms_motor_current_a": xp.sqrt(xp.maximum(current_sq, 0.0)),
+        "motor_efficiency": efficiency,
+        "electrical_margin_j": out["energy_margin_j"] / efficiency,
+    }
+
+
 def hop_table(s: hopstate.HopState) -> dict[str, Any]:
     """Per-hop records (n, MAX_HOPS), NaN where a hop did not complete; energies per hop, not cumulative."""
     xp = _xp(s.hops["apex_m"])
     h = s.hops if xp is jnp else {k: np.asarray(v, dtype=np.float64) for k, v in s.hops.items()}
     out = {k: h[k] for k in ("stance_s", "flight_s", "apex_m", "peak_force_n", "stroke_m")}
     for key in ("work_j", "damping_j", "contact_j", "stop_j"):
+        out[key] = _diff(xp, h[key])
+    for key in ("electrical_j", "copper_j", "transmission_j", "current_sq_a2_s"):  # the DC motor's books
         out[key] = _diff(xp, h[key])
     out["delta_energy_j"] = _diff(xp, h["energy_td_j"])
     out["loss_j"] = out["damping_j"] + out["contact_j"] + out["stop_j"]
@@ -140,5 +176,6 @@ def summarise(s: hopstate.HopState, designs: Design, extra: dict[str, Any] | Non
         out["apex_ratio"] = out["apex_last_m"] / out["apex_first_m"]
     nan = xp.full(xp.shape(out["stance_time_s"]), xp.nan)
     out.update({k: nan for k in METRIC_NAMES_3D})
+    out.update(_motor(xp, s, hops, out))
     out.update({k: as_float(v) for k, v in (extra or {}).items()})
     return {k: out[k] for k in METRIC_NAMES}

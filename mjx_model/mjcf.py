@@ -13,7 +13,7 @@ from typing import Literal
 
 import numpy as np
 
-from mjx_model import params
+from mjx_model import motor, params
 from mjx_model.params import Design
 
 Mode = Literal["vertical", "3d"]
@@ -162,10 +162,13 @@ def _v(xs) -> str:
     return " ".join(f"{float(x):.17g}" for x in np.atleast_1d(xs))
 
 
-def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) -> str:
+def build_xml(
+    d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005, actuator_model: str = "ideal"
+) -> str:
     """MJCF text of one design; loads in `python -m mujoco.viewer --mjcf FILE`."""
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r} is not allowed: one of {', '.join(MODES)}")
+    check_actuator_model(actuator_model, mode)
     d = d.validated()
     lay = layout(d, timestep_s)
     condim = 1 if mode == "vertical" else 3
@@ -211,10 +214,13 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
         f'ctrllimited="false"/>'
         for i in range(params.N_ACTUATORS)
     )
+    integrator = "Euler"
+    if actuator_model == "dc_motor":
+        actuators, integrator = dc_motor_actuators(d), "implicitfast"
     rod_bottom = -(d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M)
     return f"""<mujoco model="hopsweep-tripod-{mode}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep_s:.17g}" gravity="0 0 {-params.GRAVITY_M_PER_S2}" integrator="Euler"
+  <option timestep="{timestep_s:.17g}" gravity="0 0 {-params.GRAVITY_M_PER_S2}" integrator="{integrator}"
           {cone} iterations="2" ls_iterations="1">
     <flag eulerdamp="disable"/>
   </option>
@@ -265,6 +271,40 @@ def build_xml(d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005) ->
   </actuator>
 </mujoco>
 """
+
+
+# ---- the DC motor (issue 12; mjx_model.motor) -------------------------------------------------------
+
+
+def check_actuator_model(actuator_model: str, mode: str) -> None:
+    """Raise ValueError naming `actuator_model` unless it is one this mode supports."""
+    if actuator_model not in motor.ACTUATOR_MODELS:
+        raise ValueError(
+            f"actuator_model = {actuator_model!r} is not allowed: one of {', '.join(motor.ACTUATOR_MODELS)}"
+        )
+    if actuator_model == "dc_motor" and mode != "vertical":
+        raise ValueError(
+            "actuator_model = 'dc_motor' is not allowed in mode '3d' yet (raibert's attitude servo is written "
+            "for the ideal servo): use actuator_model: ideal"
+        )
+
+
+def dc_motor_gains(d: Design):
+    """Each actuator's affine force law: gain G on the duty, velocity bias -B (numpy or jax alike)."""
+    return motor.gain_n(d), motor.back_emf_damping_n_s_per_m(d)
+
+
+def dc_motor_actuators(d: Design) -> str:
+    """The MJCF actuators of actuator_model dc_motor: force = G u - B v on each tendon, u the duty in -1..1.
+
+    No forcerange: the current limit bounds u each step (mjx_model.motor.duty). The model steps with
+    implicitfast, which treats the back-EMF's -B v implicitly (it is far too stiff for explicit Euler)."""
+    gain, damping = (float(x) for x in dc_motor_gains(d))
+    return "\n    ".join(
+        f'<general name="actuator{i}" tendon="actuator{i}" gaintype="fixed" gainprm="{gain:.17g}" '
+        f'biastype="affine" biasprm="0 0 {-damping:.17g}" ctrllimited="true" ctrlrange="-1 1"/>'
+        for i in range(params.N_ACTUATORS)
+    )
 
 
 def timestep_ratio(d: Design, timestep_s: float):

@@ -22,7 +22,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params, raibert, travel, variants
+from mjx_model import hopstate, metrics, motor, params, raibert, travel, variants
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.engine import model_indices
 from mjx_model.mjcf import FOOT_RADIUS_M
@@ -44,6 +44,7 @@ _BOUND = (
     "ten_velocity",
     "ten_length",
     "subtree_com",
+    "ten_J",  # sparse, pattern in the model's ten_J_rownnz / ten_J_colind (the DC motor's end speed)
 )
 
 
@@ -67,7 +68,7 @@ def _check_structure(m: mujoco.MjModel, spring_jnt: int, axial_jnt: int) -> None
 
 def _models(designs: Design, options: EngineOptions) -> list[mujoco.MjModel]:
     """Each variant's native model with the MJX engine's solver settings."""
-    models = variants.native_models(designs, options.mode, options.timestep_s)
+    models = variants.native_models(designs, options.mode, options.timestep_s, options.actuator_model)
     for m in models:
         variants.put_options(m, options.iterations, options.ls_iterations)
         m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY  # potential + kinetic energy at state t
@@ -137,7 +138,11 @@ def simulate(
     root = slice(st.base_z_dof - 2 if st.is_3d else st.base_z_dof, st.base_z_dof + 1)
     radius = np.asarray(designs.base_radius_m, dtype=np.float64)
     damping = np.asarray(designs.leg_damping_n_s_per_m, dtype=np.float64)
-    speed = np.asarray(params.actuator_speed_m_per_s(designs), dtype=np.float64)
+    dc = options.actuator_model == "dc_motor"
+    rated = motor.no_load_speed_m_per_s(designs) if dc else params.actuator_speed_m_per_s(designs)
+    speed = np.asarray(rated, dtype=np.float64)
+    sense = (length0.copy(), np.zeros_like(length0)) if dc else None  # the motor's length, speed
+    per_actuator = _col(designs)
     stroke = np.asarray(designs.actuator_stroke_m, dtype=np.float64)
     release = np.asarray(designs.drop_height_m, dtype=np.float64)  # the release counts as an apex
     three = controller.kind == "raibert" and st.is_3d  # three lengths; in vertical mode its height law
@@ -163,7 +168,9 @@ def simulate(
             live = hs.status == hopstate.STATUS_OK
             if not live.any():
                 break  # every variant is parked: nothing can change any more
-            f["ctrl"][:] = rs.ctrl_m if three else length0 + cs.extension_m[:, None]
+            length_cmd = rs.ctrl_m if three else length0 + cs.extension_m[:, None]
+            u = motor.duty(per_actuator, length_cmd, sense[0], sense[1], dt, np) if dc else None
+            f["ctrl"][:] = u if dc else length_cmd
             v0 = f["qvel"].copy()
             q0 = f["qpos"].copy() if three or trace is not None else None
             ctrl = f["ctrl"].copy() if trace is not None else None
@@ -171,6 +178,8 @@ def simulate(
             # Parked (diverged or fallen) variants are not stepped; their stale fields are ignored.
             sims.step(None if live.all() else np.flatnonzero(live))
             obs = _observe(st, f, v0, t, root, radius, damping, length0)
+            if dc:
+                obs, sense = _motor_obs(st, obs, f, models[0], per_actuator, u, v0, damping, dt)
             hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
             if on_step is not None:
                 on_step(f, hs)
@@ -206,6 +215,34 @@ def simulate(
         hops=metrics.hop_table(hs),
         timings_s={"build_s": t1 - t0, "compile_s": 0.0, "run_s": t2 - t1},
     )
+
+
+def _col(d: Design) -> Design:
+    """A batch's fields as (n, 1) columns, to broadcast against per-actuator (n, 3) arrays."""
+    return Design(**{k: np.asarray(v, dtype=np.float64)[:, None] for k, v in d.columns().items()})
+
+
+def _motor_obs(st, obs: hopstate.Obs, f, m: mujoco.MjModel, per_actuator: Design, u, v0, damping, dt):
+    """engine._motor_obs in numpy: the books at the implicit step's end velocity, and the next measurement."""
+    rows = np.repeat(np.arange(m.ntendon), m.ten_J_rownnz)
+    cols = m.ten_J_colind[: len(rows)]
+    v1 = f["qvel"]
+    v_end = np.zeros((len(v1), m.ntendon))
+    np.add.at(v_end.T, rows, (f["ten_J"][:, : len(rows)] * v1[:, cols]).T)
+    v_mean = 0.5 * (f["ten_velocity"] + v_end)
+    el = motor.electrics(per_actuator, u, v_end, v_mean, np)
+    vm = 0.5 * (v0 + v1)
+    obs = obs._replace(
+        p_actuator_w=np.sum(el.force_n * v_mean, axis=1),
+        p_damping_w=damping * v1[:, st.spring_dof] * vm[:, st.spring_dof],
+        actuator_force_n=np.max(np.abs(el.force_n), axis=1),
+        p_electrical_w=el.p_electrical_w,
+        p_copper_w=el.p_copper_w,
+        p_transmission_w=el.p_transmission_w,
+        current_sq_a2=el.current_sq_a2,
+        motor_current_a=el.peak_current_a,
+    )
+    return obs, (f["ten_length"] + dt * v_end, v_end)
 
 
 def _observe(st, f, v0, t, root, radius, damping, length0) -> hopstate.Obs:

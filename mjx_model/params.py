@@ -22,6 +22,8 @@ CONTROLLER_FIELDS: tuple[str, ...] = (
 compiled function serves a whole gain sweep) and written under `controller:` in a config."""
 N_ACTUATORS = 3
 """Linear actuators around the base ring, at 120 degrees (thesis chapter 6)."""
+_CARE33H = catalogue.CATALOGUE["CARE33H"]
+"""The default design's actuator."""
 
 
 class DesignError(ValueError):
@@ -58,10 +60,26 @@ class Design:
     stop_damping_n_s_per_m: float = _p(200.0, 0.0, strict=False, doc="mechanical stop damping B_L2")
     lead_m: float = _p(0.005, 0.0, doc="ball-screw lead (pitch): travel per motor turn")
     motor_speed_rev_per_s: float = _p(catalogue.MOTOR_SPEED_REV_PER_S, 0.0, doc="motor speed")
-    motor_torque_n_m: float = _p(0.7074, 0.0, doc="motor torque available at the screw")
-    screw_efficiency: float = _p(0.9, 0.0, high=1.0, doc="ball-screw efficiency eta, 0 < eta <= 1")
+    motor_torque_n_m: float = _p(_CARE33H.motor_torque_n_m, 0.0, doc="motor torque available at the screw")
+    screw_efficiency: float = _p(
+        _CARE33H.efficiency,
+        0.0,
+        high=1.0,
+        doc="efficiency eta from motor torque to screw force, 0 < eta <= 1",
+    )
     motor_rotor_inertia_kg_m2: float = _p(1.0e-6, 0.0, strict=False, doc="rotor inertia J")
     push_load_n: float = _p(800.0, 0.0, doc="rated push load of one actuator (caps the screw force)")
+    # ---- the DC motor (actuator_model dc_motor; mjx_model.motor), defaults the CARE33H's ----
+    supply_voltage_v: float = _p(
+        catalogue.SUPPLY_VOLTAGE_V, 0.0, doc="dc_motor: supply voltage V at full duty"
+    )
+    motor_resistance_ohm: float = _p(_CARE33H.motor_resistance_ohm, 0.0, doc="dc_motor: winding resistance R")
+    motor_torque_constant_n_m_per_a: float = _p(
+        _CARE33H.motor_torque_constant_n_m_per_a, 0.0, doc="dc_motor: torque constant K_t (= K_e, V s/rad)"
+    )
+    motor_current_limit_a: float = _p(
+        catalogue.RATED_CURRENT_A, 0.0, doc="dc_motor: the drive's current limit"
+    )
     actuator_stroke_m: float = _p(0.05, 0.0, doc="stroke the controller may use per stance")
     actuator_max_stroke_m: float = _p(0.5, 0.0, doc="the actuator's own stroke (catalogue)")
     base_radius_m: float = _p(0.10, 0.0, doc="radius of the base ring carrying the actuators")
@@ -91,7 +109,8 @@ class Design:
 
     @classmethod
     def from_catalogue(cls, name: str, **overrides: float) -> Design:
-        """A design with catalogue actuator `name` (lead, torque, push load, stroke, mass), then overrides."""
+        """A design with catalogue actuator `name` (lead, torque, push load, stroke, mass, DC motor), then
+        overrides."""
         try:
             act = catalogue.lookup(name)
         except KeyError as e:
@@ -100,7 +119,11 @@ class Design:
             lead_m=act.lead_m,
             motor_speed_rev_per_s=catalogue.MOTOR_SPEED_REV_PER_S,
             motor_torque_n_m=act.motor_torque_n_m,
-            screw_efficiency=catalogue.SCREW_EFFICIENCY,
+            screw_efficiency=act.efficiency,
+            supply_voltage_v=catalogue.SUPPLY_VOLTAGE_V,
+            motor_resistance_ohm=act.motor_resistance_ohm,
+            motor_torque_constant_n_m_per_a=act.motor_torque_constant_n_m_per_a,
+            motor_current_limit_a=catalogue.RATED_CURRENT_A,
             push_load_n=act.push_load_n,
             actuator_max_stroke_m=act.max_stroke_m,
             actuator_mass_kg=act.mass_kg,

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_model.mjcf import ACTUATOR_END_MARGIN_M, Mode, build_xml, layout
+from mjx_model.mjcf import ACTUATOR_END_MARGIN_M, Mode, build_xml, dc_motor_gains, layout
 from mjx_model.params import Design
 
 with contextlib.redirect_stdout(io.StringIO()):  # mujoco.mjx prints a notice when Warp is absent
@@ -63,12 +63,12 @@ VARIED_FIELDS: tuple[str, ...] = (
 
 
 @functools.lru_cache(maxsize=8)
-def template(mode: Mode, timestep_s: float) -> mujoco.MjModel:
+def template(mode: Mode, timestep_s: float, actuator_model: str = "ideal") -> mujoco.MjModel:
     """The compiled reference model whose structure every variant shares."""
-    return mujoco.MjModel.from_xml_string(build_xml(Design(), mode, timestep_s))
+    return mujoco.MjModel.from_xml_string(build_xml(Design(), mode, timestep_s, actuator_model))
 
 
-def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
+def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str = "ideal") -> None:
     """Write scalar design d into native model m in place, then recompute its derived constants."""
     lay = layout(d, m.opt.timestep)
     base, leg, foot = m.body("base"), m.body("leg_upper"), m.body("foot")
@@ -116,27 +116,34 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode) -> None:
         act.biasprm[1] = -lay.servo_kp
         act.biasprm[2] = -lay.servo_kv
         act.forcerange[:] = (-lay.force_n, lay.force_n)
+        if actuator_model == "dc_motor":  # force = G u - B v (mjcf.dc_motor_actuators)
+            gain, damping = dc_motor_gains(d)
+            act.gainprm[0], act.biasprm[1], act.biasprm[2] = gain, 0.0, -damping
     mujoco.mj_setConst(m, mujoco.MjData(m))
     m.tendon_lengthspring[:] = m.tendon_length0[:, None]  # the compiler's rest length; unused (no stiffness)
 
 
-def native_models(designs: Design, mode: Mode, timestep_s: float) -> list[mujoco.MjModel]:
+def native_models(
+    designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal"
+) -> list[mujoco.MjModel]:
     """One native MjModel per variant, from the shared template (for the native engine and tests)."""
     out = []
     for i in range(len(designs)):
-        m = copy.deepcopy(template(mode, timestep_s))  # copy
-        apply_design(m, designs.row(i), mode)
+        m = copy.deepcopy(template(mode, timestep_s, actuator_model))  # copy
+        apply_design(m, designs.row(i), mode, actuator_model)
         out.append(m)
     return out
 
 
-def varied_arrays(designs: Design, mode: Mode, timestep_s: float) -> dict[str, np.ndarray]:
+def varied_arrays(
+    designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal"
+) -> dict[str, np.ndarray]:
     """Field name -> (n_variants, ...) array for every VARIED_FIELDS entry."""
-    m = copy.deepcopy(template(mode, timestep_s))
+    m = copy.deepcopy(template(mode, timestep_s, actuator_model))
     n = len(designs)
     out = {f: np.empty((n,) + getattr(m, f).shape) for f in VARIED_FIELDS}
     for i in range(n):
-        apply_design(m, designs.row(i), mode)
+        apply_design(m, designs.row(i), mode, actuator_model)
         for f in VARIED_FIELDS:
             out[f][i] = getattr(m, f)
     return out
@@ -154,12 +161,13 @@ def batch_model(
     timestep_s: float,
     iterations: int = 2,
     ls_iterations: int = 1,
+    actuator_model: str = "ideal",
 ) -> tuple[mjx.Model, mjx.Model]:
     """A batched mjx.Model for `designs` and its vmap in_axes (0 on varied fields, None elsewhere)."""
-    base = copy.deepcopy(template(mode, timestep_s))
+    base = copy.deepcopy(template(mode, timestep_s, actuator_model))
     put_options(base, iterations, ls_iterations)
     mx = mjx.put_model(base)
-    arrays = varied_arrays(designs, mode, timestep_s)
+    arrays = varied_arrays(designs, mode, timestep_s, actuator_model)
     fields = {f.name for f in mjx.Model.fields()}
     changes = {f: jnp.asarray(a) for f, a in arrays.items() if f in fields}
     batched = mx.replace(**changes)
