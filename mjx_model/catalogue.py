@@ -24,12 +24,12 @@ class CatalogueActuator:
     # ---- the DC motor from the catalogue's electrical data (issue 12) ----------------------------
     @property
     def motor_torque_constant_n_m_per_a(self) -> float:
-        """K_t = K_e from the no-load speed: at no load I = 0, so V = K_e omega_0, omega_0 = 2 pi v_0 / lead."""
+        """K_t = K_e from the no-load speed: I = 0 there, so V = K_e omega_0, omega_0 = 2 pi v_0 / lead."""
         return SUPPLY_VOLTAGE_V * self.lead_m / (2.0 * math.pi * self.speed_range_m_per_s[1])
 
     @property
     def motor_resistance_ohm(self) -> float:
-        """R from the full-load speed at the rated current: V = R I + K_e omega_1, so R = V (1 - v_1 / v_0) / I."""
+        """R from the full-load speed at the rated current: V = R I + K_e omega_1, R = V (1 - v_1/v_0) / I."""
         slow, fast = self.speed_range_m_per_s
         return SUPPLY_VOLTAGE_V * (1.0 - slow / fast) / RATED_CURRENT_A
 

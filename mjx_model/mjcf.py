@@ -284,8 +284,8 @@ def check_actuator_model(actuator_model: str, mode: str) -> None:
         )
     if actuator_model == "dc_motor" and mode != "vertical":
         raise ValueError(
-            "actuator_model = 'dc_motor' is not allowed in mode '3d' yet (raibert's attitude servo is written "
-            "for the ideal servo): use actuator_model: ideal"
+            "actuator_model = 'dc_motor' is not allowed in mode '3d' yet (raibert's attitude servo is "
+            "written for the ideal servo): use actuator_model: ideal"
         )
 
 
