@@ -219,7 +219,9 @@ def columns(problem: Problem, t) -> dict:
     from mjx_model.thesis import engine as thesis
 
     d = problem.designs(t)
-    fn = thesis.compiled(problem.controller, problem.options.n_steps, problem.options.timestep_s)
+    fn = thesis.compiled(
+        problem.controller, problem.options.n_steps, problem.options.timestep_s, problem.options.actuator_model
+    )
     return jmetrics.columns(fn(d), d)
 
 

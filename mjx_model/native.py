@@ -173,7 +173,7 @@ def simulate(
             f["ctrl"][:] = u if dc else length_cmd
             v0 = f["qvel"].copy()
             q0 = f["qpos"].copy() if three or trace is not None else None
-            ctrl = f["ctrl"].copy() if trace is not None else None
+            ctrl = (length_cmd.copy() if dc else f["ctrl"].copy()) if trace is not None else None
             t = f["time"].copy()
             # Parked (diverged or fallen) variants are not stepped; their stale fields are ignored.
             sims.step(None if live.all() else np.flatnonzero(live))

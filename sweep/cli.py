@@ -488,14 +488,18 @@ def mjcf(
         cols, _ = sp.rows([variant])
         design = Design.from_columns(cols, 1).row(0).replace(**fields).validated()
         mode, timestep_s = mode or cfg.mode, timestep_s or cfg.timestep_s
+        actuator_model = cfg.actuator_model if mode == cfg.mode else None
     else:
         design = Design.from_catalogue(actuator, **fields) if actuator else Design(**fields).validated()
+        actuator_model = None
     mode, timestep_s = mode or "vertical", timestep_s or 0.0005
+    # Without a config, the configs' default: the DC motor in vertical mode, the ideal servo in 3D.
+    actuator_model = actuator_model or ("dc_motor" if mode == "vertical" else "ideal")
     if mode not in MODES:
         raise ConfigError([f"--mode {mode}: allowed {', '.join(MODES)}"])
     if not 0 < timestep_s <= 0.005:
         raise ConfigError([f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= 0.005"])
-    xml = build_xml(design, mode, timestep_s)
+    xml = build_xml(design, mode, timestep_s, actuator_model)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(xml)

@@ -36,6 +36,7 @@ from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
 from mjx_model.controller import KINDS, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
+from mjx_model.motor import ACTUATOR_MODELS
 from mjx_model.params import CONTROLLER_FIELDS, Design
 from results import constraints as cons
 from sweep.yaml_lines import KeyPath, YamlError, dotted
@@ -182,6 +183,7 @@ class SweepConfig(Strict):
     iterations: Count = _ENGINE_DEFAULTS.iterations
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
+    actuator_model: Literal[ACTUATOR_MODELS] = "dc_motor"  # 3d: ideal unless set (_actuator_model_by_mode)
     seed: int = Field(0, ge=0, strict=True)
     samples: Count | None = None
     chunk_size: Count = 1024
@@ -199,6 +201,15 @@ class SweepConfig(Strict):
     _lines: dict = {}
     _text: str = ""
 
+    @model_validator(mode="before")
+    @classmethod
+    def _actuator_model_by_mode(cls, data: Any) -> Any:
+        """actuator_model defaults to dc_motor, and to ideal in 3D (the motor is vertical-only for now); a
+        dumped config keeps the model it ran with, so a resume under another default is refused."""
+        if isinstance(data, dict) and "actuator_model" not in data and data.get("mode") == "3d":
+            data = {**data, "actuator_model": "ideal"}
+        return data
+
     # ---- what the rest of the package uses ----------------------------------------------------
     def engine_options(self) -> EngineOptions:
         """The engine's options from this config."""
@@ -209,6 +220,7 @@ class SweepConfig(Strict):
             iterations=self.iterations,
             ls_iterations=self.ls_iterations,
             precision=self.precision,
+            actuator_model=self.actuator_model,
         )
 
     def design_spec(self) -> DesignSpec:  # type: ignore[valid-type]
@@ -383,6 +395,7 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
     """Checks that span keys, each job in its own function."""
     return [
         *_timing_problems(cfg),
+        *_actuator_model_problems(cfg),
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
@@ -396,6 +409,16 @@ def _timing_problems(cfg: SweepConfig) -> list[str]:
         return [
             f"{cfg.where(('timestep_s',))}: timestep_s = {cfg.timestep_s:g} is longer than duration_s = "
             f"{cfg.duration_s:g}; allowed: timestep_s <= duration_s"
+        ]
+    return []
+
+
+def _actuator_model_problems(cfg: SweepConfig) -> list[str]:
+    """The DC motor runs in vertical mode only (raibert's 3D attitude servo is written for the ideal servo)."""
+    if cfg.actuator_model == "dc_motor" and cfg.mode == "3d":
+        return [
+            f"{cfg.where(('actuator_model',))}: actuator_model = dc_motor is not supported with mode: 3d yet; "
+            "allowed: ideal (the default in 3D)"
         ]
     return []
 

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params
+from mjx_model import hopstate, metrics, mjcf, motor, params
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import servo_gains
 from mjx_model.params import N_ACTUATORS, Design
@@ -53,21 +53,27 @@ def model_params(d: Design) -> models.Ch4Params:
     )
 
 
-def step(q, v, extension_cmd_m, d: Design, dt: float):
+def step(q, v, extension_cmd_m, d: Design, dt: float, dc: bool = False):
     """One step of one variant: the actuator force, semi-implicit Euler, and the step's Obs (without t).
+
+    `dc`: the actuators are DC motors (mjx_model.motor), stepped as MJX's implicitfast steps them.
 
     Returns:
       (q1, v1, obs fields as a dict), the powers over the step taken at its mean velocity as MJX does.
     """
     par = model_params(d)
-    kp, kv, f_max = servo_gains(d, dt)  # the numbers mjcf.layout gives MJX, timestep cap included
     length0 = models.ch4_actuator_length_m(0.0, par)
     length = models.ch4_actuator_length_m(q[1], par)
     cos = models.ch4_actuator_cosine(q[1], par)
     length_dot = cos * v[1]
-    f_one = jnp.clip(kp * (length0 + extension_cmd_m - length) - kv * length_dot, -f_max, f_max)
-    f_axial = N_ACTUATORS * cos * f_one
-    a = models.ch4_accel(q, v, f_axial, par)
+    if dc:
+        f_one, f_axial, a, motor_obs = _dc_motor(q, v, length0 + extension_cmd_m, length, cos, d, par, dt)
+    else:
+        kp, kv, f_max = servo_gains(d, dt)  # the numbers mjcf.layout gives MJX, timestep cap included
+        f_one = jnp.clip(kp * (length0 + extension_cmd_m - length) - kv * length_dot, -f_max, f_max)
+        f_axial = N_ACTUATORS * cos * f_one
+        a = models.ch4_accel(q, v, f_axial, par)
+        motor_obs = {}
     q1, v1 = semi_implicit_euler(q, v, a, dt)
     vm = 0.5 * (v + v1)
     f = models.ch4_forces(q, v, f_axial, par)
@@ -89,7 +95,37 @@ def step(q, v, extension_cmd_m, d: Design, dt: float):
         finite=jnp.all(jnp.isfinite(q1)) & jnp.all(jnp.isfinite(v1)),
         max_speed_m_per_s=jnp.max(jnp.abs(v1)),
     )
+    if dc:
+        el = motor.electrics(d, motor_obs["u"], cos * v1[1], cos * vm[1], jnp)
+        n = float(N_ACTUATORS)  # the three actuators move alike: one actuator's books, three times
+        obs.update(
+            p_electrical_w=n * el.p_electrical_w,
+            p_copper_w=n * el.p_copper_w,
+            p_transmission_w=n * el.p_transmission_w,
+            current_sq_a2=n * el.current_sq_a2,
+            motor_current_a=el.peak_current_a,
+        )
     return q1, v1, obs
+
+
+def _dc_motor(q, v, length_cmd, length, cos, d: Design, par: models.Ch4Params, dt: float):
+    """The DC motors' force and the accelerations, with the back-EMF taken at the step's end velocity.
+
+    As MuJoCo's implicitfast: the axial force N cos (G u - B cos p'_1) with p'_1 = p' + dt p''. The
+    accelerations are affine in the axial force F (ch4_accel), a = a_0 + a_1 F, so F solves one linear
+    equation: F (1 + N cos^2 B dt a_1p) = N cos (G u - B cos (p' + dt a_0p)). (The leg damping stays
+    explicit here; MJX steps it implicitly too, a difference of c dt / m, 1e-4 of it.)
+
+    Returns:
+      (one actuator's force, axial force, accelerations, {"u": the duty, shape (1,)}).
+    """
+    gain, damping = mjcf.dc_motor_gains(d)
+    u = motor.duty(d, length_cmd, length, cos * v[1], dt, jnp)
+    a0 = models.ch4_accel(q, v, 0.0, par)
+    a1 = models.ch4_accel(q, v, 1.0, par) - a0
+    n_cos = N_ACTUATORS * cos
+    f_axial = n_cos * (gain * u - damping * cos * (v[1] + dt * a0[1])) / (1.0 + n_cos * cos * damping * dt * a1[1])
+    return f_axial / n_cos, f_axial, a0 + a1 * f_axial, {"u": jnp.reshape(u, (1,))}
 
 
 def initial_state(d: Design):
@@ -98,14 +134,14 @@ def initial_state(d: Design):
     return q0, jnp.zeros_like(q0)
 
 
-def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.HopState:
-    """One variant's final hop carry (vmapped over the batch)."""
+def _rollout(c: ctl.Controller, n_steps: int, dt: float, dc: bool, d: Design) -> hopstate.HopState:
+    """One variant's final hop carry (vmapped over the batch); `dc`: DC-motor actuators."""
     c = (
         ctl.Controller(kind=c.pump, target_apex_m=c.target_apex_m, gain_m_per_m=c.gain_m_per_m)
         if (c.kind == "raibert")
         else c
     )  # vertical: raibert's height law alone
-    speed = params.actuator_speed_m_per_s(d)
+    speed = motor.no_load_speed_m_per_s(d) if dc else params.actuator_speed_m_per_s(d)
     stroke = d.actuator_stroke_m
     q0, v0 = initial_state(d)
     hs0 = hopstate.init(jnp, (), d.drop_height_m)  # the release height counts as the last apex
@@ -113,7 +149,7 @@ def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.
 
     def body(carry, _):
         t, q, v, cs, hs = carry
-        q1, v1, obs = step(q, v, cs.extension_m, d, dt)
+        q1, v1, obs = step(q, v, cs.extension_m, d, dt, dc)
         hs, touchdown, on_ground = hopstate.update(hs, hopstate.Obs(t=t, **obs), dt, False, jnp)
         cs = ctl.command(c, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
         park = hs.status != hopstate.STATUS_OK  # diverged: parked at rest, no NaN arithmetic
@@ -124,9 +160,10 @@ def _rollout(c: ctl.Controller, n_steps: int, dt: float, d: Design) -> hopstate.
 
 
 @functools.lru_cache(maxsize=16)
-def compiled(c: ctl.Controller, n_steps: int, timestep_s: float):
+def compiled(c: ctl.Controller, n_steps: int, timestep_s: float, actuator_model: str = "ideal"):
     """The jitted, vmapped batch function (jit's own cache keys it further by batch shape)."""
-    return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s)))
+    dc = actuator_model == "dc_motor"
+    return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, dc)))
 
 
 def designs_jax(designs: Design, precision: str = "float64") -> Design:
@@ -158,7 +195,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
     designs = designs.validated()
     counter = compile_counter()
     t0 = time.perf_counter()
-    fn = compiled(controller, options.n_steps, options.timestep_s)
+    fn = compiled(controller, options.n_steps, options.timestep_s, options.actuator_model)
     compiles_before = counter.seconds
     dz = designs_jax(designs, options.precision)
     out = jax.tree.map(np.asarray, jax.block_until_ready(fn(dz)))
