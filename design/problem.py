@@ -219,9 +219,8 @@ def columns(problem: Problem, t) -> dict:
     from mjx_model.thesis import engine as thesis
 
     d = problem.designs(t)
-    fn = thesis.compiled(
-        problem.controller, problem.options.n_steps, problem.options.timestep_s, problem.options.actuator_model
-    )
+    o = problem.options
+    fn = thesis.compiled(problem.controller, o.n_steps, o.timestep_s, o.actuator_model)
     return jmetrics.columns(fn(d), d)
 
 

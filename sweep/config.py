@@ -414,11 +414,11 @@ def _timing_problems(cfg: SweepConfig) -> list[str]:
 
 
 def _actuator_model_problems(cfg: SweepConfig) -> list[str]:
-    """The DC motor runs in vertical mode only (raibert's 3D attitude servo is written for the ideal servo)."""
+    """The DC motor runs in vertical mode only (raibert's 3D attitude servo is written for the ideal one)."""
     if cfg.actuator_model == "dc_motor" and cfg.mode == "3d":
         return [
-            f"{cfg.where(('actuator_model',))}: actuator_model = dc_motor is not supported with mode: 3d yet; "
-            "allowed: ideal (the default in 3D)"
+            f"{cfg.where(('actuator_model',))}: actuator_model = dc_motor is not supported with mode: 3d "
+            "yet; allowed: ideal (the default in 3D)"
         ]
     return []
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from design_draws import AROUND_THESIS, random_designs
 
 from mjx_model import catalogue, motor, native, params
 from mjx_model.contract import EngineOptions

@@ -124,7 +124,8 @@ def _dc_motor(q, v, length_cmd, length, cos, d: Design, par: models.Ch4Params, d
     a0 = models.ch4_accel(q, v, 0.0, par)
     a1 = models.ch4_accel(q, v, 1.0, par) - a0
     n_cos = N_ACTUATORS * cos
-    f_axial = n_cos * (gain * u - damping * cos * (v[1] + dt * a0[1])) / (1.0 + n_cos * cos * damping * dt * a1[1])
+    stiff = 1.0 + n_cos * cos * damping * dt * a1[1]
+    f_axial = n_cos * (gain * u - damping * cos * (v[1] + dt * a0[1])) / stiff
     return f_axial / n_cos, f_axial, a0 + a1 * f_axial, {"u": jnp.reshape(u, (1,))}
 
 
