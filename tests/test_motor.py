@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from design_draws import THESIS_ENGINE, random_designs
+from test_native import APEX_TOL_F64_M, STANCE_TOL_F64_S, WORK_RTOL_F64, _assert_agree
 
 from mjx_model import catalogue, motor, native, params
 from mjx_model.contract import EngineOptions
@@ -121,3 +123,68 @@ def test_speed_load_line_emerges(dyno):
     # Extrapolated along the measured points to the full push load: the bottom, 32 mm/s.
     slope = (speed[h[2]] - speed[h[0]]) / (load[h[2]] - load[h[0]])
     assert speed[h[0]] + slope * (800.0 - load[h[0]]) == pytest.approx(0.032, rel=RANGE_RTOL)
+
+
+# ---- the three engines on the motor, and its energy books ----------------------------------------------
+
+DC_OPTIONS = EngineOptions("vertical", 1.5, 0.0005, actuator_model="dc_motor")
+THESIS_RTOL = 0.02
+"""Thesis engine against MJX, per hop: 2 %, the tolerance of test_thesis_models' actuator work (both run
+the same motor law on the same command; what is left is their contact models' stance difference)."""
+ELECTRICAL_RESIDUAL_SHARE = 0.02
+"""|electrical - (work + copper + transmission)| per hop, as a share of the hop's electrical energy. The
+motor's mechanical time constant (30 us) is below the step, so its speed jumps within one step when the
+duty or the load does; the implicit step's current is taken at the end speed and the work at the mean
+speed, and each such jump leaves K_t I (omega_1 - omega_0) dt / 2 (measured 0.5-1 % per hop at 0.5 ms)."""
+
+
+@pytest.fixture(scope="module")
+def dc_runs():
+    """Five designs where the thesis model and MJX agree (test_thesis_models' draws) under the ramp, on MJX,
+    native MuJoCo and the thesis engine (one MJX compile, shared by every check below)."""
+    from mjx_model.engines import get_engine
+
+    designs = random_designs(5, 21, THESIS_ENGINE, spring_travel_m=0.15)
+    c = Controller("ramp")
+    return designs, {name: get_engine(name)(designs, c, DC_OPTIONS) for name in ("mjx", "native", "thesis")}
+
+
+def test_mjx_and_native_agree_on_the_motor(dc_runs):
+    """Float64 MJX and MuJoCo C on the same implicitfast model and motor law: test_native's tolerances."""
+    _, r = dc_runs
+    _assert_agree(r["mjx"], r["native"], STANCE_TOL_F64_S, APEX_TOL_F64_M, WORK_RTOL_F64)
+    for key in ("electrical_j", "copper_j", "transmission_j"):
+        np.testing.assert_allclose(r["mjx"].hops[key], r["native"].hops[key], rtol=WORK_RTOL_F64, err_msg=key)
+    for key in ("electrical_energy_per_hop_j", "peak_motor_current_a", "rms_motor_current_a"):
+        np.testing.assert_allclose(r["mjx"].metrics[key], r["native"].metrics[key], rtol=WORK_RTOL_F64)
+
+
+def test_thesis_engine_agrees_on_the_motor(dc_runs):
+    """The thesis engine's linearly implicit motor step against MJX's implicitfast, first hop."""
+    _, r = dc_runs
+    mj, th = r["mjx"].hops, r["thesis"].hops
+    np.testing.assert_allclose(th["stance_s"][:, 0], mj["stance_s"][:, 0], rtol=0.025)  # contact models
+    for key in ("work_j", "electrical_j", "copper_j", "transmission_j"):
+        np.testing.assert_allclose(th[key][:, 0], mj[key][:, 0], rtol=THESIS_RTOL, err_msg=key)
+    np.testing.assert_allclose(
+        r["thesis"].metrics["rms_motor_current_a"], r["mjx"].metrics["rms_motor_current_a"], rtol=THESIS_RTOL
+    )
+
+
+def test_electrical_energy_books_close(dc_runs):
+    """Per hop, battery energy = mechanical work + copper + transmission losses, to the stated residual; the
+    mechanical books still close (energy_residual_ratio within the issue's 2 % of the hop energy)."""
+    _, r = dc_runs
+    for name in ("mjx", "thesis"):
+        h, m = r[name].hops, r[name].metrics
+        ok = np.isfinite(h["electrical_j"])
+        assert ok.sum() >= 10
+        residual = h["electrical_j"] - (h["work_j"] + h["copper_j"] + h["transmission_j"])
+        assert np.all(np.abs(residual[ok]) <= ELECTRICAL_RESIDUAL_SHARE * h["electrical_j"][ok]), name
+        assert np.all(h["copper_j"][ok] > 0) and np.all(h["transmission_j"][ok] > 0)
+        assert np.all(h["electrical_j"][ok] > h["work_j"][ok])
+        assert np.all(m["energy_residual_ratio"] < 0.02)
+        eff = m["actuator_work_per_stance_j"] / m["electrical_energy_per_hop_j"]
+        np.testing.assert_allclose(m["motor_efficiency"], eff, rtol=1e-12)
+        np.testing.assert_allclose(m["electrical_margin_j"], m["energy_margin_j"] / eff, rtol=1e-12)
+        assert np.all(m["motor_efficiency"] < Design().screw_efficiency)  # eta less the copper
