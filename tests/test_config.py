@@ -93,7 +93,8 @@ def test_defaults_fill_what_is_left_out():
     cfg = config.parse("name: x\n", "c.yaml")
     from mjx_model.contract import EngineOptions
 
-    assert cfg.engine_options() == EngineOptions()
+    # The library keeps the ideal servo as its default; configs default to the DC motor (issue 12).
+    assert cfg.engine_options() == EngineOptions(actuator_model="dc_motor")
     assert cfg.output_dir() == Path("runs/x")
     assert assemble.design_space(cfg).n_variants == 1
 

@@ -188,3 +188,21 @@ def test_electrical_energy_books_close(dc_runs):
         np.testing.assert_allclose(m["motor_efficiency"], eff, rtol=1e-12)
         np.testing.assert_allclose(m["electrical_margin_j"], m["energy_margin_j"] / eff, rtol=1e-12)
         assert np.all(m["motor_efficiency"] < Design().screw_efficiency)  # eta less the copper
+
+
+# ---- the config key -----------------------------------------------------------------------------------
+
+
+def test_actuator_model_key():
+    """`actuator_model` defaults to dc_motor (to ideal in 3D), is kept in the dumped config (so a resume
+    under another default is refused), and dc_motor in 3D is refused naming the key and its line."""
+    from sweep import config
+
+    assert config.parse("name: x\n").engine_options().actuator_model == "dc_motor"
+    assert config.parse("name: x\nmode: 3d\n").engine_options().actuator_model == "ideal"
+    assert config.parse("name: x\nactuator_model: ideal\n").as_dict()["actuator_model"] == "ideal"
+    assert config.parse("name: x\n").as_dict()["actuator_model"] == "dc_motor"
+    with pytest.raises(config.ConfigError, match=r"c.yaml:3: actuator_model: .*allowed: ideal"):
+        config.parse("name: x\nmode: 3d\nactuator_model: dc_motor\n", "c.yaml")
+    with pytest.raises(config.ConfigError, match=r"c.yaml:2: actuator_model: .*'ideal' or 'dc_motor'"):
+        config.parse("name: x\nactuator_model: servo\n", "c.yaml")

@@ -3,6 +3,8 @@
 The values below were written by `hopsweep run configs/thesis-design.yaml` at commit 8a4398d (before the
 engine contract, the explicit JAX set-up and the layering moved code around). The tolerance is 1e-12
 relative: float64 round-off only (a sum taken in another order), far below any physics tolerance.
+They are the ideal servo's numbers (configs now default to `actuator_model: dc_motor`, issue 12), so the
+config runs here with `actuator_model: ideal`: the old model must still give the old numbers.
 """
 
 from __future__ import annotations
@@ -33,7 +35,9 @@ BEFORE = {
 
 
 def test_thesis_design_row_is_unchanged(tmp_path):
-    cfg = config.load(CONFIGS / "thesis-design.yaml")
+    text = (CONFIGS / "thesis-design.yaml").read_text()
+    assert "actuator_model" not in text
+    cfg = config.parse(text + "actuator_model: ideal\n", "thesis-design.yaml")
     out = runner.run(cfg, output=tmp_path / "run").output
     row = pd.read_parquet(out).iloc[0]
     for name, want in BEFORE.items():
