@@ -119,6 +119,7 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str =
         if actuator_model == "dc_motor":  # force = G u - B v (mjcf.dc_motor_actuators)
             gain, damping = dc_motor_gains(d)
             act.gainprm[0], act.biasprm[1], act.biasprm[2] = gain, 0.0, -damping
+            act.forcerange[:] = 0.0  # not force-limited: the current limit bounds the duty
     mujoco.mj_setConst(m, mujoco.MjData(m))
     m.tendon_lengthspring[:] = m.tendon_length0[:, None]  # the compiler's rest length; unused (no stiffness)
 

@@ -206,3 +206,26 @@ def test_actuator_model_key():
         config.parse("name: x\nmode: 3d\nactuator_model: dc_motor\n", "c.yaml")
     with pytest.raises(config.ConfigError, match=r"c.yaml:2: actuator_model: .*'ideal' or 'dc_motor'"):
         config.parse("name: x\nactuator_model: servo\n", "c.yaml")
+
+
+def test_dc_motor_template_plus_design_equals_compiled_xml():
+    """The batched model's per-variant fields under dc_motor equal each design's own XML (test_variants)."""
+    import copy
+
+    import mujoco
+    from design_draws import WIDE
+    from test_variants import numeric_fields
+
+    from mjx_model.mjcf import build_xml
+    from mjx_model.variants import apply_design, template
+
+    batch = random_designs(4, 5, {k: v for k, v in WIDE.items() if k != "initial_tilt_deg"})
+    for i in range(4):
+        d = batch.row(i)
+        ref = numeric_fields(mujoco.MjModel.from_xml_string(build_xml(d, "vertical", 0.0005, "dc_motor")))
+        m = copy.deepcopy(template("vertical", 0.0005, "dc_motor"))
+        apply_design(m, d, "vertical", "dc_motor")
+        got = numeric_fields(m)
+        assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        for name, a in ref.items():
+            np.testing.assert_allclose(got[name], a, rtol=1e-9, atol=1e-12, err_msg=name)
