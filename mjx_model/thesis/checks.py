@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_model import params
+from mjx_model import catalogue, params
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.controller import Controller
 from mjx_model.params import Design
@@ -147,9 +147,70 @@ def _pitch_values(sim: Engine) -> dict[str, float]:
     return {"pitch_work_j": float(ramp.hops["work_j"][0, 0])}
 
 
+# ---- the CARE33 motors on a dyno (figure 6.5; issue 12) ----------------------------------------------
+
+DYNO_LOAD_SHARE = 0.8
+"""The dyno's loaded case, as a share of the push load; the speed at the push load is extrapolated along
+the line through it and the no-load speed, as a dyno test would. Not the push load itself: the catalogue
+fit puts the current limit (3.5 A) there, where the screw holds its load but gives way to the landing's
+13.5 % overshoot (0.8 x 1.135 < 1)."""
+DYNO_RATE_RAD_S = 100.0
+"""The dyno's leg and ground: the base settles on them at this rate, critically damped (its weight comes
+on with a 13.5 % overshoot, which DYNO_LOAD_SHARE leaves room for)."""
+DYNO_WINDOW_S = (0.4, 0.6)
+"""The screw speed is the stroke gained between two runs this long, over their difference (the engines
+report the stroke used, not a time series): by 0.4 s the load is on and the screw at its speed (at 99 %
+load the current limit leaves 1 % of the push load to speed the base up: 0.3 s for the CARE33H's 242 kg);
+the 50 mm stroke lasts 1.1 s at 45 mm/s."""
+
+
+def dyno_design(name: str, load_share: float) -> Design:
+    """Catalogue actuator `name` lifting a base whose weight loads each actuator with load_share of its push
+    load: vertical actuators (base and leg radius equal, so the load does not change as they extend),
+    released standing on a stiff, critically damped leg and ground, with a leg and a foot as heavy as the
+    base (they rest on the ground and load nothing; their mass keeps the explicit leg damping of the thesis
+    engine well inside its step). The ramp's command runs ahead at the no-load speed, so the screw runs at
+    full duty at its loaded speed."""
+    act = catalogue.CATALOGUE[name]
+    base_kg = max(load_share * act.push_load_n * params.N_ACTUATORS / params.GRAVITY_M_PER_S2, 0.01)
+    stiff, damped = base_kg * DYNO_RATE_RAD_S**2, 2.0 * base_kg * DYNO_RATE_RAD_S
+    return Design.from_catalogue(
+        name,
+        body_mass_kg=base_kg,
+        actuator_mass_kg=0.0,
+        leg_mass_kg=base_kg,
+        base_radius_m=0.05,
+        leg_attach_radius_m=0.05,
+        spring_k_n_per_m=stiff,
+        leg_damping_n_s_per_m=damped,
+        foot_mass_kg=base_kg,
+        ground_k_n_per_m=stiff,
+        ground_damping_n_s_per_m=damped,
+        drop_height_m=0.0,
+    )
+
+
+def _dyno_values(sim: Engine) -> dict[str, float]:
+    """Each CARE33 at no load and at 99 % of its push load: its steady screw speed over DYNO_WINDOW_S."""
+    cases = [(name, share) for name in catalogue.CATALOGUE for share in (0.0, DYNO_LOAD_SHARE)]
+    designs = Design.stack([dyno_design(*c) for c in cases])
+    stroke = [
+        sim(designs, Controller(kind="ramp"), EngineOptions(duration_s=t, actuator_model="dc_motor"))
+        for t in DYNO_WINDOW_S
+    ]
+    dt = DYNO_WINDOW_S[1] - DYNO_WINDOW_S[0]
+    speed = (stroke[1].metrics["stroke_used_m"] - stroke[0].metrics["stroke_used_m"]) / dt
+    out = {f"speed_{name}_{share:g}": float(v) for (name, share), v in zip(cases, speed, strict=True)}
+    for name in catalogue.CATALOGUE:  # along the measured line to the full push load
+        free, loaded = out[f"speed_{name}_0"], out[f"speed_{name}_{DYNO_LOAD_SHARE:g}"]
+        out[f"speed_{name}_1"] = free + (loaded - free) / DYNO_LOAD_SHARE
+    return out
+
+
 ENGINE_RUNS: list[tuple[str, Callable[[Engine], dict[str, float]]]] = [
     ("passive drops of LIGHT and HEAVY, for (2.20), (7.14), (hop books)", _passive_values),
     ("one 5 mm ramp stance, for (6.2)", _pitch_values),
+    ("each CARE33 on a dyno (DC motor), for figure 6.5", _dyno_values),
 ]
 """The engine runs the checks need, each with what it is and which checks use it."""
 
@@ -481,6 +542,39 @@ def foot_placement_erratum(th: Values, mj: Values) -> Check:
     )
 
 
+def _speed_check(name: str, loaded: bool) -> Callable[[Values, Values], Check]:
+    """The check of one CARE33 model's screw speed, at no load or near its push load."""
+    act = catalogue.CATALOGUE[name]
+    slow, fast = act.speed_range_m_per_s
+    key = f"speed_{name}_{1 if loaded else 0}"
+    where = f"at its {act.push_load_n:g} N push load (from 80 %)" if loaded else "at no load"
+
+    def check(th: Values, mj: Values) -> Check:
+        value = slow if loaded else fast
+        mjx = mj.get(key)
+        return Check(
+            name=f"{name} screw speed {where}, 24 V, DC motor",
+            equation="fig. 6.5",
+            unit="mm/s",
+            printed=1e3 * value,
+            printed_resolution=1.0,
+            reference=1e3 * value,
+            thesis=1e3 * th[key],
+            mjx=None if mjx is None else 1e3 * mjx,
+            tolerance=1e3 * 0.01 * value,
+            why="1 %: the fit (K_t from the no-load speed, R from the full-load one at 3.5 A) puts the "
+            "catalogue's speeds on the motor's line; the dyno measures it at no load and 80 % load (the "
+            "rated speed extrapolated), to the landing's and the geometry's 1e-4",
+            verdict=f"in the catalogue's {1e3 * slow:g}-{1e3 * fast:g} mm/s (full load to no load)",
+        )
+
+    check.__doc__ = f"fig. 6.5 {name} screw speed {where}."
+    return check
+
+
+CARE33_CHECKS = [_speed_check(name, loaded) for name in catalogue.CATALOGUE for loaded in (False, True)]
+
+
 CHECKS: list[Callable[[Values, Values], Check]] = [
     stance_time_check,
     energy_estimate_check,
@@ -495,6 +589,7 @@ CHECKS: list[Callable[[Values, Values], Check]] = [
     min_energy_check,
     energy_residual_check,
     foot_placement_erratum,
+    *CARE33_CHECKS,
 ]
 """Every thesis result, in the order validate prints them."""
 
