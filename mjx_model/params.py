@@ -10,7 +10,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from mjx_model import catalogue
+from mjx_model import catalogue, motor
 
 GRAVITY_M_PER_S2 = 9.81
 CONTROLLER_FIELDS: tuple[str, ...] = (
@@ -318,6 +318,7 @@ def derived(d: Design) -> dict[str, np.ndarray]:
         "thesis_energy_estimate_j": thesis_energy_estimate_j(d),
         "tip_angle_deg": tip_angle_deg(d),
         "hip_torque_limit_n_m": hip_torque_limit_n_m(d),
+        **motor.derived(d, _xp(d)),  # the DC motor's line (actuator_model dc_motor)
     }
 
 
