@@ -35,7 +35,15 @@ BUFFER = 0.01
 objective (which a quadratic penalty places slightly outside the bound) is met, not missed by a hair."""
 NAN_OBJECTIVE = 10.0
 """Normalised objective given to a design whose objective is NaN: worse than any reachable value."""
-SCREW_FIELDS = ("lead_m", "motor_torque_n_m", "push_load_n", "actuator_max_stroke_m")
+MOTOR_FIELDS = (
+    "screw_efficiency",
+    "supply_voltage_v",
+    "motor_resistance_ohm",
+    "motor_torque_constant_n_m_per_a",
+    "motor_current_limit_a",
+)
+"""The DC motor's fields a catalogue actuator sets (its efficiency, R and K_t are each model's own)."""
+SCREW_FIELDS = ("lead_m", "motor_torque_n_m", "push_load_n", "actuator_max_stroke_m", *MOTOR_FIELDS)
 """What a catalogue swap always replaces."""
 ACTUATOR_FIELDS = (
     "lead_m",
@@ -45,6 +53,7 @@ ACTUATOR_FIELDS = (
     "push_load_n",
     "actuator_max_stroke_m",
     "actuator_mass_kg",
+    *MOTOR_FIELDS,
 )
 """Fields a catalogue actuator sets: optimising one of them makes the design a custom actuator."""
 

@@ -66,6 +66,10 @@ CATALOGUE_FIELDS = frozenset(
         "push_load_n",
         "actuator_max_stroke_m",
         "actuator_mass_kg",
+        "supply_voltage_v",
+        "motor_resistance_ohm",
+        "motor_torque_constant_n_m_per_a",
+        "motor_current_limit_a",
     }
 )
 """Design fields a catalogue actuator sets: a reference that sets one is no longer that catalogue entry."""
