@@ -18,6 +18,13 @@
 # hop), this config damps the leg at 5 N s/m and drops it from 10 cm: the thesis design then misses the
 # balance by 0.197 J per hop (variant 127 here; the report marks it as the reference design).
 #
+# With the DC motor (actuator_model: dc_motor, the default since issue 12; the numbers above are the ideal
+# servo's, actuator_model: ideal): the thesis design misses by 0.181 J per hop and draws 2.31 J per hop
+# from the battery (motor efficiency 0.41). 39 of the 360 grid designs are feasible (ideal: 68), on 5, 10
+# and 20 mm leads (9 / 18 / 12), drawing 3.2-12.8 J per hop; optimise finds 6 of 8 starts feasible on
+# 11-20 mm leads (lightest 2.3 kg, 16.6 mm, +0.14 J, 4.2 J per hop). No CARE33A/M/H as sold closes the
+# balance; a CARE33H motor on a 7.5 mm or faster screw does (README, "The pitch problem").
+#
 # Size: issue 3's example (2000 base-radius draws x 15 k values = 30,000 variants x 3 s) takes about
 # 35 min on this 2-core machine. In the vertical model the base radius acts only through the actuators'
 # angle (actuator_cosine), so 3 radii resolve it; a grid over the four searched parameters,
