@@ -8,6 +8,10 @@
 # (0.093 -> 0.068 m in 3 s), the README's "pitch problem" numbers. Damping is what the thesis leaves
 # open; this file is the lossless bound, pitch-problem.yaml the damped case the README reports.
 #
+# Those are the ideal servo's numbers (actuator_model: ideal; tests/test_same_numbers.py pins them). With
+# the DC motor (actuator_model: dc_motor, the default since issue 12) the design clears the balance by
+# +0.45 J per hop (apex 0.059 -> 0.115 m), drawing 2.37 J per hop from the battery (motor efficiency 0.41).
+#
 # The thesis's M = 5.1066 kg is everything the spring carries (body, battery, electronics, the three
 # actuators and the upper leg): pi sqrt(M / k) = 0.1200 s (6.1). Here that whole mass is put in
 # body_mass_kg, with actuator_mass_kg and leg_mass_kg set to 0, so that sprung_mass_kg is exactly the
