@@ -36,7 +36,7 @@ BEFORE = {
 
 def test_thesis_design_row_is_unchanged(tmp_path):
     text = (CONFIGS / "thesis-design.yaml").read_text()
-    assert "actuator_model" not in text
+    assert config.parse(text).actuator_model == "dc_motor"  # the shipped config takes the default
     cfg = config.parse(text + "actuator_model: ideal\n", "thesis-design.yaml")
     out = runner.run(cfg, output=tmp_path / "run").output
     row = pd.read_parquet(out).iloc[0]
