@@ -242,7 +242,7 @@ def test_reported_designs_are_re_simulated_and_re_checked(two_outcome):
     again = get_engine("thesis")(
         Design.from_columns({f: d[f].to_numpy() for f in Design.field_names()}),
         Controller("ramp"),
-        EngineOptions(duration_s=1.5),
+        EngineOptions(duration_s=1.5, actuator_model="dc_motor"),  # the config's default actuator model
     )
     np.testing.assert_array_equal(d["stance_time_s"].to_numpy(), again.metrics["stance_time_s"])
     np.testing.assert_array_equal(d["margin_stance_time_s"].to_numpy(), d["stance_time_s"].to_numpy() - 0.16)
