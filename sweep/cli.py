@@ -563,17 +563,21 @@ def mjcf(
         cols, _ = sp.rows([variant])
         design = Design.from_columns(cols, 1).row(0).replace(**fields).validated()
         mode, options = mode or cfg.mode, cfg.engine_options()
+        actuator_model = cfg.actuator_model if mode == cfg.mode else None
     else:
         design = Design.from_catalogue(actuator, **fields) if actuator else Design(**fields).validated()
         options = EngineOptions(auto_timestep=True)
+        actuator_model = None
     if timestep_s is None:  # the step the design runs at (under auto, its own step of the ladder)
         timestep_s = float(timestep.timesteps_s(Design.stack([design]), options)[0])
     mode = mode or "vertical"
+    # Without a config, the configs' default: the DC motor in vertical mode, the ideal servo in 3D.
+    actuator_model = actuator_model or ("dc_motor" if mode == "vertical" else "ideal")
     if mode not in MODES:
         raise ConfigError([f"--mode {mode}: allowed {', '.join(MODES)}"])
     if not 0 < timestep_s <= 0.005:
         raise ConfigError([f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= 0.005"])
-    xml = build_xml(design, mode, timestep_s)
+    xml = build_xml(design, mode, timestep_s, actuator_model)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(xml)

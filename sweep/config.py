@@ -37,6 +37,7 @@ from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
 from mjx_model.controller import KINDS, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
+from mjx_model.motor import ACTUATOR_MODELS
 from mjx_model.params import CONTROLLER_FIELDS, Design
 from results import constraints as cons
 from sweep.cluster import ClusterSpec
@@ -189,6 +190,7 @@ class SweepConfig(Strict):
     iterations: Count = _ENGINE_DEFAULTS.iterations
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
+    actuator_model: Literal[ACTUATOR_MODELS] = "dc_motor"  # 3d: ideal unless set (_actuator_model_by_mode)
     seed: int = Field(0, ge=0, strict=True)
     samples: Count | None = None
     chunk_size: Count = 1024
@@ -208,6 +210,15 @@ class SweepConfig(Strict):
     _lines: dict = {}
     _text: str = ""
 
+    @model_validator(mode="before")
+    @classmethod
+    def _actuator_model_by_mode(cls, data: Any) -> Any:
+        """actuator_model defaults to dc_motor, and to ideal in 3D (the motor is vertical-only for now); a
+        dumped config keeps the model it ran with, so a resume under another default is refused."""
+        if isinstance(data, dict) and "actuator_model" not in data and data.get("mode") == "3d":
+            data = {**data, "actuator_model": "ideal"}
+        return data
+
     # ---- what the rest of the package uses ----------------------------------------------------
     def engine_options(self) -> EngineOptions:
         """The engine's options from this config."""
@@ -219,6 +230,7 @@ class SweepConfig(Strict):
             ls_iterations=self.ls_iterations,
             precision=self.precision,
             auto_timestep=self.timestep_s == "auto",
+            actuator_model=self.actuator_model,
         )
 
     @property
@@ -399,6 +411,7 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
     return [
         *_timing_problems(cfg),
         *_planariser_problems(cfg),
+        *_actuator_model_problems(cfg),
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
@@ -432,6 +445,16 @@ def _planariser_problems(cfg: SweepConfig) -> list[str]:
         for key, spec in specs
         if spec is not None and spec != 0
     ]
+
+
+def _actuator_model_problems(cfg: SweepConfig) -> list[str]:
+    """The DC motor runs in vertical mode only (raibert's 3D attitude servo is written for the ideal one)."""
+    if cfg.actuator_model == "dc_motor" and cfg.mode == "3d":
+        return [
+            f"{cfg.where(('actuator_model',))}: actuator_model = dc_motor is not supported with mode: 3d "
+            "yet; allowed: ideal (the default in 3D)"
+        ]
+    return []
 
 
 def _space_problems(cfg: SweepConfig) -> list[str]:

@@ -3,6 +3,8 @@
 The values below were written by `hopsweep run configs/thesis-design.yaml` at commit 8a4398d (before the
 engine contract, the explicit JAX set-up and the layering moved code around). The tolerance is 1e-12
 relative: float64 round-off only (a sum taken in another order), far below any physics tolerance.
+They are the ideal servo's numbers (configs now default to `actuator_model: dc_motor`, issue 12), so the
+config runs here with `actuator_model: ideal`: the old model must still give the old numbers.
 """
 
 from __future__ import annotations
@@ -35,8 +37,12 @@ BEFORE = {
 @pytest.mark.parametrize("step", [0.0005, "auto"])
 def test_thesis_design_row_is_unchanged(tmp_path, step):
     # Under timestep_s: auto (issue 12) the design's ladder step is the old fixed 0.5 ms, so its row must
-    # be the same to the same 1e-12 (one compiled function serves both).
-    cfg = config.load(CONFIGS / "thesis-design.yaml").model_copy(update={"timestep_s": step})
+    # be the same to the same 1e-12 (one compiled function serves both). The pinned numbers are the ideal
+    # servo's: the shipped config takes the default dc_motor, so the test names the old model.
+    text = (CONFIGS / "thesis-design.yaml").read_text()
+    assert config.parse(text).actuator_model == "dc_motor"  # the shipped config takes the default
+    cfg = config.parse(text + "actuator_model: ideal\n", "thesis-design.yaml")
+    cfg = cfg.model_copy(update={"timestep_s": step})
     out = runner.run(cfg, output=tmp_path / "run").output
     row = pd.read_parquet(out).iloc[0]
     for name, want in BEFORE.items():
