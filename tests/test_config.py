@@ -93,8 +93,9 @@ def test_defaults_fill_what_is_left_out():
     cfg = config.parse("name: x\n", "c.yaml")
     from mjx_model.contract import EngineOptions
 
-    # The library keeps the ideal servo as its default; configs default to the DC motor (issue 12).
-    assert cfg.engine_options() == EngineOptions(actuator_model="dc_motor")
+    # The library keeps the ideal servo and a fixed step as its defaults; configs default to the DC motor
+    # and to timestep_s: auto (issue 12).
+    assert cfg.engine_options() == EngineOptions(actuator_model="dc_motor", auto_timestep=True)
     assert cfg.output_dir() == Path("runs/x")
     assert assemble.design_space(cfg).n_variants == 1
 
