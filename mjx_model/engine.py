@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, params, raibert, travel
+from mjx_model import hopstate, metrics, params, raibert, sharded, travel
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import FOOT_RADIUS_M, Mode
 from mjx_model.params import Design
@@ -189,13 +188,14 @@ def _extra(c: ctl.Controller, out, is_3d: bool):
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions):
-    """The jitted batch function; jit's own cache keys it further by batch shape and sharding."""
+def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions, n_dev: int = 1):
+    """The jitted batch function, one slice per device (`sharded.batch_jit`); jit's own cache keys it
+    further by batch shape."""
     _, in_axes = batch_model(
         Design.stack([Design()]), options.mode, options.timestep_s, options.iterations, options.ls_iterations
     )
     fn = jax.vmap(functools.partial(_rollout, st, c, n_steps), in_axes=(in_axes, 0))
-    return jax.jit(fn)
+    return sharded.batch_jit(fn, (in_axes, 0), n_dev)
 
 
 def _cast(tree, precision: str):
@@ -210,35 +210,17 @@ def _cast(tree, precision: str):
     return jax.tree.map(cast, tree)
 
 
-def _shard(tree, in_axes, n_devices: int):
-    """Split batched leaves over the host devices along the variant axis."""
-    if n_devices <= 1:
-        return tree
-    mesh = Mesh(np.array(jax.devices()[:n_devices]), ("batch",))
-    split = NamedSharding(mesh, PartitionSpec("batch"))
-    whole = NamedSharding(mesh, PartitionSpec())
-
-    def put(x, axis):
-        if not isinstance(x, jax.Array):
-            return x
-        return jax.device_put(x, split if axis == 0 else whole)
-
-    return jax.tree.map(put, tree, in_axes, is_leaf=lambda x: x is None)
-
-
 def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, dz: Design | None):
     """The compiled batch function and its arguments; `dz` replaces the (sharded) designs when given."""
     st = model_indices(options.mode, options.timestep_s)
     mx, in_axes = batch_model(
         designs, options.mode, options.timestep_s, options.iterations, options.ls_iterations
     )
-    n = len(designs)
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
-    n_dev = n_dev if n % n_dev == 0 else 1
-    fn = _compiled(st, controller, options.n_steps, options)
+    fn = _compiled(st, controller, options.n_steps, options, n_dev)
     mx = _cast(mx, options.precision)
     dz = _cast(jax.tree.map(jnp.asarray, designs if dz is None else dz), options.precision)
-    return fn, (_shard(mx, in_axes, n_dev), _shard(dz, jax.tree.map(lambda _: 0, designs), n_dev))
+    return fn, (mx, dz)
 
 
 @float64

@@ -1,0 +1,321 @@
+"""hopsweep against what a MuJoCo user writes by hand, on the same cores, designs and MJCF (issue 15).
+
+Engines, each timed on the same designs in one process, interleaved, --repeats times (medians printed),
+compile and model building apart:
+  mjx      hopsweep's MJX engine (engine.simulate) with its full online metrics
+  peer     the lean native peer: mujoco.batch.Batch over hopsweep's own per-variant native models on every
+           core, and per step only ctrl = length0 + extension, the extension ramped +/- rated speed x dt by
+           the foot's height in numpy; no hop bookkeeping
+  native   hopsweep's native engine (the same Batch, with the engine's observation and hop logic in numpy)
+  rollout  open-loop mujoco.rollout of the same models (controls held at home: the physics alone)
+All at the MJX engine's solver settings (2 iterations, 1 line-search step), vertical mode, ramp control,
+1 s at 0.5 ms, body mass and spring drawn at random. --e2e adds the end-to-end comparison: a second
+`hopsweep run` of a 2048-variant 1 s config (child processes, everything counted) against the peer
+driving the MJCF that `hopsweep mjcf` exports, its own script from start-up to a parquet file.
+
+    python benchmarks/bench_peer.py --sizes 1024 8192 --repeats 3 --e2e --mode3d-sizes 1024
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mjx_model.params import Design
+
+DURATION_S, TIMESTEP_S = 1.0, 0.0005
+
+
+def peer_designs(n: int, seed: int = 0) -> Design:
+    """n designs with body mass and spring drawn at random around the thesis robot (issue 15's draws)."""
+    rng = np.random.default_rng(seed)
+    return Design.from_columns(
+        {"body_mass_kg": rng.uniform(3.5, 6.5, n), "spring_k_n_per_m": rng.uniform(2500.0, 6000.0, n)}
+    )
+
+
+def native_models(designs: Design, mode: str) -> list[mujoco.MjModel]:
+    """hopsweep's per-variant native models at the MJX engine's solver settings."""
+    from mjx_model import variants
+    from mjx_model.contract import EngineOptions
+
+    opts = EngineOptions(mode, DURATION_S, TIMESTEP_S)
+    models = variants.native_models(designs, mode, TIMESTEP_S)
+    for m in models:
+        variants.put_options(m, opts.iterations, opts.ls_iterations)
+    return models
+
+
+class Peer:
+    """The lean native peer, set up once (models, batch) and run by `__call__` (timed)."""
+
+    def __init__(self, designs: Design, mode: str) -> None:
+        from mujoco import batch as mjbatch
+
+        from mjx_model import params
+        from mjx_model.mjcf import FOOT_RADIUS_M
+
+        self.models = native_models(designs, mode)
+        self.sims = mjbatch.Batch(self.models[0], nsim=len(designs), nthread=0)
+        self.sims.set_models(self.models)
+        self.length0 = np.stack([m.tendon_length0 for m in self.models])
+        self.dv = np.asarray(params.actuator_speed_m_per_s(designs)) * TIMESTEP_S
+        self.stroke = np.asarray(designs.actuator_stroke_m, dtype=float)
+        self.foot = self.models[0].geom("foot").id
+        self.radius = FOOT_RADIUS_M
+
+    def __call__(self, n_steps: int) -> np.ndarray:
+        sims = self.sims
+        sims.reset()
+        ctrl, geom_xpos = sims.bind("ctrl"), sims.bind("geom_xpos")
+        ext = np.zeros(len(self.dv))
+        for _ in range(n_steps):
+            ctrl[:] = self.length0 + ext[:, None]
+            sims.step()
+            down = geom_xpos[:, self.foot, 2] < self.radius
+            ext = np.clip(ext + np.where(down, self.dv, -self.dv), 0.0, self.stroke)
+        return sims.bind("qpos").copy()
+
+
+class OpenLoop:
+    """mujoco.rollout of the same models with controls held at home, in step blocks (bounded memory)."""
+
+    BLOCK = 250
+
+    def __init__(self, designs: Design, mode: str) -> None:
+        from mujoco import rollout
+
+        self.models = native_models(designs, mode)
+        self.nthread = len(os.sched_getaffinity(0))
+        self.datas = [mujoco.MjData(self.models[0]) for _ in range(self.nthread)]
+        self.pool = rollout.Rollout(nthread=self.nthread)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.spec = spec
+        states = []
+        for m in self.models:
+            d = mujoco.MjData(m)
+            mujoco.mj_forward(m, d)
+            s = np.empty(mujoco.mj_stateSize(m, spec))
+            mujoco.mj_getState(m, d, s, spec)
+            states.append(s)
+        self.state0 = np.stack(states)
+        self.control = np.stack([m.tendon_length0 for m in self.models])[:, None, :]
+
+    def __call__(self, n_steps: int) -> np.ndarray:
+        state = self.state0
+        done = 0
+        while done < n_steps:
+            k = min(self.BLOCK, n_steps - done)
+            out, _ = self.pool.rollout(self.models, self.datas, state, self.control, nstep=k)
+            state = out[:, -1, :]
+            done += k
+        return state
+
+
+def _mjx_runner(designs: Design, ctl, opts):
+    """engine.simulate after its model building: the compiled call, the copy to numpy and the metrics."""
+    import jax
+
+    from mjx_model import engine, metrics
+
+    with jax.enable_x64(True):
+        fn, args = engine._call(designs, ctl, opts, None)
+
+    def run():
+        with jax.enable_x64(True):
+            out = jax.tree.map(np.asarray, jax.block_until_ready(fn(*args)))
+            return metrics.summarise(out[0], designs, engine._extra(ctl, out, opts.mode == "3d"))
+
+    return run
+
+
+def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str) -> None:
+    """Print the throughput rows: variant-steps/s per engine and size (medians of wall and of process CPU
+    time), ratios to the peer and to open-loop rollout."""
+    from mjx_model import native
+    from mjx_model.contract import EngineOptions
+    from mjx_model.controller import Controller
+
+    opts = EngineOptions(mode, DURATION_S, TIMESTEP_S)
+    ctl = Controller(controller_kind)
+    for n in sizes:
+        designs = peer_designs(n)
+        c0 = time.process_time()
+        native._models(designs, opts)
+        native_build_cpu = time.process_time() - c0  # inside native.simulate's CPU time, taken out below
+        runners = {
+            "mjx": _mjx_runner(designs, ctl, opts),
+            "peer": functools.partial(Peer(designs, mode), opts.n_steps),
+            "native": lambda d=designs: native.simulate(d, ctl, opts),
+            "rollout": functools.partial(OpenLoop(designs, mode), opts.n_steps),
+        }
+        t0 = time.perf_counter()
+        runners["mjx"]()  # compile (or load from the persistent cache)
+        first_s = time.perf_counter() - t0
+        wall, cpu = defaultdict(list), defaultdict(list)
+        for _ in range(repeats):
+            for name, run in runners.items():
+                t0, c0 = time.perf_counter(), time.process_time()
+                out = run()
+                w, c = time.perf_counter() - t0, time.process_time() - c0
+                if name == "native":  # its own simulation time, model building apart
+                    w, c = out.timings_s["run_s"], c - native_build_cpu
+                wall[name].append(w)
+                cpu[name].append(c)
+        steps = n * opts.n_steps
+        r = {k: steps / statistics.median(v) for k, v in wall.items()}
+        rc = {k: steps / statistics.median(v) for k, v in cpu.items()}
+        spread = max((max(v) - min(v)) / statistics.median(v) for v in wall.values())
+        print(
+            f"| {mode} | {n} | {r['mjx']:.3g} ({rc['mjx']:.3g}) | {r['peer']:.3g} ({rc['peer']:.3g}) "
+            f"| {r['native']:.3g} ({rc['native']:.3g}) | {r['rollout']:.3g} ({rc['rollout']:.3g}) "
+            f"| **{r['mjx'] / r['peer']:.2f}** ({rc['mjx'] / rc['peer']:.2f}) "
+            f"| {r['mjx'] / r['rollout']:.2f} ({rc['mjx'] / rc['rollout']:.2f}) "
+            f"| {r['native'] / r['peer']:.2f} "
+            f"| {first_s:.1f} | {spread:.0%} | {os.getloadavg()[0]:.1f} |",
+            flush=True,
+        )
+        del runners
+
+
+E2E_CONFIG = """\
+name: bench-peer-e2e
+mode: vertical
+engine: mjx
+duration_s: {duration}
+timestep_s: {timestep}
+seed: 0
+samples: {n}
+chunk_size: {n}
+design:
+  body_mass_kg: {{uniform: [3.5, 6.5]}}
+  spring_k_n_per_m: {{uniform: [2500, 6000]}}
+controller:
+  kind: ramp
+"""
+
+PEER_SCRIPT = """\
+import sys, time
+t_start = time.perf_counter()
+import copy
+import mujoco, numpy as np, pyarrow as pa, pyarrow.parquet as pq
+from mujoco import batch as mjbatch
+
+xml, out, n, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+speed, stroke, foot_radius = float(sys.argv[5]), float(sys.argv[6]), float(sys.argv[7])
+rng = np.random.default_rng(0)
+mass, k = rng.uniform(3.5, 6.5, n), rng.uniform(2500.0, 6000.0, n)
+base = mujoco.MjModel.from_xml_path(xml)
+base.opt.iterations, base.opt.ls_iterations = 2, 1
+models = []
+for i in range(n):
+    m = copy.copy(base)
+    m.body("base").mass[0] = mass[i]
+    m.joint("spring").stiffness[0] = k[i]
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    models.append(m)
+sims = mjbatch.Batch(models[0], nsim=n)
+sims.set_models(models)
+sims.reset()
+ctrl, gx, qpos = sims.bind("ctrl"), sims.bind("geom_xpos"), sims.bind("qpos")
+length0 = np.stack([m.tendon_length0 for m in models])
+foot = models[0].geom("foot").id
+ext, dv = np.zeros(n), speed * models[0].opt.timestep
+peak = np.full(n, -np.inf)
+for _ in range(steps):
+    ctrl[:] = length0 + ext[:, None]
+    sims.step()
+    z = gx[:, foot, 2] - foot_radius
+    peak = np.maximum(peak, z)
+    ext = np.clip(ext + np.where(z < 0.0, dv, -dv), 0.0, stroke)
+pq.write_table(pa.table({"body_mass_kg": mass, "spring_k_n_per_m": k, "peak_foot_m": peak}), out)
+print(f"peer: {time.perf_counter() - t_start:.2f} s inside the script")
+"""
+
+
+def end_to_end(n: int, repeats: int) -> list[str]:
+    """Second `hopsweep run` wall time against the peer script on the exported MJCF (child processes)."""
+    from mjx_model import params
+    from mjx_model.mjcf import FOOT_RADIUS_M
+
+    python = sys.executable
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        env["HOPSWEEP_CACHE_DIR"] = str(tmp / "jax-cache")  # an empty cache: the first run compiles
+        cfg = tmp / "e2e.yaml"
+        cfg.write_text(E2E_CONFIG.format(duration=DURATION_S, timestep=TIMESTEP_S, n=n))
+        xml = tmp / "hopper.xml"
+        cli = [python, "-c", "from sweep.cli import main; main()"]
+        subprocess.run(cli + ["mjcf", str(cfg), "--out", str(xml)], check=True, env=env, capture_output=True)
+        script = tmp / "peer.py"
+        script.write_text(PEER_SCRIPT)
+        d = Design()
+        speed, stroke = float(params.actuator_speed_m_per_s(d)), float(d.actuator_stroke_m)
+        steps = str(round(DURATION_S / TIMESTEP_S))
+        peer_cmd = [python, str(script), str(xml), str(tmp / "peer.parquet"), str(n), steps]
+        peer_cmd += [repr(speed), repr(stroke), repr(FOOT_RADIUS_M)]
+        run_cmd = cli + ["run", str(cfg), "--output", str(tmp / "run"), "--overwrite"]
+        walls = defaultdict(list)
+        for r in range(repeats + 1):
+            for name, cmd in (("hopsweep", run_cmd), ("peer", peer_cmd)):
+                t0 = time.perf_counter()
+                subprocess.run(cmd, check=True, env=env, capture_output=True)
+                wall = time.perf_counter() - t0
+                walls[name if r else name + "_first"].append(wall)
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    row = (
+        f"| {n} x {round(DURATION_S / TIMESTEP_S)} | {med['hopsweep_first']:.1f} | {med['hopsweep']:.1f} "
+        f"| {med['peer']:.1f} | **{med['peer'] / med['hopsweep']:.2f}** |"
+    )
+    print(row, flush=True)
+    return [row]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sizes", type=int, nargs="*", default=[1024, 4096, 8192])
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--mode3d-sizes", type=int, nargs="*", default=[1024], help="3D rows (ramp control)")
+    p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
+    args = p.parse_args()
+    import jax
+
+    print(f"# bench_peer: {len(os.sched_getaffinity(0))} cores, {jax.local_device_count()} XLA host devices")
+    print(
+        f"## Throughput, variant-steps/s ({DURATION_S} s at {TIMESTEP_S * 1e3:g} ms, {args.repeats} repeats)"
+    )
+    print("(in brackets: per second of this process's CPU time, all its threads; a shared machine's load")
+    print(" stretches wall time but less so CPU time)")
+    print(
+        "| mode | variants | hopsweep MJX | lean native peer | hopsweep native | mujoco.rollout open loop "
+        "| MJX / peer | MJX / rollout | native / peer | MJX first call s | worst wall spread | load |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    throughput(args.sizes, args.repeats, "vertical", "ramp")
+    throughput(args.mode3d_sizes, args.repeats, "3d", "ramp")
+    if args.e2e:
+        print("\n## End to end, wall s (child processes; the peer's script on `hopsweep mjcf`'s MJCF)")
+        print("| variants x steps | first `hopsweep run` (empty cache) | second run | peer | peer / second |")
+        print("| --- | --- | --- | --- | --- |")
+        end_to_end(args.e2e, args.repeats)
+
+
+if __name__ == "__main__":
+    from mjx_model import runtime
+
+    runtime.configure()
+    main()

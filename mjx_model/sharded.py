@@ -1,0 +1,83 @@
+"""A vmapped batch function split over the XLA host devices, each device running its slice on its own.
+
+Left to jit's automatic partitioning, a vmapped `mjx.step` synchronises the devices inside every step:
+the constraint solver's batched while_loop asks "is any variant still iterating?" over the whole batch,
+an all-reduce and a rendezvous of both devices per step (the profile in benchmarks/profile_engine.py).
+Under `jax.shard_map` each device loops over its own slice and never waits for the other; the
+per-variant arithmetic is the same (a batched while_loop leaves a converged variant's values as they
+are, however many more iterations its neighbours take). A batch that does not divide by the devices is
+padded with copies of its last variant, sliced off the outputs, instead of falling back to one device.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+AXIS = "batch"
+
+
+def _is_none(x: Any) -> bool:
+    return x is None
+
+
+def _leaves_axes(tree: Any, in_axes: Any) -> Any:
+    """`in_axes` (a prefix of `tree`: 0 or None) broadcast to one entry per leaf of `tree`."""
+    return jax.tree.map(lambda a, t: jax.tree.map(lambda _: a, t), in_axes, tree, is_leaf=_is_none)
+
+
+def _pairs(tree: Any, axes: Any) -> list[tuple[Any, Any]]:
+    """(leaf, axis) pairs of a tree and its per-leaf axes."""
+    out = []
+    jax.tree.map(lambda x, k: out.append((x, k)), tree, axes, is_leaf=_is_none)
+    return out
+
+
+def _pad(x: Any, axis: Any, n_pad: int) -> Any:
+    """x with its leading axis extended to n_pad by repeating its last entry (batched leaves only)."""
+    if axis is None or not hasattr(x, "shape") or x.shape[0] == n_pad:
+        return x
+    x = np.asarray(x)
+    return np.concatenate([x, np.repeat(x[-1:], n_pad - x.shape[0], axis=0)])
+
+
+def batch_jit(fn: Callable, in_axes: tuple, n_devices: int) -> Callable:
+    """jit(fn) run as one independent slice of the batch per device; outputs have fn's batch size.
+
+    Args:
+      fn: a vmapped function whose every output has the batch as its leading axis.
+      in_axes: per argument, a prefix pytree of 0 (batched on the leading axis) or None (shared).
+      n_devices: the host devices to split over; 1 gives plain jax.jit.
+
+    Returns:
+      A callable taking fn's arguments (any batch size) and returning fn's outputs for that batch.
+    """
+    if n_devices <= 1:
+        return jax.jit(fn)
+    mesh = Mesh(np.array(jax.devices()[:n_devices]), (AXIS,))
+    split, whole = PartitionSpec(AXIS), PartitionSpec()
+    specs = tuple(
+        jax.tree.map(lambda a: whole if a is None else split, axes, is_leaf=_is_none) for axes in in_axes
+    )
+    mapped = jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=specs, out_specs=split, check_vma=False))
+
+    def call(*args):
+        axes = [_leaves_axes(a, ax) for a, ax in zip(args, in_axes, strict=True)]
+        sizes = {x.shape[0] for a, ax in zip(args, axes, strict=True) for x, k in _pairs(a, ax) if k == 0}
+        (n,) = sizes  # one batch size
+        n_pad = -(-n // n_devices) * n_devices
+
+        def put(x, k):
+            if not hasattr(x, "shape"):
+                return x
+            return jax.device_put(_pad(x, k, n_pad), NamedSharding(mesh, whole if k is None else split))
+
+        placed = [jax.tree.map(put, a, ax, is_leaf=_is_none) for a, ax in zip(args, axes, strict=True)]
+        out = mapped(*placed)
+        return out if n_pad == n else jax.tree.map(lambda x: x[:n], out)
+
+    return call
