@@ -195,7 +195,7 @@ def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: Engine
         Design.stack([Design()]), options.mode, options.timestep_s, options.iterations, options.ls_iterations
     )
     fn = jax.vmap(functools.partial(_rollout, st, c, n_steps), in_axes=(in_axes, 0))
-    return sharded.batch_jit(fn, (in_axes, 0), n_dev)
+    return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=repr((st, c, n_steps, options, n_dev)))
 
 
 def _cast(tree, precision: str):

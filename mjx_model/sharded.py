@@ -18,6 +18,8 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from mjx_model import aot
+
 AXIS = "batch"
 
 
@@ -45,25 +47,27 @@ def _pad(x: Any, axis: Any, n_pad: int) -> Any:
     return np.concatenate([x, np.repeat(x[-1:], n_pad - x.shape[0], axis=0)])
 
 
-def batch_jit(fn: Callable, in_axes: tuple, n_devices: int) -> Callable:
+def batch_jit(fn: Callable, in_axes: tuple, n_devices: int, cache_key: str | None = None) -> Callable:
     """jit(fn) run as one independent slice of the batch per device; outputs have fn's batch size.
 
     Args:
       fn: a vmapped function whose every output has the batch as its leading axis.
       in_axes: per argument, a prefix pytree of 0 (batched on the leading axis) or None (shared).
       n_devices: the host devices to split over; 1 gives plain jax.jit.
+      cache_key: when given, the traced function is saved and reloaded by `aot.call_cached` under it.
 
     Returns:
       A callable taking fn's arguments (any batch size) and returning fn's outputs for that batch.
     """
     if n_devices <= 1:
-        return jax.jit(fn)
+        return jax.jit(fn) if cache_key is None else aot.call_cached(jax.jit(fn), cache_key)
     mesh = Mesh(np.array(jax.devices()[:n_devices]), (AXIS,))
     split, whole = PartitionSpec(AXIS), PartitionSpec()
     specs = tuple(
         jax.tree.map(lambda a: whole if a is None else split, axes, is_leaf=_is_none) for axes in in_axes
     )
     mapped = jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=specs, out_specs=split, check_vma=False))
+    mapped = mapped if cache_key is None else aot.call_cached(mapped, cache_key)
 
     def call(*args):
         axes = [_leaves_axes(a, ax) for a, ax in zip(args, in_axes, strict=True)]
@@ -74,7 +78,10 @@ def batch_jit(fn: Callable, in_axes: tuple, n_devices: int) -> Callable:
         def put(x, k):
             if not hasattr(x, "shape"):
                 return x
-            return jax.device_put(_pad(x, k, n_pad), NamedSharding(mesh, whole if k is None else split))
+            # From host memory: device_put splits a numpy array without compiling a slice per shape,
+            # as it would for an array already on a device (a second's compile per field on 2 cores).
+            x = _pad(x, k, n_pad) if isinstance(x, jax.core.Tracer) else np.asarray(_pad(x, k, n_pad))
+            return jax.device_put(x, NamedSharding(mesh, whole if k is None else split))
 
         placed = [jax.tree.map(put, a, ax, is_leaf=_is_none) for a, ax in zip(args, axes, strict=True)]
         out = mapped(*placed)

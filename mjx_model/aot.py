@@ -1,0 +1,136 @@
+"""A jitted function saved once as a serialized `jax.export` artefact, so that later processes skip tracing.
+
+JAX's persistent compilation cache holds XLA's output, but every process still traces the MJX engine
+(7-14 s on 2 cores) to find the cache key. Here the first process exports the traced function's
+StableHLO next to that cache (`runtime.cache_dir() / "export"`); a later one deserializes it and
+calls it, which lowers in milliseconds and then loads the compiled code from the persistent cache.
+The key covers everything the traced function depends on: the argument structure, shapes, dtypes and
+shardings, the caller's key (engine settings), the JAX, jaxlib and MuJoCo versions and the source of
+every mjx_model module. A missing, stale or unreadable artefact means tracing as before.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import pickle
+import re
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import jax
+import jaxlib
+import mujoco
+import numpy as np
+
+from mjx_model.runtime import cache_dir
+
+FORMAT = 1
+"""Bumped when the artefact's layout changes."""
+
+
+@functools.cache
+def _source_hash() -> str:
+    """Hash of every mjx_model source file (the traced function is built from them)."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).resolve().parent.rglob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _stable(aux: Any) -> Any:
+    """A pytree node's static data in a form whose repr is the same in every process: MJX wraps static
+    numpy arrays in objects whose repr is their address, so those become their bytes' hash."""
+    if isinstance(aux, (tuple, list)):
+        return type(aux).__name__, [_stable(a) for a in aux]
+    if isinstance(aux, dict):
+        return sorted((str(k), _stable(v)) for k, v in aux.items())
+    array = getattr(aux, "array", aux)
+    if isinstance(array, np.ndarray):
+        return (
+            str(array.dtype),
+            array.shape,
+            hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest(),
+        )
+    return re.sub(r" at 0x[0-9a-f]+", "", repr(aux))
+
+
+def _describe(tree: Any) -> Any:
+    """The tree structure, node types and static data, stable across processes."""
+    node = tree.node_data()
+    if node is None:
+        return "*"
+    kind, aux = node
+    return f"{kind.__module__}.{kind.__qualname__}", _stable(aux), [_describe(c) for c in tree.children()]
+
+
+def _key(key: str, in_tree: Any, flat: list) -> str:
+    """The artefact's name: a hash of everything the traced function depends on."""
+    parts = [FORMAT, jax.__version__, jaxlib.__version__, mujoco.__version__, _source_hash(), key]
+    parts += [_describe(in_tree)] + [(x.shape, str(x.dtype), str(getattr(x, "sharding", None))) for x in flat]
+    return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
+
+
+def _load(path: Path) -> tuple[Callable, Any] | None:
+    """The deserialized function (jitted) and its output tree, or None when absent or unreadable."""
+    try:
+        blob, out_tree = pickle.loads(path.read_bytes())
+        return jax.jit(jax.export.deserialize(blob).call), out_tree
+    except Exception:  # noqa: BLE001  (any unreadable artefact: trace instead)
+        return None
+
+
+def _save(path: Path, blob: bytes, out_tree: Any) -> None:
+    """Write atomically (several workers may export the same function at once); errors are ignored."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            f.write(pickle.dumps((blob, out_tree)))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+def call_cached(fn: Callable, key: str) -> Callable:
+    """`fn` (jitted), called through a saved export when the cache directory is on.
+
+    Args:
+      fn: a jitted function of pytrees of arrays.
+      key: what else identifies fn (its static settings), in a stable text form.
+
+    Returns:
+      A callable with fn's signature and results; traced arguments (jvp) call fn itself.
+    """
+    loaded: dict[str, tuple[Callable, Any]] = {}
+
+    def call(*args):
+        flat, in_tree = jax.tree.flatten(args)
+        folder = cache_dir()
+        if folder is None or any(isinstance(x, jax.core.Tracer) for x in flat):
+            return fn(*args)
+        name = _key(key, in_tree, flat)
+        if name not in loaded:
+            path = folder / "export" / f"{name}.bin"
+            got = _load(path) if path.exists() else None
+            if got is None:
+                out_tree = []
+
+                def flat_fn(*xs):
+                    leaves, tree = jax.tree.flatten(fn(*jax.tree.unflatten(in_tree, xs)))
+                    out_tree.append(tree)
+                    return leaves
+
+                specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in flat]
+                exported = jax.export.export(jax.jit(flat_fn))(*specs)
+                _save(path, exported.serialize(), out_tree[0])
+                got = jax.jit(exported.call), out_tree[0]
+            loaded[name] = got
+        run, out_tree = loaded[name]
+        return jax.tree.unflatten(out_tree, run(*flat))
+
+    return call
