@@ -140,7 +140,7 @@ def _mjx_runner(designs: Design, ctl, opts):
     return run
 
 
-def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str) -> None:
+def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, engines: list[str]) -> None:
     """Print the throughput rows: variant-steps/s per engine and size (medians of wall and of process CPU
     time), ratios to the peer and to open-loop rollout."""
     from mjx_model import native
@@ -152,14 +152,16 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str) 
     for n in sizes:
         designs = peer_designs(n)
         c0 = time.process_time()
-        native._models(designs, opts)
+        if "native" in engines:
+            native._models(designs, opts)
         native_build_cpu = time.process_time() - c0  # inside native.simulate's CPU time, taken out below
-        runners = {
-            "mjx": _mjx_runner(designs, ctl, opts),
-            "peer": functools.partial(Peer(designs, mode), opts.n_steps),
-            "native": lambda d=designs: native.simulate(d, ctl, opts),
-            "rollout": functools.partial(OpenLoop(designs, mode), opts.n_steps),
+        make = {
+            "mjx": lambda d=designs: _mjx_runner(d, ctl, opts),
+            "peer": lambda d=designs: functools.partial(Peer(d, mode), opts.n_steps),
+            "native": lambda d=designs: functools.partial(native.simulate, d, ctl, opts),
+            "rollout": lambda d=designs: functools.partial(OpenLoop(d, mode), opts.n_steps),
         }
+        runners = {k: make[k]() for k in make if k in engines}
         t0 = time.perf_counter()
         runners["mjx"]()  # compile (or load from the persistent cache)
         first_s = time.perf_counter() - t0
@@ -174,8 +176,9 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str) 
                 wall[name].append(w)
                 cpu[name].append(c)
         steps = n * opts.n_steps
-        r = {k: steps / statistics.median(v) for k, v in wall.items()}
-        rc = {k: steps / statistics.median(v) for k, v in cpu.items()}
+        nan = defaultdict(lambda: float("nan"))
+        r = nan | {k: steps / statistics.median(v) for k, v in wall.items()}
+        rc = nan | {k: steps / statistics.median(v) for k, v in cpu.items()}
         spread = max((max(v) - min(v)) / statistics.median(v) for v in wall.values())
         print(
             f"| {mode} | {n} | {r['mjx']:.3g} ({rc['mjx']:.3g}) | {r['peer']:.3g} ({rc['peer']:.3g}) "
@@ -290,6 +293,7 @@ def main() -> None:
     p.add_argument("--sizes", type=int, nargs="*", default=[1024, 4096, 8192])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--mode3d-sizes", type=int, nargs="*", default=[1024], help="3D rows (ramp control)")
+    p.add_argument("--engines", nargs="+", default=["mjx", "peer", "native", "rollout"])
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
     args = p.parse_args()
     import jax
@@ -305,8 +309,8 @@ def main() -> None:
         "| MJX / peer | MJX / rollout | native / peer | MJX first call s | worst wall spread | load |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    throughput(args.sizes, args.repeats, "vertical", "ramp")
-    throughput(args.mode3d_sizes, args.repeats, "3d", "ramp")
+    throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
+    throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:
         print("\n## End to end, wall s (child processes; the peer's script on `hopsweep mjcf`'s MJCF)")
         print("| variants x steps | first `hopsweep run` (empty cache) | second run | peer | peer / second |")

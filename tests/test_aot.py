@@ -1,0 +1,54 @@
+"""The saved export (mjx_model/aot.py): a later process calls it without tracing, with the same numbers;
+a corrupt artefact is traced again. A tiny function stands in for the engine (the round trip is the
+same; tests/test_same_numbers.py runs the engine itself through it)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_model import aot
+
+
+def _fresh(traces: list):
+    """A new jitted function (as in a new process) that records each time it is traced."""
+
+    def f(x, pair):
+        traces.append(1)
+        return {"sum": jnp.sin(x) + pair[0], "prod": x * pair[1]}
+
+    return aot.call_cached(jax.jit(f), key="test")
+
+
+def test_second_process_loads_without_tracing_and_corrupt_artefact_is_retraced(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOPSWEEP_CACHE_DIR", str(tmp_path))
+    x, pair = jnp.linspace(0.0, 1.0, 5), (jnp.ones(5), jnp.full(5, 3.0))
+    want = {"sum": np.sin(np.linspace(0.0, 1.0, 5)) + 1.0, "prod": np.linspace(0.0, 3.0, 5)}
+    traces: list = []
+    first = _fresh(traces)(x, pair)
+    (artefact,) = (tmp_path / "export").iterdir()
+    assert len(traces) == 1
+    second = _fresh(traces)(x, pair)
+    assert len(traces) == 1  # loaded, not traced
+    for k in want:
+        np.testing.assert_array_equal(np.asarray(second[k]), np.asarray(first[k]))
+        np.testing.assert_allclose(np.asarray(second[k]), want[k], rtol=1e-15)
+    artefact.write_bytes(b"not an export")
+    third = _fresh(traces)(x, pair)
+    assert len(traces) == 2  # traced again
+    np.testing.assert_array_equal(np.asarray(third["prod"]), np.asarray(first["prod"]))
+
+
+def test_other_shapes_get_their_own_artefact_and_off_disables(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOPSWEEP_CACHE_DIR", str(tmp_path))
+    traces: list = []
+    fn = _fresh(traces)
+    fn(jnp.ones(3), (jnp.ones(3), jnp.ones(3)))
+    fn(jnp.ones(4), (jnp.ones(4), jnp.ones(4)))
+    assert len(list((tmp_path / "export").iterdir())) == 2
+    monkeypatch.setenv("HOPSWEEP_CACHE_DIR", "off")
+    fn2 = _fresh(traces)
+    fn2(jnp.ones(3), (jnp.ones(3), jnp.ones(3)))
+    fn2(jnp.ones(3), (jnp.ones(3), jnp.ones(3)))
+    assert len(traces) == 3  # plain jit: traced once, cached in-process
