@@ -306,7 +306,8 @@ def main() -> None:
     print(" stretches wall time but less so CPU time)")
     print(
         "| mode | variants | hopsweep MJX | lean native peer | hopsweep native | mujoco.rollout open loop "
-        "| MJX / peer | MJX / rollout | native / peer | MJX first call s | worst wall spread | load |"
+        "| MJX / peer | MJX / rollout | native / peer | MJX first call s (compile or load + one run) "
+        "| worst wall spread | load |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
