@@ -3,8 +3,8 @@
 The problem is test_optimise's two-parameter one (thesis engine, stance >= 0.16 s) with a second
 objective: the lightest hopper against the largest energy margin per hop, a trade-off along the softest
 springs that keep the stance (the heavier the body, the more the screw puts in). The reference is a 21 x
-21 log grid over the same bounds (441 designs, the same engine); nsga2 gets 16 trials x 10 generations
-(160 trials), and its front is the re-checked feasible trial designs.
+21 log grid over the same bounds (441 designs, the same engine); nsga2 gets 16 trials x 12 generations
+(192 trials), and its front is the re-checked feasible trial designs.
 """
 
 from __future__ import annotations
@@ -26,13 +26,15 @@ GRID = PROBLEM.replace(
     "design: {body_mass_kg: {logspace: [1.0, 10.0, 21]}, spring_k_n_per_m: {logspace: [1000, 8000, 21]}, "
     "actuator: CARE33H,",
 ).replace("name: two", "name: two\nchunk_size: 441")
-NSGA2 = PROBLEM.replace("starts: 4", "starts: 16\n  method: nsga2").replace("steps: 40", "steps: 10")
+NSGA2 = PROBLEM.replace("starts: 4", "starts: 16\n  method: nsga2").replace("steps: 40", "steps: 12")
 FRONT_MARGIN = 0.03
 """How far a grid row may beat a front point in every objective at once, as a share of each objective's
 range over the grid's feasible designs (8.2 kg of mass, 2.2 J of margin). A 21-point log grid steps 12%
 in body mass (7% of the mass range at 5 kg), so 3% is under half a grid step: a front point the grid
-beats by less is as good as the grid can tell. Measured: 2.0% (1.3% against a 31 x 31 grid); at 12
-trials x 8 generations it was 5.1%, at 8 x 6 3.6% (against the 31 x 31 grid)."""
+beats by less is as good as the grid can tell. Measured on the DC motor (the configs' default): 2.4% at 16
+trials x 12 and x 14 generations, 3.7% at x 10. With the ideal servo (`actuator_model: ideal`, before
+issue 12): 2.0% at x 10 (1.3% against a 31 x 31 grid), 6.7% at x 12 and x 14, 5.1% at 12 x 8: the measure
+is the worst front point, so one trial left short of the front by the search's end is enough to miss."""
 
 
 def dominance(front: pd.DataFrame, grid: pd.DataFrame) -> float:

@@ -257,8 +257,8 @@ BAD = {
         "scenarios:\n  tolerance: {body_mass_kg: 0.03}\n  count: 4\n  robust: {quantile: 0.5}\n",
         "scenarios.robust.quantile",
     ),
-    "a tolerance that breaks a design": (
-        "scenarios:\n  tolerance: {screw_efficiency: 0.2}\n  count: 4\n",
+    "a tolerance that breaks a design": (  # 0.9 x 1.2 > 1: no screw returns more than it takes
+        "design:\n  screw_efficiency: 0.9\nscenarios:\n  tolerance: {screw_efficiency: 0.2}\n  count: 4\n",
         "scenarios.tolerance.screw_efficiency",
     ),
 }

@@ -34,8 +34,11 @@ def test_the_ladder_step_is_the_designs_own():
 
 
 def test_config_default_is_the_auto_ladder_from_half_a_millisecond():
+    # The foot sweep below runs the library's default actuator (the ideal servo, one compile shared with
+    # other tests); configs default to the DC motor. Measured for the passive drops here, 5 g foot: stance
+    # 0.14864 s with the motor against 0.14894 s, apex 0.04983 -> 0.04915 m against 0.04980 -> 0.04902 m.
     options = config.parse("name: x\nduration_s: 1.8\n").engine_options()
-    assert options == FOOT_SWEEP_OPTIONS
+    assert options == dataclasses.replace(FOOT_SWEEP_OPTIONS, actuator_model="dc_motor")
 
 
 @pytest.mark.slow
