@@ -25,6 +25,10 @@ MODE_FACTORS = {"vertical": (1.0, 1.0), "3d": (1.0 / 0.35, 25.2 / 15.5)}
 """(time per variant-step, compile time) of each mode against the vertical constants above: 3D under
 raibert ran at 0.35x vertical's variant-steps/s and compiled in 25.2 s against 15.5 s in one process
 (benchmarks/bench_3d.py, batch 256, 2026-12-16)."""
+ACTUATOR_FACTORS = {"ideal": (1.0, 1.0), "dc_motor": (4.83 / 2.45, 122.0 / 73.0)}
+"""(time per variant-step, compile time) of each actuator model against the ideal servo's: MJX under
+dc_motor (implicitfast) ran at 2.45e4 against 4.83e4 variant-steps/s and compiled in 122 s against 73 s
+in one process (benchmarks/bench_motor.py, batch 128, 2026-12-16, a loaded machine: the ratios only)."""
 BASE_RSS_B = 0.916e9
 """Peak resident memory of a process that imported and compiled the engine at batch 16."""
 RSS_PER_VARIANT_B = 4.8e4
@@ -68,6 +72,8 @@ def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int, scenar
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     step_factor, compile_factor = MODE_FACTORS[options.mode]
+    motor_step, motor_compile = ACTUATOR_FACTORS[options.actuator_model]
+    step_factor, compile_factor = step_factor * motor_step, compile_factor * motor_compile
     compile_s = COMPILE_S * compile_factor * shapes
     s_per_step = S_PER_VARIANT_STEP * step_factor
     engine_b, summary_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
@@ -78,7 +84,8 @@ def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int, scenar
         disk_bytes=sp.n_variants * n_columns * 8.0 * (1 if scenarios == 1 else scenarios + 2),
         basis=f"rough: {compile_s:.0f} s compile ({shapes} compiled shape{'s' if shapes > 1 else ''}) + "
         f"{s_per_step * 1e6:.1f} us per variant-step, "
-        f"measured for the MJX {options.mode} mode on a 2-core CPU; see sweep/estimate.py",
+        f"measured for the MJX {options.mode} mode ({options.actuator_model}) on a 2-core CPU; "
+        "see sweep/estimate.py",
     )
 
 
