@@ -44,7 +44,7 @@ design:
   foot_mass_kg: 0.3
   spring_k_n_per_m: {values: [1000, 2000, 3500, 6000, 10000, 20000]}
   leg_damping_n_s_per_m: 5.0
-  actuator: CARE33H         # torque 0.707 N m and 800 N push load; the lead below replaces its 5 mm
+  actuator: CARE33H         # 24 V motor fitted to figure 6.5, 800 N push load; the lead below replaces its 5 mm
   lead_m: {values: [0.00125, 0.0025, 0.005, 0.01, 0.02]}   # CARE33A/M/H leads, and two faster screws
   base_radius_m: {values: [0.05, 0.10, 0.20]}
   drop_height_m: 0.10       # foot clearance above the ground at release

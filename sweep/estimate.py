@@ -25,10 +25,11 @@ MODE_FACTORS = {"vertical": (1.0, 1.0), "3d": (1.0 / 0.35, 25.2 / 15.5)}
 """(time per variant-step, compile time) of each mode against the vertical constants above: 3D under
 raibert ran at 0.35x vertical's variant-steps/s and compiled in 25.2 s against 15.5 s in one process
 (benchmarks/bench_3d.py, batch 256, 2026-12-16)."""
-ACTUATOR_FACTORS = {"ideal": (1.0, 1.0), "dc_motor": (4.83 / 2.45, 122.0 / 73.0)}
-"""(time per variant-step, compile time) of each actuator model against the ideal servo's: MJX under
-dc_motor (implicitfast) ran at 2.45e4 against 4.83e4 variant-steps/s and compiled in 122 s against 73 s
-in one process (benchmarks/bench_motor.py, batch 128, 2026-12-16, a loaded machine: the ratios only)."""
+ACTUATOR_FACTORS = {"ideal": (1.0, 1.0), "dc_motor": (4.72 / 4.41, 10.48 / 10.07)}
+"""(time per variant-step, compile time) of each actuator model against the ideal servo's: the shipped
+configs/pitch-problem.yaml (360 variants, 3 s) on a quiet machine, empty caches, run 4.72 s against
+4.41 s and compile 10.5 s against 10.1 s (2026-12-16). benchmarks/bench_motor.py's short batch of 128
+gives 0.60x the ideal servo's rate: the motor costs more where its step is a larger share of the work."""
 BASE_RSS_B = 0.916e9
 """Peak resident memory of a process that imported and compiled the engine at batch 16."""
 RSS_PER_VARIANT_B = 4.8e4

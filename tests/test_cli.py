@@ -216,9 +216,9 @@ def test_check_warns_in_hours_above_an_hour_and_counts_the_end_of_run_read(tmp_p
     )
     r = cli.invoke(app, ["check", str(p)])
     assert r.exit_code == 0, r.stderr
-    # 1e5 variants x 60,000 steps x 3.9 us x 1.97 (the DC motor, the configs' default) + compile
-    assert "estimated run time: 12.8 h (" in r.stdout
-    assert r.stderr.startswith("warning: the run would take about 12.8 hours here")
+    # 1e5 variants x 60,000 steps x 3.9 us x 1.07 (the DC motor, the configs' default) + compile
+    assert "estimated run time: 7.0 h (" in r.stdout
+    assert r.stderr.startswith("warning: the run would take about 7.0 hours here")
     assert "the summary reads every row" in r.stdout  # 1e5 rows x 2.2 kB > one chunk in the engine
 
 
