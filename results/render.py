@@ -188,10 +188,30 @@ def print_scenarios(run, where: str | None, per: pd.DataFrame, notes: list[str],
     if per.empty:
         console.print("Scenario rows: none.")
         return
-    console.print(
-        _frame_table(
-            per,
-            "Rows by design and scenario (scenario 0: nominal; critical: the scenario the "
-            "design's robust row reads)",
-        )
+    for variant, rows in per.groupby("variant", sort=True):
+        for start in range(0, len(rows), SCENARIOS_PER_TABLE):
+            console.print(_design_scenarios_table(variant, rows.iloc[start : start + SCENARIOS_PER_TABLE]))
+
+
+SCENARIOS_PER_TABLE = 4
+"""Scenario columns per table: the longest label (a margin's name, about 30 characters) and 4 values of
+up to 10 characters (-0.0004123) fit an 80-column terminal."""
+
+
+def _design_scenarios_table(variant: int, rows: pd.DataFrame) -> Table:
+    """One design under its scenarios, transposed (a column per scenario, a row per quantity) so that long
+    column names stay readable; the critical scenario (the one the robust row reads) is starred."""
+    t = Table(
+        title=f"variant {variant} (scenario 0: nominal; *: the scenario its robust row reads)",
+        title_justify="left",
+        header_style="bold",
     )
+    t.add_column("", no_wrap=True)
+    for r in rows.itertuples(index=False):
+        mark = "*" if r.critical else ""
+        t.add_column(f"{r.scenario}{mark}", justify="right", no_wrap=True)
+    for c in rows.columns:
+        if c in ("variant", "scenario", "critical"):
+            continue
+        t.add_row(c, *[_fmt(v) for v in rows[c]])
+    return t
