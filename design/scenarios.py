@@ -39,7 +39,7 @@ from design.spec import (
     Uniform,
     Values,
 )
-from mjx_model.contract import Engine, EngineOptions, SimResult
+from mjx_model.contract import Engine, EngineOptions, SimResult, gather
 from mjx_model.controller import Controller
 from mjx_model.params import Design, DesignError
 from results import constraints as cons
@@ -195,22 +195,10 @@ class Scenarios:
         cols = expanded.columns()
         parts = []
         for start in range(0, total, max_batch):
+            rows = np.arange(start, min(start + max_batch, total))
             idx = np.minimum(np.arange(start, start + max_batch), total - 1)
-            parts.append(engine(Design(**{f: v[idx] for f, v in cols.items()}), controller, options))
-
-        def joined(name: str) -> dict[str, np.ndarray]:
-            first = getattr(parts[0], name)
-            return {
-                k: np.concatenate([np.asarray(getattr(r, name)[k]) for r in parts])[:total] for k in first
-            }
-
-        timings = {k: sum(float(r.timings_s.get(k, 0.0)) for r in parts) for k in parts[0].timings_s}
-        steps = None  # each variant's own step (timestep_s: auto), when the engine reports it
-        if parts[0].timestep_s is not None:
-            steps = np.concatenate([np.asarray(r.timestep_s) for r in parts])[:total]
-        return expanded, SimResult(
-            metrics=joined("metrics"), hops=joined("hops"), timings_s=timings, timestep_s=steps
-        )
+            parts.append((rows, engine(Design(**{f: v[idx] for f, v in cols.items()}), controller, options)))
+        return expanded, gather(total, parts)
 
     def chunk_tables(
         self,

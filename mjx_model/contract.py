@@ -82,6 +82,28 @@ class SimResult:
     """(n,) the step each variant ran at (mjx_model.timestep); None: EngineOptions.timestep_s for all."""
 
 
+def gather(n: int, parts: list[tuple[np.ndarray, SimResult]]) -> SimResult:
+    """One result for n variants from engine calls on parts of the batch: each (rows, result) puts the
+    result's first len(rows) variants (the rest is padding) at `rows`; timings add up, and each variant's
+    step is kept when every part reports it."""
+    metrics: dict[str, np.ndarray] = {}
+    hops: dict[str, np.ndarray] = {}
+    timings: dict[str, float] = {}
+    steps = np.empty(n) if all(r.timestep_s is not None for _, r in parts) else None
+    for rows, res in parts:
+        for out, part in ((metrics, res.metrics), (hops, res.hops)):
+            for k, v in part.items():
+                v = np.asarray(v)
+                if k not in out:
+                    out[k] = np.empty((n,) + v.shape[1:], dtype=v.dtype)
+                out[k][rows] = v[: len(rows)]
+        for k, v in res.timings_s.items():
+            timings[k] = timings.get(k, 0.0) + float(v)
+        if steps is not None:
+            steps[rows] = np.asarray(res.timestep_s)[: len(rows)]
+    return SimResult(metrics=metrics, hops=hops, timings_s=timings, timestep_s=steps)
+
+
 class Engine(Protocol):
     """An engine: a batch of designs, one controller and the options -> every variant's metrics."""
 

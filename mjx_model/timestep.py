@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 
 from mjx_model import mjcf
-from mjx_model.contract import EngineOptions, SimResult
+from mjx_model.contract import EngineOptions, SimResult, gather
 from mjx_model.params import Design
 
 MAX_RATE_DT = 0.5
@@ -95,18 +95,8 @@ def simulate_split(simulate, designs: Design, controller, options: EngineOptions
     if len(calls) == 1:
         res = simulate(designs, controller, dataclasses.replace(fixed, timestep_s=calls[0][0]))
         return dataclasses.replace(res, timestep_s=steps)
-    n = len(designs)
-    metrics: dict[str, np.ndarray] = {}
-    hops: dict[str, np.ndarray] = {}
-    timings: dict[str, float] = {}
-    for dt, rows in calls:
-        res = simulate(_padded(designs, rows), controller, dataclasses.replace(fixed, timestep_s=dt))
-        for out, part in ((metrics, res.metrics), (hops, res.hops)):
-            for k, v in part.items():
-                v = np.asarray(v)
-                if k not in out:
-                    out[k] = np.empty((n,) + v.shape[1:], dtype=v.dtype)
-                out[k][rows] = v[: len(rows)]
-        for k, v in res.timings_s.items():
-            timings[k] = timings.get(k, 0.0) + v
-    return SimResult(metrics=metrics, hops=hops, timings_s=timings, timestep_s=steps)
+    parts = [
+        (rows, simulate(_padded(designs, rows), controller, dataclasses.replace(fixed, timestep_s=dt)))
+        for dt, rows in calls
+    ]
+    return dataclasses.replace(gather(len(designs), parts), timestep_s=steps)
