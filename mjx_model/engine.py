@@ -120,7 +120,7 @@ _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 """The fields of mjx.Data that one step integrates from the last."""
 
 
-def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, dc: bool, m, dz: Design):
+def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, timestep_s: float, dc: bool, m, dz: Design):
     """Simulate one variant (vmapped over the batch) and return its final hop carry and, in 3D, the
     travel carry and the raibert controller's state (None where they do not apply). `dc`: the actuators
     are DC motors (mjx_model.motor), their duty set each step from the commanded lengths."""
@@ -188,7 +188,7 @@ def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, dc: bool, m, dz:
         d1 = d1.replace(**{f: jnp.where(park, getattr(d0, f), getattr(d1, f)) for f in _STATE_FIELDS})
         return (d1, cs, hs, tr, sense), None
 
-    (_, cs, hs, tr, _), _ = jax.lax.scan(body, carry0, None, length=n_steps)
+    _, cs, hs, tr, _ = hopstate.scan(body, carry0, n_steps, timestep_s, at=2)
     return hs, tr, (cs if three else None)
 
 
@@ -239,7 +239,7 @@ def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: Engine
         options.actuator_model,
     )
     dc = options.actuator_model == "dc_motor"
-    fn = jax.vmap(functools.partial(_rollout, st, c, n_steps, dc), in_axes=(in_axes, 0))
+    fn = jax.vmap(functools.partial(_rollout, st, c, n_steps, options.timestep_s, dc), in_axes=(in_axes, 0))
     return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=repr((st, c, n_steps, options, n_dev)))
 
 

@@ -3,6 +3,11 @@
 Memory grows with the batch, never with the number of steps: each variant carries a few scalars and
 MAX_HOPS-long hop records. Written over `xp` (numpy or jax.numpy) so both engines share it.
 
+A step's events (touchdown, lift-off, apex) are staged in a few pending slots, and `flush` writes them
+into the records: a write into the records is a gather and a scatter per field for every variant, which
+cost 60% of the thesis engine's step when done every step. `scan` flushes once per block of steps
+shorter than the lift-off debounce, in which no event can happen twice at two different hops.
+
 A hop i runs from touchdown i to touchdown i+1 (stance i, then flight i). Energies at touchdowns and
 the cumulative work and losses between them give each hop's balance:
     E(td_{i+1}) - E(td_i) = W_actuator - (damping + contact + stop + friction) + residual.
@@ -12,6 +17,7 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import jax
 import numpy as np
 
 MAX_HOPS = 48
@@ -45,6 +51,27 @@ HOP_FIELDS = (
     "transmission_j",
     "current_sq_a2_s",
 )
+EVENT_FIELDS = {
+    "touchdown": (
+        "energy_td_j",
+        "work_j",
+        "damping_j",
+        "contact_j",
+        "stop_j",
+        "friction_j",
+        "td_step_j",
+        "electrical_j",
+        "copper_j",
+        "transmission_j",
+        "current_sq_a2_s",
+    ),
+    "flight": ("flight_s",),  # closed at the next touchdown
+    "liftoff": ("stance_s", "peak_force_n", "stroke_m"),
+    "apex": ("apex_m",),
+}
+"""The record fields each event writes, all at one hop index per event."""
+MAX_BLOCK_STEPS = 32
+"""`scan`'s largest block between flushes (at 0.5 ms: 16 ms, inside the 20 ms debounce)."""
 
 
 class Obs(NamedTuple):
@@ -105,6 +132,8 @@ class HopState(NamedTuple):
     current_sq_a2_s: Any
     peak_current_a: Any
     friction_j: Any = 0.0  # cumulative dry-friction loss (issue 12)
+    pending: dict | None = None
+    """Events not yet in `hops`: {"index": {event: hop}, "when": {event: bool}, "value": {field: value}}."""
 
 
 def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
@@ -112,6 +141,11 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
     z = xp.zeros(shape)
     i = xp.zeros(shape, dtype=xp.int32)
     hops = {k: xp.full(shape + (MAX_HOPS,), xp.nan) for k in HOP_FIELDS}
+    pending = {
+        "index": {e: i for e in EVENT_FIELDS},
+        "when": {e: xp.zeros(shape, dtype=bool) for e in EVENT_FIELDS},
+        "value": {k: z for k in HOP_FIELDS},
+    }
     return HopState(
         status=i,
         in_stance=xp.zeros(shape, dtype=bool),
@@ -140,6 +174,7 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
         transmission_j=z,
         current_sq_a2_s=z,
         peak_current_a=z,
+        pending=pending,
     )
 
 
@@ -187,37 +222,39 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
     transmission = s.transmission_j + xp.where(live, o.p_transmission_w * dt, 0.0)
     current_sq = s.current_sq_a2_s + xp.where(live, o.current_sq_a2 * dt, 0.0)
 
-    hops = dict(s.hops)
     # Touchdown i (i = number of earlier touchdowns): close flight i-1 and open hop i.
     i_td = s.n_touchdowns
-    prev = i_td - 1
-    has_prev = touchdown & (i_td > 0)
-    hops["flight_s"] = _put(xp, hops["flight_s"], prev, o.t - s.t_liftoff, has_prev)
-    for key, val in (
-        ("energy_td_j", o.energy_j),
-        ("work_j", work),
-        ("damping_j", damping),
-        ("contact_j", contact_e),
-        ("stop_j", stop),
-        ("friction_j", friction),
+    values = {
+        "flight_s": o.t - s.t_liftoff,
+        "energy_td_j": o.energy_j,
+        "work_j": work,
+        "damping_j": damping,
+        "contact_j": contact_e,
+        "stop_j": stop,
+        "friction_j": friction,
         # The touchdown step's own net work: the cumulative records above include it, the energy_td_j
         # of state t does not (metrics.hop_table takes it back out of the residual, issue 12).
-        ("td_step_j", (o.p_actuator_w - o.p_damping_w - o.p_contact_w - o.p_stop_w - o.p_friction_w) * dt),
-        ("electrical_j", electrical),
-        ("copper_j", copper),
-        ("transmission_j", transmission),
-        ("current_sq_a2_s", current_sq),
-    ):
-        hops[key] = _put(xp, hops[key], i_td, val, touchdown)
-    # Lift-off i: stance i ends at the last contact.
-    i_lo = s.n_liftoffs
-    hops["stance_s"] = _put(xp, hops["stance_s"], i_lo, s.t_last_contact - s.t_touchdown, liftoff)
-    hops["peak_force_n"] = _put(xp, hops["peak_force_n"], i_lo, s.stance_peak_force_n, liftoff)
-    hops["stroke_m"] = _put(xp, hops["stroke_m"], i_lo, s.stance_stroke_m, liftoff)
+        "td_step_j": (o.p_actuator_w - o.p_damping_w - o.p_contact_w - o.p_stop_w - o.p_friction_w) * dt,
+        "electrical_j": electrical,
+        "copper_j": copper,
+        "transmission_j": transmission,
+        "current_sq_a2_s": current_sq,
+        # Lift-off i: stance i ends at the last contact.
+        "stance_s": s.t_last_contact - s.t_touchdown,
+        "peak_force_n": s.stance_peak_force_n,
+        "stroke_m": s.stance_stroke_m,
+        "apex_m": o.foot_clearance_m,
+    }
     # Apex of flight i: the base stops rising (flight only, after at least one lift-off).
     rising = o.base_vz_m_per_s > 0.0
     apex = live & ~in_stance & s.rising & ~rising & (s.n_liftoffs > 0)
-    hops["apex_m"] = _put(xp, hops["apex_m"], s.n_liftoffs - 1, o.foot_clearance_m, apex)
+    events = {
+        "touchdown": (i_td, touchdown),
+        "flight": (i_td - 1, touchdown & (i_td > 0)),
+        "liftoff": (s.n_liftoffs, liftoff),
+        "apex": (s.n_liftoffs - 1, apex),
+    }
+    pending = _stage(xp, s.pending, events, values)
 
     stance_force = xp.where(touchdown, 0.0, s.stance_peak_force_n)
     stance_stroke = xp.where(touchdown, 0.0, s.stance_stroke_m)
@@ -247,12 +284,64 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         max_stroke_m=xp.where(live, xp.maximum(s.max_stroke_m, o.extension_m), s.max_stroke_m),
         max_tilt_deg=xp.where(live, xp.maximum(s.max_tilt_deg, o.tilt_deg), s.max_tilt_deg),
         end_time_s=xp.where(ok & ~live, o.t, s.end_time_s),
-        hops=hops,
+        hops=s.hops,
         friction_j=friction,
         electrical_j=electrical,
         copper_j=copper,
         transmission_j=transmission,
         current_sq_a2_s=current_sq,
         peak_current_a=xp.where(live, xp.maximum(s.peak_current_a, o.motor_current_a), s.peak_current_a),
+        pending=pending,
     )
     return new, touchdown, live & contact
+
+
+def _stage(xp, pending: dict, events: dict, values: dict) -> dict:
+    """The pending slots with this step's events in them (a later event of a kind replaces an earlier)."""
+    index, when, value = dict(pending["index"]), dict(pending["when"]), dict(pending["value"])
+    for event, (i, now) in events.items():
+        index[event] = xp.where(now, i, index[event])
+        when[event] = when[event] | now
+        for key in EVENT_FIELDS[event]:
+            value[key] = xp.where(now, values[key], value[key])
+    return {"index": index, "when": when, "value": value}
+
+
+def flush(s: HopState, xp: Any) -> HopState:
+    """Write the pending events into the hop records and clear them; numpy engines flush every step."""
+    p = s.pending
+    hops = dict(s.hops)
+    for event, keys in EVENT_FIELDS.items():
+        for key in keys:
+            hops[key] = _put(xp, hops[key], p["index"][event], p["value"][key], p["when"][event])
+    when = {e: xp.zeros_like(w) for e, w in p["when"].items()}
+    return s._replace(hops=hops, pending={**p, "when": when})
+
+
+def block_steps(dt: float) -> int:
+    """Steps between flushes: a power of two up to MAX_BLOCK_STEPS whose span is under the debounce, the
+    shortest gap between two touchdowns, two lift-offs or two flights' apexes."""
+    k = MAX_BLOCK_STEPS
+    while k > 1 and k * dt >= LIFTOFF_DEBOUNCE_S:
+        k //= 2
+    return k
+
+
+def scan(body, carry: tuple, n_steps: int, timestep_s: float, at: int) -> tuple:
+    """`jax.lax.scan(body, carry, None, n_steps)` for a carry holding a HopState at `carry[at]`, flushed
+    once per `block_steps(timestep_s)` steps and at the end; returns the final carry, records complete.
+    `timestep_s` must be a Python number: the block is part of the traced program's shape."""
+
+    def flushed(c):
+        return c[:at] + (flush(c[at], jax.numpy),) + c[at + 1 :]
+
+    def block(c, _):
+        c, _ = jax.lax.scan(body, c, None, length=k)
+        return flushed(c), None
+
+    k = block_steps(timestep_s)
+    n_blocks, rest = divmod(n_steps, k)
+    carry, _ = jax.lax.scan(block, carry, None, length=n_blocks)
+    if rest:
+        carry, _ = jax.lax.scan(body, carry, None, length=rest)
+    return flushed(carry)

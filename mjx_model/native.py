@@ -214,6 +214,7 @@ def simulate(
             if dc:
                 obs, sense = _motor_obs(st, obs, f, models[0], per_actuator, u, v0, damping, dt)
             hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
+            hs = hopstate.flush(hs, np)
             if on_step is not None:
                 on_step(f, hs)
             if st.is_3d:

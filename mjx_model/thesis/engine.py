@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, mjcf, motor, params, timestep
+from mjx_model import hopstate, metrics, mjcf, motor, params, sharded, timestep
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import friction_key, servo_gains
 from mjx_model.params import N_ACTUATORS, Design
@@ -79,12 +79,14 @@ def step(q, v, extension_cmd_m, d: Design, dt: float, friction: bool = True, dc:
         a = models.ch4_accel(q, v, f_axial, par)
         motor_obs = {}
     _, v1 = semi_implicit_euler(q, v, a, dt)
-    q_fr = jnp.zeros_like(v1)
+    vm = 0.5 * (v + v1)
+    p_friction = jnp.zeros_like(q[0])
     if friction:  # dry friction, implicit (issue 12)
         q_fr, _ = models.ch4_friction_impulse(q, v1, dt, par)
         v1 = v1 + dt * jnp.linalg.solve(models.ch4_mass_matrix(q, par), q_fr)
+        vm = 0.5 * (v + v1)
+        p_friction = -jnp.sum(q_fr * vm)
     q1 = q + dt * v1
-    vm = 0.5 * (v + v1)
     f = models.ch4_forces(q, v, f_axial, par)
     d_dot0 = v[2] + v[1] - v[0]
     d_dotm = vm[2] + vm[1] - vm[0]
@@ -101,9 +103,10 @@ def step(q, v, extension_cmd_m, d: Design, dt: float, friction: bool = True, dc:
         extension_m=length - length0,
         tilt_deg=jnp.zeros_like(q[0]),
         rim_clearance_m=jnp.ones_like(q[0]),
-        finite=jnp.all(jnp.isfinite(q1)) & jnp.all(jnp.isfinite(v1)),
-        max_speed_m_per_s=jnp.max(jnp.abs(v1)),
-        p_friction_w=-jnp.dot(q_fr, vm),
+        # Written per coordinate, not as reductions over the 3: elementwise, they fuse with the step.
+        finite=functools.reduce(jnp.logical_and, [jnp.isfinite(x[i]) for x in (q1, v1) for i in range(3)]),
+        max_speed_m_per_s=functools.reduce(jnp.maximum, [jnp.abs(v1[i]) for i in range(3)]),
+        p_friction_w=p_friction,
     )
     if dc:
         el = motor.electrics(d, motor_obs["u"], cos * v1[1], cos * vm[1], jnp)
@@ -168,7 +171,7 @@ def _rollout(
         park = hs.status != hopstate.STATUS_OK  # diverged: parked at rest, no NaN arithmetic
         return (t + dt, jnp.where(park, q0, q1), jnp.where(park, v0, v1), cs, hs), None
 
-    (*_, hs), _ = jax.lax.scan(body, carry0, None, length=n_steps)
+    *_, hs = hopstate.scan(body, carry0, n_steps, dt, at=4)
     return hs
 
 
@@ -176,11 +179,20 @@ def _rollout(
 def compiled(
     c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool = False, actuator_model: str = "ideal"
 ):
-    """The jitted, vmapped batch function (jit's own cache keys it further by batch shape); `friction`
-    applies the slides' dry friction (simulate and design.problem pass it: a step 5x dearer, so it is
-    left out where no design has any; benchmarks/bench_timestep.py); `actuator_model`: ideal or dc_motor."""
+    """The jitted, vmapped batch function (jit's own cache keys it further by batch shape), traceable
+    inside another jit (design.problem); `friction` applies the slides' dry friction (simulate and
+    design.problem pass it: a step 5x dearer, so it is left out where no design has any;
+    benchmarks/bench_timestep.py); `actuator_model`: ideal or dc_motor."""
     dc = actuator_model == "dc_motor"
     return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc)))
+
+
+@functools.lru_cache(maxsize=16)
+def _sharded(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool, actuator_model: str):
+    """`compiled`'s function with the batch split over the XLA host devices (`sharded.batch_jit`)."""
+    dc = actuator_model == "dc_motor"
+    fn = jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc))
+    return sharded.batch_jit(fn, (0,), jax.device_count())
 
 
 def designs_jax(designs: Design, precision: str = "float64") -> Design:
@@ -214,7 +226,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
         return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()
-    fn = compiled(
+    fn = _sharded(
         controller, options.n_steps, options.timestep_s, any(friction_key(designs)), options.actuator_model
     )
     compiles_before = counter.seconds
