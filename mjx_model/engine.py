@@ -116,6 +116,11 @@ def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
     )
 
 
+SUB_BATCH = 256
+"""The most variants one device steps at once (sharded.in_sub_batches): at 8192 variants, 256 ran at
+1.78e5 variant-steps/s against 1.25e5 all at once (1.54e5 at 1024, 1.58e5 at 128), with no loss at 1024
+variants per CPU second (2.18e5 against 2.37e5, within the load's noise; 2026-12-16, load 4.5)."""
+
 _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 """The fields of mjx.Data that one step integrates from the last."""
 
@@ -240,7 +245,8 @@ def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: Engine
     )
     dc = options.actuator_model == "dc_motor"
     fn = jax.vmap(functools.partial(_rollout, st, c, n_steps, options.timestep_s, dc), in_axes=(in_axes, 0))
-    return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=repr((st, c, n_steps, options, n_dev)))
+    key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, hopstate.block_steps(options.timestep_s)))
+    return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=key, sub_batch=SUB_BATCH)
 
 
 def _cast(tree, precision: str):

@@ -7,6 +7,11 @@ Under `jax.shard_map` each device loops over its own slice and never waits for t
 per-variant arithmetic is the same (a batched while_loop leaves a converged variant's values as they
 are, however many more iterations its neighbours take). A batch that does not divide by the devices is
 padded with copies of its last variant, sliced off the outputs, instead of falling back to one device.
+
+Each device runs a large slice as consecutive sub-batches of at most `sub_batch` variants (`lax.map`
+over them): a vmapped step streams every array of its batch through memory once per operation, so
+past the caches a larger batch runs slower per variant (MJX at 8192 variants ran at 0.6x its rate at
+1024); sub-batches keep each operation's arrays in cache and cost nothing to compile.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from collections.abc import Callable
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
@@ -47,7 +53,39 @@ def _pad(x: Any, axis: Any, n_pad: int) -> Any:
     return np.concatenate([x, np.repeat(x[-1:], n_pad - x.shape[0], axis=0)])
 
 
-def batch_jit(fn: Callable, in_axes: tuple, n_devices: int, cache_key: str | None = None) -> Callable:
+def in_sub_batches(fn: Callable, in_axes: tuple, sub_batch: int | None) -> Callable:
+    """fn over its batch as consecutive equal sub-batches of at most `sub_batch` (None: all at once);
+    the batch is padded to whole sub-batches with copies of its last variant, sliced off the outputs."""
+
+    def run(*args):
+        pairs = [p for a, ax in zip(args, in_axes, strict=True) for p in _pairs(a, _leaves_axes(a, ax))]
+        flat, tree = jax.tree.flatten(args, is_leaf=_is_none)  # in _pairs' order
+        batched = [i for i, (_, k) in enumerate(pairs) if k == 0]
+        n = flat[batched[0]].shape[0]
+        parts = 1 if sub_batch is None else -(-n // sub_batch)
+        if parts <= 1:
+            return fn(*args)
+        size = -(-n // parts)
+
+        def split(x):
+            x = jnp.concatenate([x, jnp.repeat(x[-1:], parts * size - n, axis=0)]) if parts * size > n else x
+            return x.reshape((parts, size) + x.shape[1:])
+
+        def one(part):
+            leaves = list(flat)
+            for i, x in zip(batched, part, strict=True):
+                leaves[i] = x
+            return fn(*jax.tree.unflatten(tree, leaves))
+
+        out = jax.lax.map(one, [split(flat[i]) for i in batched])
+        return jax.tree.map(lambda y: y.reshape((parts * size,) + y.shape[2:])[:n], out)
+
+    return run
+
+
+def batch_jit(
+    fn: Callable, in_axes: tuple, n_devices: int, cache_key: str | None = None, sub_batch: int | None = None
+) -> Callable:
     """jit(fn) run as one independent slice of the batch per device; outputs have fn's batch size.
 
     Args:
@@ -55,10 +93,12 @@ def batch_jit(fn: Callable, in_axes: tuple, n_devices: int, cache_key: str | Non
       in_axes: per argument, a prefix pytree of 0 (batched on the leading axis) or None (shared).
       n_devices: the host devices to split over; 1 gives plain jax.jit.
       cache_key: when given, the traced function is saved and reloaded by `aot.call_cached` under it.
+      sub_batch: the most variants a device runs at once (`in_sub_batches`); None: its whole slice.
 
     Returns:
       A callable taking fn's arguments (any batch size) and returning fn's outputs for that batch.
     """
+    fn = in_sub_batches(fn, in_axes, sub_batch)
     if n_devices <= 1:
         return jax.jit(fn) if cache_key is None else aot.call_cached(jax.jit(fn), cache_key)
     mesh = Mesh(np.array(jax.devices()[:n_devices]), (AXIS,))

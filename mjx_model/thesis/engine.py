@@ -187,12 +187,21 @@ def compiled(
     return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc)))
 
 
+SUB_BATCH = 1024
+"""The most variants one device steps at once (sharded.in_sub_batches): at 8192 variants 1.19e7
+variant-steps/s against 9.1e6 all at once (2026-12-16, load 4.5)."""
+
+
 @functools.lru_cache(maxsize=16)
 def _sharded(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool, actuator_model: str):
-    """`compiled`'s function with the batch split over the XLA host devices (`sharded.batch_jit`)."""
+    """`compiled`'s function with the batch split over the XLA host devices (`sharded.batch_jit`), saved
+    and reloaded through the compile cache (mjx_model.aot) as MJX's is."""
     dc = actuator_model == "dc_motor"
     fn = jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc))
-    return sharded.batch_jit(fn, (0,), jax.device_count())
+    n_dev = jax.device_count()
+    block = hopstate.block_steps(timestep_s)
+    key = repr(("thesis", c, n_steps, timestep_s, friction, actuator_model, n_dev, SUB_BATCH, block))
+    return sharded.batch_jit(fn, (0,), n_dev, cache_key=key, sub_batch=SUB_BATCH)
 
 
 def designs_jax(designs: Design, precision: str = "float64") -> Design:
