@@ -91,11 +91,15 @@ def _rows(run: Path) -> pd.DataFrame:
     return dataset.read_run(run)
 
 
-def _same_rows(run: Path, reference: Path) -> None:
-    """Every variant once, every value bit for bit the reference's, one file per chunk, no leftovers."""
+def _same_rows(run: Path, reference: Path, rtol: float = 0.0) -> None:
+    """Every variant once, every value the reference's (bit for bit unless `rtol`), one file per chunk, no
+    leftovers."""
     got, want = _rows(run), _rows(reference)
     assert list(got["variant"]) == list(range(len(want)))
-    pd.testing.assert_frame_equal(got, want, check_exact=True)
+    if rtol:
+        pd.testing.assert_frame_equal(got, want, check_exact=False, rtol=rtol, atol=0.0)
+    else:
+        pd.testing.assert_frame_equal(got, want, check_exact=True)
     assert sorted(dataset.chunk_files(run)) == sorted(dataset.chunk_files(reference))
     assert not list(run.rglob(".*.tmp"))
 
@@ -150,12 +154,18 @@ def _tear_down(proc: subprocess.Popen) -> None:
 
 
 def test_workers_give_the_rows_of_one_process_on_the_thesis_engine(tmp_path):
-    """--workers 2 (LocalCluster) against a single-process run of the same config: the same rows, bit for
-    bit, and each worker compiles the engine at most once (its later chunks reuse the compiled function)."""
+    """--workers 2 (LocalCluster) against a single-process run of the same config: the same rows, and each
+    worker compiles the engine at most once (its later chunks reuse the compiled function).
+
+    Equal to float64 round-off, not bit for bit: a worker has one XLA device and steps a chunk of 8
+    variants, this process splits it over 2 devices, 4 each, and XLA's vectorised loops round the last bit
+    differently for different lengths (1e-16 relative in a first apex, measured on one device for 5
+    variants against the same 5 among 8). Each impact amplifies such a difference: after 1 s the contact
+    losses differ by up to 1.1e-12 relative, so the bound is 1e-9, far below any physics tolerance."""
     cfg = config.load(_write(tmp_path, THESIS_CONFIG))
     runner.run(cfg, output=tmp_path / "single")
     result = runner.run(cfg, output=tmp_path / "workers", cluster=ClusterPlan(workers=2))
-    _same_rows(tmp_path / "workers", tmp_path / "single")
+    _same_rows(tmp_path / "workers", tmp_path / "single", rtol=1e-9)
     chunks = sorted(result.manifest["chunks"].values(), key=lambda c: c["started_utc"])
     assert result.chunks_run == 4 and all(c["host_devices"] == 1 for c in chunks)
     seen = set()
