@@ -7,12 +7,16 @@ through `hopsweep optimise`'s runner on `--engine` (the search and the re-check 
 the lightest re-checked feasible design. Compilations happen once in a warm-up before anything is timed.
 
     python benchmarks/bench_methods.py [--engine thesis|mjx] [--grid 41] [--methods adam tpe ...]
-        [--budget tpe=8x18 ...] [--grid-dir DIR]
+        [--budget tpe=8x18 ...] [--grid-dir DIR] [--seeds 0 1 2 ...]
+
+With several `--seeds` (the config's `seed`), each method runs once per seed and a last row per method
+gives the median and the worst of its answers, so a setting is not judged on one lucky seed.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 
@@ -23,6 +27,7 @@ from sweep import config, runner
 
 CONFIG = """
 name: bench-methods
+seed: {seed}
 engine: {engine}
 duration_s: 1.5
 design:
@@ -50,19 +55,33 @@ BUDGETS = {
     "adam": (2, 24, {"pairs": 1, "learning_rate": 0.1}),
     "cmaes": (6, 24, {}),
     "tpe": (16, 9, {}),
-    "nsga2": (16, 9, {}),
+    "nsga2": (6, 25, {}),
 }
 """starts x steps per method, and its other optimise settings, sized to a tenth of the 41 x 41 grid's 1,681
 simulations with the re-check (adam's starts each cost 1 + 2 x pairs designs per step). Chosen on the
 thesis engine, then run unchanged on MJX. There: adam 2 x 24 (1 pair, rate 0.1) reached +0.06%; cmaes
-8 x 18 / 12 x 12 / 6 x 24 +0.7 / +5.2 / -0.6%; tpe 8 x 12 / 8 x 18 / 16 x 9 +1.2 / -1.0 / -0.5%; nsga2
-8 x 18 / 12 x 12 / 16 x 9 / 6 x 24 / 24 x 6 +12 / +8.3 / +4.8 / +14 / +60%."""
+8 x 18 / 12 x 12 / 6 x 24 +0.7 / +5.2 / -0.6%; tpe 8 x 12 / 8 x 18 / 16 x 9 +1.2 / -1.0 / -0.5%.
+
+nsga2 with Optuna's default mutation (each coordinate with probability 1 / parameters, a uniform redraw):
+8 x 18 / 12 x 12 / 16 x 9 / 6 x 24 / 24 x 6 +12 / +8.3 / +4.8 / +14 / +60% at seed 0, but at 16 x 9 over
+seeds 0-7 median +22%, worst +84%; SBX, BLX-alpha, UNDX and VSBX crossovers, with or without
+polynomial(20) mutation at that probability (SBX(20) + polynomial(20) is Deb's NSGA-II), median +10 to
++32%, worst +40 to +127%; a first generation by Latin hypercube or scrambled Sobol, or dropping children
+that repeat a trial, median +14 to +23%, worst +34 to +84%. Every coordinate
+mutated by polynomial mutation (design/optuna_search.NSGA2_MUTATION_*), seeds 0-39 (`--seeds`): index 10
+at 6 x 25 median -0.01%, worst +8.3%, 33 of 40 within 2% (seed 0 +4.4%); at 5 x 30 / 4 x 37 / 8 x 19
+median -0.05 / -0.24 / +0.85%, worst +32 / +32 / +11% (a population of 4 or 5 can collapse onto one
+point); index 5 at 6 x 25 / 8 x 19 +0.73 / +1.1%, worst +7.8 / +15%; index 20 at 6 x 25 +1.0%, worst +42%.
+Index 5 at 8 x 19 with Optuna's probability 1 / 2 instead of 1: median +1.1%, worst +46% (seeds 0-11).
+With this mutation the first generation (random, Latin hypercube, Sobol) moved no answer of seeds 0-11 by
+more than 0.1 points (index 5, 8 x 19). Load average 3-5 from other jobs while measured."""
 
 
-def _cfg(engine: str, grid: int, method: str, scale: float = 1.0):
+def _cfg(engine: str, grid: int, method: str, scale: float = 1.0, seed: int = 0):
     starts, steps, extra = BUDGETS[method]
     return config.parse(
         CONFIG.format(
+            seed=seed,
             engine=engine,
             grid=grid,
             method=method,
@@ -82,6 +101,7 @@ def main() -> None:
         "--budget", nargs="*", default=[], metavar="METHOD=STARTSxSTEPS", help="e.g. tpe=8x18 (overrides)"
     )
     ap.add_argument("--grid-dir", help="keep the grid's run folder here and reuse it when it is finished")
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0], help="the config's seed, one run each")
     args = ap.parse_args()
     for item in args.budget:
         method, size = item.split("=")
@@ -104,18 +124,29 @@ def main() -> None:
         print("| --- | --- | --- | --- | --- | --- |")
         for method in args.methods:
             runner.optimise(_cfg(args.engine, args.grid, method, scale=0.1), output=f"{tmp}/warm-{method}")
-            t0 = time.perf_counter()
-            out = runner.optimise(_cfg(args.engine, args.grid, method), output=f"{tmp}/{method}")
-            wall = time.perf_counter() - t0
-            d = out.designs
-            answer = d.loc[d["feasible"], "total_mass_kg"].min()
-            n = out.n_search_variants + out.n_check_variants
             starts, steps, _ = BUDGETS[method]
-            print(
-                f"| {method} ({starts} x {steps}) | {n} | {n / n_grid:.3f} | {wall:.1f} | {answer:.4f} | "
-                f"{(answer - best) / best:+.2%} |",
-                flush=True,
-            )
+            gaps = []
+            for seed in args.seeds:
+                t0 = time.perf_counter()
+                cfg = _cfg(args.engine, args.grid, method, seed=seed)
+                out = runner.optimise(cfg, output=f"{tmp}/{method}-{seed}")
+                wall = time.perf_counter() - t0
+                d = out.designs
+                answer = d.loc[d["feasible"], "total_mass_kg"].min()
+                n = out.n_search_variants + out.n_check_variants
+                gaps.append((answer - best) / best)
+                label = f"{method} ({starts} x {steps})" + (f", seed {seed}" if len(args.seeds) > 1 else "")
+                print(
+                    f"| {label} | {n} | {n / n_grid:.3f} | {wall:.1f} | {answer:.4f} | {gaps[-1]:+.2%} |",
+                    flush=True,
+                )
+            if len(args.seeds) > 1:
+                within = sum(g <= 0.02 for g in gaps)
+                print(
+                    f"| {method}: {len(gaps)} seeds | | | | within 2%: {within} | median "
+                    f"{statistics.median(gaps):+.2%}, worst {max(gaps):+.2%} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

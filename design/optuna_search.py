@@ -10,7 +10,9 @@ sampler works on the same scale as the gradient search.
 - tpe, nsga2: Optuna's constraint support (`Trial.set_constraint`: a trial is feasible when every value
   is <= 0): each constraint's margin, normalised as the penalty normalises it, with a sign flip; a design
   that diverged, fell or never reached a metric violates by one whole scale. tpe minimises the first
-  objective; nsga2 searches every objective of the config and returns its feasible Pareto set.
+  objective; nsga2 searches every objective of the config and returns its feasible Pareto set. nsga2's
+  child is Optuna's uniform crossover of two parents, then polynomial mutation of every coordinate
+  (NSGA2_MUTATION_PROB, NSGA2_MUTATION_ETA).
 
 Optuna's study is the mutable part of the state: `tell` tells the batch and asks the next one, so `ask`
 only reads the state (as the runner's replay needs). Seeded samplers replay the same trials when a
@@ -35,6 +37,15 @@ from mjx_model import catalogue
 from results import constraints as cons
 from results.analyse import pareto_mask
 
+NSGA2_MUTATION_PROB = 1.0
+"""nsga2 mutates every coordinate of every child. Optuna's default, 1 / parameters, mutates each of two
+coordinates half the time and both together a quarter of the time; but the optima here lie on constraint
+ridges across the axes (stance ~ sqrt(M / k)), which a child follows only by moving in every coordinate
+at once. Measured against the default in bench_methods.BUDGETS."""
+NSGA2_MUTATION_ETA = 10.0
+"""Distribution index of Deb's polynomial mutation (Optuna's PolynomialMutation), which moves a coordinate
+by 1 / (eta + 2) of its range on average (a twelfth here; under a sixteenth half the time); Optuna's
+default mutation redraws the coordinate uniformly over its bounds instead. 5 and 20: bench_methods.BUDGETS."""
 MAX_FRONT = 24
 """At most this many Pareto-set designs (evenly along the first objective) go to the re-check."""
 BAD_VALUE = 1e30
@@ -74,7 +85,12 @@ class OptunaSearcher:
                 return optuna.samplers.CmaEsSampler(seed=self.seed, popsize=self.spec.starts)
             if self.spec.method == "tpe":
                 return optuna.samplers.TPESampler(seed=self.seed, multivariate=True)
-            return optuna.samplers.NSGAIISampler(seed=self.seed, population_size=self.spec.starts)
+            return optuna.samplers.NSGAIISampler(
+                seed=self.seed,
+                population_size=self.spec.starts,
+                mutation=optuna.samplers.nsgaii.PolynomialMutation(eta=NSGA2_MUTATION_ETA),
+                mutation_prob=NSGA2_MUTATION_PROB,
+            )
 
     def _directions(self) -> list[str]:
         objectives = self.problem.objectives if self.multi else (self.problem.objective,)

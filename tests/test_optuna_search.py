@@ -47,3 +47,17 @@ def test_nsga2_returns_a_front():
 
     problem = assemble.optimise_problem(cfg)
     assert [o.column for o in problem.objectives] == ["total_mass_kg", "energy_margin_j"]
+
+
+def test_nsga2_children_move_every_coordinate(tmp_path):
+    """nsga2's mutation (optuna_search.NSGA2_MUTATION_PROB = 1, polynomial): every child after the first
+    generation is new in every coordinate. Optuna's default (each coordinate mutated with probability
+    1 / parameters, by a uniform redraw) leaves about half of them copies of a parent's value."""
+    cfg = config.parse(CONFIG.replace("METHOD", "nsga2"))
+    h = runner.optimise(cfg, output=tmp_path).history
+    for name in ("t_body_mass_kg", "t_spring_k_n_per_m"):
+        seen = set(h.loc[h["step"] == 0, name])
+        for step in range(1, 4):
+            values = set(h.loc[h["step"] == step, name])
+            assert len(values) == 6 and not values & seen, (name, step)
+            seen |= values
