@@ -31,10 +31,13 @@ FRONT_MARGIN = 0.03
 """How far a grid row may beat a front point in every objective at once, as a share of each objective's
 range over the grid's feasible designs (8.2 kg of mass, 2.2 J of margin). A 21-point log grid steps 12%
 in body mass (7% of the mass range at 5 kg), so 3% is under half a grid step: a front point the grid
-beats by less is as good as the grid can tell. Measured on the DC motor (the configs' default): 2.4% at 16
-trials x 12 and x 14 generations, 3.7% at x 10. With the ideal servo (`actuator_model: ideal`, before
-issue 12): 2.0% at x 10 (1.3% against a 31 x 31 grid), 6.7% at x 12 and x 14, 5.1% at 12 x 8: the measure
-is the worst front point, so one trial left short of the front by the search's end is enough to miss."""
+beats by less is as good as the grid can tell. Measured on the DC motor (the configs' default) with
+Optuna's default mutation: 2.4% at 16 trials x 12 and x 14 generations, 3.7% at x 10. With the ideal
+servo (`actuator_model: ideal`, before issue 12): 2.0% at x 10 (1.3% against a 31 x 31 grid), 6.7% at
+x 12 and x 14, 5.1% at 12 x 8: the measure is the worst front point, so one trial left short of the
+front by the search's end is enough to miss. With nsga2's polynomial mutation of every coordinate
+(design/optuna_search.NSGA2_MUTATION_*): 2.6% at x 12 (seed 0); over seeds 0-23, median 1.8%, worst
+4.2%, 23 of 24 within 3% (Optuna's default mutation, seeds 0-11: median 2.8%, worst 4.9%, 7 of 12)."""
 
 
 def dominance(front: pd.DataFrame, grid: pd.DataFrame) -> float:
