@@ -67,14 +67,16 @@ nsga2 with Optuna's default mutation (each coordinate with probability 1 / param
 seeds 0-7 median +22%, worst +84%; SBX, BLX-alpha, UNDX and VSBX crossovers, with or without
 polynomial(20) mutation at that probability (SBX(20) + polynomial(20) is Deb's NSGA-II), median +10 to
 +32%, worst +40 to +127%; a first generation by Latin hypercube or scrambled Sobol, or dropping children
-that repeat a trial, median +14 to +23%, worst +34 to +84%. Every coordinate
-mutated by polynomial mutation (design/optuna_search.NSGA2_MUTATION_*), seeds 0-39 (`--seeds`): index 10
-at 6 x 25 median -0.01%, worst +8.3%, 33 of 40 within 2% (seed 0 +4.4%); at 5 x 30 / 4 x 37 / 8 x 19
-median -0.05 / -0.24 / +0.85%, worst +32 / +32 / +11% (a population of 4 or 5 can collapse onto one
-point); index 5 at 6 x 25 / 8 x 19 +0.73 / +1.1%, worst +7.8 / +15%; index 20 at 6 x 25 +1.0%, worst +42%.
+that repeat a trial, median +14 to +23%, worst +34 to +84%. Every coordinate mutated by polynomial
+mutation (design/optuna_search.NSGA2_MUTATION_*), seeds 0-39 (`--seeds`): index 10 at 6 x 25 median
+-0.01%, worst +8.3%, 33 of 40 within 2% (seed 0 +4.4%); at 5 x 30 / 4 x 37 / 8 x 19 median -0.05 / -0.24
+/ +0.85%, worst +32 / +32 / +11% (a population of 4 or 5 can collapse onto one point), at 7 x 21 +1.1%,
+worst +13%; with SBX(10) or VSBX crossover instead of uniform, 6 x 25, +0.35 / +0.47%, worst +7.0 /
++9.4%; index 5 at 6 x 25 / 8 x 19 +0.73 / +1.1%, worst +7.8 / +15%; index 20 at 6 x 25 +1.0%, worst +42%.
 Index 5 at 8 x 19 with Optuna's probability 1 / 2 instead of 1: median +1.1%, worst +46% (seeds 0-11).
 With this mutation the first generation (random, Latin hypercube, Sobol) moved no answer of seeds 0-11 by
-more than 0.1 points (index 5, 8 x 19). Load average 3-5 from other jobs while measured."""
+more than 0.1 points (index 5, 8 x 19). The chosen 6 x 25, index 10, on MJX over seeds 0-19: median
++1.67%, worst +5.5%, 13 of 20 within 2%, seed 0 +3.15%. Load average 3-5 from other jobs while measured."""
 
 
 def _cfg(engine: str, grid: int, method: str, scale: float = 1.0, seed: int = 0):
