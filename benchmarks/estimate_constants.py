@@ -1,52 +1,228 @@
-"""Measure the constants of `hopsweep check`'s rough estimates: compile time, time per variant-step, memory.
+"""Measure the constants of `hopsweep check`'s rough estimates, per engine, and print them ready to paste.
 
-Run: python benchmarks/estimate_constants.py [BATCH ...]   (each batch size in its own process, for peak RSS)
+    python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (a few minutes)
+    python benchmarks/estimate_constants.py --engine thesis --steps 2000   # one engine, longer calls
+
+Per engine, each case in its own process (a fresh XLA process, for the compile and the peak RSS) with an
+empty compile cache (a temporary HOPSWEEP_CACHE_DIR): the thesis robot around k = 3500 N/m, ramp
+control, 0.5 ms. Measured: the time per variant-step of the second (compiled) call at each batch of
+--batches, fitted as a + b / batch (least squares in relative error); the compile (first call minus
+second) with the cache empty and, in a second process on the same cache, with it full; model building
+per call; the DC motor's and the 3D mode's cost against the ideal servo in vertical mode (3D under
+raibert at batch --batch-3d, the shipped 3D configs' chunk); and the start-up and end-of-run overhead of a
+`hopsweep run` (its wall minus the chunks' wall, from the manifest) of a 2-variant config. The output is
+the `ENGINES` entries of sweep/estimate.py, with the date, the batches and the load average.
 """
 
 from __future__ import annotations
 
+import argparse
+import datetime
 import json
+import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+THESIS = dict(
+    body_mass_kg=5.1066, actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, drop_height_m=0.05
+)
+HOPSWEEP = [sys.executable, "-c", "from sweep.cli import main; main()"]
+"""The CLI in a child process (as the `hopsweep` script runs it)."""
+MODES = {"mjx": ("vertical", "3d"), "native": ("vertical", "3d"), "thesis": ("vertical",)}
+"""The modes each engine runs (the thesis engine's models are vertical only)."""
+STEPS = {"mjx": 1000, "native": 1000, "thesis": 4000}
+"""Steps per call by default: about a second per call at batch 1024 (the thesis engine is 20x faster)."""
 
 
-def _one(batch: int, steps: int) -> dict:
+def _one(engine: str, mode: str, actuator: str, batch: int, steps: int, calls: int = 3) -> dict:
+    """`calls` calls of `engine` on one batch in this process: the first's wall, and the wall and the
+    engine's own timings of the fastest later one (the machine is shared: the least disturbed)."""
     from mjx_model import runtime
 
     runtime.configure()
     from mjx_model.contract import EngineOptions
     from mjx_model.controller import Controller
-    from mjx_model.engine import simulate
+    from mjx_model.engines import get_engine
     from mjx_model.params import Design
 
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    designs = Design.from_columns({"spring_k_n_per_m": [3500.0 + 10 * i for i in range(batch)]})
-    opts = EngineOptions(duration_s=steps * 0.0005, timestep_s=0.0005)
-    t0 = time.perf_counter()
-    simulate(designs, Controller("ramp"), opts)
-    t1 = time.perf_counter()
-    simulate(designs, Controller("ramp"), opts)
-    t2 = time.perf_counter()
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    return {
-        "batch": batch,
-        "steps": steps,
-        "first_call_s": t1 - t0,
-        "second_call_s": t2 - t1,
-        "s_per_variant_step": (t2 - t1) / (batch * steps),
-        "rss_before_b": rss0,
-        "peak_rss_b": rss1,
+    extra = {"initial_tilt_deg": 1.0} if mode == "3d" else {}
+    base = Design.from_catalogue("CARE33H", **THESIS, **extra)
+    cols = {k: np.full(batch, v) for k, v in base.columns().items()}
+    cols["spring_k_n_per_m"] = np.linspace(3000.0, 4000.0, batch)
+    designs = Design.from_columns(cols, batch)
+    opts = EngineOptions(mode=mode, duration_s=steps * 0.0005, timestep_s=0.0005, actuator_model=actuator)
+    ctl = Controller("raibert" if mode == "3d" else "ramp")
+    simulate = get_engine(engine)
+    walls, timings = [], []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        res = simulate(designs, ctl, opts)
+        walls.append(time.perf_counter() - t0)
+        timings.append(res.timings_s)
+    best = min(range(1, calls), key=lambda i: walls[i])  # the least disturbed compiled call
+    peak_rss_b = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return {"first_s": walls[0], "second_s": walls[best], "second": timings[best], "peak_rss_b": peak_rss_b}
+
+
+def _child(cache: str, *args) -> dict:
+    """_one in a fresh process with HOPSWEEP_CACHE_DIR=cache."""
+    env = {**os.environ, "HOPSWEEP_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, __file__, "--one", *map(str, args)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _overhead(engine: str, cache: str) -> float:
+    """Wall of a 2-variant `hopsweep run` minus its chunks' wall: start-up, config, manifest, summary (with
+    constraints and two objectives, as the shipped configs have: the summary writes the Pareto front)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "tiny.yaml"
+        cfg.write_text(
+            f"name: tiny\nengine: {engine}\nduration_s: 0.05\nchunk_size: 2\noutput: {tmp}/run\n"
+            "design:\n  spring_k_n_per_m: {values: [3000, 4000]}\ncontroller:\n  kind: ramp\n"
+            "constraints:\n  stance_time_s: {min: 0.1}\n  energy_margin_j: {min: 0.0}\n"
+            "objectives:\n  - minimise: total_mass_kg\n  - maximise: energy_margin_j\n"
+        )
+        env = {**os.environ, "HOPSWEEP_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+        t0 = time.perf_counter()
+        out = subprocess.run([*HOPSWEEP, "run", str(cfg)], capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
+        if out.returncode != 0:
+            raise RuntimeError(f"hopsweep run failed:\n{out.stderr[-3000:]}")
+        chunks = json.loads((Path(tmp) / "run" / "_manifest.json").read_text())["chunks"]
+        return wall - sum(c["wall_s"] for c in chunks.values())
+
+
+def fit(x: list[float], y: list[float], inverse: bool) -> tuple[float, float]:
+    """(a, b) >= 0 of y = a + b / x (inverse) or a + b x, least squares in relative error (each point
+    weighted by 1 / its value; a coefficient that would be negative is 0 and the other refitted)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    w = 1.0 / np.maximum(np.abs(y), 1e-12)
+    cols = np.stack([np.ones_like(x), 1.0 / x if inverse else x], axis=1) * w[:, None]
+    (a, b), *_ = np.linalg.lstsq(cols, y * w, rcond=None)
+    if a < 0 or b < 0:  # one term alone: each fitted, the better kept
+        alone = [np.linalg.lstsq(cols[:, [i]], y * w, rcond=None) for i in (0, 1)]
+        i = int(np.argmin([float(r[1][0]) if len(r[1]) else np.inf for r in alone]))
+        a, b = (float(alone[0][0][0]), 0.0) if i == 0 else (0.0, float(alone[1][0][0]))
+    return max(float(a), 0.0), max(float(b), 0.0)
+
+
+def measure(engine: str, batches: list[int], steps: int, batch_3d: int, calls: int) -> dict:
+    """Every constant of one engine (see the module docstring)."""
+    mid = batches[len(batches) // 2]
+    rows, builds = [], []
+    with tempfile.TemporaryDirectory() as cache:
+        for b in batches:
+            r = _child(cache, engine, "vertical", "ideal", b, steps, calls)
+            rows.append(r)
+            builds.append(r["second"]["build_s"])
+            print(f"# {engine} vertical ideal batch {b}: {r}", file=sys.stderr)
+        warm = _child(cache, engine, "vertical", "ideal", mid, steps, calls)  # cache filled by the run above
+        print(f"# {engine} warm batch {mid}: {warm}", file=sys.stderr)
+    s_per_vs = [r["second"]["run_s"] / (b * steps) for r, b in zip(rows, batches, strict=True)]
+    a, b = fit(batches, s_per_vs, inverse=True)
+    builds_fit = fit(batches, builds, inverse=False) if max(builds) > 1e-3 else (0.0, 0.0)
+    compile_cold = [r["first_s"] - r["second_s"] for r in rows]
+    ref = rows[len(batches) // 2]
+    out = {
+        "batches": batches,
+        "s_per_variant_step": s_per_vs,
+        "a": a,
+        "b": b,
+        "compile_s": float(np.median(compile_cold)),
+        "compile_cold_each_s": compile_cold,
+        "compile_warm_s": warm["first_s"] - warm["second_s"],
+        "build_s": builds,
+        "build_fit": builds_fit,
     }
+    with tempfile.TemporaryDirectory() as cache:
+        dc = _child(cache, engine, "vertical", "dc_motor", mid, steps, calls)
+    out["dc_motor"] = (
+        dc["second"]["run_s"] / ref["second"]["run_s"],
+        _ratio(dc["first_s"] - dc["second_s"], ref["first_s"] - ref["second_s"]),
+    )
+    if "3d" in MODES[engine]:
+        with tempfile.TemporaryDirectory() as cache:
+            r3 = _child(cache, engine, "3d", "ideal", batch_3d, steps, calls)
+            v3 = _child(cache, engine, "vertical", "ideal", batch_3d, steps, calls)
+        out["3d"] = (
+            r3["second"]["run_s"] / v3["second"]["run_s"],
+            _ratio(r3["first_s"] - r3["second_s"], v3["first_s"] - v3["second_s"]),
+        )
+    with tempfile.TemporaryDirectory() as cache:
+        _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone
+        out["overhead_s"] = _overhead(engine, cache)
+    return out
+
+
+def _ratio(x: float, y: float) -> float:
+    """x / y, 1 where the engine does not compile (native: both are noise around zero)."""
+    return x / y if y > 0.5 else 1.0
+
+
+def _g(x: float) -> str:
+    """x to 3 significant digits as a float literal."""
+    return repr(float(f"{x:.3g}"))
+
+
+def paste(engine: str, m: dict, steps: int, batch_3d: int) -> str:
+    """The EngineConstants entry of sweep/estimate.py for one engine."""
+    load = os.getloadavg()[0]
+    pts = ", ".join(f"{s:.2g} at {b}" for b, s in zip(m["batches"], m["s_per_variant_step"], strict=True))
+    compiles = m["compile_s"] > 0.5
+    lines = [
+        f"    # {datetime.date.today()}, load {load:.1f}, {steps} steps at 0.5 ms; s per variant-step {pts};",
+        "    # compile (first minus fastest later call) "
+        f"{', '.join(f'{c:.1f}' for c in m['compile_cold_each_s'])} s",
+        f"    # at those batches, {m['compile_warm_s']:.1f} s from a full cache; build "
+        f"{', '.join(f'{c:.2f}' for c in m['build_s'])} s",
+        f'    "{engine}": EngineConstants(',
+        f"        s_per_variant_step=({_g(m['a'])}, {_g(m['b'])}),",
+        f"        compile_s={m['compile_s'] if compiles else 0.0:.1f},",
+        f"        compile_warm_s={max(m['compile_warm_s'], 0.0) if compiles else 0.0:.1f},",
+        f"        build_s=({_g(m['build_fit'][0])}, {_g(m['build_fit'][1])}),",
+        f"        overhead_s={m['overhead_s']:.1f},",
+        '        mode_factors={"vertical": (1.0, 1.0)'
+        + (f', "3d": ({_g(m["3d"][0])}, {_g(m["3d"][1])})}},' if "3d" in m else "},")
+        + (f"  # 3d at batch {batch_3d}" if "3d" in m else ""),
+        f'        actuator_factors={{"ideal": (1.0, 1.0), "dc_motor": ({_g(m["dc_motor"][0])}, '
+        f"{_g(m['dc_motor'][1])})}},",
+        "    ),",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--engine", nargs="+", default=["mjx", "native", "thesis"], choices=list(MODES))
+    ap.add_argument("--batches", nargs="+", type=int, default=[16, 128, 1024])
+    ap.add_argument("--batch-3d", type=int, default=64)
+    ap.add_argument(
+        "--steps", type=int, help="steps per call at 0.5 ms (default: thesis 4000, the others 1000)"
+    )
+    ap.add_argument("--calls", type=int, default=3, help="calls per case: the fastest after the first")
+    args = ap.parse_args()
+    for engine in args.engine:
+        t0, load0 = time.perf_counter(), os.getloadavg()[0]
+        steps = args.steps or STEPS[engine]
+        m = measure(engine, args.batches, steps, args.batch_3d, args.calls)
+        print(f"# {engine}: {time.perf_counter() - t0:.0f} s, load {load0:.1f} -> {os.getloadavg()[0]:.1f}")
+        print(f"# raw: {json.dumps(m)}")
+        print(paste(engine, m, steps, args.batch_3d), flush=True)
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--one"]:
-        print(json.dumps(_one(int(sys.argv[2]), int(sys.argv[3]))))
+        e, mode, act, b, s, n = sys.argv[2:8]
+        print(json.dumps(_one(e, mode, act, int(b), int(s), int(n))))
     else:
-        for b in [int(a) for a in sys.argv[1:]] or [16, 128]:
-            out = subprocess.run(
-                [sys.executable, __file__, "--one", str(b), "400"], capture_output=True, text=True
-            )
-            print(out.stdout.strip().splitlines()[-1] if out.returncode == 0 else out.stderr[-2000:])
+        main()

@@ -374,10 +374,9 @@ def check(config_path: ConfigArg) -> None:
     problem = folder_problem(out)
     if problem:
         raise RunFolderError(problem)
-    sp = assemble.design_space(cfg)
+    sp, est = estimate.for_config(cfg)
     sc = assemble.scenarios(cfg)
     n_scenarios = sc.n if sc is not None else 1
-    est = estimate.estimate(sp, cfg.engine_options(), len(cfg.constraints), n_scenarios)
     last = sp.n_variants - (sp.n_chunks - 1) * sp.chunk_size
     hours = est.run_s / 3600
     lines = [
@@ -402,13 +401,10 @@ def check(config_path: ConfigArg) -> None:
         + (", more where the auto step is finer)" if cfg.timestep_s == "auto" else ")"),
         f"estimated memory: {est.memory_bytes / 2**30:.2f} GiB peak ({est.memory_basis}); parquet at most "
         f"{est.disk_bytes / 2**20:.1f} MiB",
-        "estimated run time: "
-        + (
-            f"{hours:.1f} h ({est.run_s:.0f} s)"
-            if est.run_s >= ONE_HOUR_S
-            else f"{est.run_s:.0f} s ({est.run_s / 60:.1f} min)"
-        ),
+        f"estimated run time: {_duration(est.run_s)} with an empty compile cache, "
+        f"{_duration(est.run_cached_s)} when it holds this run's compiled functions (a second run)",
         f"  ({est.basis})",
+        f"  compile cache: {_cache_line()}",
         _folder_line(out, sp.n_chunks, cfg.config_hash()),
         _timestep_line(sp, cfg.engine_options()),
         f"chunks run on: {_cluster_plan(cfg, None, None).describe()} (run --workers N or --scheduler "
@@ -424,6 +420,24 @@ def check(config_path: ConfigArg) -> None:
             f"duration_s or a longer timestep_s shorten it (it can be stopped and resumed chunk by chunk)",
             err=True,
         )
+
+
+def _duration(seconds: float) -> str:
+    """`40 s (0.7 min)`, or in hours from an hour up: `7.0 h (25200 s)`."""
+    if seconds >= ONE_HOUR_S:
+        return f"{seconds / 3600:.1f} h ({seconds:.0f} s)"
+    return f"{seconds:.0f} s ({seconds / 60:.1f} min)"
+
+
+def _cache_line() -> str:
+    """Where the compile cache is (mjx_model.runtime.cache_dir) and how many compiled functions it holds."""
+    from mjx_model.runtime import CACHE_DIR_ENV, cache_dir
+
+    folder = cache_dir()
+    if folder is None:
+        return f"off ({CACHE_DIR_ENV}=off): every run compiles"
+    held = sum(1 for p in folder.iterdir() if p.is_file()) if folder.is_dir() else 0
+    return f"{folder} ({held} compiled function{'s' if held != 1 else ''} held, of any config)"
 
 
 def _step_scan(sp, options):

@@ -1,9 +1,15 @@
-"""Rough run-time, memory and disk estimates for `hopsweep check`, from constants measured once.
+"""Rough run-time, memory and disk estimates for `hopsweep check`, per engine, from constants measured once.
 
-The constants come from benchmarks/estimate_constants.py (MJX engine, float64, vertical mode, ramp
-controller, iterations 2 / ls_iterations 1, timestep 0.0005 s, 400 steps, batches 16, 128 and 1024) on the
-2-core development machine (2 XLA host devices, shared with other jobs), 2026-12-12. Other machines, the
-3d mode and other solver settings differ: the estimate is for planning, not a promise.
+The run-time constants (`ENGINES`) come from `python benchmarks/estimate_constants.py --engine mjx native
+thesis`, which prints the entries below ready to paste: per engine the time per variant-step of a call
+against its batch (a + b / batch: a call's fixed per-step cost is shared by its batch), the compile per
+compiled shape from an empty and from a full compile cache, model building, the start-up and end-of-run
+overhead of `hopsweep run`, and the DC motor's and the 3D mode's cost against the vertical ideal servo.
+Measured on the 2-core development machine (2 XLA host devices, shared with other jobs: +-30%), thesis
+robot designs, ramp control (raibert in 3D), float64, MJX at 2 iterations / 1 line-search step, 0.5 ms.
+Other machines, solver settings, precisions and dry friction (the thesis engine's friction step is 5x
+dearer) differ: the estimate is for planning, not a promise. benchmarks/bench_estimate.py compares it
+with measured runs of the shipped configs (README, "Performance").
 """
 
 from __future__ import annotations
@@ -15,21 +21,65 @@ from mjx_model import params, timestep
 from mjx_model.contract import EngineOptions
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
+from sweep import assemble
+from sweep.config import ConfigError, SweepConfig
 
-S_PER_VARIANT_STEP = 3.9e-6
-"""Simulation time per variant per step at batch 1024 (8.6e-6 at batch 128, 2.2e-5 at batch 16)."""
-COMPILE_S = 13.0
-"""First call minus second call: 13.9, 12.7 and 12.7 s at batches 16, 128 and 1024 (no growth with the
-batch; an earlier measurement that grew was taken while other jobs loaded the machine)."""
-MODE_FACTORS = {"vertical": (1.0, 1.0), "3d": (1.0 / 0.35, 25.2 / 15.5)}
-"""(time per variant-step, compile time) of each mode against the vertical constants above: 3D under
-raibert ran at 0.35x vertical's variant-steps/s and compiled in 25.2 s against 15.5 s in one process
-(benchmarks/bench_3d.py, batch 256, 2026-12-16)."""
-ACTUATOR_FACTORS = {"ideal": (1.0, 1.0), "dc_motor": (4.72 / 4.41, 10.48 / 10.07)}
-"""(time per variant-step, compile time) of each actuator model against the ideal servo's: the shipped
-configs/pitch-problem.yaml (360 variants, 3 s) on a quiet machine, empty caches, run 4.72 s against
-4.41 s and compile 10.5 s against 10.1 s (2026-12-16). benchmarks/bench_motor.py's short batch of 128
-gives 0.60x the ideal servo's rate: the motor costs more where its step is a larger share of the work."""
+
+@dataclass(frozen=True)
+class EngineConstants:
+    """One engine's run-time constants (vertical mode, ideal servo, unless a factor says otherwise)."""
+
+    s_per_variant_step: tuple[float, float]
+    """(a, b): seconds per variant-step of a compiled call of `batch` variants = a + b / batch."""
+    compile_s: float
+    """Compile per distinct (timestep, batch) shape with an empty compile cache (0: the engine has none)."""
+    compile_warm_s: float
+    """The same when the cache holds the function (a second run): loading it."""
+    build_s: tuple[float, float]
+    """(fixed, per variant): model building per call of `batch` variants = fixed + per variant x batch."""
+    overhead_s: float
+    """`hopsweep run`'s wall beyond its chunks: start-up, imports, config, manifest, end-of-run summary."""
+    mode_factors: dict[str, tuple[float, float]]
+    """Mode -> (time per variant-step, compile) against vertical; a mode missing here is not run."""
+    actuator_factors: dict[str, tuple[float, float]]
+    """Actuator model -> (time per variant-step, compile) against the ideal servo."""
+
+    def s_per_step(self, batch: int) -> float:
+        """Seconds per variant-step of a call of `batch` variants (vertical, ideal servo)."""
+        a, b = self.s_per_variant_step
+        return a + b / max(batch, 1)
+
+
+ENGINES: dict[str, EngineConstants] = {
+    "mjx": EngineConstants(
+        s_per_variant_step=(3.2e-6, 3.0e-4),
+        compile_s=13.0,
+        compile_warm_s=3.0,
+        build_s=(0.0, 2e-3),
+        overhead_s=5.0,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (1.0 / 0.35, 25.2 / 15.5)},
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (4.72 / 4.41, 10.48 / 10.07)},
+    ),
+    "native": EngineConstants(
+        s_per_variant_step=(7.0e-6, 3.5e-4),
+        compile_s=0.0,
+        compile_warm_s=0.0,
+        build_s=(0.0, 1.8e-3),
+        overhead_s=4.0,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (3.0, 1.0)},
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.8, 1.0)},
+    ),
+    "thesis": EngineConstants(
+        s_per_variant_step=(2.0e-7, 6.6e-5),
+        compile_s=2.6,
+        compile_warm_s=0.5,
+        build_s=(0.0, 0.0),
+        overhead_s=3.0,
+        mode_factors={"vertical": (1.0, 1.0)},
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.6, 1.0)},
+    ),
+}
+"""Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
 BASE_RSS_B = 0.916e9
 """Peak resident memory of a process that imported and compiled the engine at batch 16."""
 RSS_PER_VARIANT_B = 4.8e4
@@ -42,63 +92,133 @@ frame itself); 2.2 kB is issue 10's measurement at 1M rows (2.2 GB), kept as the
 
 @dataclass(frozen=True)
 class Estimate:
-    """Rough run time, peak memory and parquet size of a run, with the basis in words."""
+    """Rough run time (empty and full compile cache), peak memory and parquet size, with the basis."""
 
     run_s: float
+    """With an empty compile cache (a first run): every compiled shape compiles."""
     memory_bytes: float
     disk_bytes: float
     basis: str
     memory_basis: str = ""
     """What sets the memory peak: the engine's chunk or the end-of-run read of every row."""
+    run_cached_s: float | None = None
+    """With the compile cache holding the run's functions (a second run of the same config)."""
 
 
-def estimate(sp: DesignSpace, options: EngineOptions, n_constraints: int, scenarios: int = 1) -> Estimate:
-    """Estimate a run of `sp` without simulating.
+def estimate(
+    sp: DesignSpace,
+    options: EngineOptions,
+    n_constraints: int,
+    scenarios: int = 1,
+    engine: str = "mjx",
+    max_batch: int | None = None,
+) -> Estimate:
+    """Estimate a run of `sp` on `engine` without simulating.
 
     Args:
       sp: the design space (chunks are simulated padded to the chunk size).
-      options: the run's duration and timestep.
+      options: the run's mode, actuator model, duration and timestep.
       n_constraints: constraints (one margin column each).
       scenarios: scenarios per design (design.scenarios): each is one more simulation of every design,
         and its per-scenario row is written beside the robust one.
+      engine: the run's engine, a key of ENGINES.
+      max_batch: with scenarios, the most variants per engine call (the config's chunk_size).
 
     Returns:
-      Estimate: COMPILE_S per compiled (step, batch shape) plus padded variants x steps x
-      S_PER_VARIANT_STEP (under auto_timestep each design's ladder step, mjx_model.timestep.plan);
-      BASE_RSS_B plus the larger of one chunk's variants x RSS_PER_VARIANT_B and the end-of-run
-      summary's read of every row (END_READ_B_PER_ROW); parquet at 8 bytes per value before compression.
+      Estimate: the engine's overhead_s, plus per distinct compiled (step, batch) shape its compile_s
+      (compile_warm_s for run_cached_s), plus per engine call (design.scenarios' batches, the timestep
+      ladder's calls under auto_timestep, mjx_model.timestep.plan) its model building and its variants x
+      steps x s_per_step(batch) x the mode's and actuator's factors; BASE_RSS_B plus the larger of one
+      chunk's variants x RSS_PER_VARIANT_B and the end-of-run summary's read of every row
+      (END_READ_B_PER_ROW); parquet at 8 bytes per value before compression.
+
+    Raises:
+      ValueError: the engine does not run options.mode (the thesis engine is vertical only).
     """
-    variant_steps, shapes = _variant_steps(sp, options)
-    variant_steps *= scenarios  # every design once per scenario (the ladder's step is the design's)
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r} is not allowed: one of {', '.join(ENGINES)}")
+    c = ENGINES[engine]
+    if options.mode not in c.mode_factors:
+        raise ValueError(
+            f"mode = {options.mode!r} is not allowed for engine {engine!r}: only {', '.join(c.mode_factors)}"
+        )
+    mode_step, mode_compile = c.mode_factors[options.mode]
+    motor_step, motor_compile = c.actuator_factors[options.actuator_model]
+    step_factor, compile_factor = mode_step * motor_step, mode_compile * motor_compile
+    calls = engine_calls(sp, options, scenarios, max_batch)
+    shapes = len({(dt, n) for dt, n, _ in calls})
+    sim_s = sum(
+        count
+        * (
+            n * round(options.duration_s / dt) * c.s_per_step(n) * step_factor
+            + c.build_s[0]
+            + c.build_s[1] * n
+        )
+        for dt, n, count in calls
+    )
+    compile_s, compile_warm_s = (shapes * compile_factor * x for x in (c.compile_s, c.compile_warm_s))
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
-    step_factor, compile_factor = MODE_FACTORS[options.mode]
-    motor_step, motor_compile = ACTUATOR_FACTORS[options.actuator_model]
-    step_factor, compile_factor = step_factor * motor_step, compile_factor * motor_compile
-    compile_s = COMPILE_S * compile_factor * shapes
-    s_per_step = S_PER_VARIANT_STEP * step_factor
     engine_b, summary_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
+    batches = sorted({n for _, n, _ in calls})
+    rates = ", ".join(f"{c.s_per_step(n) * step_factor * 1e6:.2g}" for n in batches)
+    compiled = (
+        f"{compile_s:.0f} s compile ({compile_warm_s:.0f} s from the cache) for {shapes} compiled "
+        f"shape{'s' if shapes > 1 else ''}"
+        if c.compile_s
+        else "no compile"
+    )
     return Estimate(
-        run_s=compile_s + variant_steps * s_per_step,
+        run_s=c.overhead_s + compile_s + sim_s,
+        run_cached_s=c.overhead_s + compile_warm_s + sim_s,
         memory_bytes=BASE_RSS_B + max(engine_b, summary_b),
         memory_basis="the engine's chunk" if engine_b >= summary_b else "the summary reads every row",
         disk_bytes=sp.n_variants * n_columns * 8.0 * (1 if scenarios == 1 else scenarios + 2),
-        basis=f"rough: {compile_s:.0f} s compile ({shapes} compiled shape{'s' if shapes > 1 else ''}) + "
-        f"{s_per_step * 1e6:.1f} us per variant-step, "
-        f"measured for the MJX {options.mode} mode ({options.actuator_model}) on a 2-core CPU; "
+        basis=f"rough: {c.overhead_s:.0f} s start-up + {compiled} + {sim_s:.0f} s simulating at "
+        f"{rates} us per variant-step (batch {', '.join(map(str, batches))}), measured for the "
+        f"{engine} engine, {options.mode} mode ({options.actuator_model}) on a 2-core CPU; "
         "see sweep/estimate.py",
     )
 
 
-def _variant_steps(sp: DesignSpace, options: EngineOptions) -> tuple[float, int]:
-    """(variant-steps simulated, distinct (step, batch shape) compiled) over every padded chunk."""
+def for_config(cfg: SweepConfig) -> tuple[DesignSpace, Estimate]:
+    """The design space of `cfg` and the estimate of its run (what `hopsweep check` prints).
+
+    Raises:
+      ConfigError: the space is not valid, or the engine does not run the config's mode.
+    """
+    sp = assemble.design_space(cfg)
+    sc = assemble.scenarios(cfg)
+    n_scenarios = sc.n if sc is not None else 1
+    try:
+        est = estimate(
+            sp, cfg.engine_options(), len(cfg.constraints), n_scenarios, cfg.engine, cfg.chunk_size
+        )
+    except ValueError as e:
+        raise ConfigError([f"{cfg.where(('engine',))}: {e}"]) from None
+    return sp, est
+
+
+def engine_calls(
+    sp: DesignSpace, options: EngineOptions, scenarios: int = 1, max_batch: int | None = None
+) -> list[tuple[float, int, int]]:
+    """(timestep, batch, how many such calls) of every engine call of the run, chunks padded.
+
+    A chunk is chunk_size x scenarios variants; with scenarios over max_batch, k = ceil(that / max_batch)
+    batches of max_batch each (design.scenarios pads them to one shape). Under auto_timestep each batch
+    takes the ladder's calls (mjx_model.timestep.plan of the chunk's designs, the scenarios' own changes
+    to a design's step not counted): a step's share of the batch, padded to a power of two when the
+    batch takes several steps, as the engines pad them.
+    """
+    total = sp.chunk_size * scenarios
+    k = -(-total // max_batch) if scenarios > 1 and max_batch is not None and total > max_batch else 1
+    batch = total if k == 1 else max_batch
     if not options.auto_timestep:
-        return float(sp.n_chunks * sp.chunk_size * options.n_steps), 1
-    total, shapes = 0.0, set()
+        return [(options.timestep_s, batch, sp.n_chunks * k)]
+    counts: dict[tuple[float, int], int] = {}
     for i in range(sp.n_chunks):
-        calls = timestep.plan(sp.chunk(i).designs, options)
-        for dt, rows in calls:
-            size = len(rows) if len(calls) == 1 else timestep.padded_size(len(rows))
-            total += size * round(options.duration_s / dt)
-            shapes.add((dt, size))
-    return total, len(shapes)
+        plan = timestep.plan(sp.chunk(i).designs, options)
+        for dt, rows in plan:
+            n = batch if len(plan) == 1 else timestep.padded_size(-(-len(rows) * scenarios // k))
+            counts[(dt, n)] = counts.get((dt, n), 0) + k
+    return [(dt, n, count) for (dt, n), count in counts.items()]

@@ -14,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from results import dataset
+from sweep import estimate
 from sweep.cli import app
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -216,9 +217,17 @@ def test_check_warns_in_hours_above_an_hour_and_counts_the_end_of_run_read(tmp_p
     )
     r = cli.invoke(app, ["check", str(p)])
     assert r.exit_code == 0, r.stderr
-    # 1e5 variants x 60,000 steps x 3.9 us x 1.07 (the DC motor, the configs' default) + compile
-    assert "estimated run time: 7.0 h (" in r.stdout
-    assert r.stderr.startswith("warning: the run would take about 7.0 hours here")
+    # 100 chunks of 1000 variants x 60,000 steps at the MJX engine's batch-1000 rate x the DC motor's
+    # factor (the configs' default), plus model building, one compile and the start-up
+    c = estimate.ENGINES["mjx"]
+    step, comp = c.actuator_factors["dc_motor"]
+    hours = (
+        c.overhead_s
+        + comp * c.compile_s
+        + 100 * (1000 * 60_000 * c.s_per_step(1000) * step + c.build_s[0] + 1000 * c.build_s[1])
+    ) / 3600
+    assert hours > 1 and f"estimated run time: {hours:.1f} h (" in r.stdout
+    assert r.stderr.startswith(f"warning: the run would take about {hours:.1f} hours here")
     assert "the summary reads every row" in r.stdout  # 1e5 rows x 2.2 kB > one chunk in the engine
 
 
