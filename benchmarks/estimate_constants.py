@@ -37,13 +37,16 @@ HOPSWEEP = [sys.executable, "-c", "from sweep.cli import main; main()"]
 """The CLI in a child process (as the `hopsweep` script runs it)."""
 MODES = {"mjx": ("vertical", "3d"), "native": ("vertical", "3d"), "thesis": ("vertical",)}
 """The modes each engine runs (the thesis engine's models are vertical only)."""
+COMPILES = ("mjx", "thesis")
+"""The engines that compile (native is MuJoCo C: its first call's extra second is not cached, not counted)."""
 STEPS = {"mjx": 1000, "native": 1000, "thesis": 4000}
 """Steps per call by default: about a second per call at batch 1024 (the thesis engine is 20x faster)."""
 
 
-def _one(engine: str, mode: str, actuator: str, batch: int, steps: int, calls: int = 3) -> dict:
-    """`calls` calls of `engine` on one batch in this process: the first's wall, and the wall and the
-    engine's own timings of the fastest later one (the machine is shared: the least disturbed)."""
+def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> list[dict]:
+    """Each case ("mode:actuator_model") called `calls` times on one batch in this process, interleaved
+    (case A, case B, A, B, ...: a change of load hits both): per case the first call's wall, and the
+    wall and the engine's own timings of its fastest later call (the least disturbed)."""
     from mjx_model import runtime
 
     runtime.configure()
@@ -52,23 +55,31 @@ def _one(engine: str, mode: str, actuator: str, batch: int, steps: int, calls: i
     from mjx_model.engines import get_engine
     from mjx_model.params import Design
 
-    extra = {"initial_tilt_deg": 1.0} if mode == "3d" else {}
-    base = Design.from_catalogue("CARE33H", **THESIS, **extra)
-    cols = {k: np.full(batch, v) for k, v in base.columns().items()}
-    cols["spring_k_n_per_m"] = np.linspace(3000.0, 4000.0, batch)
-    designs = Design.from_columns(cols, batch)
-    opts = EngineOptions(mode=mode, duration_s=steps * 0.0005, timestep_s=0.0005, actuator_model=actuator)
-    ctl = Controller("raibert" if mode == "3d" else "ramp")
     simulate = get_engine(engine)
-    walls, timings = [], []
+    runs = []
+    for case in cases:
+        mode, actuator = case.split(":")
+        extra = {"initial_tilt_deg": 1.0} if mode == "3d" else {}
+        base = Design.from_catalogue("CARE33H", **THESIS, **extra)
+        cols = {k: np.full(batch, v) for k, v in base.columns().items()}
+        cols["spring_k_n_per_m"] = np.linspace(3000.0, 4000.0, batch)
+        opts = EngineOptions(mode=mode, duration_s=steps * 0.0005, timestep_s=0.0005, actuator_model=actuator)
+        runs.append(
+            (Design.from_columns(cols, batch), Controller("raibert" if mode == "3d" else "ramp"), opts)
+        )
+    walls, timings = [[] for _ in cases], [[] for _ in cases]
     for _ in range(calls):
-        t0 = time.perf_counter()
-        res = simulate(designs, ctl, opts)
-        walls.append(time.perf_counter() - t0)
-        timings.append(res.timings_s)
-    best = min(range(1, calls), key=lambda i: walls[i])  # the least disturbed compiled call
-    peak_rss_b = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    return {"first_s": walls[0], "second_s": walls[best], "second": timings[best], "peak_rss_b": peak_rss_b}
+        for i, args in enumerate(runs):
+            t0 = time.perf_counter()
+            res = simulate(*args)
+            walls[i].append(time.perf_counter() - t0)
+            timings[i].append(res.timings_s)
+    out = []
+    for w, t in zip(walls, timings, strict=True):
+        best = min(range(1, calls), key=lambda i: w[i])
+        out.append({"first_s": w[0], "second_s": w[best], "second": t[best]})
+    out[-1]["peak_rss_b"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return out
 
 
 def _child(cache: str, *args) -> dict:
@@ -78,7 +89,9 @@ def _child(cache: str, *args) -> dict:
     out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
     if out.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    print(f"# {args}: {got}", file=sys.stderr)
+    return got
 
 
 def _overhead(engine: str, cache: str) -> float:
@@ -122,17 +135,14 @@ def measure(engine: str, batches: list[int], steps: int, batch_3d: int, calls: i
     rows, builds = [], []
     with tempfile.TemporaryDirectory() as cache:
         for b in batches:
-            r = _child(cache, engine, "vertical", "ideal", b, steps, calls)
+            (r,) = _child(cache, engine, b, steps, calls, "vertical:ideal")
             rows.append(r)
             builds.append(r["second"]["build_s"])
-            print(f"# {engine} vertical ideal batch {b}: {r}", file=sys.stderr)
-        warm = _child(cache, engine, "vertical", "ideal", mid, steps, calls)  # cache filled by the run above
-        print(f"# {engine} warm batch {mid}: {warm}", file=sys.stderr)
+        (warm,) = _child(cache, engine, mid, steps, calls, "vertical:ideal")  # on the cache just filled
     s_per_vs = [r["second"]["run_s"] / (b * steps) for r, b in zip(rows, batches, strict=True)]
     a, b = fit(batches, s_per_vs, inverse=True)
     builds_fit = fit(batches, builds, inverse=False) if max(builds) > 1e-3 else (0.0, 0.0)
     compile_cold = [r["first_s"] - r["second_s"] for r in rows]
-    ref = rows[len(batches) // 2]
     out = {
         "batches": batches,
         "s_per_variant_step": s_per_vs,
@@ -144,19 +154,14 @@ def measure(engine: str, batches: list[int], steps: int, batch_3d: int, calls: i
         "build_s": builds,
         "build_fit": builds_fit,
     }
-    with tempfile.TemporaryDirectory() as cache:
-        dc = _child(cache, engine, "vertical", "dc_motor", mid, steps, calls)
-    out["dc_motor"] = (
-        dc["second"]["run_s"] / ref["second"]["run_s"],
-        _ratio(dc["first_s"] - dc["second_s"], ref["first_s"] - ref["second_s"]),
-    )
-    if "3d" in MODES[engine]:
+    factors = [("dc_motor", mid, "vertical:dc_motor")]
+    factors += [("3d", batch_3d, "3d:ideal")] if "3d" in MODES[engine] else []
+    for name, batch, case in factors:  # against vertical:ideal in the same process, interleaved
         with tempfile.TemporaryDirectory() as cache:
-            r3 = _child(cache, engine, "3d", "ideal", batch_3d, steps, calls)
-            v3 = _child(cache, engine, "vertical", "ideal", batch_3d, steps, calls)
-        out["3d"] = (
-            r3["second"]["run_s"] / v3["second"]["run_s"],
-            _ratio(r3["first_s"] - r3["second_s"], v3["first_s"] - v3["second_s"]),
+            ref, other = _child(cache, engine, batch, steps, calls, "vertical:ideal", case)
+        out[name] = (
+            other["second"]["run_s"] / ref["second"]["run_s"],
+            _ratio(other["first_s"] - other["second_s"], ref["first_s"] - ref["second_s"]),
         )
     with tempfile.TemporaryDirectory() as cache:
         _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone
@@ -177,10 +182,15 @@ def _g(x: float) -> str:
 def paste(engine: str, m: dict, steps: int, batch_3d: int) -> str:
     """The EngineConstants entry of sweep/estimate.py for one engine."""
     load = os.getloadavg()[0]
-    pts = ", ".join(f"{s:.2g} at {b}" for b, s in zip(m["batches"], m["s_per_variant_step"], strict=True))
-    compiles = m["compile_s"] > 0.5
+    pts = ", ".join(
+        f"{s:.2g} at batch {b}" for b, s in zip(m["batches"], m["s_per_variant_step"], strict=True)
+    )
+    compiles = engine in COMPILES
+    if not compiles:  # the compile factors are ratios of noise around zero
+        m = {**m, **{k: (m[k][0], 1.0) for k in ("dc_motor", "3d") if k in m}}
     lines = [
-        f"    # {datetime.date.today()}, load {load:.1f}, {steps} steps at 0.5 ms; s per variant-step {pts};",
+        f"    # {datetime.date.today()}, load {load:.1f}, {steps} steps at 0.5 ms, per variant-step:",
+        f"    # {pts} s;",
         "    # compile (first minus fastest later call) "
         f"{', '.join(f'{c:.1f}' for c in m['compile_cold_each_s'])} s",
         f"    # at those batches, {m['compile_warm_s']:.1f} s from a full cache; build "
@@ -209,7 +219,7 @@ def main() -> None:
     ap.add_argument(
         "--steps", type=int, help="steps per call at 0.5 ms (default: thesis 4000, the others 1000)"
     )
-    ap.add_argument("--calls", type=int, default=3, help="calls per case: the fastest after the first")
+    ap.add_argument("--calls", type=int, default=4, help="calls per case: the fastest after the first")
     args = ap.parse_args()
     for engine in args.engine:
         t0, load0 = time.perf_counter(), os.getloadavg()[0]
@@ -222,7 +232,7 @@ def main() -> None:
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--one"]:
-        e, mode, act, b, s, n = sys.argv[2:8]
-        print(json.dumps(_one(e, mode, act, int(b), int(s), int(n))))
+        e, b, s, n, *cases = sys.argv[2:]
+        print(json.dumps(_one(e, int(b), int(s), int(n), cases)))
     else:
         main()

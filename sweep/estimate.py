@@ -51,32 +51,44 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
+    # 2026-12-16, load 5.2, 1000 steps at 0.5 ms, per variant-step:
+    # 9.6e-06 at batch 16, 4.3e-06 at batch 128, 2.9e-06 at batch 1024 s;
+    # compile (first minus fastest later call) 23.3, 25.6, 27.6 s
+    # at those batches, 1.4 s from a full cache; build 0.07, 0.14, 0.74 s
     "mjx": EngineConstants(
-        s_per_variant_step=(3.2e-6, 3.0e-4),
-        compile_s=13.0,
-        compile_warm_s=3.0,
-        build_s=(0.0, 2e-3),
-        overhead_s=5.0,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (1.0 / 0.35, 25.2 / 15.5)},
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (4.72 / 4.41, 10.48 / 10.07)},
+        s_per_variant_step=(2.98e-06, 0.00011),
+        compile_s=25.6,
+        compile_warm_s=1.4,
+        build_s=(0.0586, 0.000657),
+        overhead_s=5.6,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (4.79, 1.34)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.15, 0.983)},
     ),
+    # 2026-12-16, load 4.7, 1000 steps at 0.5 ms, per variant-step:
+    # 4.4e-05 at batch 16, 1.4e-05 at batch 128, 1.3e-05 at batch 1024 s;
+    # compile (first minus fastest later call) 0.2, 0.5, 1.4 s
+    # at those batches, 0.3 s from a full cache; build 0.03, 0.16, 1.40 s
     "native": EngineConstants(
-        s_per_variant_step=(7.0e-6, 3.5e-4),
+        s_per_variant_step=(1.12e-05, 0.000497),
         compile_s=0.0,
         compile_warm_s=0.0,
-        build_s=(0.0, 1.8e-3),
-        overhead_s=4.0,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (3.0, 1.0)},
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.8, 1.0)},
+        build_s=(0.00698, 0.00127),
+        overhead_s=4.9,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (2.44, 1.0)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.17, 1.0)},
     ),
+    # 2026-12-16, load 3.9, 4000 steps at 0.5 ms, per variant-step:
+    # 8.3e-07 at batch 16, 2.6e-07 at batch 128, 3e-07 at batch 1024 s;
+    # compile (first minus fastest later call) 1.9, 1.8, 2.5 s
+    # at those batches, 0.3 s from a full cache; build 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
-        s_per_variant_step=(2.0e-7, 6.6e-5),
-        compile_s=2.6,
-        compile_warm_s=0.5,
+        s_per_variant_step=(2.4e-07, 8.64e-06),
+        compile_s=1.9,
+        compile_warm_s=0.3,
         build_s=(0.0, 0.0),
-        overhead_s=3.0,
+        overhead_s=4.6,
         mode_factors={"vertical": (1.0, 1.0)},
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.6, 1.0)},
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (0.826, 1.01)},
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""

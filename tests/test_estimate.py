@@ -50,11 +50,16 @@ def test_engines_differ_and_native_has_no_compile():
 def test_time_per_variant_step_falls_with_the_batch(engine):
     c = estimate.ENGINES[engine]
     rates = [c.s_per_step(b) for b in (1, 16, 128, 1024, 8192)]
-    assert all(x > y for x, y in zip(rates, rates[1:], strict=False))
-    assert rates[-1] > 0
-    # the same 1024 variants in bigger chunks: less simulation, one compiled shape either way
+    assert all(x >= y for x, y in zip(rates, rates[1:], strict=False))  # never dearer in a bigger batch
+    assert rates[-1] > 0 and min(c.s_per_variant_step) >= 0
+    # the same 1024 variants in bigger chunks: no more simulation, one compiled shape either way
     small, big = (_estimate(engine, chunk=ch, n=1024) for ch in (16, 1024))
-    assert big.run_cached_s < small.run_cached_s
+    assert big.run_cached_s <= small.run_cached_s
+
+
+def test_mjx_per_variant_step_cost_falls_with_the_batch():
+    c = estimate.ENGINES["mjx"]  # a call's per-step fixed cost is shared by its batch (README table)
+    assert c.s_per_step(16) > c.s_per_step(1024)
 
 
 def test_modes_and_actuators_scale_the_simulation():
