@@ -1,17 +1,21 @@
 """Measure the constants of `hopsweep check`'s rough estimates, per engine, and print them ready to paste.
 
-    python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (a few minutes)
-    python benchmarks/estimate_constants.py --engine thesis --steps 2000   # one engine, longer calls
+    python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (~10 min)
+    python benchmarks/estimate_constants.py --engine thesis --steps 2000   # one engine, shorter calls
 
-Per engine, each case in its own process (a fresh XLA process, for the compile and the peak RSS) with an
-empty compile cache (a temporary HOPSWEEP_CACHE_DIR): the thesis robot around k = 3500 N/m, ramp
-control, 0.5 ms. Measured: the time per variant-step of the second (compiled) call at each batch of
---batches, fitted as a + b / batch (least squares in relative error); the compile (first call minus
-second) with the cache empty and, in a second process on the same cache, with it full; model building
-per call; the DC motor's and the 3D mode's cost against the ideal servo in vertical mode (3D under
-raibert at batch --batch-3d, the shipped 3D configs' chunk); and the start-up and end-of-run overhead of a
-`hopsweep run` (its wall minus the chunks' wall, from the manifest) of a 2-variant config. The output is
-the `ENGINES` entries of sweep/estimate.py, with the date, the batches and the load average.
+Per engine, each case in its own process (a fresh XLA process) with an empty compile cache (a temporary
+HOPSWEEP_CACHE_DIR): the thesis robot (CARE33H) with body mass 3-8 kg, spring 2000-6000 N/m and lead
+5-20 mm mixed over the batch (a step's cost depends on the hopping: the solver iterates on contacts and
+stops), ramp control, 0.5 ms. Measured: the time per
+variant-step of the fastest compiled call (--calls per case) at each batch of --batches, fitted as
+a + b / batch (least squares in relative error); the compile (first call minus the fastest later one)
+with the cache empty and, in a second process on the same cache, with it full; model building per
+call; the DC motor's and the 3D mode's cost (3D under raibert at batch --batch-3d, the shipped 3D
+configs' chunk) against the vertical ideal servo (the step in one process with the calls interleaved,
+the compile as that process's first against the vertical ones); and the
+start-up and end-of-run overhead of a `hopsweep run` (its wall minus the chunks' wall, from the
+manifest) of a 2-variant config. The output is the `ENGINES` entries of sweep/estimate.py, with the
+date, the batches and the load average: paste them over the old ones.
 """
 
 from __future__ import annotations
@@ -39,8 +43,9 @@ MODES = {"mjx": ("vertical", "3d"), "native": ("vertical", "3d"), "thesis": ("ve
 """The modes each engine runs (the thesis engine's models are vertical only)."""
 COMPILES = ("mjx", "thesis")
 """The engines that compile (native is MuJoCo C: its first call's extra second is not cached, not counted)."""
-STEPS = {"mjx": 1000, "native": 1000, "thesis": 4000}
-"""Steps per call by default: about a second per call at batch 1024 (the thesis engine is 20x faster)."""
+STEPS = {"mjx": 3000, "native": 2000, "thesis": 6000}
+"""Steps per call by default: 1-3 s of hopping (a first drop alone is mostly flight, and a step in stance
+costs more: the solver iterates on the contact), about 10-30 s per call at batch 1024."""
 
 
 def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> list[dict]:
@@ -62,7 +67,9 @@ def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> l
         extra = {"initial_tilt_deg": 1.0} if mode == "3d" else {}
         base = Design.from_catalogue("CARE33H", **THESIS, **extra)
         cols = {k: np.full(batch, v) for k, v in base.columns().items()}
-        cols["spring_k_n_per_m"] = np.linspace(3000.0, 4000.0, batch)
+        cols["spring_k_n_per_m"] = np.resize(np.linspace(2000.0, 6000.0, 5), batch)
+        cols["body_mass_kg"] = np.resize(np.linspace(3.0, 8.0, 4), batch)
+        cols["lead_m"] = np.resize([0.005, 0.01, 0.02], batch)
         opts = EngineOptions(mode=mode, duration_s=steps * 0.0005, timestep_s=0.0005, actuator_model=actuator)
         runs.append(
             (Design.from_columns(cols, batch), Controller("raibert" if mode == "3d" else "ramp"), opts)
@@ -156,12 +163,14 @@ def measure(engine: str, batches: list[int], steps: int, batch_3d: int, calls: i
     }
     factors = [("dc_motor", mid, "vertical:dc_motor")]
     factors += [("3d", batch_3d, "3d:ideal")] if "3d" in MODES[engine] else []
-    for name, batch, case in factors:  # against vertical:ideal in the same process, interleaved
+    for name, batch, case in factors:
+        # the step against vertical:ideal in the same process, interleaved; the compile, the process's
+        # first (a later one is cheaper: JAX and XLA are warm), against the base cases' compiles
         with tempfile.TemporaryDirectory() as cache:
-            ref, other = _child(cache, engine, batch, steps, calls, "vertical:ideal", case)
+            other, ref = _child(cache, engine, batch, steps, calls, case, "vertical:ideal")
         out[name] = (
             other["second"]["run_s"] / ref["second"]["run_s"],
-            _ratio(other["first_s"] - other["second_s"], ref["first_s"] - ref["second_s"]),
+            _ratio(other["first_s"] - other["second_s"], out["compile_s"]),
         )
     with tempfile.TemporaryDirectory() as cache:
         _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone
@@ -216,10 +225,8 @@ def main() -> None:
     ap.add_argument("--engine", nargs="+", default=["mjx", "native", "thesis"], choices=list(MODES))
     ap.add_argument("--batches", nargs="+", type=int, default=[16, 128, 1024])
     ap.add_argument("--batch-3d", type=int, default=64)
-    ap.add_argument(
-        "--steps", type=int, help="steps per call at 0.5 ms (default: thesis 4000, the others 1000)"
-    )
-    ap.add_argument("--calls", type=int, default=4, help="calls per case: the fastest after the first")
+    ap.add_argument("--steps", type=int, help="steps per call at 0.5 ms (default: STEPS, per engine)")
+    ap.add_argument("--calls", type=int, default=3, help="calls per case: the fastest after the first")
     args = ap.parse_args()
     for engine in args.engine:
         t0, load0 = time.perf_counter(), os.getloadavg()[0]
