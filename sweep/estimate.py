@@ -51,44 +51,44 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-16, load 5.2, 1000 steps at 0.5 ms, per variant-step:
-    # 9.6e-06 at batch 16, 4.3e-06 at batch 128, 2.9e-06 at batch 1024 s;
-    # compile (first minus fastest later call) 23.3, 25.6, 27.6 s
-    # at those batches, 1.4 s from a full cache; build 0.07, 0.14, 0.74 s
+    # 2026-12-16, load 6.1, 3000 steps at 0.5 ms, per variant-step:
+    # 8e-06 at batch 16, 3.8e-06 at batch 128, 5.3e-06 at batch 1024 s;
+    # compile (first minus fastest later call) 22.5, 15.0, 21.1 s
+    # at those batches, 1.4 s from a full cache; build 0.06, 0.12, 0.88 s
     "mjx": EngineConstants(
-        s_per_variant_step=(2.98e-06, 0.00011),
-        compile_s=25.6,
+        s_per_variant_step=(4.07e-06, 5.7e-05),
+        compile_s=21.1,
         compile_warm_s=1.4,
-        build_s=(0.0586, 0.000657),
-        overhead_s=5.6,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (4.79, 1.34)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.15, 0.983)},
+        build_s=(0.0464, 0.000721),
+        overhead_s=3.6,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (6.65, 1.72)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.25, 1.31)},
     ),
-    # 2026-12-16, load 4.7, 1000 steps at 0.5 ms, per variant-step:
-    # 4.4e-05 at batch 16, 1.4e-05 at batch 128, 1.3e-05 at batch 1024 s;
-    # compile (first minus fastest later call) 0.2, 0.5, 1.4 s
-    # at those batches, 0.3 s from a full cache; build 0.03, 0.16, 1.40 s
+    # 2026-12-16, load 5.1, 2000 steps at 0.5 ms, per variant-step:
+    # 4e-05 at batch 16, 1e-05 at batch 128, 1.7e-05 at batch 1024 s;
+    # compile (first minus fastest later call) 0.9, 0.1, 1.1 s
+    # at those batches, 0.4 s from a full cache; build 0.02, 0.16, 1.41 s
     "native": EngineConstants(
-        s_per_variant_step=(1.12e-05, 0.000497),
+        s_per_variant_step=(9.64e-06, 0.000407),
         compile_s=0.0,
         compile_warm_s=0.0,
-        build_s=(0.00698, 0.00127),
-        overhead_s=4.9,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (2.44, 1.0)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.17, 1.0)},
+        build_s=(0.0, 0.00114),
+        overhead_s=4.0,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (1.6, 1.0)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.64, 1.0)},
     ),
-    # 2026-12-16, load 3.9, 4000 steps at 0.5 ms, per variant-step:
-    # 8.3e-07 at batch 16, 2.6e-07 at batch 128, 3e-07 at batch 1024 s;
-    # compile (first minus fastest later call) 1.9, 1.8, 2.5 s
-    # at those batches, 0.3 s from a full cache; build 0.00, 0.00, 0.00 s
+    # 2026-12-16, load 4.5, 6000 steps at 0.5 ms, per variant-step:
+    # 1.5e-06 at batch 16, 2.7e-07 at batch 128, 2.7e-07 at batch 1024 s;
+    # compile (first minus fastest later call) 3.4, 2.1, 3.6 s
+    # at those batches, 0.4 s from a full cache; build 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
-        s_per_variant_step=(2.4e-07, 8.64e-06),
-        compile_s=1.9,
-        compile_warm_s=0.3,
+        s_per_variant_step=(1.98e-07, 1.71e-05),
+        compile_s=3.4,
+        compile_warm_s=0.4,
         build_s=(0.0, 0.0),
-        overhead_s=4.6,
+        overhead_s=4.4,
         mode_factors={"vertical": (1.0, 1.0)},
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (0.826, 1.01)},
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.17, 1.07)},
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
