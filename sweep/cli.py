@@ -402,7 +402,9 @@ def check(config_path: ConfigArg) -> None:
         f"estimated memory: {est.memory_bytes / 2**30:.2f} GiB peak ({est.memory_basis}); parquet at most "
         f"{est.disk_bytes / 2**20:.1f} MiB",
         f"estimated run time: {_duration(est.run_s)} with an empty compile cache, "
-        f"{_duration(est.run_cached_s)} when it holds this run's compiled functions (a second run)",
+        f"{_duration(est.run_cached_s)} when it holds this run's compiled functions (a second run)"
+        if est.run_cached_s != est.run_s
+        else f"estimated run time: {_duration(est.run_s)} (the {cfg.engine} engine compiles nothing)",
         f"  ({est.basis})",
         f"  compile cache: {_cache_line()}",
         _folder_line(out, sp.n_chunks, cfg.config_hash()),

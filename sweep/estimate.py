@@ -173,7 +173,7 @@ def estimate(
     n_columns += n_constraints + 1
     engine_b, summary_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
     batches = sorted({n for _, n, _ in calls})
-    rates = ", ".join(f"{c.s_per_step(n) * step_factor * 1e6:.2g}" for n in batches)
+    rates = ", ".join(_us(c.s_per_step(n) * step_factor) for n in batches)
     compiled = (
         f"{compile_s:.0f} s compile ({compile_warm_s:.0f} s from the cache) for {shapes} compiled "
         f"shape{'s' if shapes > 1 else ''}"
@@ -191,6 +191,12 @@ def estimate(
         f"{engine} engine, {options.mode} mode ({options.actuator_model}) on a 2-core CPU; "
         "see sweep/estimate.py",
     )
+
+
+def _us(seconds: float) -> str:
+    """Microseconds to two significant digits, without an exponent."""
+    us = seconds * 1e6
+    return f"{us:.2g}" if us < 100 else f"{us:.0f}"
 
 
 def for_config(cfg: SweepConfig) -> tuple[DesignSpace, Estimate]:

@@ -124,6 +124,11 @@ def test_check_prints_both_caches_and_where_the_cache_is(tmp_path, monkeypatch):
     assert r.exit_code == 0, r.stderr
     assert "with an empty compile cache," in r.stdout and "when it holds this run's compiled" in r.stdout
     assert f"compile cache: {tmp_path / 'cache'} (0 compiled functions held" in r.stdout
+    native = tmp_path / "n.yaml"
+    native.write_text(GRID.format(engine="native", mode="vertical", chunk=8, n=8))
+    r = CliRunner().invoke(app, ["check", str(native)])
+    assert r.exit_code == 0 and "(the native engine compiles nothing)" in r.stdout
+    assert "empty compile cache" not in r.stdout and "no compile" in r.stdout
     monkeypatch.setenv("HOPSWEEP_CACHE_DIR", "off")
     r = CliRunner().invoke(app, ["check", str(p)])
     assert "compile cache: off" in r.stdout
