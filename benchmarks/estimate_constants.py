@@ -1,52 +1,245 @@
-"""Measure the constants of `hopsweep check`'s rough estimates: compile time, time per variant-step, memory.
+"""Measure the constants of `hopsweep check`'s rough estimates, per engine, and print them ready to paste.
 
-Run: python benchmarks/estimate_constants.py [BATCH ...]   (each batch size in its own process, for peak RSS)
+    python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (~10 min)
+    python benchmarks/estimate_constants.py --engine thesis --steps 2000   # one engine, shorter calls
+
+Per engine, each case in its own process (a fresh XLA process) with an empty compile cache (a temporary
+HOPSWEEP_CACHE_DIR): the thesis robot (CARE33H) with body mass 3-8 kg, spring 2000-6000 N/m and lead
+5-20 mm mixed over the batch (a step's cost depends on the hopping: the solver iterates on contacts and
+stops), ramp control, 0.5 ms. Measured: the time per
+variant-step of the fastest compiled call (--calls per case) at each batch of --batches, fitted as
+a + b / batch (least squares in relative error); the compile (first call minus the fastest later one)
+with the cache empty and, in a second process on the same cache, with it full; model building per
+call; the DC motor's and the 3D mode's cost (3D under raibert at batch --batch-3d, the shipped 3D
+configs' chunk) against the vertical ideal servo (the step in one process with the calls interleaved,
+the compile as that process's first against the vertical ones); and the
+start-up and end-of-run overhead of a `hopsweep run` (its wall minus the chunks' wall, from the
+manifest) of a 2-variant config. The output is the `ENGINES` entries of sweep/estimate.py, with the
+date, the batches and the load average: paste them over the old ones.
 """
 
 from __future__ import annotations
 
+import argparse
+import datetime
 import json
+import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+THESIS = dict(
+    body_mass_kg=5.1066, actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, drop_height_m=0.05
+)
+HOPSWEEP = [sys.executable, "-c", "from sweep.cli import main; main()"]
+"""The CLI in a child process (as the `hopsweep` script runs it)."""
+MODES = {"mjx": ("vertical", "3d"), "native": ("vertical", "3d"), "thesis": ("vertical",)}
+"""The modes each engine runs (the thesis engine's models are vertical only)."""
+COMPILES = ("mjx", "thesis")
+"""The engines that compile (native is MuJoCo C: its first call's extra second is not cached, not counted)."""
+STEPS = {"mjx": 3000, "native": 2000, "thesis": 6000}
+"""Steps per call by default: 1-3 s of hopping (a first drop alone is mostly flight, and a step in stance
+costs more: the solver iterates on the contact), about 10-30 s per call at batch 1024."""
 
 
-def _one(batch: int, steps: int) -> dict:
+def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> list[dict]:
+    """Each case ("mode:actuator_model") called `calls` times on one batch in this process, interleaved
+    (case A, case B, A, B, ...: a change of load hits both): per case the first call's wall, and the
+    wall and the engine's own timings of its fastest later call (the least disturbed)."""
     from mjx_model import runtime
 
     runtime.configure()
     from mjx_model.contract import EngineOptions
     from mjx_model.controller import Controller
-    from mjx_model.engine import simulate
+    from mjx_model.engines import get_engine
     from mjx_model.params import Design
 
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    designs = Design.from_columns({"spring_k_n_per_m": [3500.0 + 10 * i for i in range(batch)]})
-    opts = EngineOptions(duration_s=steps * 0.0005, timestep_s=0.0005)
-    t0 = time.perf_counter()
-    simulate(designs, Controller("ramp"), opts)
-    t1 = time.perf_counter()
-    simulate(designs, Controller("ramp"), opts)
-    t2 = time.perf_counter()
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    return {
-        "batch": batch,
-        "steps": steps,
-        "first_call_s": t1 - t0,
-        "second_call_s": t2 - t1,
-        "s_per_variant_step": (t2 - t1) / (batch * steps),
-        "rss_before_b": rss0,
-        "peak_rss_b": rss1,
+    simulate = get_engine(engine)
+    runs = []
+    for case in cases:
+        mode, actuator = case.split(":")
+        extra = {"initial_tilt_deg": 1.0} if mode == "3d" else {}
+        base = Design.from_catalogue("CARE33H", **THESIS, **extra)
+        cols = {k: np.full(batch, v) for k, v in base.columns().items()}
+        cols["spring_k_n_per_m"] = np.resize(np.linspace(2000.0, 6000.0, 5), batch)
+        cols["body_mass_kg"] = np.resize(np.linspace(3.0, 8.0, 4), batch)
+        cols["lead_m"] = np.resize([0.005, 0.01, 0.02], batch)
+        opts = EngineOptions(mode=mode, duration_s=steps * 0.0005, timestep_s=0.0005, actuator_model=actuator)
+        runs.append(
+            (Design.from_columns(cols, batch), Controller("raibert" if mode == "3d" else "ramp"), opts)
+        )
+    walls, timings = [[] for _ in cases], [[] for _ in cases]
+    for _ in range(calls):
+        for i, args in enumerate(runs):
+            t0 = time.perf_counter()
+            res = simulate(*args)
+            walls[i].append(time.perf_counter() - t0)
+            timings[i].append(res.timings_s)
+    out = []
+    for w, t in zip(walls, timings, strict=True):
+        best = min(range(1, calls), key=lambda i: w[i])
+        out.append({"first_s": w[0], "second_s": w[best], "second": t[best]})
+    out[-1]["peak_rss_b"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return out
+
+
+def _child(cache: str, *args) -> dict:
+    """_one in a fresh process with HOPSWEEP_CACHE_DIR=cache."""
+    env = {**os.environ, "HOPSWEEP_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, __file__, "--one", *map(str, args)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{out.stderr[-3000:]}")
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    print(f"# {args}: {got}", file=sys.stderr)
+    return got
+
+
+def _overhead(engine: str, cache: str) -> float:
+    """Wall of a 2-variant `hopsweep run` minus its chunks' wall: start-up, config, manifest, summary (with
+    constraints and two objectives, as the shipped configs have: the summary writes the Pareto front)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "tiny.yaml"
+        cfg.write_text(
+            f"name: tiny\nengine: {engine}\nduration_s: 0.05\nchunk_size: 2\noutput: {tmp}/run\n"
+            "design:\n  spring_k_n_per_m: {values: [3000, 4000]}\ncontroller:\n  kind: ramp\n"
+            "constraints:\n  stance_time_s: {min: 0.1}\n  energy_margin_j: {min: 0.0}\n"
+            "objectives:\n  - minimise: total_mass_kg\n  - maximise: energy_margin_j\n"
+        )
+        env = {**os.environ, "HOPSWEEP_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+        t0 = time.perf_counter()
+        out = subprocess.run([*HOPSWEEP, "run", str(cfg)], capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
+        if out.returncode != 0:
+            raise RuntimeError(f"hopsweep run failed:\n{out.stderr[-3000:]}")
+        chunks = json.loads((Path(tmp) / "run" / "_manifest.json").read_text())["chunks"]
+        return wall - sum(c["wall_s"] for c in chunks.values())
+
+
+def fit(x: list[float], y: list[float], inverse: bool) -> tuple[float, float]:
+    """(a, b) >= 0 of y = a + b / x (inverse) or a + b x, least squares in relative error (each point
+    weighted by 1 / its value; a coefficient that would be negative is 0 and the other refitted)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    w = 1.0 / np.maximum(np.abs(y), 1e-12)
+    cols = np.stack([np.ones_like(x), 1.0 / x if inverse else x], axis=1) * w[:, None]
+    (a, b), *_ = np.linalg.lstsq(cols, y * w, rcond=None)
+    if a < 0 or b < 0:  # one term alone: each fitted, the better kept
+        alone = [np.linalg.lstsq(cols[:, [i]], y * w, rcond=None) for i in (0, 1)]
+        i = int(np.argmin([float(r[1][0]) if len(r[1]) else np.inf for r in alone]))
+        a, b = (float(alone[0][0][0]), 0.0) if i == 0 else (0.0, float(alone[1][0][0]))
+    return max(float(a), 0.0), max(float(b), 0.0)
+
+
+def measure(engine: str, batches: list[int], steps: int, batch_3d: int, calls: int) -> dict:
+    """Every constant of one engine (see the module docstring)."""
+    mid = batches[len(batches) // 2]
+    rows, builds = [], []
+    with tempfile.TemporaryDirectory() as cache:
+        for b in batches:
+            (r,) = _child(cache, engine, b, steps, calls, "vertical:ideal")
+            rows.append(r)
+            builds.append(r["second"]["build_s"])
+        (warm,) = _child(cache, engine, mid, steps, calls, "vertical:ideal")  # on the cache just filled
+    s_per_vs = [r["second"]["run_s"] / (b * steps) for r, b in zip(rows, batches, strict=True)]
+    a, b = fit(batches, s_per_vs, inverse=True)
+    builds_fit = fit(batches, builds, inverse=False) if max(builds) > 1e-3 else (0.0, 0.0)
+    compile_cold = [r["first_s"] - r["second_s"] for r in rows]
+    out = {
+        "batches": batches,
+        "s_per_variant_step": s_per_vs,
+        "a": a,
+        "b": b,
+        "compile_s": float(np.median(compile_cold)),
+        "compile_cold_each_s": compile_cold,
+        "compile_warm_s": warm["first_s"] - warm["second_s"],
+        "build_s": builds,
+        "build_fit": builds_fit,
     }
+    factors = [("dc_motor", mid, "vertical:dc_motor")]
+    factors += [("3d", batch_3d, "3d:ideal")] if "3d" in MODES[engine] else []
+    for name, batch, case in factors:
+        # the step against vertical:ideal in the same process, interleaved; the compile, the process's
+        # first (a later one is cheaper: JAX and XLA are warm), against the base cases' compiles
+        with tempfile.TemporaryDirectory() as cache:
+            other, ref = _child(cache, engine, batch, steps, calls, case, "vertical:ideal")
+        out[name] = (
+            other["second"]["run_s"] / ref["second"]["run_s"],
+            _ratio(other["first_s"] - other["second_s"], out["compile_s"]),
+        )
+    with tempfile.TemporaryDirectory() as cache:
+        _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone
+        out["overhead_s"] = _overhead(engine, cache)
+    return out
+
+
+def _ratio(x: float, y: float) -> float:
+    """x / y, 1 where the engine does not compile (native: both are noise around zero)."""
+    return x / y if y > 0.5 else 1.0
+
+
+def _g(x: float) -> str:
+    """x to 3 significant digits as a float literal."""
+    return repr(float(f"{x:.3g}"))
+
+
+def paste(engine: str, m: dict, steps: int, batch_3d: int) -> str:
+    """The EngineConstants entry of sweep/estimate.py for one engine."""
+    load = os.getloadavg()[0]
+    pts = ", ".join(
+        f"{s:.2g} at batch {b}" for b, s in zip(m["batches"], m["s_per_variant_step"], strict=True)
+    )
+    compiles = engine in COMPILES
+    if not compiles:  # the compile factors are ratios of noise around zero
+        m = {**m, **{k: (m[k][0], 1.0) for k in ("dc_motor", "3d") if k in m}}
+    lines = [
+        f"    # {datetime.date.today()}, load {load:.1f}, {steps} steps at 0.5 ms, per variant-step:",
+        f"    # {pts} s;",
+        "    # compile (first minus fastest later call) "
+        f"{', '.join(f'{c:.1f}' for c in m['compile_cold_each_s'])} s",
+        f"    # at those batches, {m['compile_warm_s']:.1f} s from a full cache; build "
+        f"{', '.join(f'{c:.2f}' for c in m['build_s'])} s",
+        f'    "{engine}": EngineConstants(',
+        f"        s_per_variant_step=({_g(m['a'])}, {_g(m['b'])}),",
+        f"        compile_s={m['compile_s'] if compiles else 0.0:.1f},",
+        f"        compile_warm_s={max(m['compile_warm_s'], 0.0) if compiles else 0.0:.1f},",
+        f"        build_s=({_g(m['build_fit'][0])}, {_g(m['build_fit'][1])}),",
+        f"        overhead_s={m['overhead_s']:.1f},",
+        '        mode_factors={"vertical": (1.0, 1.0)'
+        + (f', "3d": ({_g(m["3d"][0])}, {_g(m["3d"][1])})}},' if "3d" in m else "},")
+        + (f"  # 3d at batch {batch_3d}" if "3d" in m else ""),
+        f'        actuator_factors={{"ideal": (1.0, 1.0), "dc_motor": ({_g(m["dc_motor"][0])}, '
+        f"{_g(m['dc_motor'][1])})}},",
+        "    ),",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--engine", nargs="+", default=["mjx", "native", "thesis"], choices=list(MODES))
+    ap.add_argument("--batches", nargs="+", type=int, default=[16, 128, 1024])
+    ap.add_argument("--batch-3d", type=int, default=64)
+    ap.add_argument("--steps", type=int, help="steps per call at 0.5 ms (default: STEPS, per engine)")
+    ap.add_argument("--calls", type=int, default=3, help="calls per case: the fastest after the first")
+    args = ap.parse_args()
+    for engine in args.engine:
+        t0, load0 = time.perf_counter(), os.getloadavg()[0]
+        steps = args.steps or STEPS[engine]
+        m = measure(engine, args.batches, steps, args.batch_3d, args.calls)
+        print(f"# {engine}: {time.perf_counter() - t0:.0f} s, load {load0:.1f} -> {os.getloadavg()[0]:.1f}")
+        print(f"# raw: {json.dumps(m)}")
+        print(paste(engine, m, steps, args.batch_3d), flush=True)
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--one"]:
-        print(json.dumps(_one(int(sys.argv[2]), int(sys.argv[3]))))
+        e, b, s, n, *cases = sys.argv[2:]
+        print(json.dumps(_one(e, int(b), int(s), int(n), cases)))
     else:
-        for b in [int(a) for a in sys.argv[1:]] or [16, 128]:
-            out = subprocess.run(
-                [sys.executable, __file__, "--one", str(b), "400"], capture_output=True, text=True
-            )
-            print(out.stdout.strip().splitlines()[-1] if out.returncode == 0 else out.stderr[-2000:])
+        main()
