@@ -186,6 +186,8 @@ def _put(xp, rec, idx, value, when):
     ok = when & (idx >= 0) & (idx < MAX_HOPS)
     i = xp.clip(idx, 0, MAX_HOPS - 1)
     if xp is np:
+        if not ok.any():  # the native engine flushes every step; most steps have no event
+            return rec
         rec = rec.copy()
         where = np.nonzero(ok)
         rec[where + (i[where],)] = np.broadcast_to(value, ok.shape)[where]
