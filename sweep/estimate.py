@@ -51,44 +51,44 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-16, load 6.1, 3000 steps at 0.5 ms, per variant-step:
-    # 8e-06 at batch 16, 3.8e-06 at batch 128, 5.3e-06 at batch 1024 s;
-    # compile (first minus fastest later call) 22.5, 15.0, 21.1 s
-    # at those batches, 1.4 s from a full cache; build 0.06, 0.12, 0.88 s
+    # 2026-12-16, load 3.0, 3000 steps at 0.5 ms, per variant-step:
+    # 5.5e-06 at batch 16, 2.8e-06 at batch 128, 2.6e-06 at batch 1024 s;
+    # compile (first minus fastest later call) 28.3, 24.1, 28.2 s
+    # at those batches, 1.4 s from a full cache; build 0.03, 0.10, 0.65 s
     "mjx": EngineConstants(
-        s_per_variant_step=(4.07e-06, 5.7e-05),
-        compile_s=21.1,
+        s_per_variant_step=(2.48e-06, 4.77e-05),
+        compile_s=28.2,
         compile_warm_s=1.4,
-        build_s=(0.0464, 0.000721),
-        overhead_s=3.6,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (6.65, 1.72)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.25, 1.31)},
+        build_s=(0.0211, 0.000602),
+        overhead_s=3.5,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (4.81, 1.46)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.16, 0.825)},
     ),
-    # 2026-12-16, load 5.1, 2000 steps at 0.5 ms, per variant-step:
-    # 4e-05 at batch 16, 1e-05 at batch 128, 1.7e-05 at batch 1024 s;
-    # compile (first minus fastest later call) 0.9, 0.1, 1.1 s
-    # at those batches, 0.4 s from a full cache; build 0.02, 0.16, 1.41 s
+    # 2026-12-16, load 4.3, 2000 steps at 0.5 ms, per variant-step:
+    # 2.7e-05 at batch 16, 8.5e-06 at batch 128, 6.8e-06 at batch 1024 s;
+    # compile (first minus fastest later call) 0.1, 0.1, -1.9 s
+    # at those batches, 0.5 s from a full cache; build 0.02, 0.11, 1.14 s
     "native": EngineConstants(
-        s_per_variant_step=(9.64e-06, 0.000407),
+        s_per_variant_step=(6.31e-06, 0.000326),
         compile_s=0.0,
         compile_warm_s=0.0,
-        build_s=(0.0, 0.00114),
-        overhead_s=4.0,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (1.6, 1.0)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.64, 1.0)},
+        build_s=(0.00133, 0.000975),
+        overhead_s=4.5,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (2.08, 1.0)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.1, 1.0)},
     ),
-    # 2026-12-16, load 4.5, 6000 steps at 0.5 ms, per variant-step:
-    # 1.5e-06 at batch 16, 2.7e-07 at batch 128, 2.7e-07 at batch 1024 s;
-    # compile (first minus fastest later call) 3.4, 2.1, 3.6 s
-    # at those batches, 0.4 s from a full cache; build 0.00, 0.00, 0.00 s
+    # 2026-12-16, load 4.3, 6000 steps at 0.5 ms, per variant-step:
+    # 5.8e-07 at batch 16, 1.3e-07 at batch 128, 6.4e-08 at batch 1024 s;
+    # compile (first minus fastest later call) 5.2, 4.2, 4.2 s
+    # at those batches, 0.6 s from a full cache; build 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
-        s_per_variant_step=(1.98e-07, 1.71e-05),
-        compile_s=3.4,
-        compile_warm_s=0.4,
+        s_per_variant_step=(5.66e-08, 8.56e-06),
+        compile_s=4.2,
+        compile_warm_s=0.6,
         build_s=(0.0, 0.0),
-        overhead_s=4.4,
+        overhead_s=3.2,
         mode_factors={"vertical": (1.0, 1.0)},
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.17, 1.07)},
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (0.608, 0.859)},
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
