@@ -245,7 +245,7 @@ def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: Engine
     )
     dc = options.actuator_model == "dc_motor"
     fn = jax.vmap(functools.partial(_rollout, st, c, n_steps, options.timestep_s, dc), in_axes=(in_axes, 0))
-    key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, hopstate.block_steps(options.timestep_s)))
+    key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, hopstate.block_steps(options.timestep_s, n_steps)))
     return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=key, sub_batch=SUB_BATCH)
 
 

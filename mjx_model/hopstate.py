@@ -320,30 +320,23 @@ def flush(s: HopState, xp: Any) -> HopState:
     return s._replace(hops=hops, pending={**p, "when": when})
 
 
-def block_steps(dt: float) -> int:
-    """Steps between flushes: a power of two up to MAX_BLOCK_STEPS whose span is under the debounce, the
-    shortest gap between two touchdowns, two lift-offs or two flights' apexes."""
-    k = MAX_BLOCK_STEPS
-    while k > 1 and k * dt >= LIFTOFF_DEBOUNCE_S:
-        k //= 2
-    return k
+def block_steps(dt: float, n_steps: int) -> int:
+    """Steps between flushes: the largest divisor of n_steps up to MAX_BLOCK_STEPS whose span is under the
+    debounce, the shortest gap between two touchdowns, two lift-offs or two flights' apexes. A divisor,
+    so that one loop of whole blocks runs every step: a remainder loop would compile the step twice."""
+    fits = [k for k in range(1, MAX_BLOCK_STEPS + 1) if k * dt < LIFTOFF_DEBOUNCE_S and n_steps % k == 0]
+    return max(fits, default=1)
 
 
 def scan(body, carry: tuple, n_steps: int, timestep_s: float, at: int) -> tuple:
     """`jax.lax.scan(body, carry, None, n_steps)` for a carry holding a HopState at `carry[at]`, flushed
-    once per `block_steps(timestep_s)` steps and at the end; returns the final carry, records complete.
+    once per `block_steps(timestep_s, n_steps)` steps; returns the final carry, records complete.
     `timestep_s` must be a Python number: the block is part of the traced program's shape."""
-
-    def flushed(c):
-        return c[:at] + (flush(c[at], jax.numpy),) + c[at + 1 :]
+    k = block_steps(timestep_s, n_steps)
 
     def block(c, _):
         c, _ = jax.lax.scan(body, c, None, length=k)
-        return flushed(c), None
+        return c[:at] + (flush(c[at], jax.numpy),) + c[at + 1 :], None
 
-    k = block_steps(timestep_s)
-    n_blocks, rest = divmod(n_steps, k)
-    carry, _ = jax.lax.scan(block, carry, None, length=n_blocks)
-    if rest:
-        carry, _ = jax.lax.scan(body, carry, None, length=rest)
-    return flushed(carry)
+    carry, _ = jax.lax.scan(block, carry, None, length=n_steps // k)
+    return carry

@@ -49,7 +49,7 @@ def test_in_sub_batches_is_the_function_itself():
 
 def test_records_flushed_per_block_equal_records_written_every_step(default_run, monkeypatch):
     metrics, hops = default_run
-    assert hopstate.block_steps(OPTIONS.timestep_s) > 1  # the default does flush per block
+    assert hopstate.block_steps(OPTIONS.timestep_s, OPTIONS.n_steps) > 1  # the default does flush per block
     assert np.nanmin(metrics["n_hops"]) >= 4  # enough touchdowns, lift-offs and apexes to compare
     monkeypatch.setattr(hopstate, "MAX_BLOCK_STEPS", 1)
     every_metrics, every_hops = _run()

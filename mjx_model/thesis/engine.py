@@ -199,7 +199,7 @@ def _sharded(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool,
     dc = actuator_model == "dc_motor"
     fn = jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc))
     n_dev = jax.device_count()
-    block = hopstate.block_steps(timestep_s)
+    block = hopstate.block_steps(timestep_s, n_steps)
     key = repr(("thesis", c, n_steps, timestep_s, friction, actuator_model, n_dev, SUB_BATCH, block))
     return sharded.batch_jit(fn, (0,), n_dev, cache_key=key, sub_batch=SUB_BATCH)
 
