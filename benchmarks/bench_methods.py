@@ -54,13 +54,28 @@ optimise:
 BUDGETS = {
     "adam": (2, 24, {"pairs": 1, "learning_rate": 0.1}),
     "cmaes": (6, 24, {}),
-    "tpe": (16, 9, {}),
+    "tpe": (2, 81, {}),
     "nsga2": (6, 25, {}),
 }
 """starts x steps per method, and its other optimise settings, sized to a tenth of the 41 x 41 grid's 1,681
 simulations with the re-check (adam's starts each cost 1 + 2 x pairs designs per step). Chosen on the
 thesis engine, then run unchanged on MJX. There: adam 2 x 24 (1 pair, rate 0.1) reached +0.06%; cmaes
 8 x 18 / 12 x 12 / 6 x 24 +0.7 / +5.2 / -0.6%; tpe 8 x 12 / 8 x 18 / 16 x 9 +1.2 / -1.0 / -0.5%.
+
+tpe over seeds (`--seeds`), chosen on seeds 10-29 (median, worst, count within 2%): Optuna's defaults
+(multivariate, constant liar, 24 candidates) at 16 x 9 +2.69%, +7.2%, 8 of 20 (seeds 0-9: +3.58%, +6.1%,
+4 of 10); 12 x 12 / 10 x 15 / 8 x 19 / 4 x 40 / 3 x 53 / 2 x 81 +2.49 / +1.66 / +0.92 / +1.09 / +0.45 /
++0.74%, worst +6.7 / +3.8 / +4.2 / +2.9 / +2.7 / +2.3%, within 2% 7 / 13 / 17 / 14 / 19 / 19 of 20 (1 x 163,
+stopped after 11 seeds for its wall time: +0.55%, worst +1.3%, 11 of 11): smaller batches let the model update
+between more asks. At 16 x 9: without the constant liar +2.78%, worst +11.6%, 6 of 20; independent
+(not multivariate) +2.90%, worst +12.6%, 4 of 20; consider_endpoints +2.43%, worst +8.9%, 8 of 20;
+200 / 1000 candidates +1.02 / +2.05%, worst +3.9 / +5.1%, 15 / 10 of 20. 100 candidates at 4 x 40 +0.32%,
+worst +2.10%, 19 of 20; at 2 x 81 +0.23%, worst +1.53%, 20 of 20 (the chosen setting);
+at 2 x 81 with 10 random startup trials replaced by 4 / 20 (24 candidates) +0.53 / +0.51%, worst +1.9 /
++3.7%, 20 / 19 of 20. The chosen 2 x 81 with 100 candidates (design/optuna_search.TPE_N_EI_CANDIDATES)
+then on seeds 30-49: -0.12%, worst +2.04%, 19 of 20; on seeds 0-9: -0.11%, worst +1.55%, 10 of 10 (seed 0
+-0.03%); on MJX, seeds 0-14: +1.20%, worst +2.72%, 11 of 15 (seed 0 +2.72%), against Optuna's defaults
+at 16 x 9 on MJX, seeds 0-7: +4.13%, worst +6.44%, 1 of 8. Load average 2-5 from other jobs while measured.
 
 nsga2 with Optuna's default mutation (each coordinate with probability 1 / parameters, a uniform redraw):
 8 x 18 / 12 x 12 / 16 x 9 / 6 x 24 / 24 x 6 +12 / +8.3 / +4.8 / +14 / +60% at seed 0, but at 16 x 9 over

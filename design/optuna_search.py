@@ -12,7 +12,8 @@ sampler works on the same scale as the gradient search.
   that diverged, fell or never reached a metric violates by one whole scale. tpe minimises the first
   objective; nsga2 searches every objective of the config and returns its feasible Pareto set. nsga2's
   child is Optuna's uniform crossover of two parents, then polynomial mutation of every coordinate
-  (NSGA2_MUTATION_PROB, NSGA2_MUTATION_ETA).
+  (NSGA2_MUTATION_PROB, NSGA2_MUTATION_ETA). tpe models the coordinates jointly (multivariate), lies
+  about the batch's pending trials (constant liar) and picks each ask from TPE_N_EI_CANDIDATES draws.
 
 Optuna's study is the mutable part of the state: `tell` tells the batch and asks the next one, so `ask`
 only reads the state (as the runner's replay needs). Seeded samplers replay the same trials when a
@@ -46,6 +47,16 @@ NSGA2_MUTATION_ETA = 10.0
 """Distribution index of Deb's polynomial mutation (Optuna's PolynomialMutation), which moves a coordinate
 by 1 / (eta + 2) of its range on average (a twelfth here; under a sixteenth half the time); Optuna's
 default mutation redraws the coordinate uniformly over its bounds instead. 5 and 20: bench_methods.BUDGETS."""
+TPE_N_EI_CANDIDATES = 100
+"""tpe picks each trial as the best of this many draws from its model of the good trials (by the ratio of
+the good to the bad density); Optuna's default is 24. More draws exploit harder, which the optima here
+need: they lie at a corner of the box on a constraint ridge (stance ~ sqrt(M / k) at the softest spring),
+a target a few hundredths of the box wide. tpe is also multivariate (the coordinates modelled jointly, as
+the ridge needs) and uses Optuna's constant liar (a batch's pending trials counted as bad, so one batch's
+asks spread out). On bench_methods' 2-parameter problem at 2 trials x 81 batches, thesis engine, the
+lightest feasible answer against the grid's over seeds 10-29: 100 draws median +0.23%, worst +1.53%, 20 of
+20 within 2% (seeds 0-9 and 30-49, run after the choice: 29 of 30); 24 draws +0.74%, worst +2.29%, 19 of
+20. Small batches matter more (24 draws at 16 x 9: 8 of 20); bench_methods.BUDGETS has the rest."""
 MAX_FRONT = 24
 """At most this many Pareto-set designs (evenly along the first objective) go to the re-check."""
 BAD_VALUE = 1e30
@@ -84,7 +95,12 @@ class OptunaSearcher:
             if self.spec.method == "cmaes":
                 return optuna.samplers.CmaEsSampler(seed=self.seed, popsize=self.spec.starts)
             if self.spec.method == "tpe":
-                return optuna.samplers.TPESampler(seed=self.seed, multivariate=True)
+                return optuna.samplers.TPESampler(
+                    seed=self.seed,
+                    multivariate=True,
+                    constant_liar=True,
+                    n_ei_candidates=TPE_N_EI_CANDIDATES,
+                )
             return optuna.samplers.NSGAIISampler(
                 seed=self.seed,
                 population_size=self.spec.starts,

@@ -61,3 +61,19 @@ def test_nsga2_children_move_every_coordinate(tmp_path):
             values = set(h.loc[h["step"] == step, name])
             assert len(values) == 6 and not values & seen, (name, step)
             seen |= values
+
+
+def test_tpe_sampler_keeps_the_measured_setting():
+    """tpe's sampler is the one bench_methods measured (optuna_search.TPE_N_EI_CANDIDATES, multivariate,
+    constant liar). At bench_methods' 2 x 81 on the thesis engine, seeds 10-29: 100 candidates median +0.23%,
+    worst +1.53%, 20 of 20 within 2%; Optuna's 24 median +0.74%, worst +2.29%, 19 of 20; without the
+    constant liar at 16 x 9 worst +11.6%. Read from the sampler's (private) attributes: no run cheap enough
+    for a test tells 24 candidates from 100 apart reliably."""
+    from design import optuna_search
+    from sweep import assemble
+
+    cfg = config.parse(CONFIG.replace("METHOD", "tpe"))
+    searcher = optuna_search.OptunaSearcher(assemble.optimise_problem(cfg), cfg.optimise, seed=0)
+    sampler = searcher._sampler()
+    assert sampler._n_ei_candidates == optuna_search.TPE_N_EI_CANDIDATES == 100
+    assert sampler._multivariate is True and sampler._constant_liar is True
