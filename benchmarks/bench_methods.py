@@ -70,7 +70,8 @@ stopped after 11 seeds for its wall time: +0.55%, worst +1.3%, 11 of 11): smalle
 between more asks. At 16 x 9: without the constant liar +2.78%, worst +11.6%, 6 of 20; independent
 (not multivariate) +2.90%, worst +12.6%, 4 of 20; consider_endpoints +2.43%, worst +8.9%, 8 of 20;
 200 / 1000 candidates +1.02 / +2.05%, worst +3.9 / +5.1%, 15 / 10 of 20. 100 candidates at 4 x 40 +0.32%,
-worst +2.10%, 19 of 20; at 2 x 81 +0.23%, worst +1.53%, 20 of 20 (the chosen setting);
+worst +2.10%, 19 of 20; at 2 x 81 +0.23%, worst +1.53%, 20 of 20 (the chosen setting; 200 candidates
+there, run after the choice: -0.10%, worst +1.44%, 20 of 20);
 at 2 x 81 with 10 random startup trials replaced by 4 / 20 (24 candidates) +0.53 / +0.51%, worst +1.9 /
 +3.7%, 20 / 19 of 20. The chosen 2 x 81 with 100 candidates (design/optuna_search.TPE_N_EI_CANDIDATES)
 then on seeds 30-49: -0.12%, worst +2.04%, 19 of 20; on seeds 0-9: -0.11%, worst +1.55%, 10 of 10 (seed 0
