@@ -32,25 +32,6 @@ MAX_TILT_DEG = 45.0
 SPEED_LIMIT_M_PER_S = 100.0
 """A variant whose state is non-finite or moves faster than this has diverged."""
 
-HOP_FIELDS = (
-    "stance_s",
-    "flight_s",
-    "apex_m",
-    "energy_td_j",
-    "work_j",
-    "damping_j",
-    "contact_j",
-    "stop_j",
-    "friction_j",
-    "td_step_j",
-    "peak_force_n",
-    "stroke_m",
-    # ---- the DC motor's books (mjx_model.motor; NaN under the ideal servo) ----
-    "electrical_j",
-    "copper_j",
-    "transmission_j",
-    "current_sq_a2_s",
-)
 EVENT_FIELDS = {
     "touchdown": (
         "energy_td_j",
@@ -69,7 +50,9 @@ EVENT_FIELDS = {
     "liftoff": ("stance_s", "peak_force_n", "stroke_m"),
     "apex": ("apex_m",),
 }
-"""The record fields each event writes, all at one hop index per event."""
+"""The hop-record fields, by the event that writes them, each event all of its fields at one hop index
+(electrical_j to current_sq_a2_s are the DC motor's books, mjx_model.motor; NaN under the ideal servo)."""
+HOP_FIELDS = tuple(k for keys in EVENT_FIELDS.values() for k in keys)
 MAX_BLOCK_STEPS = 32
 """`scan`'s largest block between flushes (at 0.5 ms: 16 ms, inside the 20 ms debounce)."""
 
