@@ -128,7 +128,8 @@ _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, timestep_s: float, dc: bool, m, dz: Design):
     """Simulate one variant (vmapped over the batch) and return its final hop carry and, in 3D, the
     travel carry and the raibert controller's state (None where they do not apply). `dc`: the actuators
-    are DC motors (mjx_model.motor), their duty set each step from the commanded lengths."""
+    are DC motors (mjx_model.motor), their duty set each step from the commanded lengths; `timestep_s`:
+    m's step as a Python number (hopstate.scan's blocks are part of the program's shape)."""
     dt = m.opt.timestep
     d = mjx.make_data(m)
     speed = motor.no_load_speed_m_per_s(dz) if dc else params.actuator_speed_m_per_s(dz)

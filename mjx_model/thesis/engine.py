@@ -183,8 +183,13 @@ def compiled(
     inside another jit (design.problem); `friction` applies the slides' dry friction (simulate and
     design.problem pass it: a step 5x dearer, so it is left out where no design has any;
     benchmarks/bench_timestep.py); `actuator_model`: ideal or dc_motor."""
+    return jax.jit(_batch_fn(c, n_steps, timestep_s, friction, actuator_model))
+
+
+def _batch_fn(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool, actuator_model: str):
+    """`_rollout` vmapped over the batch, unjitted."""
     dc = actuator_model == "dc_motor"
-    return jax.jit(jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc)))
+    return jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc))
 
 
 SUB_BATCH = 1024
@@ -196,8 +201,7 @@ variant-steps/s against 9.1e6 all at once (2026-12-16, load 4.5)."""
 def _sharded(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool, actuator_model: str):
     """`compiled`'s function with the batch split over the XLA host devices (`sharded.batch_jit`), saved
     and reloaded through the compile cache (mjx_model.aot) as MJX's is."""
-    dc = actuator_model == "dc_motor"
-    fn = jax.vmap(functools.partial(_rollout, c, n_steps, timestep_s, friction, dc))
+    fn = _batch_fn(c, n_steps, timestep_s, friction, actuator_model)
     n_dev = jax.device_count()
     block = hopstate.block_steps(timestep_s, n_steps)
     key = repr(("thesis", c, n_steps, timestep_s, friction, actuator_model, n_dev, SUB_BATCH, block))
