@@ -6,6 +6,8 @@ compile and model building apart:
   peer     the lean native peer: mujoco.batch.Batch over hopsweep's own per-variant native models on every
            core, and per step only ctrl = length0 + extension, the extension ramped +/- rated speed x dt by
            the foot's height in numpy; no hop bookkeeping
+  peer1    the same peer on the reduced vertical model that the MJX engine steps (three actuators as one,
+           mjcf.build_xml(reduced=True)): how much of MJX's lead is that model's (vertical rows only)
   native   hopsweep's native engine (the same Batch, with the engine's observation and hop logic in numpy)
   rollout  open-loop mujoco.rollout of the same models (controls held at home: the physics alone)
 All at the MJX engine's solver settings (2 iterations, 1 line-search step), vertical mode, ramp control,
@@ -45,13 +47,14 @@ def peer_designs(n: int, seed: int = 0) -> Design:
     )
 
 
-def native_models(designs: Design, mode: str) -> list[mujoco.MjModel]:
-    """hopsweep's per-variant native models at the MJX engine's solver settings."""
+def native_models(designs: Design, mode: str, reduced: bool = False) -> list[mujoco.MjModel]:
+    """hopsweep's per-variant native models at the MJX engine's solver settings (`reduced`: the vertical
+    model with the three actuators as one)."""
     from mjx_model import variants
     from mjx_model.contract import EngineOptions
 
     opts = EngineOptions(mode, DURATION_S, TIMESTEP_S)
-    models = variants.native_models(designs, mode, TIMESTEP_S)
+    models = variants.native_models(designs, mode, TIMESTEP_S, reduced=reduced)
     for m in models:
         variants.put_options(m, opts.iterations, opts.ls_iterations)
     return models
@@ -60,13 +63,13 @@ def native_models(designs: Design, mode: str) -> list[mujoco.MjModel]:
 class Peer:
     """The lean native peer, set up once (models, batch) and run by `__call__` (timed)."""
 
-    def __init__(self, designs: Design, mode: str) -> None:
+    def __init__(self, designs: Design, mode: str, reduced: bool = False) -> None:
         from mujoco import batch as mjbatch
 
         from mjx_model import params
         from mjx_model.mjcf import FOOT_RADIUS_M
 
-        self.models = native_models(designs, mode)
+        self.models = native_models(designs, mode, reduced)
         self.sims = mjbatch.Batch(self.models[0], nsim=len(designs), nthread=0)
         self.sims.set_models(self.models)
         self.length0 = np.stack([m.tendon_length0 for m in self.models])
@@ -158,10 +161,11 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
         make = {
             "mjx": lambda d=designs: _mjx_runner(d, ctl, opts),
             "peer": lambda d=designs: functools.partial(Peer(d, mode), opts.n_steps),
+            "peer1": lambda d=designs: functools.partial(Peer(d, mode, reduced=True), opts.n_steps),
             "native": lambda d=designs: functools.partial(native.simulate, d, ctl, opts),
             "rollout": lambda d=designs: functools.partial(OpenLoop(d, mode), opts.n_steps),
         }
-        runners = {k: make[k]() for k in make if k in engines}
+        runners = {k: make[k]() for k in make if k in engines and (k != "peer1" or mode == "vertical")}
         t0 = time.perf_counter()
         runners["mjx"]()  # compile (or load from the persistent cache)
         first_s = time.perf_counter() - t0
@@ -182,8 +186,10 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
         spread = max((max(v) - min(v)) / statistics.median(v) for v in wall.values())
         print(
             f"| {mode} | {n} | {r['mjx']:.3g} ({rc['mjx']:.3g}) | {r['peer']:.3g} ({rc['peer']:.3g}) "
+            f"| {r['peer1']:.3g} ({rc['peer1']:.3g}) "
             f"| {r['native']:.3g} ({rc['native']:.3g}) | {r['rollout']:.3g} ({rc['rollout']:.3g}) "
             f"| **{r['mjx'] / r['peer']:.2f}** ({rc['mjx'] / rc['peer']:.2f}) "
+            f"| {r['mjx'] / r['peer1']:.2f} ({rc['mjx'] / rc['peer1']:.2f}) "
             f"| {r['mjx'] / r['rollout']:.2f} ({rc['mjx'] / rc['rollout']:.2f}) "
             f"| {r['native'] / r['peer']:.2f} "
             f"| {first_s:.1f} | {spread:.0%} | {os.getloadavg()[0]:.1f} |",
@@ -293,7 +299,7 @@ def main() -> None:
     p.add_argument("--sizes", type=int, nargs="*", default=[1024, 4096, 8192])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--mode3d-sizes", type=int, nargs="*", default=[1024], help="3D rows (ramp control)")
-    p.add_argument("--engines", nargs="+", default=["mjx", "peer", "native", "rollout"])
+    p.add_argument("--engines", nargs="+", default=["mjx", "peer", "peer1", "native", "rollout"])
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
     args = p.parse_args()
     import jax
@@ -305,11 +311,11 @@ def main() -> None:
     print("(in brackets: per second of this process's CPU time, all its threads; a shared machine's load")
     print(" stretches wall time but less so CPU time)")
     print(
-        "| mode | variants | hopsweep MJX | lean native peer | hopsweep native | mujoco.rollout open loop "
-        "| MJX / peer | MJX / rollout | native / peer | MJX first call s (compile or load + one run) "
-        "| worst wall spread | load |"
+        "| mode | variants | hopsweep MJX | lean native peer | peer, reduced model | hopsweep native "
+        "| mujoco.rollout open loop | MJX / peer | MJX / reduced peer | MJX / rollout | native / peer "
+        "| MJX first call s (compile or load + one run) | worst wall spread | load |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:

@@ -86,8 +86,11 @@ def main() -> None:
 
         opts = EngineOptions("vertical", args.duration, 0.0005)
         designs = peer_designs(args.variants).validated()
-        st = engine.model_indices(opts.mode, opts.timestep_s)
-        mx, in_axes = batch_model(designs, opts.mode, opts.timestep_s, opts.iterations, opts.ls_iterations)
+        reduce = engine.reduced(opts.mode)  # the engine's own model (the reduced vertical one)
+        st = engine.model_indices(opts.mode, opts.timestep_s, reduce=reduce)
+        mx, in_axes = batch_model(
+            designs, opts.mode, opts.timestep_s, opts.iterations, opts.ls_iterations, reduced=reduce
+        )
         dz = jax.tree.map(jnp.asarray, designs)
         steps = args.variants * opts.n_steps
         n_all = jax.local_device_count()

@@ -49,14 +49,27 @@ class ModelIndices:
     is_3d: bool
     n_friction_start: int = 0  # the dry-friction rows (issue 12) run from here to n_limit_start
     friction: tuple[bool, bool] = (False, False)  # mjcf.friction_key of the structure
+    copies: int = 1  # actuators each modelled actuator stands for (3 in the reduced vertical model)
+
+
+REDUCED_VERTICAL = True
+"""Vertical mode steps mjcf.build_xml's reduced model: the three actuators, alike without hip joints, as
+one of three times the force. Measured: 1.18x the rate of the three-tendon model (one device, 1024
+variants, 2026-12-16); tests/test_reduced_model.py holds it to the full model."""
+
+
+def reduced(mode: Mode) -> bool:
+    """Whether the engine steps the reduced model in `mode` (REDUCED_VERTICAL, vertical mode only)."""
+    return REDUCED_VERTICAL and mode == "vertical"
 
 
 @functools.lru_cache(maxsize=8)
 def model_indices(
-    mode: Mode, timestep_s: float, friction: tuple[bool, bool] = (False, False)
+    mode: Mode, timestep_s: float, friction: tuple[bool, bool] = (False, False), reduce: bool = False
 ) -> ModelIndices:
-    """Indices of the bodies, joints and constraint rows that observations read (fixed by the structure)."""
-    m = template(mode, timestep_s, friction)
+    """Indices of the bodies, joints and constraint rows that observations read (fixed by the structure);
+    `reduce`: of the reduced vertical model."""
+    m = template(mode, timestep_s, friction, reduced=reduce)
     d = mjx.make_data(mjx.put_model(m))
     ne, nf, nl = d._impl.ne, d._impl.nf, d._impl.nl
     base_z = 0 if mode == "vertical" else m.joint("base_free").dofadr[0] + 2
@@ -74,6 +87,7 @@ def model_indices(
         is_3d=mode == "3d",
         n_friction_start=int(ne),
         friction=friction,
+        copies=params.N_ACTUATORS // m.nu,
     )
 
 
@@ -105,7 +119,7 @@ def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
         p_damping_w=damping * v0[st.spring_dof] * vm[st.spring_dof],
         p_contact_w=jnp.sum(row_power[st.n_contact_start :]),
         p_stop_w=jnp.sum(row_power[st.n_limit_start : st.n_contact_start]),
-        actuator_force_n=jnp.max(jnp.abs(d1.actuator_force)),
+        actuator_force_n=jnp.max(jnp.abs(d1.actuator_force)) / st.copies,
         actuator_speed_m_per_s=jnp.max(jnp.abs(ten_v)),
         extension_m=jnp.mean(d1.ten_length - m.tendon_length0),
         tilt_deg=tilt,
@@ -116,29 +130,23 @@ def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
     )
 
 
-SUB_BATCH = 256
-"""The most variants one device steps at once (sharded.in_sub_batches): at 8192 variants, 256 ran at
-1.78e5 variant-steps/s against 1.25e5 all at once (1.54e5 at 1024, 1.58e5 at 128), with no loss at 1024
-variants per CPU second (2.18e5 against 2.37e5, within the load's noise; 2026-12-16, load 4.5)."""
+SUB_BATCH = 512
+"""The most variants one device steps at once (sharded.in_sub_batches). Measured in one process,
+interleaved, 2 devices (2026-12-16, load 4.7-7 from niced jobs): 512 ran at 1.06x 256's rate at 1024
+variants (which it runs whole, one slice per device, and so compiles 0.6 s faster, without the
+sub-batch loop) and 1.04x at 8192, level with 1024 there; all at once, 8192 ran at 0.6x the rate of 1024."""
 
 _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 """The fields of mjx.Data that one step integrates from the last."""
 
 
-def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, timestep_s: float, dc: bool, m, dz: Design):
-    """Simulate one variant (vmapped over the batch) and return its final hop carry and, in 3D, the
-    travel carry and the raibert controller's state (None where they do not apply). `dc`: the actuators
-    are DC motors (mjx_model.motor), their duty set each step from the commanded lengths; `timestep_s`:
-    m's step as a Python number (hopstate.scan's blocks are part of the program's shape)."""
-    dt = m.opt.timestep
+def _setup(st: ModelIndices, c: ctl.Controller, dc: bool, m, dz: Design):
+    """One variant's constants of the step (rated speed, raibert geometry, release state) and initial
+    carry (data, controller, hop, travel and motor-sense states; None where they do not apply)."""
     d = mjx.make_data(m)
     speed = motor.no_load_speed_m_per_s(dz) if dc else params.actuator_speed_m_per_s(dz)
-    stroke = dz.actuator_stroke_m
-    d0 = d
-    three = c.kind == "raibert" and st.is_3d  # three lengths; in vertical mode its height law alone
-    law = raibert.pump_law(c) if c.kind == "raibert" and not st.is_3d else c
-    if three:
-        ri = raibert.indices(template("3d", 0.0005))  # structural: any timestep
+    geo = None
+    if c.kind == "raibert" and st.is_3d:
         geo = raibert.geometry(
             dz,
             m.tendon_length0,
@@ -150,52 +158,84 @@ def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, timestep_s: floa
         )
         cs = raibert.init(c, geo, params.stance_time_gravity_s(dz), jnp)
     else:
-        cs = ctl.init(law, stroke, jnp)
+        cs = ctl.init(_law(st, c), dz.actuator_stroke_m, jnp)
     tr = travel.init(jnp) if st.is_3d else None
     # The motor's measurement of each actuator's length and speed at the state it acts from.
     sense0 = (m.tendon_length0, jnp.zeros_like(m.tendon_length0)) if dc else None
-    carry0 = (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
-    half_time = 0.5 * n_steps * dt
+    release = {f: getattr(d, f) for f in _STATE_FIELDS}
+    return (speed, geo, release), (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
 
-    def body(carry, _):
-        d, cs, hs, tr, sense = carry
-        length_cmd = cs.ctrl_m if three else m.tendon_length0 + cs.extension_m
-        u = motor.duty(dz, length_cmd, sense[0], sense[1], dt, jnp) if dc else None
-        d = d.replace(ctrl=u if dc else length_cmd)
-        d1 = mjx.step(m, d)
-        obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
-        if dc:
-            obs, sense = _motor_obs(st, obs, dz, u, d, d1, dt)
-        hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
-        if st.is_3d:
-            com = d1.subtree_com[st.base_body]
-            base_pos = d1.xpos[st.base_body]
-            live = hs.status == hopstate.STATUS_OK
-            foot = d1.geom_xpos[st.foot_geom]
-            tr = travel.update(tr, live, d.time, com, base_pos, foot, half_time, jnp)
-        if three:
-            rot = d1.xmat[st.base_body]
-            ro = raibert.Obs(
-                base_xmat=rot,
-                base_omega=rot @ d.qvel[jnp.array(ri.omega_dof)],
-                hip_pos=base_pos,
-                com=com,
-                hip_q=d.qpos[jnp.array(ri.hip_qpos)],
-                hip_qd=d.qvel[jnp.array(ri.hip_dof)],
-                axial_m=d.qpos[ri.axial_qpos],
-            )
-            cs = raibert.command(c, cs, ro, geo, in_stance, touchdown, hs, dt, jnp)
-        else:
-            cs = ctl.command(law, cs, in_stance, touchdown, hs.last_apex_m, speed, stroke, dt, jnp)
-        # A variant that has diverged or fallen is parked at its release state, so it costs no NaN
-        # arithmetic; only the integrated state needs resetting (the rest is recomputed from it).
-        park = hs.status != hopstate.STATUS_OK
-        d1 = jax.tree.map(lambda a, b: b.astype(a.dtype), d0, d1)  # MJX returns some int64 under x64
-        d1 = d1.replace(**{f: jnp.where(park, getattr(d0, f), getattr(d1, f)) for f in _STATE_FIELDS})
-        return (d1, cs, hs, tr, sense), None
 
-    _, cs, hs, tr, _ = hopstate.scan(body, carry0, n_steps, timestep_s, at=2)
-    return hs, tr, (cs if three else None)
+def _law(st: ModelIndices, c: ctl.Controller) -> ctl.Controller:
+    """The vertical law the controller runs: raibert's height law alone in vertical mode."""
+    return raibert.pump_law(c) if c.kind == "raibert" and not st.is_3d else c
+
+
+def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, dz: Design, consts, carry):
+    """One variant's step: control, mjx.step, observation, hop logic, travel and parking."""
+    speed, geo, release = consts
+    d, cs, hs, tr, sense = carry
+    dt = m.opt.timestep
+    three = geo is not None  # three lengths; in vertical mode its height law alone
+    length_cmd = cs.ctrl_m if three else m.tendon_length0 + cs.extension_m
+    u = motor.duty(dz, length_cmd, sense[0], sense[1], dt, jnp) if dc else None
+    d_in, d = d, d.replace(ctrl=u if dc else length_cmd)
+    d1 = mjx.step(m, d)
+    obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
+    if dc:
+        obs, sense = _motor_obs(st, obs, dz, u, d, d1, dt)
+    hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
+    if st.is_3d:
+        com = d1.subtree_com[st.base_body]
+        base_pos = d1.xpos[st.base_body]
+        live = hs.status == hopstate.STATUS_OK
+        foot = d1.geom_xpos[st.foot_geom]
+        tr = travel.update(tr, live, d.time, com, base_pos, foot, half_time_s, jnp)
+    if three:
+        ri = raibert.indices(template("3d", 0.0005))  # structural: any timestep
+        rot = d1.xmat[st.base_body]
+        ro = raibert.Obs(
+            base_xmat=rot,
+            base_omega=rot @ d.qvel[jnp.array(ri.omega_dof)],
+            hip_pos=base_pos,
+            com=com,
+            hip_q=d.qpos[jnp.array(ri.hip_qpos)],
+            hip_qd=d.qvel[jnp.array(ri.hip_dof)],
+            axial_m=d.qpos[ri.axial_qpos],
+        )
+        cs = raibert.command(c, cs, ro, geo, in_stance, touchdown, hs, dt, jnp)
+    else:
+        law = _law(st, c)
+        cs = ctl.command(law, cs, in_stance, touchdown, hs.last_apex_m, speed, dz.actuator_stroke_m, dt, jnp)
+    # A variant that has diverged or fallen is parked at its release state, so it costs no NaN
+    # arithmetic; only the integrated state needs resetting (the rest is recomputed from it).
+    park = hs.status != hopstate.STATUS_OK
+    d1 = jax.tree.map(lambda a, b: b.astype(a.dtype), d_in, d1)  # the carry's types (MJX: some int64)
+    d1 = d1.replace(**{f: jnp.where(park, release[f], getattr(d1, f)) for f in _STATE_FIELDS})
+    return d1, cs, hs, tr, sense
+
+
+def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, timestep_s: float, dc: bool, in_axes):
+    """The batch function (m, dz) -> (final hop carry, travel carry, raibert state; None where they do
+    not apply) for a batched model with vmap axes `in_axes`. `dc`: the actuators are DC motors
+    (mjx_model.motor), their duty set each step from the commanded lengths; `timestep_s`: the step as a
+    Python number (hopstate.scan's blocks are part of the program's shape).
+
+    The scan runs over the vmapped step, not vmap over the scan: vmapping a scan re-traces its body
+    until the carry's batching settles, once per nesting level (0.9 s of the 3.5 s trace, measured)."""
+    three = c.kind == "raibert" and st.is_3d
+    setup = jax.vmap(functools.partial(_setup, st, c, dc), in_axes=(in_axes, 0))
+    step = jax.vmap(
+        functools.partial(_step, st, c, dc, 0.5 * n_steps * timestep_s), in_axes=(in_axes, 0, 0, 0)
+    )
+
+    def run(m, dz):
+        consts, carry0 = setup(m, dz)
+        body = lambda carry, _: (step(m, dz, consts, carry), None)  # noqa: E731
+        _, cs, hs, tr, _ = hopstate.scan(body, carry0, n_steps, timestep_s, at=2, batched=True)
+        return hs, tr, (cs if three else None)
+
+    return run
 
 
 def _motor_obs(st: ModelIndices, obs: hopstate.Obs, dz: Design, u, d0, d1, dt):
@@ -207,16 +247,17 @@ def _motor_obs(st: ModelIndices, obs: hopstate.Obs, dz: Design, u, d0, d1, dt):
     """
     v_end = d1._impl.ten_J @ d1.qvel
     v_mean = 0.5 * (d1._impl.ten_velocity + v_end)
-    el = motor.electrics(dz, u, v_end, v_mean, jnp)
+    el = motor.electrics(dz, u, v_end, v_mean, jnp)  # per modelled actuator, each st.copies alike
     vm = 0.5 * (d0.qvel + d1.qvel)
+    n = st.copies
     obs = obs._replace(
-        p_actuator_w=jnp.sum(el.force_n * v_mean),
+        p_actuator_w=n * jnp.sum(el.force_n * v_mean),
         p_damping_w=dz.leg_damping_n_s_per_m * d1.qvel[st.spring_dof] * vm[st.spring_dof],
         actuator_force_n=jnp.max(jnp.abs(el.force_n)),
-        p_electrical_w=el.p_electrical_w,
-        p_copper_w=el.p_copper_w,
-        p_transmission_w=el.p_transmission_w,
-        current_sq_a2=el.current_sq_a2,
+        p_electrical_w=n * el.p_electrical_w,
+        p_copper_w=n * el.p_copper_w,
+        p_transmission_w=n * el.p_transmission_w,
+        current_sq_a2=n * el.current_sq_a2,
         motor_current_a=el.peak_current_a,
     )
     return obs, (d1.ten_length + dt * v_end, v_end)
@@ -243,9 +284,10 @@ def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: Engine
         options.iterations,
         options.ls_iterations,
         options.actuator_model,
+        st.copies > 1,
     )
     dc = options.actuator_model == "dc_motor"
-    fn = jax.vmap(functools.partial(_rollout, st, c, n_steps, options.timestep_s, dc), in_axes=(in_axes, 0))
+    fn = _rollout(st, c, n_steps, options.timestep_s, dc, in_axes)
     key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, hopstate.block_steps(options.timestep_s, n_steps)))
     return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=key, sub_batch=SUB_BATCH)
 
@@ -264,7 +306,7 @@ def _cast(tree, precision: str):
 
 def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, dz: Design | None):
     """The compiled batch function and its arguments; `dz` replaces the (sharded) designs when given."""
-    st = model_indices(options.mode, options.timestep_s, friction_key(designs))
+    st = model_indices(options.mode, options.timestep_s, friction_key(designs), reduced(options.mode))
     mx, in_axes = batch_model(
         designs,
         options.mode,
@@ -272,6 +314,7 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
         options.iterations,
         options.ls_iterations,
         options.actuator_model,
+        st.copies > 1,
     )
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
     fn = _compiled(st, controller, options.n_steps, options, n_dev)

@@ -311,15 +311,18 @@ def block_steps(dt: float, n_steps: int) -> int:
     return max(fits, default=1)
 
 
-def scan(body, carry: tuple, n_steps: int, timestep_s: float, at: int) -> tuple:
+def scan(body, carry: tuple, n_steps: int, timestep_s: float, at: int, batched: bool = False) -> tuple:
     """`jax.lax.scan(body, carry, None, n_steps)` for a carry holding a HopState at `carry[at]`, flushed
     once per `block_steps(timestep_s, n_steps)` steps; returns the final carry, records complete.
-    `timestep_s` must be a Python number: the block is part of the traced program's shape."""
+    `timestep_s` must be a Python number: the block is part of the traced program's shape. `batched`:
+    the HopState holds a batch on its leading axis (a scan of a vmapped body), flushed per variant."""
     k = block_steps(timestep_s, n_steps)
+    one = lambda s: flush(s, jax.numpy)  # noqa: E731
+    flush_all = jax.vmap(one) if batched else one
 
     def block(c, _):
         c, _ = jax.lax.scan(body, c, None, length=k)
-        return c[:at] + (flush(c[at], jax.numpy),) + c[at + 1 :], None
+        return c[:at] + (flush_all(c[at]),) + c[at + 1 :], None
 
     carry, _ = jax.lax.scan(block, carry, None, length=n_steps // k)
     return carry

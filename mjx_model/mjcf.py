@@ -163,12 +163,25 @@ def _v(xs) -> str:
 
 
 def build_xml(
-    d: Design, mode: Mode = "vertical", timestep_s: float = 0.0005, actuator_model: str = "ideal"
+    d: Design,
+    mode: Mode = "vertical",
+    timestep_s: float = 0.0005,
+    actuator_model: str = "ideal",
+    reduced: bool = False,
 ) -> str:
-    """MJCF text of one design; loads in `python -m mujoco.viewer --mjcf FILE`."""
+    """MJCF text of one design; loads in `python -m mujoco.viewer --mjcf FILE`.
+
+    `reduced` (vertical mode only): the three actuators as one tendon and actuator of three times their
+    armature, gains and force range. Without hip joints the three act alike (the same length, Jacobian
+    and force, by symmetry), so this is the same model with a third of the tendon and actuator work:
+    the MJX engine's vertical model (`reduced_copies`). The export and the native engine keep all three.
+    """
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r} is not allowed: one of {', '.join(MODES)}")
     check_actuator_model(actuator_model, mode)
+    if reduced and mode != "vertical":
+        raise ValueError(f"reduced = True is not allowed in mode {mode!r}: only in 'vertical'")
+    n_act, copies = (1, params.N_ACTUATORS) if reduced else (params.N_ACTUATORS, 1)
     d = d.validated()
     lay = layout(d, timestep_s)
     condim = 1 if mode == "vertical" else 3
@@ -205,25 +218,27 @@ def build_xml(
         )
         quat = _v(lay.base_quat)
     sites_base = "\n      ".join(
-        f'<site name="base_site{i}" pos="{_v(p)}" size="0.008"/>' for i, p in enumerate(lay.base_sites)
+        f'<site name="base_site{i}" pos="{_v(p)}" size="0.008"/>'
+        for i, p in enumerate(lay.base_sites[:n_act])
     )
     sites_leg = "\n          ".join(
-        f'<site name="leg_site{i}" pos="{_v(p)}" size="0.006"/>' for i, p in enumerate(lay.leg_sites)
+        f'<site name="leg_site{i}" pos="{_v(p)}" size="0.006"/>' for i, p in enumerate(lay.leg_sites[:n_act])
     )
     tendons = "\n    ".join(
-        f'<spatial name="actuator{i}" armature="{lay.armature_kg:.17g}" width="0.006" rgba="0.9 0.5 0.1 1">'
-        f'<site site="base_site{i}"/><site site="leg_site{i}"/></spatial>'
-        for i in range(params.N_ACTUATORS)
+        f'<spatial name="actuator{i}" armature="{copies * lay.armature_kg:.17g}" width="0.006" '
+        f'rgba="0.9 0.5 0.1 1"><site site="base_site{i}"/><site site="leg_site{i}"/></spatial>'
+        for i in range(n_act)
     )
+    force = copies * lay.force_n
     actuators = "\n    ".join(
-        f'<position name="actuator{i}" tendon="actuator{i}" kp="{lay.servo_kp:.17g}" '
-        f'kv="{lay.servo_kv:.17g}" forcelimited="true" forcerange="{-lay.force_n:.17g} {lay.force_n:.17g}" '
+        f'<position name="actuator{i}" tendon="actuator{i}" kp="{copies * lay.servo_kp:.17g}" '
+        f'kv="{copies * lay.servo_kv:.17g}" forcelimited="true" forcerange="{-force:.17g} {force:.17g}" '
         f'ctrllimited="false"/>'
-        for i in range(params.N_ACTUATORS)
+        for i in range(n_act)
     )
     integrator = "Euler"
     if actuator_model == "dc_motor":
-        actuators, integrator = dc_motor_actuators(d), "implicitfast"
+        actuators, integrator = dc_motor_actuators(d, reduced), "implicitfast"
     rod_bottom = -(d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M)
     return f"""<mujoco model="hopsweep-tripod-{mode}">
   <compiler angle="radian" autolimits="true"/>
@@ -330,16 +345,18 @@ def dc_motor_gains(d: Design):
     return motor.gain_n(d), motor.back_emf_damping_n_s_per_m(d)
 
 
-def dc_motor_actuators(d: Design) -> str:
-    """The MJCF actuators of actuator_model dc_motor: force = G u - B v on each tendon, u the duty in -1..1.
+def dc_motor_actuators(d: Design, reduced: bool = False) -> str:
+    """The MJCF actuators of actuator_model dc_motor: force = G u - B v on each tendon, u the duty in -1..1
+    (`reduced`: one actuator of three times G and B, build_xml's reduced model).
 
     No forcerange: the current limit bounds u each step (mjx_model.motor.duty). The model steps with
     implicitfast, which treats the back-EMF's -B v implicitly (it is far too stiff for explicit Euler)."""
-    gain, damping = (float(x) for x in dc_motor_gains(d))
+    n_act, copies = (1, params.N_ACTUATORS) if reduced else (params.N_ACTUATORS, 1)
+    gain, damping = (copies * float(x) for x in dc_motor_gains(d))
     return "\n    ".join(
         f'<general name="actuator{i}" tendon="actuator{i}" gaintype="fixed" gainprm="{gain:.17g}" '
         f'biastype="affine" biasprm="0 0 {-damping:.17g}" ctrllimited="true" ctrlrange="-1 1"/>'
-        for i in range(params.N_ACTUATORS)
+        for i in range(n_act)
     )
 
 

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from mjx_model import params
 from mjx_model.mjcf import (
     ACTUATOR_END_MARGIN_M,
     Mode,
@@ -73,18 +74,25 @@ VARIED_FIELDS: tuple[str, ...] = (
 
 @functools.lru_cache(maxsize=8)
 def template(
-    mode: Mode, timestep_s: float, friction: tuple[bool, bool] = (False, False), actuator_model: str = "ideal"
+    mode: Mode,
+    timestep_s: float,
+    friction: tuple[bool, bool] = (False, False),
+    actuator_model: str = "ideal",
+    reduced: bool = False,
 ) -> mujoco.MjModel:
     """The compiled reference model whose structure every variant shares (`friction`: which slides have
-    dry-friction rows, mjcf.friction_key; `actuator_model`: the actuators' kind)."""
+    dry-friction rows, mjcf.friction_key; `actuator_model`: the actuators' kind; `reduced`: the vertical
+    model's three actuators as one, mjcf.build_xml)."""
     return mujoco.MjModel.from_xml_string(
-        build_xml(friction_template(friction), mode, timestep_s, actuator_model)
+        build_xml(friction_template(friction), mode, timestep_s, actuator_model, reduced)
     )
 
 
 def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str = "ideal") -> None:
-    """Write scalar design d into native model m in place, then recompute its derived constants."""
+    """Write scalar design d into native model m in place, then recompute its derived constants (m has
+    three actuators, or one standing for the three: mjcf.build_xml's reduced model)."""
     lay = layout(d, m.opt.timestep)
+    copies = params.N_ACTUATORS // m.nu
     base, leg, foot = m.body("base"), m.body("leg_upper"), m.body("foot")
     base.mass[:] = lay.base_mass_kg
     base.inertia[:] = lay.base_inertia_kg_m2
@@ -124,40 +132,40 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str =
     half = (d.leg_rest_length_m - 2.0 * 0.02) / 2.0
     tube.size[1] = half
     tube.pos[:] = (0.0, 0.0, -half)
-    for i in range(3):
+    for i in range(m.nu):
         m.site(f"base_site{i}").pos[:] = lay.base_sites[i]
         m.site(f"leg_site{i}").pos[:] = lay.leg_sites[i]
-        m.tendon_armature[m.tendon(f"actuator{i}").id] = lay.armature_kg
+        m.tendon_armature[m.tendon(f"actuator{i}").id] = copies * lay.armature_kg
         act = m.actuator(f"actuator{i}")
-        act.gainprm[0] = lay.servo_kp
-        act.biasprm[1] = -lay.servo_kp
-        act.biasprm[2] = -lay.servo_kv
-        act.forcerange[:] = (-lay.force_n, lay.force_n)
+        act.gainprm[0] = copies * lay.servo_kp
+        act.biasprm[1] = -copies * lay.servo_kp
+        act.biasprm[2] = -copies * lay.servo_kv
+        act.forcerange[:] = (-copies * lay.force_n, copies * lay.force_n)
         if actuator_model == "dc_motor":  # force = G u - B v (mjcf.dc_motor_actuators)
             gain, damping = dc_motor_gains(d)
-            act.gainprm[0], act.biasprm[1], act.biasprm[2] = gain, 0.0, -damping
+            act.gainprm[0], act.biasprm[1], act.biasprm[2] = copies * gain, 0.0, -copies * damping
             act.forcerange[:] = 0.0  # not force-limited: the current limit bounds the duty
     mujoco.mj_setConst(m, mujoco.MjData(m))
     m.tendon_lengthspring[:] = m.tendon_length0[:, None]  # the compiler's rest length; unused (no stiffness)
 
 
 def native_models(
-    designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal"
+    designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> list[mujoco.MjModel]:
     """One native MjModel per variant, from the shared template (for the native engine and tests)."""
     out = []
     for i in range(len(designs)):
-        m = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model))  # copy
+        m = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model, reduced))
         apply_design(m, designs.row(i), mode, actuator_model)
         out.append(m)
     return out
 
 
 def varied_arrays(
-    designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal"
+    designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> dict[str, np.ndarray]:
     """Field name -> (n_variants, ...) array for every VARIED_FIELDS entry."""
-    m = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model))
+    m = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model, reduced))
     n = len(designs)
     out = {f: np.empty((n,) + getattr(m, f).shape) for f in VARIED_FIELDS}
     for i in range(n):
@@ -180,12 +188,14 @@ def batch_model(
     iterations: int = 2,
     ls_iterations: int = 1,
     actuator_model: str = "ideal",
+    reduced: bool = False,
 ) -> tuple[mjx.Model, mjx.Model]:
-    """A batched mjx.Model for `designs` and its vmap in_axes (0 on varied fields, None elsewhere)."""
-    base = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model))
+    """A batched mjx.Model for `designs` and its vmap in_axes (0 on varied fields, None elsewhere);
+    `reduced`: mjcf.build_xml's vertical model with the three actuators as one."""
+    base = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model, reduced))
     put_options(base, iterations, ls_iterations)
     mx = mjx.put_model(base)
-    arrays = varied_arrays(designs, mode, timestep_s, actuator_model)
+    arrays = varied_arrays(designs, mode, timestep_s, actuator_model, reduced)
     fields = {f.name for f in mjx.Model.fields()}
     changes = {f: jnp.asarray(a) for f, a in arrays.items() if f in fields}
     batched = mx.replace(**changes)

@@ -5,6 +5,13 @@ engine contract, the explicit JAX set-up and the layering moved code around). Th
 relative: float64 round-off only (a sum taken in another order), far below any physics tolerance.
 They are the ideal servo's numbers (configs now default to `actuator_model: dc_motor`, issue 12), so the
 config runs here with `actuator_model: ideal`: the old model must still give the old numbers.
+
+They are also the three-tendon model's: MJX now steps vertical mode on the reduced model (the three
+actuators as one, issue 15), so the test asks for the full one (`engine.REDUCED_VERTICAL = False`). The
+reduced model gives the same row to 5.4e-12 relative (measured): its force is summed once instead of
+three times, and energy_loss_per_hop_j, energy_margin_j and the servo's peak force are differences of
+numbers 20-1000x larger, so that round-off shows above 1e-12 in them; tests/test_reduced_model.py holds
+the reduced model to the full one step by step, and test_native / test_motor to native MuJoCo.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from mjx_model import engine
 from sweep import config, runner
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -35,7 +43,7 @@ BEFORE = {
 
 
 @pytest.mark.parametrize("step", [0.0005, "auto"])
-def test_thesis_design_row_is_unchanged(tmp_path, step):
+def test_thesis_design_row_is_unchanged(tmp_path, monkeypatch, step):
     # Under timestep_s: auto (issue 12) the design's ladder step is the old fixed 0.5 ms, so its row must
     # be the same to the same 1e-12 (one compiled function serves both). The pinned numbers are the ideal
     # servo's: the shipped config takes the default dc_motor, so the test names the old model.
@@ -43,6 +51,7 @@ def test_thesis_design_row_is_unchanged(tmp_path, step):
     assert config.parse(text).actuator_model == "dc_motor"  # the shipped config takes the default
     cfg = config.parse(text + "actuator_model: ideal\n", "thesis-design.yaml")
     cfg = cfg.model_copy(update={"timestep_s": step})
+    monkeypatch.setattr(engine, "REDUCED_VERTICAL", False)
     out = runner.run(cfg, output=tmp_path / "run").output
     row = pd.read_parquet(out).iloc[0]
     for name, want in BEFORE.items():
