@@ -88,9 +88,16 @@ def template(
     )
 
 
-def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str = "ideal") -> None:
+def apply_design(
+    m: mujoco.MjModel,
+    d: Design,
+    mode: Mode,
+    actuator_model: str = "ideal",
+    scratch: mujoco.MjData | None = None,
+) -> None:
     """Write scalar design d into native model m in place, then recompute its derived constants (m has
-    three actuators, or one standing for the three: mjcf.build_xml's reduced model)."""
+    three actuators, or one standing for the three: mjcf.build_xml's reduced model). `scratch`: an MjData
+    of m's structure for mj_setConst to work in, reset first (making one costs 0.45 ms, 93% of the rest)."""
     lay = layout(d, m.opt.timestep)
     copies = params.N_ACTUATORS // m.nu
     base, leg, foot = m.body("base"), m.body("leg_upper"), m.body("foot")
@@ -145,7 +152,11 @@ def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str =
             gain, damping = dc_motor_gains(d)
             act.gainprm[0], act.biasprm[1], act.biasprm[2] = copies * gain, 0.0, -copies * damping
             act.forcerange[:] = 0.0  # not force-limited: the current limit bounds the duty
-    mujoco.mj_setConst(m, mujoco.MjData(m))
+    if scratch is None:
+        scratch = mujoco.MjData(m)
+    else:
+        mujoco.mj_resetData(m, scratch)
+    mujoco.mj_setConst(m, scratch)
     m.tendon_lengthspring[:] = m.tendon_length0[:, None]  # the compiler's rest length; unused (no stiffness)
 
 
@@ -153,10 +164,12 @@ def native_models(
     designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> list[mujoco.MjModel]:
     """One native MjModel per variant, from the shared template (for the native engine and tests)."""
+    base = template(mode, timestep_s, friction_key(designs), actuator_model, reduced)
+    scratch = mujoco.MjData(base)  # one structure: any of the copies can work in it
     out = []
     for i in range(len(designs)):
-        m = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model, reduced))
-        apply_design(m, designs.row(i), mode, actuator_model)
+        m = copy.deepcopy(base)
+        apply_design(m, designs.row(i), mode, actuator_model, scratch)
         out.append(m)
     return out
 
@@ -168,8 +181,9 @@ def varied_arrays(
     m = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model, reduced))
     n = len(designs)
     out = {f: np.empty((n,) + getattr(m, f).shape) for f in VARIED_FIELDS}
+    scratch = mujoco.MjData(m)
     for i in range(n):
-        apply_design(m, designs.row(i), mode, actuator_model)
+        apply_design(m, designs.row(i), mode, actuator_model, scratch)
         for f in VARIED_FIELDS:
             out[f][i] = getattr(m, f)
     return out
