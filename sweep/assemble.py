@@ -5,17 +5,19 @@ key and its line."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from design import problem as prob
 from design import scenarios as scen
-from design.report import Settings
 from design.space import DesignSpace
 from design.spec import SettingError
 from results.dataset import RunFolderError
 from sweep.config import ConfigError, SweepConfig, parse
+
+if TYPE_CHECKING:  # the report (matplotlib, 0.3 s to import) loads only when one is built
+    from design.report import Settings
 
 
 def design_space(cfg: SweepConfig) -> DesignSpace:
@@ -89,4 +91,6 @@ def stored_config(manifest: dict[str, Any], folder: Path) -> SweepConfig:
 
 def report_settings(cfg: SweepConfig) -> Settings:
     """What the report takes of a run's config."""
+    from design.report import Settings
+
     return Settings(report=cfg.report, options=cfg.engine_options(), controller=cfg.controller.build())
