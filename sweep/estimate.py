@@ -51,31 +51,31 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-16, load 3.0, 3000 steps at 0.5 ms, per variant-step:
-    # 5.5e-06 at batch 16, 2.8e-06 at batch 128, 2.6e-06 at batch 1024 s;
-    # compile (first minus fastest later call) 28.3, 24.1, 28.2 s
-    # at those batches, 1.4 s from a full cache; build 0.03, 0.10, 0.65 s
+    # 2026-12-16, load 1.6, 3000 steps at 0.5 ms, per variant-step:
+    # 4.4e-06 at batch 16, 1.7e-06 at batch 128, 1.5e-06 at batch 1024 s;
+    # compile (first minus fastest later call) 11.8, 14.7, 12.4 s
+    # at those batches, 1.1 s from a full cache; build 0.02, 0.03, 0.11 s
     "mjx": EngineConstants(
-        s_per_variant_step=(2.48e-06, 4.77e-05),
-        compile_s=28.2,
-        compile_warm_s=1.4,
-        build_s=(0.0211, 0.000602),
-        overhead_s=3.5,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (4.81, 1.46)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.16, 0.825)},
+        s_per_variant_step=(1.44e-06, 4.69e-05),
+        compile_s=12.4,
+        compile_warm_s=1.1,
+        build_s=(0.0151, 9.16e-05),
+        overhead_s=3.0,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (3.46, 1.63)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.41, 0.993)},
     ),
-    # 2026-12-16, load 4.3, 2000 steps at 0.5 ms, per variant-step:
-    # 2.7e-05 at batch 16, 8.5e-06 at batch 128, 6.8e-06 at batch 1024 s;
-    # compile (first minus fastest later call) 0.1, 0.1, -1.9 s
-    # at those batches, 0.5 s from a full cache; build 0.02, 0.11, 1.14 s
+    # 2026-12-16, load 1.2, 2000 steps at 0.5 ms, per variant-step:
+    # 2.6e-05 at batch 16, 6.5e-06 at batch 128, 3.1e-06 at batch 1024 s;
+    # compile (first minus fastest later call) 0.2, 0.3, 1.0 s
+    # at those batches, 0.1 s from a full cache; build 0.01, 0.05, 0.33 s
     "native": EngineConstants(
-        s_per_variant_step=(6.31e-06, 0.000326),
+        s_per_variant_step=(2.85e-06, 0.000388),
         compile_s=0.0,
         compile_warm_s=0.0,
-        build_s=(0.00133, 0.000975),
-        overhead_s=4.5,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (2.08, 1.0)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.1, 1.0)},
+        build_s=(0.00371, 0.000336),
+        overhead_s=3.7,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (2.74, 1.0)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.17, 1.0)},
     ),
     # 2026-12-16, load 4.3, 6000 steps at 0.5 ms, per variant-step:
     # 5.8e-07 at batch 16, 1.3e-07 at batch 128, 6.4e-08 at batch 1024 s;
