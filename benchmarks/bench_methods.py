@@ -92,7 +92,27 @@ worst +13%; with SBX(10) or VSBX crossover instead of uniform, 6 x 25, +0.35 / +
 Index 5 at 8 x 19 with Optuna's probability 1 / 2 instead of 1: median +1.1%, worst +46% (seeds 0-11).
 With this mutation the first generation (random, Latin hypercube, Sobol) moved no answer of seeds 0-11 by
 more than 0.1 points (index 5, 8 x 19). The chosen 6 x 25, index 10, on MJX over seeds 0-19: median
-+1.67%, worst +5.5%, 13 of 20 within 2%, seed 0 +3.15%. Load average 3-5 from other jobs while measured."""
++1.67%, worst +5.5%, 13 of 20 within 2%, seed 0 +3.15%. Load average 3-5 from other jobs while measured.
+
+Then, to meet the bar on MJX too, where the grid point is the engine's optimum (a line of 201 masses at
+1,000 N/m: MJX 1.978 kg, the thesis engine 1.953 kg, 1.3% under its grid point), settings were chosen on
+the thesis engine over seeds 100-119 against that engine's own optimum (within 2% of 1.953 kg, as strict
+as MJX's bar), then run unchanged on MJX seeds 0-19 (README). tpe at 2 x 81 (median, worst, within 2%):
+100 candidates +1.36%, +2.60%, 18 of 20; 300 / 1000 +1.08 / +0.70%, worst +2.87 / +2.97%, 17 / 16 of 20;
+20 random startup trials +1.60%, +2.99%, 14; candidates rising 24 -> 1000 over the batches 4 misses in 15
+seeds, stopped; Optuna's magic clip off (deprecated argument) collapsed (+415% at seed 106); 1 x 163 a miss
+in 3 seeds, stopped. The misses end at the softest spring but 2-3% above the ridge in mass, the kernels'
+floor being a twentieth of the box: the last quarter of batches in a box of 0.1 around the best trial
+(`optimise.refine`, design/optuna_search.TPE_REFINE) +0.68%, worst +1.35%, 20 of 20 (box 0.05: +0.38%,
++0.72%, 20 of 20). nsga2 at 6 x 25: index 10 (Optuna's crossover share 0.9) +1.38%, +17%, 15 of 20, 6 x 26
+the same; crossover share 0 / 0.5 13 / 14 of 20 (worst +12 / +3.8%); BLX-alpha, SBX(10), UNDX, SPX 10 /
+10 / 8 / 9 of 20; index rising geometrically 10 -> 40, 10 -> 60, 5 -> 40, 3 -> 60: 16 / 17 / 15 / 17 of 20
+(worst +26% or more); with crossover share 0.5, 10 -> 40 / 5 -> 40 / 5 -> 80 / 3 -> 40 / 2 -> 80: 16 / 17 /
+17 / 14 / 18 of 20, medians +0.63 / +0.98 / +0.37 / +1.08 / +0.84%; share 0.3 with 5 -> 40: 12; 8 x 19 and
+10 x 15 (rising index) 12 to 14 of 20; tpe's refining box on nsga2 10 of 20 (index 10) and 17 of 20 (0.5,
+5 -> 40). The misses left are searches that start at the far end of the ridge and run out of generations
+walking it. Chosen: share 0.5, index 2 -> 80 (design/optuna_search.NSGA2_*), as committed +0.58%, worst
++11.7%, 18 of 20. Load average 4-7 from other jobs while tuned (wall times not compared)."""
 
 
 def _cfg(engine: str, grid: int, method: str, scale: float = 1.0, seed: int = 0):

@@ -11,9 +11,12 @@ sampler works on the same scale as the gradient search.
   is <= 0): each constraint's margin, normalised as the penalty normalises it, with a sign flip; a design
   that diverged, fell or never reached a metric violates by one whole scale. tpe minimises the first
   objective; nsga2 searches every objective of the config and returns its feasible Pareto set. nsga2's
-  child is Optuna's uniform crossover of two parents, then polynomial mutation of every coordinate
-  (NSGA2_MUTATION_PROB, NSGA2_MUTATION_ETA). tpe models the coordinates jointly (multivariate), lies
-  about the batch's pending trials (constant liar) and picks each ask from TPE_N_EI_CANDIDATES draws.
+  child is Optuna's uniform crossover of two parents (NSGA2_CROSSOVER_PROB of the children; the others
+  copy one), then polynomial mutation of every coordinate with a distribution index rising over the
+  generations (NSGA2_MUTATION_PROB, NSGA2_MUTATION_ETA). tpe models the coordinates jointly
+  (multivariate), lies about the batch's pending trials (constant liar) and picks each ask from
+  TPE_N_EI_CANDIDATES draws; its last `optimise.refine` batches (TPE_REFINE) ask from a new TPE study over
+  a box of side `optimise.refine_width` around the best trial so far, told the trials already inside it.
 
 Optuna's study is the mutable part of the state: `tell` tells the batch and asks the next one, so `ask`
 only reads the state (as the runner's replay needs). Seeded samplers replay the same trials when a
@@ -43,10 +46,19 @@ NSGA2_MUTATION_PROB = 1.0
 coordinates half the time and both together a quarter of the time; but the optima here lie on constraint
 ridges across the axes (stance ~ sqrt(M / k)), which a child follows only by moving in every coordinate
 at once. Measured against the default in bench_methods.BUDGETS."""
-NSGA2_MUTATION_ETA = 10.0
-"""Distribution index of Deb's polynomial mutation (Optuna's PolynomialMutation), which moves a coordinate
-by 1 / (eta + 2) of its range on average (a twelfth here; under a sixteenth half the time); Optuna's
-default mutation redraws the coordinate uniformly over its bounds instead. 5 and 20: bench_methods.BUDGETS."""
+NSGA2_MUTATION_ETA = (2.0, 80.0)
+"""Distribution index of Deb's polynomial mutation (Optuna's PolynomialMutation) in the first and the last
+generation, rising geometrically between: a coordinate moves by 1 / (eta + 2) of its range on average, a
+quarter at first (the population travels along the ridge) and an 82nd at the end (it settles on the
+corner). On bench_methods' problem (6 x 25, thesis engine, seeds 100-119, against that engine's own
+optimum), with NSGA2_CROSSOVER_PROB: median +0.58%, worst +11.7%, 18 of 20 within 2%; a fixed index of 10
+(with Optuna's crossover share 0.9) +1.38%, worst +17%, 15 of 20 (bench_methods.BUDGETS has the rest).
+Optuna's default mutation redraws the coordinate uniformly over its bounds instead."""
+NSGA2_CROSSOVER_PROB = 0.5
+"""Share of nsga2's children made by Optuna's uniform crossover of two parents (the rest copy one parent);
+the mutation follows either way. Optuna's default 0.9 swaps coordinates between parents on the ridge more
+often, and such a child lands off it (one parent's mass with the other's spring). 0.3 / 0.5 / 0.9 with the
+index rising from 5 to 40: 12 / 17 / 15 of 20 within 2% (seeds 100-119, as NSGA2_MUTATION_ETA)."""
 TPE_N_EI_CANDIDATES = 100
 """tpe picks each trial as the best of this many draws from its model of the good trials (by the ratio of
 the good to the bad density); Optuna's default is 24. More draws exploit harder, which the optima here
@@ -57,15 +69,44 @@ asks spread out). On bench_methods' 2-parameter problem at 2 trials x 81 batches
 lightest feasible answer against the grid's over seeds 10-29: 100 draws median +0.23%, worst +1.53%, 20 of
 20 within 2% (seeds 0-9 and 30-49, run after the choice: 29 of 30); 24 draws +0.74%, worst +2.29%, 19 of
 20. Small batches matter more (24 draws at 16 x 9: 8 of 20); bench_methods.BUDGETS has the rest."""
+TPE_REFINE = 0.25
+"""tpe's default `optimise.refine`: its last quarter of batches ask in a box around the best trial so far
+(side `optimise.refine_width`, default a tenth of the unit box). TPE's kernels are never narrower than a
+share of the range they model (Optuna's magic clip: 1 / (good trials + 2), about a twentieth here), too
+coarse for a target 1% of the box wide; over the box the same share is a tenth as wide. On bench_methods'
+problem (2 x 81, thesis engine, seeds 100-119, against that engine's own optimum, 1.953 kg at the softest
+spring): median +0.68%, worst +1.35%, 20 of 20 within 2%, against +1.36%, +2.60%, 18 of 20 without; a box
+of 0.05 +0.38%, worst +0.72%, 20 of 20. bench_methods.BUDGETS has the rest and the MJX seeds."""
 MAX_FRONT = 24
 """At most this many Pareto-set designs (evenly along the first objective) go to the re-check."""
 BAD_VALUE = 1e30
 """What a trial whose objective is NaN (never reached, or the design failed) is told: the worst value."""
 
 
+class RisingPolynomialMutation(optuna.samplers.nsgaii.BaseMutation):
+    """Optuna's polynomial mutation with a distribution index rising geometrically from `eta[0]` in the
+    first generation to `eta[1]` in the last (`generations` of `population` trials, told in batches)."""
+
+    def __init__(self, eta: tuple[float, float], population: int, generations: int) -> None:
+        self.eta, self.population, self.generations = eta, population, generations
+
+    def mutation(
+        self, param: float, rng: np.random.RandomState, study: Any, search_space_bounds: np.ndarray
+    ) -> float:
+        told = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)))
+        f = min(1.0, told // self.population / max(1, self.generations - 1))
+        eta = self.eta[0] * (self.eta[1] / self.eta[0]) ** f
+        with warnings.catch_warnings():  # Optuna marks its mutations experimental
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            mutation = optuna.samplers.nsgaii.PolynomialMutation(eta=eta)
+        return mutation.mutation(param, rng, study, search_space_bounds)
+
+
 @dataclass(frozen=True)
 class OptunaState:
-    """phase search (batch 0..steps-1) -> recheck -> done; the study holds the trials told so far."""
+    """phase search (batch 0..steps-1) -> recheck -> done; the study holds the trials told so far.
+
+    box: the (low, high) unit-box corners the refining batches ask in (None before them)."""
 
     phase: str
     batch: int
@@ -75,6 +116,7 @@ class OptunaState:
     records: tuple[pd.DataFrame, ...]
     candidates: tuple | None = None
     designs: pd.DataFrame | None = None
+    box: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
@@ -89,23 +131,25 @@ class OptunaSearcher:
     def multi(self) -> bool:
         return self.spec.method == "nsga2" and len(self.problem.objectives) > 1
 
-    def _sampler(self):
+    def _sampler(self, seed: int | None = None):
+        seed = self.seed if seed is None else seed
         with warnings.catch_warnings():  # Optuna marks multivariate TPE experimental
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             if self.spec.method == "cmaes":
-                return optuna.samplers.CmaEsSampler(seed=self.seed, popsize=self.spec.starts)
+                return optuna.samplers.CmaEsSampler(seed=seed, popsize=self.spec.starts)
             if self.spec.method == "tpe":
                 return optuna.samplers.TPESampler(
-                    seed=self.seed,
+                    seed=seed,
                     multivariate=True,
                     constant_liar=True,
                     n_ei_candidates=TPE_N_EI_CANDIDATES,
                 )
             return optuna.samplers.NSGAIISampler(
-                seed=self.seed,
+                seed=seed,
                 population_size=self.spec.starts,
-                mutation=optuna.samplers.nsgaii.PolynomialMutation(eta=NSGA2_MUTATION_ETA),
+                mutation=RisingPolynomialMutation(NSGA2_MUTATION_ETA, self.spec.starts, self.spec.steps),
                 mutation_prob=NSGA2_MUTATION_PROB,
+                crossover_prob=NSGA2_CROSSOVER_PROB,
             )
 
     def _directions(self) -> list[str]:
@@ -119,13 +163,51 @@ class OptunaSearcher:
         study = optuna.create_study(sampler=self._sampler(), directions=self._directions())
         return OptunaState("search", 0, study, self._ask_batch(study), None, ())
 
-    def _ask_batch(self, study) -> tuple:
-        dist = optuna.distributions.FloatDistribution(0.0, 1.0)
+    def _distributions(self, box: tuple[np.ndarray, np.ndarray] | None) -> dict:
+        low, high = (
+            box if box is not None else (np.zeros(len(self.problem.names)), np.ones(len(self.problem.names)))
+        )
+        return {
+            f"t_{n}": optuna.distributions.FloatDistribution(float(lo), float(hi))
+            for n, lo, hi in zip(self.problem.names, low, high, strict=True)
+        }
+
+    def _ask_batch(self, study, box: tuple[np.ndarray, np.ndarray] | None = None) -> tuple:
+        dist = self._distributions(box)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return tuple(
-                study.ask({f"t_{n}": dist for n in self.problem.names}) for _ in range(self.spec.starts)
-            )
+            return tuple(study.ask(dist) for _ in range(self.spec.starts))
+
+    @property
+    def refine_batches(self) -> int:
+        """How many of the last batches ask in the box around the best trial (`optimise.refine` of the
+        batches, rounded; at least the first batch searches the whole box)."""
+        share = (
+            self.spec.refine
+            if self.spec.refine is not None
+            else (TPE_REFINE if self.spec.method == "tpe" else 0.0)
+        )
+        return min(int(round(share * self.spec.steps)), self.spec.steps - 1)
+
+    def _refined(self, state: OptunaState, history: pd.DataFrame) -> tuple[Any, tuple]:
+        """A new study of the same sampler over the box of side `optimise.refine_width` around the best trial
+        so far (shifted inside the unit box), told every trial already inside it (enqueue, ask and tell)."""
+        best = self.picks(history).iloc[0]
+        t = best[[f"t_{n}" for n in self.problem.names]].to_numpy(dtype=float)
+        w = self.spec.refine_width
+        low = np.clip(t - w / 2, 0.0, 1.0 - w)
+        box = (low, low + w)
+        study = optuna.create_study(sampler=self._sampler(seed=self.seed + 1), directions=self._directions())
+        dist = self._distributions(box)
+        for trial in state.study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)):
+            x = np.array([trial.params[f"t_{n}"] for n in self.problem.names])
+            if np.all((x >= box[0]) & (x <= box[1])):
+                study.enqueue_trial(trial.params)
+                copy = study.ask(dist)
+                for key, value in trial.constraints.items():
+                    copy.set_constraint(key, value)
+                study.tell(copy, trial.values)
+        return study, box
 
     def total_rows(self) -> int:
         return self.spec.starts * self.spec.steps + MAX_FRONT + 1 + len(catalogue.CATALOGUE)
@@ -138,7 +220,7 @@ class OptunaSearcher:
                 actuator=np.full(len(t), self.problem.actuator_name(), dtype=object),
                 engine=self.problem.engine,
                 tags={
-                    "trial": np.array([tr.number for tr in state.pending]),
+                    "trial": state.batch * self.spec.starts + np.arange(len(t)),  # the main study's numbers
                     "step": np.full(len(t), state.batch),
                     **{f"t_{n}": t[:, i] for i, n in enumerate(self.problem.names)},
                 },
@@ -161,15 +243,21 @@ class OptunaSearcher:
                     trial.set_constraint(c.key, float(v))  # Optuna's constraint support: <= 0 is met
             state.study.tell(trial, self._values(cols, parts, k))
         records = (*state.records, self._record(state, rows, parts))
-        if state.batch + 1 < self.spec.steps:
+        history = pd.concat(records, ignore_index=True)
+        batch = state.batch + 1
+        if batch < self.spec.steps:
+            study, box = state.study, state.box
+            if box is None and batch == self.spec.steps - self.refine_batches:
+                study, box = self._refined(state, history)
             return replace(
                 state,
-                batch=state.batch + 1,
-                pending=self._ask_batch(state.study),
+                batch=batch,
+                study=study,
+                pending=self._ask_batch(study, box),
                 scales=scales,
                 records=records,
+                box=box,
             )
-        history = pd.concat(records, ignore_index=True)
         return replace(
             state,
             phase="recheck",

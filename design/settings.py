@@ -48,6 +48,11 @@ class OptimiseSpec(Strict):
     """Adam's step, in the unit box of the bounds."""
     penalty: float = Field(100.0, gt=0)
     """Weight of the squared, normalised constraint violations."""
+    refine: float | None = Field(None, ge=0, lt=1)
+    """tpe: the share of the batches (the last ones) asked in a box of side `refine_width` around the best
+    trial so far, by a new study of the same sampler told the trials already inside it (default 0.25)."""
+    refine_width: float = Field(0.1, gt=0, le=1)
+    """The refining box's side, a share of each parameter's range in the unit box."""
 
 
 class ReportSpec(Strict):

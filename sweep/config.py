@@ -569,6 +569,11 @@ def _optimise_problems(cfg: SweepConfig) -> list[str]:
             f"{cfg.where(('optimise',))}: nothing to optimise; allowed: `objectives:` or "
             f"optimise.objective: COLUMN"
         )
+    if opt.refine is not None and opt.method != "tpe":
+        problems.append(
+            f"{cfg.where(('optimise', 'refine'))}: only method: tpe refines (method is "
+            f"{opt.method!r}); allowed: leave optimise.refine out"
+        )
     for name, (lo, hi) in opt.bounds.items():
         if name not in opt.parameters:
             problems.append(
