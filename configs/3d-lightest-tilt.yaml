@@ -9,7 +9,7 @@ name: 3d-lightest-tilt
 mode: 3d
 engine: mjx
 duration_s: 3.0
-timestep_s: 0.0005
+timestep_s: 0.00025          # 0.5 ms does not resolve the lightest designs (README: stiffest_mode_dt_ratio 0.83)
 seed: 0
 chunk_size: 64
 design:

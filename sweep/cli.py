@@ -331,6 +331,26 @@ def optimise(
         raise _os_failure(e, out / opt.FOLDER, again) from None
     typer.echo(f"{outcome.output / opt.FOLDER}: history and re-checked designs")
     typer.echo(opt.format_outcome(outcome))
+    warning = coarse_answer_warning(outcome.designs)
+    if warning:
+        typer.echo(warning, err=True)
+
+
+def coarse_answer_warning(designs) -> str | None:
+    """A warning when re-checked designs are too stiff for their step (`timestep_too_coarse`): a light
+    design the search reached may be the coarse step's answer, not the robot's."""
+    from mjx_model.timestep import MAX_RATE_DT
+
+    if "timestep_too_coarse" not in designs or not designs["timestep_too_coarse"].astype(bool).any():
+        return None
+    coarse = designs[designs["timestep_too_coarse"].astype(bool)]
+    steps = ", ".join(f"{t:g}" for t in sorted(set(coarse["timestep_s"])))
+    return (
+        f"warning: {len(coarse)} of {len(designs)} re-checked designs are too stiff for the step they ran at "
+        f"(timestep_s {steps}; stiffest_mode_dt_ratio up to {coarse['stiffest_mode_dt_ratio'].max():.2f}, "
+        f"above {MAX_RATE_DT}; their rows say timestep_too_coarse): their verdicts may be the coarse step's, "
+        "not the robot's; optimise again with a finer timestep_s or timestep_s: auto"
+    )
 
 
 def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:

@@ -412,3 +412,19 @@ def test_optimise_killed_then_resumed_ends_with_the_uninterrupted_answer(two_out
     pd.testing.assert_frame_equal(resumed.designs, outcome.designs)
     m = dataset.read_manifest(folder)
     assert m["sessions"][-1]["chunks_run"] == 43 - done and m["status"] == "finished"
+
+
+def test_optimise_warns_when_re_checked_designs_are_too_stiff_for_their_step():
+    from sweep.cli import coarse_answer_warning
+
+    designs = pd.DataFrame(
+        {
+            "timestep_s": [0.0005, 0.0005],
+            "stiffest_mode_dt_ratio": [0.42, 0.83],
+            "timestep_too_coarse": [False, True],
+        }
+    )
+    warning = coarse_answer_warning(designs)
+    assert warning is not None and "1 of 2 re-checked designs" in warning and "0.83" in warning
+    assert "timestep_s: auto" in warning
+    assert coarse_answer_warning(designs.assign(timestep_too_coarse=False)) is None
