@@ -77,18 +77,18 @@ ENGINES: dict[str, EngineConstants] = {
         mode_factors={"vertical": (1.0, 1.0), "3d": (2.74, 1.0)},  # 3d at batch 64
         actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.17, 1.0)},
     ),
-    # 2026-12-16, load 4.3, 6000 steps at 0.5 ms, per variant-step:
-    # 5.8e-07 at batch 16, 1.3e-07 at batch 128, 6.4e-08 at batch 1024 s;
-    # compile (first minus fastest later call) 5.2, 4.2, 4.2 s
-    # at those batches, 0.6 s from a full cache; build 0.00, 0.00, 0.00 s
+    # 2026-12-16, load 1.3, 6000 steps at 0.5 ms, per variant-step:
+    # 2.7e-07 at batch 16, 7.1e-08 at batch 128, 4.5e-08 at batch 1024 s;
+    # compile (first minus fastest later call) 1.5, 2.0, 1.8 s
+    # at those batches, 0.3 s from a full cache; build 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
-        s_per_variant_step=(5.66e-08, 8.56e-06),
-        compile_s=4.2,
-        compile_warm_s=0.6,
+        s_per_variant_step=(4.15e-08, 3.63e-06),
+        compile_s=1.8,
+        compile_warm_s=0.3,
         build_s=(0.0, 0.0),
-        overhead_s=3.2,
+        overhead_s=2.5,
         mode_factors={"vertical": (1.0, 1.0)},
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (0.608, 0.859)},
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.15, 1.25)},
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
