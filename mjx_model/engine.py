@@ -54,8 +54,9 @@ class ModelIndices:
 
 REDUCED_VERTICAL = True
 """Vertical mode steps mjcf.build_xml's reduced model: the three actuators, alike without hip joints, as
-one of three times the force. Measured: 1.18x the rate of the three-tendon model (one device, 1024
-variants, 2026-12-16); tests/test_reduced_model.py holds it to the full model."""
+one of three times the force. Measured: the engine at 1.14x its rate on the three-tendon model (6.54e5
+against 5.73e5 variant-steps/s, 1024 variants, interleaved, quiet machine, 2026-12-16);
+tests/test_reduced_model.py holds it to the full model."""
 
 
 def reduced(mode: Mode) -> bool:
@@ -222,7 +223,8 @@ def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, timestep_s: floa
     Python number (hopstate.scan's blocks are part of the program's shape).
 
     The scan runs over the vmapped step, not vmap over the scan: vmapping a scan re-traces its body
-    until the carry's batching settles, once per nesting level (0.9 s of the 3.5 s trace, measured)."""
+    until the carry's batching settles, at every level of the nested block loop (tracing at 1024
+    variants: 4.9 s that way, 2.4 s this way; the same numbers bit for bit)."""
     three = c.kind == "raibert" and st.is_3d
     setup = jax.vmap(functools.partial(_setup, st, c, dc), in_axes=(in_axes, 0))
     step = jax.vmap(
