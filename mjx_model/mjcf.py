@@ -158,6 +158,11 @@ def layout(d: Design, timestep_s: float) -> Layout:
     )
 
 
+def _actuators(reduced: bool) -> tuple[int, int]:
+    """(actuators modelled, actuators each stands for): (3, 1), or (1, 3) in the reduced model."""
+    return (1, params.N_ACTUATORS) if reduced else (params.N_ACTUATORS, 1)
+
+
 def _v(xs) -> str:
     return " ".join(f"{float(x):.17g}" for x in np.atleast_1d(xs))
 
@@ -174,14 +179,15 @@ def build_xml(
     `reduced` (vertical mode only): the three actuators as one tendon and actuator of three times their
     armature, gains and force range. Without hip joints the three act alike (the same length, Jacobian
     and force, by symmetry), so this is the same model with a third of the tendon and actuator work:
-    the MJX engine's vertical model (`reduced_copies`). The export and the native engine keep all three.
+    the MJX engine's vertical model (`engine.REDUCED_VERTICAL`). The export and the native engine keep
+    all three.
     """
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r} is not allowed: one of {', '.join(MODES)}")
     check_actuator_model(actuator_model, mode)
     if reduced and mode != "vertical":
         raise ValueError(f"reduced = True is not allowed in mode {mode!r}: only in 'vertical'")
-    n_act, copies = (1, params.N_ACTUATORS) if reduced else (params.N_ACTUATORS, 1)
+    n_act, copies = _actuators(reduced)
     d = d.validated()
     lay = layout(d, timestep_s)
     condim = 1 if mode == "vertical" else 3
@@ -351,7 +357,7 @@ def dc_motor_actuators(d: Design, reduced: bool = False) -> str:
 
     No forcerange: the current limit bounds u each step (mjx_model.motor.duty). The model steps with
     implicitfast, which treats the back-EMF's -B v implicitly (it is far too stiff for explicit Euler)."""
-    n_act, copies = (1, params.N_ACTUATORS) if reduced else (params.N_ACTUATORS, 1)
+    n_act, copies = _actuators(reduced)
     gain, damping = (copies * float(x) for x in dc_motor_gains(d))
     return "\n    ".join(
         f'<general name="actuator{i}" tendon="actuator{i}" gaintype="fixed" gainprm="{gain:.17g}" '
