@@ -3,6 +3,8 @@
 Engines, each timed on the same designs in one process, interleaved, --repeats times (medians printed),
 compile and model building apart:
   mjx      hopsweep's MJX engine (engine.simulate) with its full online metrics
+  mjx_lapack  the same with MJX's Cholesky solves left to LAPACK, one call per variant
+           (engine.UNROLL_LINALG = False): the baseline of mjx_model.small_linalg's gain
   peer     the lean native peer: mujoco.batch.Batch over hopsweep's own per-variant native models on every
            core, and per step only ctrl = length0 + extension, the extension ramped +/- rated speed x dt by
            the foot's height in numpy; no hop bookkeeping
@@ -126,14 +128,15 @@ class OpenLoop:
         return state
 
 
-def _mjx_runner(designs: Design, ctl, opts):
-    """engine.simulate after its model building: the compiled call, the copy to numpy and the metrics."""
+def _mjx_runner(designs: Design, ctl, opts, unroll: bool = True):
+    """engine.simulate after its model building: the compiled call, the copy to numpy and the metrics.
+    `unroll=False`: traced (here, at once) with engine.UNROLL_LINALG off."""
     import jax
 
     from mjx_model import engine, metrics
 
     with jax.enable_x64(True):
-        fn, args = engine._call(designs, ctl, opts, None)
+        fn, args = engine._call(designs, ctl, opts, None) if unroll else _lapack_call(designs, ctl, opts)
 
     def run():
         with jax.enable_x64(True):
@@ -141,6 +144,21 @@ def _mjx_runner(designs: Design, ctl, opts):
             return metrics.summarise(out[0], designs, engine._extra(ctl, out, opts.mode == "3d"))
 
     return run
+
+
+def _lapack_call(designs: Design, ctl, opts):
+    """engine._call with UNROLL_LINALG off, traced and compiled before the flag is restored."""
+    import jax
+
+    from mjx_model import engine
+
+    engine.UNROLL_LINALG = False
+    try:
+        fn, args = engine._call(designs, ctl, opts, None)
+        jax.block_until_ready(fn(*args))
+    finally:
+        engine.UNROLL_LINALG = True
+    return fn, args
 
 
 def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, engines: list[str]) -> None:
@@ -160,6 +178,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
         native_build_cpu = time.process_time() - c0  # inside native.simulate's CPU time, taken out below
         make = {
             "mjx": lambda d=designs: _mjx_runner(d, ctl, opts),
+            "mjx_lapack": lambda d=designs: _mjx_runner(d, ctl, opts, unroll=False),
             "peer": lambda d=designs: functools.partial(Peer(d, mode), opts.n_steps),
             "peer1": lambda d=designs: functools.partial(Peer(d, mode, reduced=True), opts.n_steps),
             "native": lambda d=designs: functools.partial(native.simulate, d, ctl, opts),
@@ -192,6 +211,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             f"| {r['mjx'] / r['peer1']:.2f} ({rc['mjx'] / rc['peer1']:.2f}) "
             f"| {r['mjx'] / r['rollout']:.2f} ({rc['mjx'] / rc['rollout']:.2f}) "
             f"| {r['native'] / r['peer']:.2f} "
+            f"| {r['mjx_lapack']:.3g} | {r['mjx'] / r['mjx_lapack']:.2f} "
             f"| {first_s:.1f} | {spread:.0%} | {os.getloadavg()[0]:.1f} |",
             flush=True,
         )
@@ -207,6 +227,7 @@ timestep_s: {timestep}
 seed: 0
 samples: {n}
 chunk_size: {n}
+actuator_model: ideal  # the peer's ctrl = length0 + extension commands a position servo, not a duty
 design:
   body_mass_kg: {{uniform: [3.5, 6.5]}}
   spring_k_n_per_m: {{uniform: [2500, 6000]}}
@@ -299,7 +320,9 @@ def main() -> None:
     p.add_argument("--sizes", type=int, nargs="*", default=[1024, 4096, 8192])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--mode3d-sizes", type=int, nargs="*", default=[1024], help="3D rows (ramp control)")
-    p.add_argument("--engines", nargs="+", default=["mjx", "peer", "peer1", "native", "rollout"])
+    p.add_argument(
+        "--engines", nargs="+", default=["mjx", "mjx_lapack", "peer", "peer1", "native", "rollout"]
+    )
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
     args = p.parse_args()
     import jax
@@ -313,9 +336,10 @@ def main() -> None:
     print(
         "| mode | variants | hopsweep MJX | lean native peer | peer, reduced model | hopsweep native "
         "| mujoco.rollout open loop | MJX / peer | MJX / reduced peer | MJX / rollout | native / peer "
+        "| MJX, LAPACK solves | MJX / MJX-LAPACK "
         "| MJX first call s (compile or load + one run) | worst wall spread | load |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("|" + " --- |" * 16)
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, motor, params, raibert, sharded, timestep, travel
+from mjx_model import hopstate, metrics, motor, params, raibert, sharded, small_linalg, timestep, travel
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import FOOT_RADIUS_M, Mode, friction_key, friction_template
 from mjx_model.params import Design
@@ -57,6 +57,16 @@ REDUCED_VERTICAL = True
 one of three times the force. Measured: the engine at 1.14x its rate on the three-tendon model (6.54e5
 against 5.73e5 variant-steps/s, 1024 variants, interleaved, quiet machine, 2026-12-16);
 tests/test_reduced_model.py holds it to the full model."""
+
+
+UNROLL_LINALG = True
+"""MJX's step runs with its small Cholesky factorisations and triangular solves written out
+(mjx_model.small_linalg) instead of one LAPACK call per variant."""
+
+
+def _mjx_step(m, d):
+    """mjx.step, its small dense factorisations written out when UNROLL_LINALG (read at trace time)."""
+    return small_linalg.unrolled(mjx.step)(m, d) if UNROLL_LINALG else mjx.step(m, d)
 
 
 def reduced(mode: Mode) -> bool:
@@ -181,7 +191,7 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
     length_cmd = cs.ctrl_m if three else m.tendon_length0 + cs.extension_m
     u = motor.duty(dz, length_cmd, sense[0], sense[1], dt, jnp) if dc else None
     d_in, d = d, d.replace(ctrl=u if dc else length_cmd)
-    d1 = mjx.step(m, d)
+    d1 = _mjx_step(m, d)
     obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
     if dc:
         obs, sense = _motor_obs(st, obs, dz, u, d, d1, dt)
@@ -275,9 +285,11 @@ def _extra(c: ctl.Controller, out, is_3d: bool):
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions, n_dev: int = 1):
+def _compiled(
+    st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions, n_dev: int, unroll: bool
+):
     """The jitted batch function, one slice per device (`sharded.batch_jit`); jit's own cache keys it
-    further by batch shape."""
+    further by batch shape. `unroll`: UNROLL_LINALG when it is traced (a key here, read by _mjx_step)."""
     like = Design.stack([friction_template(st.friction)])  # in_axes of the batch's structure
     _, in_axes = batch_model(
         like,
@@ -290,7 +302,8 @@ def _compiled(st: ModelIndices, c: ctl.Controller, n_steps: int, options: Engine
     )
     dc = options.actuator_model == "dc_motor"
     fn = _rollout(st, c, n_steps, options.timestep_s, dc, in_axes)
-    key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, hopstate.block_steps(options.timestep_s, n_steps)))
+    blocks = hopstate.block_steps(options.timestep_s, n_steps)
+    key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, blocks, unroll))
     return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=key, sub_batch=SUB_BATCH)
 
 
@@ -319,7 +332,7 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
         st.copies > 1,
     )
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
-    fn = _compiled(st, controller, options.n_steps, options, n_dev)
+    fn = _compiled(st, controller, options.n_steps, options, n_dev, UNROLL_LINALG)
     mx = _cast(mx, options.precision)
     dz = _cast(jax.tree.map(jnp.asarray, designs if dz is None else dz), options.precision)
     return fn, (mx, dz)

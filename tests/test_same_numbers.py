@@ -12,6 +12,13 @@ reduced model gives the same row to 5.4e-12 relative (measured): its force is su
 three times, and energy_loss_per_hop_j, energy_margin_j and the servo's peak force are differences of
 numbers 20-1000x larger, so that round-off shows above 1e-12 in them; tests/test_reduced_model.py holds
 the reduced model to the full one step by step, and test_native / test_motor to native MuJoCo.
+
+Likewise MJX's small Cholesky solves are now written out (mjx_model.small_linalg, issue 15) where LAPACK
+did them, summing the same products in another order, so the test asks for LAPACK
+(`engine.UNROLL_LINALG = False`). Measured with them written out (full model): 2.5e-12 in
+energy_loss_per_hop_j, 3.2e-12 in energy_margin_j, 1.5e-12 in the peak force, at most 2.1e-13 in the
+rest, and with the reduced model as well at most 9.4e-12; tests/test_small_linalg.py holds the written-
+out solves to LAPACK's.
 """
 
 from __future__ import annotations
@@ -52,6 +59,7 @@ def test_thesis_design_row_is_unchanged(tmp_path, monkeypatch, step):
     cfg = config.parse(text + "actuator_model: ideal\n", "thesis-design.yaml")
     cfg = cfg.model_copy(update={"timestep_s": step})
     monkeypatch.setattr(engine, "REDUCED_VERTICAL", False)
+    monkeypatch.setattr(engine, "UNROLL_LINALG", False)
     out = runner.run(cfg, output=tmp_path / "run").output
     row = pd.read_parquet(out).iloc[0]
     for name, want in BEFORE.items():

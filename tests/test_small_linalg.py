@@ -1,0 +1,120 @@
+"""mjx_model.small_linalg against JAX's LAPACK-backed factorisations and solves, and its jaxpr rewrite.
+
+Tolerances: the written-out algorithm is LAPACK's unblocked one, so the two differ only in the order
+their dot products add up; on these well-conditioned matrices (condition number under 100) that is a
+few units of the last place. 1e-13 relative (450 ulps) leaves room for the 10x10 case and no more.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_model import small_linalg
+
+TOL = 1e-13
+
+
+def _spd(n: int, batch: int = 4, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal((batch, n, n))
+    return x @ np.swapaxes(x, -1, -2) + n * np.eye(n)
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 10])
+def test_cholesky_matches_lapack(n):
+    a = _spd(n)
+    got = small_linalg.cholesky(jnp.asarray(a))
+    assert _rel(got, jnp.linalg.cholesky(a)) < TOL
+    assert np.all(np.triu(np.asarray(got), 1) == 0.0)  # the upper triangle is zero, as jnp's
+
+
+def test_cholesky_reads_the_lower_triangle_only():
+    a = _spd(3)
+    garbage = a + np.triu(np.full((3, 3), 7.0), 1)  # upper triangle wrong: LAPACK ignores it
+    assert _rel(small_linalg.cholesky(jnp.asarray(garbage)), jnp.linalg.cholesky(a)) < TOL
+
+
+def test_cholesky_of_an_indefinite_matrix_is_not_finite():
+    """MJX would turn a failed factorisation into a diverged variant; so must the written-out one."""
+    a = np.diag([1.0, -1.0, 2.0])
+    assert not np.all(np.isfinite(np.asarray(small_linalg.cholesky(jnp.asarray(a)))))
+
+
+@pytest.mark.parametrize(
+    "left_side,lower,transpose_a,unit_diagonal", list(itertools.product([True, False], repeat=4))
+)
+@pytest.mark.parametrize("n", [1, 3, 10])
+def test_triangular_solve_matches_lapack(n, left_side, lower, transpose_a, unit_diagonal):
+    low = np.asarray(jnp.linalg.cholesky(_spd(n)))
+    a = low if lower else np.swapaxes(low, -1, -2)
+    other = np.triu(np.ones((n, n)), 1) if lower else np.tril(np.ones((n, n)), -1)
+    a = a + other  # the other triangle: ignored
+    rng = np.random.default_rng(1)
+    b = rng.standard_normal((4, n, 2) if left_side else (4, 2, n))
+    flags = dict(left_side=left_side, lower=lower, transpose_a=transpose_a, unit_diagonal=unit_diagonal)
+    want = jax.lax.linalg.triangular_solve(jnp.asarray(a), jnp.asarray(b), **flags)
+    assert _rel(small_linalg.triangular_solve(jnp.asarray(a), jnp.asarray(b), **flags), want) < TOL
+
+
+def _nested(a, b):
+    """cho_factor / cho_solve inside jit, a while loop, a cond and a scan, as MJX's step holds them."""
+
+    def solve(x):
+        return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(a), x[..., None])[..., 0]
+
+    def body(x, _):
+        x = jax.lax.while_loop(lambda s: s[1] < 2, lambda s: (solve(s[0]) + s[0], s[1] + 1), (x, 0))[0]
+        return jax.lax.cond(jnp.sum(x) > 0, solve, lambda y: -y, x), None
+
+    return jax.jit(lambda b: jax.lax.scan(body, b, None, length=3)[0])(b)
+
+
+def _primitives(jaxpr) -> set[str]:
+    out = set()
+    for eqn in jaxpr.eqns:
+        out.add(eqn.primitive.name)
+        for sub in small_linalg._sub_jaxprs(eqn.params):
+            out |= _primitives(sub)
+    return out
+
+
+@pytest.mark.parametrize("n", [3, small_linalg.MAX_N])
+def test_unrolled_rewrites_nested_bodies_and_agrees(n):
+    a, b = _spd(n)[0], np.random.default_rng(2).standard_normal(n)
+    fast = small_linalg.unrolled(_nested)
+    assert {"cholesky", "triangular_solve"} <= _primitives(jax.make_jaxpr(_nested)(a, b).jaxpr)
+    assert not {"cholesky", "triangular_solve"} & _primitives(jax.make_jaxpr(fast)(a, b).jaxpr)
+    assert _rel(fast(a, b), _nested(a, b)) < TOL
+    batch_a, batch_b = _spd(n, 5, seed=3), np.random.default_rng(4).standard_normal((5, n))
+    assert _rel(jax.vmap(fast)(batch_a, batch_b), jax.vmap(_nested)(batch_a, batch_b)) < TOL
+
+
+def test_unrolled_keeps_the_library_call_for_large_matrices():
+    n = small_linalg.MAX_N + 1
+    a, b = _spd(n)[0], np.ones(n)
+    fast = small_linalg.unrolled(_nested)
+    assert "cholesky" in _primitives(jax.make_jaxpr(fast)(a, b).jaxpr)
+    assert _rel(fast(a, b), _nested(a, b)) < TOL
+
+
+def test_unrolled_derivative_matches():
+    """Forward mode through the rewrite, for a symmetric matrix built from the parameter (as MJX's M is)."""
+    x = np.random.default_rng(5).standard_normal((3, 3))
+
+    def f(fn, s):
+        a = (x + s * np.eye(3)) @ (x + s * np.eye(3)).T + 3.0 * np.eye(3)
+        return fn(a, jnp.ones(3))
+
+    slow = jax.jacfwd(lambda s: f(_nested, s))(0.3)
+    fast = jax.jacfwd(lambda s: f(small_linalg.unrolled(_nested), s))(0.3)
+    assert _rel(fast, slow) < 1e-12  # a derivative of a 3-deep solve chain: a few hundred ulps more
