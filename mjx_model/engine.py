@@ -81,7 +81,7 @@ def model_indices(
     """Indices of the bodies, joints and constraint rows that observations read (fixed by the structure);
     `reduce`: of the reduced vertical model."""
     m = template(mode, timestep_s, friction, reduced=reduce)
-    d = mjx.make_data(mjx.put_model(m))
+    d = jax.eval_shape(mjx.make_data, mjx.put_model(m))  # the row counts are static: nothing computed
     ne, nf, nl = d._impl.ne, d._impl.nf, d._impl.nl
     base_z = 0 if mode == "vertical" else m.joint("base_free").dofadr[0] + 2
     return ModelIndices(
@@ -308,11 +308,15 @@ def _compiled(
 
 
 def _cast(tree, precision: str):
-    """Floating leaves of a pytree in the chosen precision (integer and static fields untouched)."""
-    dtype = jnp.float32 if precision == "float32" else jnp.float64
+    """Floating leaves of a pytree in the chosen precision (integer and static fields untouched). numpy
+    stays numpy: sharded.batch_jit places it on the devices without an XLA compile per array shape, which
+    jnp.asarray costs (44 of them, 0.8 s, in a 2048-variant run)."""
+    dtype = np.float32 if precision == "float32" else np.float64
 
     def cast(x):
-        if isinstance(x, (jax.Array, np.ndarray)) and jnp.issubdtype(x.dtype, jnp.floating):
+        if isinstance(x, np.ndarray) and np.issubdtype(x.dtype, np.floating):
+            return np.asarray(x, dtype=dtype)
+        if isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jnp.floating):
             return jnp.asarray(x, dtype=dtype)
         return x
 
@@ -334,7 +338,7 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
     fn = _compiled(st, controller, options.n_steps, options, n_dev, UNROLL_LINALG)
     mx = _cast(mx, options.precision)
-    dz = _cast(jax.tree.map(jnp.asarray, designs if dz is None else dz), options.precision)
+    dz = _cast(jax.tree.map(np.asarray, designs) if dz is None else dz, options.precision)
     return fn, (mx, dz)
 
 

@@ -15,7 +15,6 @@ import functools
 import io
 
 import jax
-import jax.numpy as jnp
 import mujoco
 import numpy as np
 
@@ -211,7 +210,7 @@ def batch_model(
     mx = mjx.put_model(base)
     arrays = varied_arrays(designs, mode, timestep_s, actuator_model, reduced)
     fields = {f.name for f in mjx.Model.fields()}
-    changes = {f: jnp.asarray(a) for f, a in arrays.items() if f in fields}
+    changes = {f: a for f, a in arrays.items() if f in fields}  # numpy: see engine._cast
     batched = mx.replace(**changes)
     in_axes = jax.tree.map(lambda _: None, mx)
     in_axes = in_axes.replace(**{f: 0 for f in changes})

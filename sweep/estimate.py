@@ -51,18 +51,18 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-16, load 1.6, 3000 steps at 0.5 ms, per variant-step:
-    # 4.4e-06 at batch 16, 1.7e-06 at batch 128, 1.5e-06 at batch 1024 s;
-    # compile (first minus fastest later call) 11.8, 14.7, 12.4 s
-    # at those batches, 1.1 s from a full cache; build 0.02, 0.03, 0.11 s
+    # 2026-12-16, load 1.5, 3000 steps at 0.5 ms, per variant-step:
+    # 2.3e-06 at batch 16, 9.6e-07 at batch 128, 9.4e-07 at batch 1024 s;
+    # compile (first minus fastest later call) 11.6, 12.2, 12.5 s
+    # at those batches, 1.1 s from a full cache; build 0.02, 0.03, 0.12 s
     "mjx": EngineConstants(
-        s_per_variant_step=(1.44e-06, 4.69e-05),
-        compile_s=12.4,
+        s_per_variant_step=(8.53e-07, 2.23e-05),
+        compile_s=12.2,
         compile_warm_s=1.1,
-        build_s=(0.0151, 9.16e-05),
+        build_s=(0.0152, 0.000105),
         overhead_s=3.0,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (3.46, 1.63)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.41, 0.993)},
+        mode_factors={"vertical": (1.0, 1.0), "3d": (7.38, 1.5)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.13, 1.07)},
     ),
     # 2026-12-16, load 1.2, 2000 steps at 0.5 ms, per variant-step:
     # 2.6e-05 at batch 16, 6.5e-06 at batch 128, 3.1e-06 at batch 1024 s;
