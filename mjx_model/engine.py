@@ -61,7 +61,8 @@ tests/test_reduced_model.py holds it to the full model."""
 
 UNROLL_LINALG = True
 """MJX's step runs with its small Cholesky factorisations and triangular solves written out
-(mjx_model.small_linalg) instead of one LAPACK call per variant."""
+(mjx_model.small_linalg) instead of one LAPACK call per variant. Measured: 1.59x the engine's rate with
+LAPACK at 1024 variants, 1.57x at 8192 (bench_peer.py's mjx_lapack, in one process, 2026-12-16)."""
 
 
 def _mjx_step(m, d):
