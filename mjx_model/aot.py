@@ -110,11 +110,11 @@ def call_cached(fn: Callable, key: str) -> Callable:
 
     def call(*args):
         flat, in_tree = jax.tree.flatten(args)
-        # numpy leaves onto the default device (a transfer, no compile): the key and export need shardings
-        flat = [x if isinstance(x, (jax.Array, jax.core.Tracer)) else jax.device_put(x) for x in flat]
         folder = cache_dir()
         if folder is None or any(isinstance(x, jax.core.Tracer) for x in flat):
             return fn(*args)
+        # numpy leaves onto the default device (a transfer, no compile): the key and export need shardings
+        flat = [x if isinstance(x, jax.Array) else jax.device_put(x) for x in flat]
         name = _key(key, in_tree, flat)
         if name not in loaded:
             path = folder / "export" / f"{name}.bin"

@@ -141,16 +141,17 @@ def _eval(jaxpr: Any, consts: list, args: list) -> list:
     for eqn in jaxpr.eqns:
         invals = [read(v) for v in eqn.invars]
         name, params = eqn.primitive.name, eqn.params
+        nested = any(_contains(sub) for sub in _sub_jaxprs(params))
         if name == "cholesky" and _small(eqn):
             outs = [cholesky(invals[0])]
         elif name == "triangular_solve" and _small(eqn):
             outs = [triangular_solve(*invals, **params)]
-        elif name in _CALLS and _sub_jaxprs(params) and _contains(_sub_jaxprs(params)[0]):
+        elif name in _CALLS and nested:
             inner = params.get("jaxpr", params.get("call_jaxpr"))
             closed = inner if isinstance(inner, jcore.ClosedJaxpr) else jcore.ClosedJaxpr(inner, ())
             outs = _eval(closed.jaxpr, closed.consts, invals)
         else:
-            if any(_contains(sub) for sub in _sub_jaxprs(params)):
+            if nested:
                 params = _rewritten_params(eqn.primitive, params)
             with eqn.ctx.manager:
                 ans = eqn.primitive.bind(*invals, **eqn.primitive.get_bind_params(params))
