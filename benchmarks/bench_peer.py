@@ -5,6 +5,8 @@ compile and model building apart:
   mjx      hopsweep's MJX engine (engine.simulate) with its full online metrics
   mjx_lapack  the same with MJX's Cholesky solves left to LAPACK, one call per variant
            (engine.UNROLL_LINALG = False): the baseline of mjx_model.small_linalg's gain
+  mjx_mlir the same compiled with XLA's default (MLIR) fusion emitters (engine.XLA_OPTIONS = {}): the
+           baseline of the engine's choice of XLA's direct LLVM emitters
   peer     the lean native peer: mujoco.batch.Batch over hopsweep's own per-variant native models on every
            core, and per step only ctrl = length0 + extension, the extension ramped +/- rated speed x dt by
            the foot's height in numpy; no hop bookkeeping
@@ -128,15 +130,16 @@ class OpenLoop:
         return state
 
 
-def _mjx_runner(designs: Design, ctl, opts, unroll: bool = True):
+def _mjx_runner(designs: Design, ctl, opts, **settings):
     """engine.simulate after its model building: the compiled call, the copy to numpy and the metrics.
-    `unroll=False`: traced (here, at once) with engine.UNROLL_LINALG off."""
+    `settings`: engine module attributes (UNROLL_LINALG, XLA_OPTIONS) to trace and compile it under."""
     import jax
 
     from mjx_model import engine, metrics
 
     with jax.enable_x64(True):
-        fn, args = engine._call(designs, ctl, opts, None) if unroll else _lapack_call(designs, ctl, opts)
+        call = _call_with(designs, ctl, opts, settings) if settings else None
+        fn, args = call or engine._call(designs, ctl, opts, None)
 
     def run():
         with jax.enable_x64(True):
@@ -146,18 +149,21 @@ def _mjx_runner(designs: Design, ctl, opts, unroll: bool = True):
     return run
 
 
-def _lapack_call(designs: Design, ctl, opts):
-    """engine._call with UNROLL_LINALG off, traced and compiled before the flag is restored."""
+def _call_with(designs: Design, ctl, opts, settings: dict):
+    """engine._call under other engine settings, traced and compiled before they are restored."""
     import jax
 
     from mjx_model import engine
 
-    engine.UNROLL_LINALG = False
+    saved = {k: getattr(engine, k) for k in settings}
     try:
+        for k, v in settings.items():
+            setattr(engine, k, v)
         fn, args = engine._call(designs, ctl, opts, None)
         jax.block_until_ready(fn(*args))
     finally:
-        engine.UNROLL_LINALG = True
+        for k, v in saved.items():
+            setattr(engine, k, v)
     return fn, args
 
 
@@ -178,7 +184,8 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
         native_build_cpu = time.process_time() - c0  # inside native.simulate's CPU time, taken out below
         make = {
             "mjx": lambda d=designs: _mjx_runner(d, ctl, opts),
-            "mjx_lapack": lambda d=designs: _mjx_runner(d, ctl, opts, unroll=False),
+            "mjx_lapack": lambda d=designs: _mjx_runner(d, ctl, opts, UNROLL_LINALG=False),
+            "mjx_mlir": lambda d=designs: _mjx_runner(d, ctl, opts, XLA_OPTIONS={}),
             "peer": lambda d=designs: functools.partial(Peer(d, mode), opts.n_steps),
             "peer1": lambda d=designs: functools.partial(Peer(d, mode, reduced=True), opts.n_steps),
             "native": lambda d=designs: functools.partial(native.simulate, d, ctl, opts),
@@ -212,6 +219,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             f"| {r['mjx'] / r['rollout']:.2f} ({rc['mjx'] / rc['rollout']:.2f}) "
             f"| {r['native'] / r['peer']:.2f} "
             f"| {r['mjx_lapack']:.3g} | {r['mjx'] / r['mjx_lapack']:.2f} "
+            f"| {r['mjx_mlir']:.3g} | {r['mjx'] / r['mjx_mlir']:.2f} "
             f"| {first_s:.1f} | {spread:.0%} | {os.getloadavg()[0]:.1f} |",
             flush=True,
         )
@@ -321,7 +329,9 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--mode3d-sizes", type=int, nargs="*", default=[1024], help="3D rows (ramp control)")
     p.add_argument(
-        "--engines", nargs="+", default=["mjx", "mjx_lapack", "peer", "peer1", "native", "rollout"]
+        "--engines",
+        nargs="+",
+        default=["mjx", "mjx_lapack", "mjx_mlir", "peer", "peer1", "native", "rollout"],
     )
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
     args = p.parse_args()
@@ -336,10 +346,10 @@ def main() -> None:
     print(
         "| mode | variants | hopsweep MJX | lean native peer | peer, reduced model | hopsweep native "
         "| mujoco.rollout open loop | MJX / peer | MJX / reduced peer | MJX / rollout | native / peer "
-        "| MJX, LAPACK solves | MJX / MJX-LAPACK "
+        "| MJX, LAPACK solves | MJX / MJX-LAPACK | MJX, MLIR emitters | MJX / MJX-MLIR "
         "| MJX first call s (compile or load + one run) | worst wall spread | load |"
     )
-    print("|" + " --- |" * 16)
+    print("|" + " --- |" * 18)
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:

@@ -75,11 +75,12 @@ def _key(key: str, in_tree: Any, flat: list) -> str:
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
 
 
-def _load(path: Path) -> tuple[Callable, Any] | None:
-    """The deserialized function (jitted) and its output tree, or None when absent or unreadable."""
+def _load(path: Path, compiler_options: dict[str, Any] | None) -> tuple[Callable, Any] | None:
+    """The deserialized function (jitted with `compiler_options`) and its output tree, or None when absent
+    or unreadable."""
     try:
         blob, out_tree = pickle.loads(path.read_bytes())
-        return jax.jit(jax.export.deserialize(blob).call), out_tree
+        return jax.jit(jax.export.deserialize(blob).call, compiler_options=compiler_options), out_tree
     except Exception:  # noqa: BLE001  (any unreadable artefact: trace instead)
         return None
 
@@ -96,29 +97,41 @@ def _save(path: Path, blob: bytes, out_tree: Any) -> None:
         pass
 
 
-def call_cached(fn: Callable, key: str) -> Callable:
+def jit(fn: Callable, key: str | None, compiler_options: dict[str, Any] | None = None) -> Callable:
+    """jax.jit(fn, compiler_options=...), called through `call_cached` under `key` unless it is None."""
+    direct = jax.jit(fn, compiler_options=compiler_options)
+    return direct if key is None else call_cached(jax.jit(fn), key, compiler_options, direct)
+
+
+def call_cached(
+    fn: Callable, key: str, compiler_options: dict[str, Any] | None = None, direct: Callable | None = None
+) -> Callable:
     """`fn` (jitted), called through a saved export when the cache directory is on.
 
     Args:
-      fn: a jitted function of pytrees of arrays.
+      fn: a jitted function of pytrees of arrays, without compiler options (the export traces it inside
+        its own jit, where JAX refuses them).
       key: what else identifies fn (its static settings), in a stable text form.
+      compiler_options: XLA options for the export's compile.
+      direct: what is called when there is no export (no cache directory, traced arguments); default fn.
 
     Returns:
-      A callable with fn's signature and results; traced arguments (jvp) call fn itself.
+      A callable with fn's signature and results.
     """
+    direct = fn if direct is None else direct
     loaded: dict[str, tuple[Callable, Any]] = {}
 
     def call(*args):
         flat, in_tree = jax.tree.flatten(args)
         folder = cache_dir()
         if folder is None or any(isinstance(x, jax.core.Tracer) for x in flat):
-            return fn(*args)
+            return direct(*args)
         # numpy leaves onto the default device (a transfer, no compile): the key and export need shardings
         flat = [x if isinstance(x, jax.Array) else jax.device_put(x) for x in flat]
         name = _key(key, in_tree, flat)
         if name not in loaded:
             path = folder / "export" / f"{name}.bin"
-            got = _load(path) if path.exists() else None
+            got = _load(path, compiler_options) if path.exists() else None
             if got is None:
                 out_tree = []
 
@@ -130,7 +143,7 @@ def call_cached(fn: Callable, key: str) -> Callable:
                 specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in flat]
                 exported = jax.export.export(jax.jit(flat_fn))(*specs)
                 _save(path, exported.serialize(), out_tree[0])
-                got = jax.jit(exported.call), out_tree[0]
+                got = jax.jit(exported.call, compiler_options=compiler_options), out_tree[0]
             loaded[name] = got
         run, out_tree = loaded[name]
         return jax.tree.unflatten(out_tree, run(*flat))

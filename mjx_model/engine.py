@@ -65,6 +65,12 @@ UNROLL_LINALG = True
 LAPACK at 1024 variants, 1.57x at 8192 (bench_peer.py's mjx_lapack, in one process, 2026-12-16)."""
 
 
+XLA_OPTIONS: dict[str, bool] = {"xla_cpu_use_fusion_emitters": False}
+"""XLA options of the engine's compile (jax.jit's compiler_options). XLA's CPU backend emits each fusion
+through its MLIR fusion emitters by default; the older direct LLVM emitters it still ships compile this
+program's ~450 fusions in about two thirds of the time. Measured: see the README (issue 15, fifth round)."""
+
+
 def _mjx_step(m, d):
     """mjx.step, its small dense factorisations written out when UNROLL_LINALG (read at trace time)."""
     return small_linalg.unrolled(mjx.step)(m, d) if UNROLL_LINALG else mjx.step(m, d)
@@ -287,10 +293,17 @@ def _extra(c: ctl.Controller, out, is_3d: bool):
 
 @functools.lru_cache(maxsize=16)
 def _compiled(
-    st: ModelIndices, c: ctl.Controller, n_steps: int, options: EngineOptions, n_dev: int, unroll: bool
+    st: ModelIndices,
+    c: ctl.Controller,
+    n_steps: int,
+    options: EngineOptions,
+    n_dev: int,
+    unroll: bool,
+    xla: tuple[tuple[str, bool], ...],
 ):
     """The jitted batch function, one slice per device (`sharded.batch_jit`); jit's own cache keys it
-    further by batch shape. `unroll`: UNROLL_LINALG when it is traced (a key here, read by _mjx_step)."""
+    further by batch shape. `unroll`: UNROLL_LINALG when it is traced (a key here, read by _mjx_step);
+    `xla`: XLA_OPTIONS' items."""
     like = Design.stack([friction_template(st.friction)])  # in_axes of the batch's structure
     _, in_axes = batch_model(
         like,
@@ -304,8 +317,10 @@ def _compiled(
     dc = options.actuator_model == "dc_motor"
     fn = _rollout(st, c, n_steps, options.timestep_s, dc, in_axes)
     blocks = hopstate.block_steps(options.timestep_s, n_steps)
-    key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, blocks, unroll))
-    return sharded.batch_jit(fn, (in_axes, 0), n_dev, cache_key=key, sub_batch=SUB_BATCH)
+    key = repr((st, c, n_steps, options, n_dev, SUB_BATCH, blocks, unroll, xla))
+    return sharded.batch_jit(
+        fn, (in_axes, 0), n_dev, cache_key=key, sub_batch=SUB_BATCH, compiler_options=dict(xla) or None
+    )
 
 
 def _cast(tree, precision: str):
@@ -337,7 +352,8 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
         st.copies > 1,
     )
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
-    fn = _compiled(st, controller, options.n_steps, options, n_dev, UNROLL_LINALG)
+    xla = tuple(sorted(XLA_OPTIONS.items()))
+    fn = _compiled(st, controller, options.n_steps, options, n_dev, UNROLL_LINALG, xla)
     mx = _cast(mx, options.precision)
     dz = _cast(jax.tree.map(np.asarray, designs) if dz is None else dz, options.precision)
     return fn, (mx, dz)

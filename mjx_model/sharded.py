@@ -84,7 +84,12 @@ def in_sub_batches(fn: Callable, in_axes: tuple, sub_batch: int | None) -> Calla
 
 
 def batch_jit(
-    fn: Callable, in_axes: tuple, n_devices: int, cache_key: str | None = None, sub_batch: int | None = None
+    fn: Callable,
+    in_axes: tuple,
+    n_devices: int,
+    cache_key: str | None = None,
+    sub_batch: int | None = None,
+    compiler_options: dict[str, Any] | None = None,
 ) -> Callable:
     """jit(fn) run as one independent slice of the batch per device; outputs have fn's batch size.
 
@@ -94,20 +99,21 @@ def batch_jit(
       n_devices: the host devices to split over; 1 gives plain jax.jit.
       cache_key: when given, the traced function is saved and reloaded by `aot.call_cached` under it.
       sub_batch: the most variants a device runs at once (`in_sub_batches`); None: its whole slice.
+      compiler_options: XLA options for this function's compile (jax.jit's), None for XLA's defaults.
 
     Returns:
       A callable taking fn's arguments (any batch size) and returning fn's outputs for that batch.
     """
     fn = in_sub_batches(fn, in_axes, sub_batch)
     if n_devices <= 1:
-        return jax.jit(fn) if cache_key is None else aot.call_cached(jax.jit(fn), cache_key)
+        return aot.jit(fn, cache_key, compiler_options)
     mesh = Mesh(np.array(jax.devices()[:n_devices]), (AXIS,))
     split, whole = PartitionSpec(AXIS), PartitionSpec()
     specs = tuple(
         jax.tree.map(lambda a: whole if a is None else split, axes, is_leaf=_is_none) for axes in in_axes
     )
-    mapped = jax.jit(jax.shard_map(fn, mesh=mesh, in_specs=specs, out_specs=split, check_vma=False))
-    mapped = mapped if cache_key is None else aot.call_cached(mapped, cache_key)
+    mapped = jax.shard_map(fn, mesh=mesh, in_specs=specs, out_specs=split, check_vma=False)
+    mapped = aot.jit(mapped, cache_key, compiler_options)
 
     def call(*args):
         axes = [_leaves_axes(a, ax) for a, ax in zip(args, in_axes, strict=True)]
