@@ -66,9 +66,11 @@ LAPACK at 1024 variants, 1.57x at 8192 (bench_peer.py's mjx_lapack, in one proce
 
 
 XLA_OPTIONS: dict[str, bool] = {"xla_cpu_use_fusion_emitters": False}
-"""XLA options of the engine's compile (jax.jit's compiler_options). XLA's CPU backend emits each fusion
-through its MLIR fusion emitters by default; the older direct LLVM emitters it still ships compile this
-program's ~450 fusions in about two thirds of the time. Measured: see the README (issue 15, fifth round)."""
+"""XLA options of the engine's compile (jax.jit's compiler_options; part of the compile-cache key). XLA's
+CPU backend emits each fusion through its MLIR fusion emitters by default; its older emitters, which write
+LLVM IR directly, compile this program in about two thirds of the time. Measured (2026-12-16, 1024
+variants, 2 devices, interleaved in one process): XLA 4.8-5.5 s against 7.4-10.6 s, 1.04x the rate
+(1.10x at 8192, 1.14x in 3D; bench_peer.py's mjx_mlir), half the peak memory; metrics the same to 7e-12."""
 
 
 def _mjx_step(m, d):

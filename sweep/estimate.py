@@ -51,18 +51,18 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-16, load 1.5, 3000 steps at 0.5 ms, per variant-step:
-    # 2.3e-06 at batch 16, 9.6e-07 at batch 128, 9.4e-07 at batch 1024 s;
-    # compile (first minus fastest later call) 11.6, 12.2, 12.5 s
-    # at those batches, 1.1 s from a full cache; build 0.02, 0.03, 0.12 s
+    # 2026-12-16, load 1.3, 3000 steps at 0.5 ms, per variant-step:
+    # 2e-06 at batch 16, 7.7e-07 at batch 128, 7.9e-07 at batch 1024 s;
+    # compile (first minus fastest later call) 8.4, 8.3, 8.2 s
+    # at those batches, 0.5 s from a full cache; build 0.01, 0.02, 0.09 s
     "mjx": EngineConstants(
-        s_per_variant_step=(8.53e-07, 2.23e-05),
-        compile_s=12.2,
-        compile_warm_s=1.1,
-        build_s=(0.0152, 0.000105),
-        overhead_s=3.0,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (7.38, 1.5)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.13, 1.07)},
+        s_per_variant_step=(6.98e-07, 1.95e-05),
+        compile_s=8.3,
+        compile_warm_s=0.5,
+        build_s=(0.0122, 7.77e-05),
+        overhead_s=2.5,
+        mode_factors={"vertical": (1.0, 1.0), "3d": (7.28, 1.48)},  # 3d at batch 64
+        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.0, 0.998)},
     ),
     # 2026-12-16, load 1.2, 2000 steps at 0.5 ms, per variant-step:
     # 2.6e-05 at batch 16, 6.5e-06 at batch 128, 3.1e-06 at batch 1024 s;
@@ -92,10 +92,12 @@ ENGINES: dict[str, EngineConstants] = {
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
-BASE_RSS_B = 0.916e9
-"""Peak resident memory of a process that imported and compiled the engine at batch 16."""
-RSS_PER_VARIANT_B = 4.8e4
-"""Extra peak memory per variant of a chunk: (0.964 GB - 0.916 GB) / (1024 - 16) variants."""
+BASE_RSS_B = 0.516e9
+"""Peak resident memory of a process that imported and compiled the MJX engine at batch 16
+(estimate_constants.py, 2026-12-16, fifth round of issue 15: 0.916e9 before XLA's direct emitters)."""
+RSS_PER_VARIANT_B = 3.1e4
+"""Extra peak memory per variant of a chunk: (0.547 GB - 0.516 GB) / (1024 - 16) variants
+(bench_memory.py: 23-24 kB from 256 to 4096 variants)."""
 END_READ_B_PER_ROW = 2.2e3
 """Peak memory per row of the end-of-run summary, which reads every row (results.dataset.read_run) and
 copies the feasible ones: 1.2 kB measured at 50,000 rows with 67% feasible (66 columns, 530 B of them the

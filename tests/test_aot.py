@@ -7,6 +7,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from mjx_model import aot
 
@@ -52,3 +53,26 @@ def test_other_shapes_get_their_own_artefact_and_off_disables(tmp_path, monkeypa
     fn2(jnp.ones(3), (jnp.ones(3), jnp.ones(3)))
     fn2(jnp.ones(3), (jnp.ones(3), jnp.ones(3)))
     assert len(traces) == 3  # plain jit: traced once, cached in-process
+
+
+def _with_options(options: dict, key: str | None):
+    return aot.jit(lambda x: jnp.exp(x) * 2.0, key, options)
+
+
+def test_compiler_options_reach_xla_on_every_path(tmp_path, monkeypatch):
+    """The engine's XLA options (engine.XLA_OPTIONS) must reach the compile whether the function is
+    exported, loaded from its export or jitted plainly: an option XLA does not know is refused on each."""
+    x = jnp.linspace(0.0, 1.0, 4)
+    for cache in (str(tmp_path), "off"):
+        monkeypatch.setenv("HOPSWEEP_CACHE_DIR", cache)
+        for key in ("options", None):
+            with pytest.raises(jax.errors.JaxRuntimeError, match="xla_no_such_option"):
+                _with_options({"xla_no_such_option": True}, key)(x)
+    monkeypatch.setenv("HOPSWEEP_CACHE_DIR", str(tmp_path))
+    legacy = {"xla_cpu_use_fusion_emitters": False}
+    exported = _with_options(legacy, "legacy")(x)  # traced and saved
+    loaded = _with_options(legacy, "legacy")(x)  # from the saved export
+    with pytest.raises(jax.errors.JaxRuntimeError, match="xla_no_such_option"):
+        _with_options({"xla_no_such_option": True}, "legacy")(x)  # the loaded export is compiled with them
+    np.testing.assert_array_equal(np.asarray(loaded), np.asarray(exported))
+    np.testing.assert_allclose(np.asarray(exported), 2.0 * np.exp(np.linspace(0.0, 1.0, 4)), rtol=1e-15)
