@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_model import aot
+from mjx_model import Controller, Design, aot, engine
+from mjx_model.contract import EngineOptions
 
 
 def _fresh(traces: list):
@@ -76,3 +77,12 @@ def test_compiler_options_reach_xla_on_every_path(tmp_path, monkeypatch):
         _with_options({"xla_no_such_option": True}, "legacy")(x)  # the loaded export is compiled with them
     np.testing.assert_array_equal(np.asarray(loaded), np.asarray(exported))
     np.testing.assert_allclose(np.asarray(exported), 2.0 * np.exp(np.linspace(0.0, 1.0, 4)), rtol=1e-15)
+
+
+def test_the_mjx_engine_compiles_with_its_xla_options(tmp_path, monkeypatch):
+    """engine.XLA_OPTIONS reaches the engine's compile (an unknown option is refused there)."""
+    monkeypatch.setenv("HOPSWEEP_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(engine, "XLA_OPTIONS", {"xla_no_such_option": True})
+    designs, options = Design.stack([Design()] * 2), EngineOptions("vertical", 0.01, 0.0005)
+    with pytest.raises(jax.errors.JaxRuntimeError, match="xla_no_such_option"):
+        engine.simulate(designs, Controller("ramp"), options)
