@@ -99,26 +99,25 @@ def _save(path: Path, blob: bytes, out_tree: Any) -> None:
 
 def jit(fn: Callable, key: str | None, compiler_options: dict[str, Any] | None = None) -> Callable:
     """jax.jit(fn, compiler_options=...), called through `call_cached` under `key` unless it is None."""
-    direct = jax.jit(fn, compiler_options=compiler_options)
-    return direct if key is None else call_cached(jax.jit(fn), key, compiler_options, direct)
+    if key is None:
+        return jax.jit(fn, compiler_options=compiler_options)
+    return call_cached(jax.jit(fn), key, compiler_options)
 
 
-def call_cached(
-    fn: Callable, key: str, compiler_options: dict[str, Any] | None = None, direct: Callable | None = None
-) -> Callable:
+def call_cached(fn: Callable, key: str, compiler_options: dict[str, Any] | None = None) -> Callable:
     """`fn` (jitted), called through a saved export when the cache directory is on.
 
     Args:
       fn: a jitted function of pytrees of arrays, without compiler options (the export traces it inside
         its own jit, where JAX refuses them).
       key: what else identifies fn (its static settings), in a stable text form.
-      compiler_options: XLA options for the export's compile.
-      direct: what is called when there is no export (no cache directory, traced arguments); default fn.
+      compiler_options: XLA options for every compile of fn: the export's, and fn's own when there is no
+        export (no cache directory, traced arguments).
 
     Returns:
       A callable with fn's signature and results.
     """
-    direct = fn if direct is None else direct
+    direct = jax.jit(fn, compiler_options=compiler_options) if compiler_options else fn
     loaded: dict[str, tuple[Callable, Any]] = {}
 
     def call(*args):
