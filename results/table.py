@@ -1,7 +1,7 @@
 """The results table: one chunk's rows of design parameters, metrics, analytic references and margins.
 
-The column vocabulary users' scripts read (units in every name); `results.constraints` adds the margins
-and feasibility.
+The column vocabulary users' scripts read (units in every name; each column defined in results.columns,
+which every chunk is checked against); `results.constraints` adds the margins and feasibility.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from mjx_model.hopstate import STATUS_NAMES
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
 from results import constraints as cons
+from results.columns import unknown as unknown_columns
 
 
 def status_names(codes: np.ndarray) -> np.ndarray:
@@ -92,6 +93,9 @@ def chunk_table(
         "actuator": pa.array(list(actuator), type=pa.string()),
     }
     arrays.update({k: pa.array(v, type=pa.string() if k == "status" else None) for k, v in columns.items()})
+    unnamed = unknown_columns(list(arrays))
+    if unnamed:
+        raise ValueError(f"column {unnamed[0]!r} has no entry in the results schema (results.columns)")
     return pa.table(arrays)
 
 
