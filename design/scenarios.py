@@ -74,10 +74,25 @@ ScenarioSpec = create_model(
     "ScenarioSpec",
     __base__=Strict,
     __doc__="`scenarios:` conditions (a value, grid or distribution each), tolerances, count, seed, robust.",
-    count=(Count | None, None),
-    seed=(Annotated[int, Field(ge=0, strict=True)] | None, None),
-    tolerance=(dict[str, Spread], Field(default_factory=dict)),
-    robust=(RobustSpec, Field(default_factory=RobustSpec)),
+    count=(
+        Count | None,
+        Field(None, description="Draws of the distributions and tolerances per grid point."),
+    ),
+    seed=(
+        Annotated[int, Field(ge=0, strict=True)] | None,
+        Field(None, description="Their seed (default the config's)."),
+    ),
+    tolerance=(
+        dict[str, Spread],
+        Field(
+            default_factory=dict,
+            description="Design field -> relative spread t: drawn in [(1 - t) x, (1 + t) x].",
+        ),
+    ),
+    robust=(
+        RobustSpec,
+        Field(default_factory=RobustSpec, description="How a design's scenarios make its robust row."),
+    ),
     **{name: (ParamSpec | None, None) for name in CONDITION_FIELDS},
 )
 

@@ -26,13 +26,18 @@ class OptimiseSpec(Strict):
     """
 
     parameters: list[str] = Field(min_length=1)
+    """The Design fields searched (each needs `bounds`); the others keep their `design:` values."""
     method: Literal[METHODS] = "adam"
+    """adam: the smoothed-gradient search; cmaes, nsga2, tpe: Optuna's derivative-free samplers."""
     engine: Literal[ENGINE_NAMES] | None = None
     """The engine the search evaluates on: default the thesis model in vertical mode (cheap and smooth),
     MJX in 3D, which the thesis model cannot run. The config's own engine always re-checks."""
     bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    """Each searched parameter's [low, high], in its unit."""
     starts: int = Field(16, ge=1)
+    """adam: searches run at once; cmaes, nsga2, tpe: designs asked per batch (the population)."""
     steps: int = Field(200, ge=1)
+    """adam: steps of every search; cmaes, nsga2, tpe: batches."""
     objective: str | None = None
     """The column optimised (default the first of `objectives`), in the sense `objectives` gives it
     (minimised if `objectives` does not name it)."""
@@ -60,7 +65,9 @@ class ReportSpec(Strict):
     and a reference design to mark."""
 
     top_designs: int = Field(3, ge=1)
+    """How many of the best designs the report re-simulates and shows (trajectories, energy budget)."""
     bode: bool = False
+    """Add the thesis's Bode plot of the leg (figure 7.8) to the report."""
     reference: dict[str, float] = Field(default_factory=dict)
     """A design (Design fields over the run's designs) marked in every figure, with its own row in the
     top-designs table and its own energy budget (e.g. the thesis's robot); default optimise.reference."""

@@ -44,9 +44,10 @@ class SettingError(ValueError):
 
 
 class Strict(BaseModel):
-    """Frozen, and unknown keys are an error (sweep.config reports them with the allowed keys)."""
+    """Frozen, and unknown keys are an error (sweep.config reports them with the allowed keys); a field's
+    docstring is its description (the docs' config reference)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
 
 def _range(a: float, b: float, what: str) -> None:
@@ -159,6 +160,9 @@ ParamSpec = Annotated[
 ]
 """One design parameter in `design:`: a fixed value, a grid, or a distribution."""
 
+ACTUATOR_DOC = (
+    "A catalogue actuator: its lead, torque, push load, stroke, mass and motor set the design's fields."
+)
 ACTUATOR_HELP = f"a catalogue name ({', '.join(catalogue.CATALOGUE)}) or {{values: [name, ...]}}"
 
 
@@ -202,7 +206,7 @@ DesignSpec = create_model(
     "DesignSpec",
     __base__=Strict,
     __doc__="`design:` each Design field (a value, grid or distribution) and `actuator` (catalogue).",
-    actuator=(ActuatorSpec | None, None),
+    actuator=(ActuatorSpec | None, Field(None, description=ACTUATOR_DOC)),
     **{name: (ParamSpec | None, None) for name in Design.field_names()},
 )
 
@@ -210,6 +214,6 @@ DesignRow = create_model(
     "DesignRow",
     __base__=Strict,
     __doc__="One entry of an explicit `designs:` list: fixed values only.",
-    actuator=(ActuatorName | None, None),
+    actuator=(ActuatorName | None, Field(None, description=ACTUATOR_DOC)),
     **{name: (Finite | None, None) for name in Design.field_names()},
 )

@@ -71,21 +71,33 @@ class ClusterSpec(Strict):
     """`cluster:` where the chunks run (default: this process, as without the section)."""
 
     kind: Literal[KINDS] = "local"
+    """local: this process, a local Dask cluster (`workers`) or a running one (`scheduler`); slurm, pbs, sge,
+    lsf, htcondor: a dask-jobqueue cluster submitted to that batch queue."""
     workers: Count | None = None
+    """kind local: start a local Dask cluster of this many worker processes."""
     scheduler: Address | None = None
+    """kind local: join the Dask scheduler at this address (tcp://HOST:PORT)."""
     connect_timeout_s: Positive = Field(CONNECT_TIMEOUT_S, le=600)
+    """How long to wait for the scheduler before stopping with a message."""
     cache_dir: str | None = None
     """JAX's compilation cache for the workers (default: the client's, runtime.cache_dir())."""
     # kind: slurm | pbs | sge | lsf | htcondor (dask_jobqueue's arguments of the same names)
     cores: Count | None = None
+    """Batch queue: cores per job (its worker's threads, the XLA host devices)."""
     memory: Memory | None = None
+    """Batch queue: memory per job, e.g. 32GB."""
     walltime: Walltime | None = None
+    """Batch queue: the time limit per job, HH:MM:SS or D-HH:MM:SS (quoted in YAML)."""
     jobs: Count | None = None
+    """Batch queue: how many jobs to submit."""
     queue: str | None = None
+    """Batch queue: the queue (partition) to submit to."""
     account: str | None = None
+    """Batch queue: the account to charge."""
     interface: str | None = None
     """The network interface workers and scheduler talk over (e.g. ib0), where the default is not it."""
     job_extra_directives: list[str] | None = None
+    """Batch queue: extra scheduler directives per job, e.g. ['--gres=gpu:1']."""
 
     @model_validator(mode="after")
     def _consistent(self) -> ClusterSpec:

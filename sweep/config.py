@@ -90,13 +90,19 @@ class ControllerSpec(Strict):
     as columns of the same names, and one compiled function serves a whole gain sweep."""
 
     kind: Literal[KINDS] = "ramp"
+    """The control law: none (actuators held at home, a passive drop), ramp (full stroke at rated speed each
+    stance), energy (a per-stance stroke set by PI feedback on the apex error), raibert (3D: height law, foot
+    placement and attitude servo)."""
     target_apex_m: Positive = Field(
         default_apex_m("ramp"), description="energy law's apex; default 0.10 m, or 0.05 m for raibert"
     )
     gain_m_per_m: Finite = Field(Controller().gain_m_per_m, ge=0)
+    """energy law: proportional gain, per-stance stroke (m) per metre of apex error."""
     # kind: raibert (mjx_model.raibert)
     pump: Literal["ramp", "energy"] = Controller().pump
+    """raibert: the height law on the three actuators together, ramp or energy."""
     target_velocity_m_per_s: tuple[Finite, Finite] = Controller().target_velocity_m_per_s
+    """raibert: the commanded horizontal velocity of the centre of mass, [x, y]."""
     foot_placement_gain_s: Gain = _DESIGN_DEFAULTS.foot_placement_gain_s
     attitude_kp_n_m_per_rad: Gain = _DESIGN_DEFAULTS.attitude_kp_n_m_per_rad
     attitude_kd_n_m_s_per_rad: Gain = _DESIGN_DEFAULTS.attitude_kd_n_m_s_per_rad
@@ -122,7 +128,9 @@ class ConstraintSpec(Strict):
     """A bound on a column: {min: x}, {max: x} or both; `rated` = the design's own actuator limit."""
 
     min: Finite | Literal["rated"] | None = None
+    """The lowest value allowed (a number in the column's unit, or `rated`: the design's own limit)."""
     max: Finite | Literal["rated"] | None = None
+    """The highest value allowed (a number in the column's unit, or `rated`: the design's own limit)."""
 
     @model_validator(mode="after")
     def _check(self) -> ConstraintSpec:
@@ -141,7 +149,9 @@ class ObjectiveSpec(Strict):
     """One objective: {minimise: column} or {maximise: column}."""
 
     minimise: str | None = None
+    """A results column to make as small as possible."""
     maximise: str | None = None
+    """A results column to make as large as possible."""
 
     @model_validator(mode="after")
     def _check(self) -> ObjectiveSpec:
@@ -182,28 +192,53 @@ class SweepConfig(Strict):
     """A whole sweep config (issue 3's shape; see configs/ for examples)."""
 
     name: RunName
+    """The run's name: letters, digits, '.', '_' and '-'; its folder is runs/<name> unless `output` is set."""
     mode: Literal[MODES] = _ENGINE_DEFAULTS.mode
+    """vertical: the hopper on a vertical slide (the planariser); 3d: a free base that can tip and travel."""
     engine: Literal[ENGINE_NAMES] = "mjx"
+    """The simulator: mjx (MuJoCo MJX in JAX, batched), native (MuJoCo's C engine, no compile), thesis (the
+    thesis's reduced model, vertical only)."""
     duration_s: Positive = Field(_ENGINE_DEFAULTS.duration_s, le=MAX_DURATION_S)
+    """Simulated time per design."""
     timestep_s: Literal["auto"] | Annotated[float, Field(gt=0, le=MAX_TIMESTEP_S, strict=True)] = "auto"
-    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it (issue 12)."""
+    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it."""
     iterations: Count = _ENGINE_DEFAULTS.iterations
+    """MJX solver iterations per step (the default agrees with native MuJoCo on this model)."""
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
+    """MJX line-search iterations per solver iteration."""
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
+    """The engine's floating-point precision (float32 is faster, and gains energy step by step)."""
     actuator_model: Literal[ACTUATOR_MODELS] = "dc_motor"  # 3d: ideal unless set (_actuator_model_by_mode)
+    """ideal: the constant-speed position servo; dc_motor: the voltage-driven DC motor (vertical mode; the
+    default there, ideal in 3d)."""
     seed: int = Field(0, ge=0, strict=True)
+    """Seeds every random draw of the run (distributions, scenarios, the optimiser)."""
     samples: Count | None = None
+    """How many designs to draw from the distributions in `design:` (needed exactly when there are some)."""
     chunk_size: Count = 1024
+    """Designs simulated per batch and written per parquet file (the unit of resume)."""
     design: DesignSpec = Field(default_factory=DesignSpec)  # type: ignore[valid-type]
+    """The design space: each Design field as a value, a grid or a distribution, and the actuator."""
     designs: list[DesignRow] | None = Field(None, min_length=1)  # type: ignore[valid-type]
+    """An explicit list of designs, fixed values each; `design:` then holds only fixed values (defaults for
+    every listed design)."""
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
+    """The control law and its gains."""
     constraints: dict[str, ConstraintSpec] = Field(default_factory=dict)
+    """Bounds on results columns, by column name: {min: x}, {max: x} or both; each adds a margin_<column>
+    column."""
     objectives: list[ObjectiveSpec] = Field(default_factory=list)
+    """What the analysis, report and optimiser rank designs by, in order."""
     optimise: OptimiseSpec | None = None
+    """Settings of `hopsweep optimise` (absent: the config cannot be optimised)."""
     scenarios: scen.ScenarioSpec | None = None  # type: ignore[valid-type]
+    """Operating conditions and part tolerances every design is judged under (robust rows)."""
     report: ReportSpec = Field(default_factory=ReportSpec)
+    """What `hopsweep report` adds to the report."""
     cluster: ClusterSpec | None = None
+    """Where the chunks run (absent: this process)."""
     output: str | None = None
+    """The run folder (default runs/<name>, relative to the working directory)."""
 
     # Where each key was written, for messages after loading (not part of the config).
     _source: str = "<config>"
