@@ -19,6 +19,9 @@ theme:
 hooks:
   - docs/hooks/reference.py
 
+extra_css:
+  - stylesheets/reference.css
+
 plugins:
   - search
   - mkdocstrings:

@@ -74,16 +74,19 @@ class Column:
 NO_UNIT = "—"
 """The unit of a column that is no quantity (a name, a flag, an index)."""
 
-GROUPS: dict[str, str] = {
-    "identity": "Which row it is",
-    "design": "Design fields (mjx_model.params.Design; the design as simulated)",
-    "metric": "Metrics the engine measured",
-    "derived": "Derived from the design (mjx_model.params.derived)",
-    "timestep": "The timestep each row ran at",
-    "constraints": "Constraints",
-    "scenarios": "Scenarios (runs with `scenarios:`)",
+GROUPS: dict[str, tuple[str, str]] = {
+    "identity": ("Identity", "Which row it is."),
+    "design": ("Design fields", "The design as simulated (mjx_model.params.Design)."),
+    "metric": ("Metrics", "What the engine measured (mjx_model.metrics)."),
+    "derived": ("Derived", "Computed from the design alone (mjx_model.params.derived)."),
+    "timestep": ("Timestep", "The step each row ran at, and whether it resolved the design."),
+    "constraints": ("Constraints", "One margin per constraint of the config, and feasibility."),
+    "scenarios": (
+        "Scenarios",
+        "Runs with `scenarios:`: robust rows, and the per-scenario rows under _scenarios/.",
+    ),
 }
-"""Column group -> its heading in the docs, in the table's column order."""
+"""Column group -> its heading and note in the docs, in the table's column order."""
 
 _IDENTITY = {
     "variant": ("int64", "the design's global row number in the design space, from 0"),

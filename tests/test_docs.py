@@ -5,6 +5,7 @@ Python API page's example runs as written."""
 from __future__ import annotations
 
 import dataclasses
+import html
 import importlib.util
 import re
 import sys
@@ -155,7 +156,7 @@ def test_every_key_of_the_example_configs_is_documented(path):
 
 
 def test_every_design_field_has_unit_range_and_meaning():
-    page = ref.design_page()
+    page = html.unescape(ref.design_page())  # `>` is written &gt; outside code spans
     for f in dataclasses.fields(Design):
         assert f.metadata["doc"].strip(), f"{f.name}: no meaning (doc=) in mjx_model/params.py"
         assert cols.unit_of(f.name) is not None, f"{f.name}: its name states no unit"
@@ -269,3 +270,16 @@ def test_python_api_page_example_runs(tmp_path, monkeypatch):
     rows = dataset.read_run(tmp_path / "runs" / "api-example")
     assert len(rows) == 2
     assert (tmp_path / "runs" / "api-example" / "_report" / "report.html").is_file()
+
+
+def test_python_api_functions_are_documented_on_the_page():
+    from sweep import api
+
+    text = (ROOT / "docs" / "guide" / "python-api.md").read_text()
+    members = re.findall(r"^\s+- (\w+)$", text.split("::: sweep.api", 1)[1], re.M)
+    functions = [
+        n for n in api.__all__ if callable(getattr(api, n)) and not isinstance(getattr(api, n), type)
+    ]
+    assert members == functions
+    for name in functions:
+        assert (getattr(api, name).__doc__ or "").strip(), f"sweep.api.{name} has no docstring"

@@ -22,6 +22,7 @@ from pydantic import BaseModel, Discriminator
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
+from design.spec import SPEC_HELP
 from mjx_model.params import Design
 from results import columns as cols
 
@@ -50,16 +51,21 @@ _BOUNDS = (
 )
 
 
-def _bounds(metadata: list) -> list[str]:
-    """`> 0`, `<= 3600`, ... from a field's or an Annotated type's constraint metadata."""
+def _ranked(metadata: list) -> list[tuple[int, str]]:
     out = []
     for m in metadata:
         if isinstance(m, FieldInfo):
-            out += _bounds(m.metadata)
-        for kind, attr, text in _BOUNDS:
+            out += _ranked(m.metadata)
+        for rank, (kind, attr, text) in enumerate(_BOUNDS):
             if isinstance(m, kind):
-                out.append(text.format(getattr(m, attr)))
+                value = getattr(m, attr)
+                out.append((rank, "not empty" if attr == "min_length" and value == 1 else text.format(value)))
     return out
+
+
+def _bounds(metadata: list) -> list[str]:
+    """`> 0`, `<= 3600`, ... from a field's or an Annotated type's constraint metadata, lower bounds first."""
+    return [text for _, text in sorted(_ranked(metadata))]
 
 
 def _is_union(tp: Any) -> bool:
@@ -80,10 +86,10 @@ def _type(tp: Any) -> tuple[str, list[str]]:
     if get_origin(tp) is typing.Annotated:
         base, *meta = get_args(tp)
         for m in meta:
+            if isinstance(m, Discriminator) and m.custom_error_message == SPEC_HELP:
+                return "value, grid or distribution", []  # spelled out once, above the tables
             if isinstance(m, Discriminator) and m.custom_error_message:
-                return "value, grid or distribution" if "distribution" in m.custom_error_message else (
-                    "name or list"
-                ), [m.custom_error_message]
+                return "name or list", [m.custom_error_message]
         text, allowed = _type(base)
         return text, allowed + _bounds(meta)
     if get_origin(tp) is Literal:
@@ -146,8 +152,8 @@ def _design_key(model: type[BaseModel], path: str) -> Key:
         f"{path}<field>",
         "number" if fixed else "value, grid or distribution",
         "the Design default",
-        "the field's",
-        "any field of [the Design reference](design.md), within its range",
+        "—",
+        "any field of [the Design reference](design.md), in its unit and range",
         (model.__doc__ or "").strip(),
     )
 
@@ -201,6 +207,12 @@ def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _type_cell(k: Key) -> str:
+    """`number in s: > 0; <= 3600`: the type, its unit and what it allows."""
+    unit = f" in {k.unit}" if k.unit not in ("—", "1") else ""
+    return k.type + unit + (f": {k.allowed}" if k.allowed else "")
+
+
 def config_page() -> str:
     """reference/config.md."""
     keys = config_keys()
@@ -211,7 +223,8 @@ def config_page() -> str:
         "nests). A key left out takes its default; `hopsweep check CONFIG` validates a config against this "
         "schema and names the key and line of every problem. Units are in the names (`duration_s`: seconds); "
         "`<column>` stands for a results column ([columns](columns.md)), `<field>` for a design field "
-        "([Design fields](design.md)), `[]` for each entry of a list.\n",
+        "([Design fields](design.md)), `[]` for each entry of a list. A *value, grid or distribution* is "
+        f"{SPEC_HELP}.\n",
     ]
     sections: dict[str, list[Key]] = {"top level": top}
     for k in keys:
@@ -221,8 +234,8 @@ def config_page() -> str:
         out.append(f"## {title if title == 'top level' else '`' + title + ':`'}\n")
         out.append(
             _table(
-                ("key", "type", "default", "unit", "allowed", "description"),
-                [(f"`{k.path}`", k.type, k.default, k.unit, k.allowed, k.description) for k in rows],
+                ("key", "type", "default", "description"),
+                [(f"`{k.path}`", _type_cell(k), k.default, k.description) for k in rows],
             )
         )
     return "\n".join(out)
@@ -268,9 +281,9 @@ def columns_page() -> str:
         "design; a run with `scenarios:` holds robust rows there and its per-scenario rows under "
         "`_scenarios/`. Units are read from the names' suffixes (`1`: dimensionless, `—`: no quantity).\n",
     ]
-    for group, title in cols.GROUPS.items():
+    for group, (title, note) in cols.GROUPS.items():
         rows = [(f"`{c.name}`", c.unit, c.dtype, c.definition) for c in schema if c.group == group]
-        out += [f"## {title}\n", _table(("column", "unit", "dtype", "definition"), rows)]
+        out += [f"## {title}\n", note + "\n", _table(("column", "unit", "dtype", "definition"), rows)]
     return "\n".join(out)
 
 
