@@ -1,7 +1,8 @@
 """The results schema: every column a run's parquet rows can hold, with its unit, dtype and definition.
 
 One entry per column of the results table (results.table.chunk_table), of the robust rows of a run with
-`scenarios:` (results.robust) and of its per-scenario rows (results.scenario_files). Design fields take
+`scenarios:` (results.robust), of its per-scenario rows (results.scenario_files) and of an optimisation's
+rows (design.optimise, design.optuna_search). Design fields take
 their meaning from mjx_model.params.Design, derived columns from the docstrings of the functions that
 compute them; metrics and the rest are defined here. Units are read from the name's suffix (`_n_per_m`:
 N/m), the project's rule that a public name carries its unit, so a name and its unit cannot disagree.
@@ -84,6 +85,11 @@ GROUPS: dict[str, tuple[str, str]] = {
     "scenarios": (
         "Scenarios",
         "Runs with `scenarios:`: robust rows, and the per-scenario rows under _scenarios/.",
+    ),
+    "optimise": (
+        "Optimise",
+        "`hopsweep optimise`'s rows under _optimise/: the search's chunks and history.parquet, the "
+        "re-checked designs (designs.parquet).",
     ),
 }
 """Column group -> its heading and note in the docs, in the table's column order."""
@@ -223,10 +229,53 @@ _SCENARIOS = {
         "or variant, chunk, actuator)",
     ),
 }
-_OTHERS = {"timestep": _TIMESTEP, "constraints": _CONSTRAINTS, "scenarios": _SCENARIOS}
+_OPTIMISE = {
+    "start": ("int64", NO_UNIT, "adam: the search (start) the row belongs to"),
+    "trial": ("int64", NO_UNIT, "cmaes, nsga2, tpe: the Optuna trial's number"),
+    "point": (
+        "int64",
+        NO_UNIT,
+        "adam's search chunks: 0 the start's current point, +j and -j the j-th antithetic pair's points",
+    ),
+    "step": (
+        "int64",
+        NO_UNIT,
+        "the search step (adam) or batch (cmaes, nsga2, tpe) that asked for the design",
+    ),
+    "t_<parameter>": (
+        "float64",
+        "1",
+        "an optimised parameter's coordinate in the unit box of optimise.bounds (0 at low, 1 at high; "
+        "log-scaled for positive bounds)",
+    ),
+    "penalised_objective": (
+        "float64",
+        "1",
+        "what the search minimises: the normalised objective (negated when maximised) plus optimise.penalty "
+        "times penalty",
+    ),
+    "penalty": ("float64", "1", "the squared, normalised constraint violations on the search engine"),
+    "feasible_on_search_engine": (
+        "bool",
+        NO_UNIT,
+        "feasible as the search engine judged it (history.parquet)",
+    ),
+    "source": (
+        "string",
+        NO_UNIT,
+        "re-checked designs: where the design came from (reference, start N or trial N, "
+        "catalogue NAME at ...)",
+    ),
+}
+_OTHERS = {"timestep": _TIMESTEP, "constraints": _CONSTRAINTS, "scenarios": _SCENARIOS, "optimise": _OPTIMISE}
 
-PATTERNS: dict[str, str] = {"margin_<key>": "margin_", "nominal_<column>": "nominal_"}
-"""A family's name -> the prefix its columns' names start with."""
+PATTERNS: dict[str, tuple[str, str | None]] = {
+    "margin_<key>": ("margin_", None),
+    "nominal_<column>": ("nominal_", None),
+    "t_<parameter>": ("t_", "design"),
+}
+"""A family's name -> the prefix its columns' names start with, and the group the rest must name a column
+of (None: any)."""
 
 
 def _doc(fn: Callable) -> str:
@@ -273,13 +322,14 @@ def schema() -> tuple[Column, ...]:
 
 
 def lookup(name: str, columns: tuple[Column, ...] | None = None) -> Column | None:
-    """The schema entry of a column name (`margin_<key>` or `nominal_<column>`, with a known key or column
-    after the prefix: its family's entry), or None."""
+    """The schema entry of a column name (for a family's column, `margin_<key>` ..., with a known column
+    after the prefix: the family's entry), or None."""
     by_name = {c.name: c for c in (columns if columns is not None else schema())}
     if name in by_name:
         return by_name[name]
-    for family, prefix in PATTERNS.items():
-        if name.startswith(prefix) and lookup(name[len(prefix) :], columns) is not None:
+    for family, (prefix, group) in PATTERNS.items():
+        inner = lookup(name[len(prefix) :], columns) if name.startswith(prefix) else None
+        if inner is not None and group in (None, inner.group):
             return by_name[family]
     return None
 

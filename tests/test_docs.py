@@ -200,7 +200,7 @@ def test_every_column_of_a_real_run_is_in_the_schema_and_the_page(tiny):
     met = set()
     for c in dataset.chunk_files(tiny).values():
         met |= _check_columns(pq.read_table(c.path), str(c.path))
-    fixed = {c.name for c in cols.schema() if c.group not in ("scenarios",)}
+    fixed = {c.name for c in cols.schema() if c.group not in ("scenarios", "optimise")}
     assert met == fixed, f"schema entries no run column has: {sorted(fixed - met)}"
     page = ref.columns_page()
     assert all(f"| `{c.name}` |" in page for c in cols.schema())
@@ -267,9 +267,30 @@ def test_python_api_page_example_runs(tmp_path, monkeypatch):
     assert blocks
     monkeypatch.chdir(tmp_path)
     exec(compile("\n".join(blocks), "docs/guide/python-api.md", "exec"), {})
-    rows = dataset.read_run(tmp_path / "runs" / "api-example")
-    assert len(rows) == 2
-    assert (tmp_path / "runs" / "api-example" / "_report" / "report.html").is_file()
+    run = tmp_path / "runs" / "api-example"
+    assert len(dataset.read_run(run)) == 2
+    assert (run / "_report" / "report.html").is_file()
+    # The optimisation's rows (tpe: trial, step, t_<parameter>, ...) are in the schema too.
+    met = set()
+    for path in sorted((run / "_optimise").rglob("*.parquet")):
+        met |= _check_columns(pq.read_table(path), str(path))
+    optimise = {c.name for c in cols.schema() if c.group == "optimise"}
+    assert optimise - met == {"start", "point"}  # adam's, not tpe's
+
+
+@pytest.mark.slow
+def test_every_column_of_an_adam_search_is_in_the_schema(tmp_path):
+    cfg = config.parse(
+        "name: adam\nengine: native\nduration_s: 0.6\ntimestep_s: 0.0005\ndesign: {actuator: CARE33H}\n"
+        "objectives: [{maximise: energy_margin_j}]\n"
+        "optimise: {parameters: [spring_k_n_per_m], bounds: {spring_k_n_per_m: [2000, 8000]}, starts: 1, "
+        "steps: 1, pairs: 1}\n"
+    )
+    runner.optimise(cfg, output=tmp_path / "run")
+    met = set()
+    for path in sorted((tmp_path / "run" / "_optimise").rglob("*.parquet")):
+        met |= _check_columns(pq.read_table(path), str(path))
+    assert {"start", "point", "step", "t_<parameter>"} <= met
 
 
 def test_python_api_functions_are_documented_on_the_page():
