@@ -86,6 +86,11 @@ GROUPS: dict[str, tuple[str, str]] = {
         "Scenarios",
         "Runs with `scenarios:`: robust rows, and the per-scenario rows under _scenarios/.",
     ),
+    "search": (
+        "Search results",
+        "`hopsweep run`'s _search/: feasible.parquet and pareto.parquet hold whole rows, best.parquet "
+        "adds these.",
+    ),
     "optimise": (
         "Optimise",
         "`hopsweep optimise`'s rows under _optimise/: the search's chunks and history.parquet, the "
@@ -267,7 +272,21 @@ _OPTIMISE = {
         "catalogue NAME at ...)",
     ),
 }
-_OTHERS = {"timestep": _TIMESTEP, "constraints": _CONSTRAINTS, "scenarios": _SCENARIOS, "optimise": _OPTIMISE}
+_SEARCH = {
+    "objective": (
+        "string",
+        NO_UNIT,
+        "best.parquet: the objective column this row is the best feasible design by",
+    ),
+    "sense": ("string", NO_UNIT, "best.parquet: minimise or maximise"),
+}
+_OTHERS = {
+    "timestep": _TIMESTEP,
+    "constraints": _CONSTRAINTS,
+    "scenarios": _SCENARIOS,
+    "search": _SEARCH,
+    "optimise": _OPTIMISE,
+}
 
 PATTERNS: dict[str, tuple[str, str | None]] = {
     "margin_<key>": ("margin_", None),

@@ -193,15 +193,24 @@ def _check_columns(table, where: str) -> set[str]:
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    return tiny_run.build(tmp_path_factory.mktemp("docs-tiny"))
+    """tests/tiny_run.py's sweep, run as `hopsweep run` (which writes _search/ too)."""
+    base = tmp_path_factory.mktemp("docs-tiny")
+    (base / "tiny.yaml").write_text(tiny_run.CONFIG)
+    result = tiny_run.invoke("run", base / "tiny.yaml", "--output", base / "run")
+    assert result.exit_code == 0, result.stderr
+    return base / "run"
 
 
 def test_every_column_of_a_real_run_is_in_the_schema_and_the_page(tiny):
     met = set()
     for c in dataset.chunk_files(tiny).values():
         met |= _check_columns(pq.read_table(c.path), str(c.path))
-    fixed = {c.name for c in cols.schema() if c.group not in ("scenarios", "optimise")}
+    fixed = {c.name for c in cols.schema() if c.group not in ("scenarios", "search", "optimise")}
     assert met == fixed, f"schema entries no run column has: {sorted(fixed - met)}"
+    search = set()
+    for path in sorted((tiny / "_search").glob("*.parquet")):
+        search |= _check_columns(pq.read_table(path), str(path))
+    assert {c.name for c in cols.schema() if c.group == "search"} <= search
     page = ref.columns_page()
     assert all(f"| `{c.name}` |" in page for c in cols.schema())
 
