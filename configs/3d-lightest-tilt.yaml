@@ -1,6 +1,6 @@
 # Issue 14: the lightest hopper that hops in place in 3D when released 5 degrees off vertical either way.
 # The thesis robot (k = 3500 N/m, 0.3 kg foot, everything else on the spring) on a 20 mm lead (the CARE33H's
-# 5 mm does not recover from 5 degrees, README "Hopping and running in 3D"), under the raibert
+# 5 mm does not recover from 5 degrees, docs/findings/3d-hopping.md), under the raibert
 # controller for 3 s (about 8 hops). `hopsweep optimise` searches body mass, base radius, foot-placement
 # gain and attitude stiffness together on MJX (TPE, 16 trials x 12 batches); every design runs under
 # three scenarios (the nominal 1-degree release and -5 / +5 degrees), and its constraints are judged by
@@ -9,7 +9,7 @@ name: 3d-lightest-tilt
 mode: 3d
 engine: mjx
 duration_s: 3.0
-timestep_s: 0.00025          # 0.5 ms does not resolve the lightest designs (README: stiffest_mode_dt_ratio 0.83)
+timestep_s: 0.00025          # 0.5 ms does not resolve the lightest designs (docs/model/timestep.md: ratio 0.83)
 seed: 0
 chunk_size: 64
 design:

@@ -5,8 +5,8 @@
 # only losses are the ground contact and the stops, and the design clears the energy balance (about
 # +0.42 J per hop, the apex climbing from 0.058 to 0.110 m in 3 s). pitch-problem.yaml puts the same M, k and actuator on a leg with
 # 5 N s/m of damping and drops it from 10 cm: there it misses by 0.197 J per hop and the apex decays
-# (0.093 -> 0.068 m in 3 s), the README's "pitch problem" numbers. Damping is what the thesis leaves
-# open; this file is the lossless bound, pitch-problem.yaml the damped case the README reports.
+# (0.093 -> 0.068 m in 3 s), docs/findings/pitch-problem.md's servo numbers. Damping is what the thesis leaves
+# open; this file is the lossless bound, pitch-problem.yaml the damped case the findings report.
 #
 # Those are the ideal servo's numbers (actuator_model: ideal; tests/test_same_numbers.py pins them). With
 # the DC motor (actuator_model: dc_motor, the default since issue 12) the design clears the balance by
