@@ -1,7 +1,7 @@
 """Re-run the findings on the docs pages and fail when a number moved beyond its stated tolerance.
 
     python docs/reproduce.py                # the pitch problem: the grid run and the optimiser (~1 min)
-    python docs/reproduce.py --3d           # also configs/3d-base-radius.yaml and 3d-run-0.3.yaml (minutes)
+    python docs/reproduce.py --3d           # also the 3D sweeps and the 3D page's recipes (~15 min)
     python docs/reproduce.py --3d-search    # also the 3D lightest-under-tilt search (~10 min)
     python docs/reproduce.py --keep DIR     # keep the run folders in DIR (default: a temporary folder)
 
@@ -15,6 +15,7 @@ tolerance, 2 a page no longer shows a number's text.
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 import tempfile
@@ -167,6 +168,28 @@ EXPECTED: list[Expected] = [
     Expected("3D 0.3 m/s: best design's speed (m/s)", "3d-run-0.3",
              lambda r: float(_run03_best(r).mean_velocity_x_m_per_s),
              0.301, 0.0005, PRINTED, HOP3D, "0.301 m/s"),
+    # 3D recipes on the page (--3d): its in-place.yaml and run-speed.yaml, run as the page shows them
+    Expected("3D in place, CARE33H from 1 deg: peak tilt (deg)", "in-place",
+             lambda r: float(r["in-place"].max_tilt_deg.iloc[0]),
+             3.4, 0.05, PRINTED, HOP3D, "3.4 deg of tilt"),
+    Expected("3D in place, 20 mm lead from 5 deg: peak tilt (deg)", "in-place",
+             lambda r: float(r["in-place"].max_tilt_deg.iloc[1]),
+             11.2, 0.05, PRINTED, HOP3D, "peaks at 11.2 deg"),
+    Expected("3D in place, 20 mm lead from 5 deg: drift (mm)", "in-place",
+             lambda r: 1e3 * float(r["in-place"].drift_m.iloc[1]),
+             148, 0.5, PRINTED, HOP3D, "148 mm of drift"),
+    Expected("3D running, commanded 0.10 m/s: speed (m/s)", "run-speed-0.1",
+             lambda r: float(r["run-speed-0.1"].mean_velocity_x_m_per_s.iloc[0]),
+             0.093, 0.0005, PRINTED, HOP3D, "| 0.10 m/s | 0.093 m/s |"),
+    Expected("3D running, commanded 0.13 m/s: speed (m/s)", "run-speed-0.13",
+             lambda r: float(r["run-speed-0.13"].mean_velocity_x_m_per_s.iloc[0]),
+             0.119, 0.0005, PRINTED, HOP3D, "| 0.13 m/s | 0.119 m/s |"),
+    Expected("3D running, commanded 0.15 m/s: speed (m/s)", "run-speed-0.15",
+             lambda r: float(r["run-speed-0.15"].mean_velocity_x_m_per_s.iloc[0]),
+             0.135, 0.0005, PRINTED, HOP3D, "| 0.15 m/s | 0.135 m/s |"),
+    Expected("3D running, commanded 0.20 m/s: falls (1 = fell)", "run-speed-0.2",
+             lambda r: float(r["run-speed-0.2"].status.astype(str).iloc[0] == "fell"),
+             1, 0, EXACT, HOP3D, "falls at 2.8 s"),
     # 3D search (--3d-search): hopsweep optimise configs/3d-lightest-tilt.yaml
     Expected("3D lightest under tilt: total mass (kg)", "3d-lightest-tilt",
              lambda r: float(_tilt_best(r).total_mass_kg),
@@ -180,6 +203,12 @@ RUNS: dict[str, tuple[list[str], str, str | None]] = {
     "pitch-optimise": (["optimise", "configs/pitch-problem.yaml"], "_optimise/designs.parquet", None),
     "3d-base-radius": (["run", "configs/3d-base-radius.yaml"], "", "3d"),
     "3d-run-0.3": (["run", "configs/3d-run-0.3.yaml"], "", "3d"),
+    # "{...}": a config shown on a page, written out by page_config (PAGE_CONFIGS below)
+    "in-place": (["run", "{in-place}"], "", "3d"),
+    "run-speed-0.1": (["run", "{run-speed-0.1}"], "", "3d"),
+    "run-speed-0.13": (["run", "{run-speed-0.13}"], "", "3d"),
+    "run-speed-0.15": (["run", "{run-speed-0.15}"], "", "3d"),
+    "run-speed-0.2": (["run", "{run-speed-0.2}"], "", "3d"),
     "3d-lightest-tilt": (
         ["optimise", "configs/3d-lightest-tilt.yaml"],
         "_optimise/designs.parquet",
@@ -188,6 +217,30 @@ RUNS: dict[str, tuple[list[str], str, str | None]] = {
 }
 # Both pitch commands share one folder: optimise writes _optimise/ beside the grid's rows.
 FOLDER = {"pitch-optimise": "pitch-problem"}
+# Configs shown on a page but not shipped: (page, the config's name, a text substitution or None). The
+# script runs the page's YAML block whose first line is `name: <name>`, so it runs what the page shows.
+PAGE_CONFIGS: dict[str, tuple[str, str, tuple[str, str] | None]] = {
+    "in-place": (HOP3D, "in-place", None),
+    **{
+        f"run-speed-{v}": (HOP3D, "run-speed", ("[0.1, 0.0]", f"[{v}, 0.0]"))
+        for v in ("0.1", "0.13", "0.15", "0.2")
+    },
+}
+
+
+def page_config(key: str, folder: Path) -> Path:
+    """Write the YAML block that PAGE_CONFIGS[key] names, from its page, into `folder`; return its path."""
+    page, name, sub = PAGE_CONFIGS[key]
+    blocks = re.findall(r"```yaml\n(.*?)```", (DOCS / page).read_text(encoding="utf-8"), flags=re.S)
+    found = [b for b in blocks if b.startswith(f"name: {name}\n")]
+    if len(found) != 1:
+        raise SystemExit(f"{page}: expected one YAML block starting 'name: {name}', found {len(found)}")
+    text = found[0] if sub is None else found[0].replace(*sub)
+    if sub is not None and sub[1] not in text:
+        raise SystemExit(f"{page}: the {name} block has no {sub[0]!r} to replace")
+    path = folder / f"{key}.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
 
 
 def hopsweep(args: list[str], output: Path) -> None:
@@ -213,7 +266,7 @@ def check_pages(expected: list[Expected]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--3d", dest="d3", action="store_true", help="also the 3D sweeps (minutes)")
+    p.add_argument("--3d", dest="d3", action="store_true", help="also the 3D sweeps and recipes (~15 min)")
     p.add_argument("--3d-search", dest="d3_search", action="store_true", help="also the 3D search (~10 min)")
     p.add_argument("--keep", type=Path, help="keep the run folders here (reused on the next call)")
     a = p.parse_args(argv)
@@ -230,6 +283,9 @@ def main(argv: list[str] | None = None) -> int:
         for key in dict.fromkeys(e.run for e in wanted):
             args, table, _ = RUNS[key]
             folder = base / FOLDER.get(key, key)
+            if key in PAGE_CONFIGS:
+                base.mkdir(parents=True, exist_ok=True)
+                args = [args[0], str(page_config(key, base))]
             hopsweep(args, folder)
             tables[key] = pd.read_parquet(folder / table if table else folder)
 
