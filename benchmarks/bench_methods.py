@@ -73,7 +73,7 @@ between more asks. At 16 x 9: without the constant liar +2.78%, worst +11.6%, 6 
 worst +2.10%, 19 of 20; at 2 x 81 +0.23%, worst +1.53%, 20 of 20 (the chosen setting; 200 candidates
 there, run after the choice: -0.10%, worst +1.44%, 20 of 20);
 at 2 x 81 with 10 random startup trials replaced by 4 / 20 (24 candidates) +0.53 / +0.51%, worst +1.9 /
-+3.7%, 20 / 19 of 20. The chosen 2 x 81 with 100 candidates (design/optuna_search.TPE_N_EI_CANDIDATES)
++3.7%, 20 / 19 of 20. The chosen 2 x 81 with 100 candidates (design/search/optuna_search.TPE_N_EI_CANDIDATES)
 then on seeds 30-49: -0.12%, worst +2.04%, 19 of 20; on seeds 0-9: -0.11%, worst +1.55%, 10 of 10 (seed 0
 -0.03%); on MJX, seeds 0-14: +1.20%, worst +2.72%, 11 of 15 (seed 0 +2.72%), against Optuna's defaults
 at 16 x 9 on MJX, seeds 0-7: +4.13%, worst +6.44%, 1 of 8. Load average 2-5 from other jobs while measured.
@@ -84,7 +84,7 @@ seeds 0-7 median +22%, worst +84%; SBX, BLX-alpha, UNDX and VSBX crossovers, wit
 polynomial(20) mutation at that probability (SBX(20) + polynomial(20) is Deb's NSGA-II), median +10 to
 +32%, worst +40 to +127%; a first generation by Latin hypercube or scrambled Sobol, or dropping children
 that repeat a trial, median +14 to +23%, worst +34 to +84%. Every coordinate mutated by polynomial
-mutation (design/optuna_search.NSGA2_MUTATION_*), seeds 0-39 (`--seeds`): index 10 at 6 x 25 median
+mutation (design/search/optuna_search.NSGA2_MUTATION_*), seeds 0-39 (`--seeds`): index 10 at 6 x 25 median
 -0.01%, worst +8.3%, 33 of 40 within 2% (seed 0 +4.4%); at 5 x 30 / 4 x 37 / 8 x 19 median -0.05 / -0.24
 / +0.85%, worst +32 / +32 / +11% (a population of 4 or 5 can collapse onto one point), at 7 x 21 +1.1%,
 worst +13%; with SBX(10) or VSBX crossover instead of uniform, 6 x 25, +0.35 / +0.47%, worst +7.0 /
@@ -103,7 +103,7 @@ as MJX's bar), then run unchanged on MJX seeds 0-19 (README). tpe at 2 x 81 (med
 seeds, stopped; Optuna's magic clip off (deprecated argument) collapsed (+415% at seed 106); 1 x 163 a miss
 in 3 seeds, stopped. The misses end at the softest spring but 2-3% above the ridge in mass, the kernels'
 floor being a twentieth of the box: the last quarter of batches in a box of 0.1 around the best trial
-(`optimise.refine`, design/optuna_search.TPE_REFINE) +0.68%, worst +1.35%, 20 of 20 (box 0.05: +0.38%,
+(`optimise.refine`, design/search/optuna_search.TPE_REFINE) +0.68%, worst +1.35%, 20 of 20 (box 0.05: +0.38%,
 +0.72%, 20 of 20). nsga2 at 6 x 25: index 10 (Optuna's crossover share 0.9) +1.38%, +17%, 15 of 20, 6 x 26
 the same; crossover share 0 / 0.5 13 / 14 of 20 (worst +12 / +3.8%); BLX-alpha, SBX(10), UNDX, SPX 10 /
 10 / 8 / 9 of 20; index rising geometrically 10 -> 40, 10 -> 60, 5 -> 40, 3 -> 60: 16 / 17 / 15 / 17 of 20
@@ -111,7 +111,7 @@ the same; crossover share 0 / 0.5 13 / 14 of 20 (worst +12 / +3.8%); BLX-alpha, 
 17 / 14 / 18 of 20, medians +0.63 / +0.98 / +0.37 / +1.08 / +0.84%; share 0.3 with 5 -> 40: 12; 8 x 19 and
 10 x 15 (rising index) 12 to 14 of 20; tpe's refining box on nsga2 10 of 20 (index 10) and 17 of 20 (0.5,
 5 -> 40). The misses left are searches that start at the far end of the ridge and run out of generations
-walking it. Chosen: share 0.5, index 2 -> 80 (design/optuna_search.NSGA2_*), as committed +0.58%, worst
+walking it. Chosen: share 0.5, index 2 -> 80 (design/search/optuna_search.NSGA2_*), as committed +0.58%, worst
 +11.7%, 18 of 20. Load average 4-7 from other jobs while tuned (wall times not compared)."""
 
 

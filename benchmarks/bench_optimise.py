@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from design import optimise as opt
+from design.search import optimise as opt
 from mjx_model import runtime
 from sweep import assemble, config, runner
 

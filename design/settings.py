@@ -1,25 +1,32 @@
-"""The schemas of the `optimise:` and `report:` config sections: what the searchers and the report take.
+"""What the two wings of design share: the base of every config schema (`Strict`), and the schemas of the
+`optimise:` and `report:` sections, what the searchers (design.search) and the report (design.report) take.
 
-Kept apart from design.optimise and design.report so that a config can be parsed without loading JAX or
-matplotlib; sweep.config composes them into the whole config.
+Kept apart from the wings so that a config can be parsed without loading JAX or matplotlib; sweep.config
+composes them into the whole config.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import BaseModel, ConfigDict, Field
 
-from design.spec import Strict
 from mjx_model.engines import ENGINE_NAMES
 
+
+class Strict(BaseModel):
+    """Frozen, and unknown keys are an error (sweep.config reports them with the allowed keys)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
 METHODS: tuple[str, ...] = ("adam", "cmaes", "nsga2", "tpe")
-"""adam: the smoothed-gradient search (design/optimise.py); cmaes, nsga2, tpe: Optuna's samplers
-(design/optuna_search.py), derivative-free."""
+"""adam: the smoothed-gradient search (design/search/optimise.py); cmaes, nsga2, tpe: Optuna's samplers
+(design/search/optuna_search.py), derivative-free."""
 
 
 class OptimiseSpec(Strict):
-    """`optimise:` settings for `hopsweep optimise` (see design/optimise.py and design/optuna_search.py).
+    """`optimise:` settings for `hopsweep optimise` (see design/search/optimise.py and optuna_search.py).
 
     For adam, `starts` searches run at once for `steps` steps; for cmaes, nsga2 and tpe, each of `steps`
     batches asks for `starts` designs (the population), simulated as one chunk.

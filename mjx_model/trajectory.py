@@ -4,7 +4,7 @@ The engines return summary metrics only (memory grows with the batch, not with s
 a handful of designs this module runs `native.simulate` (the same models, controllers and hop logic
 as a native sweep: whatever controller the engine runs works here too) and records every step through
 its `trace` hook: the quantities of `engine.observe`, the command, and the state t's qpos (for
-`design.video`). Metrics and hop records are the native engine's own.
+`design.report.video`). Metrics and hop records are the native engine's own.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Robust rows: one row per design from its rows under every scenario, the worst case or a low quantile.
 
-A design runs under S scenarios (design.scenarios), scenario 0 being the nominal one (the design as the
+A design runs under S scenarios (design.search.scenarios), scenario 0 being the nominal one (the design as the
 config writes it). Its robust row holds, for every quantity with a direction, the k-th worst of its S
 values, k = floor(quantile (S - 1)) (numpy's `lower` quantile; k = 0, the worst case, by default), and
 never a better value than the nominal's (so a robust margin is never above the nominal margin, whatever

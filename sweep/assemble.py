@@ -1,6 +1,6 @@
 """From a validated config to the design layer's objects: its design space, optimisation problem, report
-settings. A setting the design layer refuses (design.spec.SettingError) becomes a ConfigError naming the
-key and its line."""
+settings. A setting the design layer refuses (design.search.spec.SettingError) becomes a ConfigError naming
+the key and its line."""
 
 from __future__ import annotations
 
@@ -9,15 +9,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from design import problem as prob
-from design import scenarios as scen
-from design.space import DesignSpace
-from design.spec import SettingError
+from design.search import problem as prob
+from design.search import scenarios as scen
+from design.search.space import DesignSpace
+from design.search.spec import SettingError
 from results.dataset import RunFolderError
 from sweep.config import ConfigError, SweepConfig, parse
 
 if TYPE_CHECKING:  # the report (matplotlib, 0.3 s to import) loads only when one is built
-    from design.report import Settings
+    from design.report.report import Settings
 
 
 def design_space(cfg: SweepConfig) -> DesignSpace:
@@ -91,6 +91,6 @@ def stored_config(manifest: dict[str, Any], folder: Path) -> SweepConfig:
 
 def report_settings(cfg: SweepConfig) -> Settings:
     """What the report takes of a run's config."""
-    from design.report import Settings
+    from design.report.report import Settings
 
     return Settings(report=cfg.report, options=cfg.engine_options(), controller=cfg.controller.build())

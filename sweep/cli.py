@@ -264,9 +264,8 @@ def _summarise(result, cfg) -> None:
 
     It reads every row (sweep.estimate counts that memory: END_READ_B_PER_ROW).
     """
-    from design import search
     from results import constraints as cons
-    from results import dataset
+    from results import dataset, search_files
 
     df = dataset.read_run(result.output)
     typer.echo(
@@ -275,7 +274,7 @@ def _summarise(result, cfg) -> None:
     )
     summary = cons.summarise(df, cfg.constraint_list(), cfg.objective_list())
     typer.echo(cons.format_summary(summary))
-    written = search.write(result.output, df, cfg.objective_list(), summary)
+    written = search_files.write(result.output, df, cfg.objective_list(), summary)
     typer.echo(f"feasible set, Pareto front and best designs: {written['best'].parent}/")
 
 
@@ -305,7 +304,7 @@ def optimise(
     from sweep import config
 
     cfg = config.load(config_path)
-    from design import optimise as opt
+    from design.search import optimise as opt
     from mjx_model import runtime
     from sweep import progress, runner
 

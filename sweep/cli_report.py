@@ -120,7 +120,7 @@ def report_command(
     ] = None,
 ) -> None:
     """Write report.html (self-contained) and report.md with its figures for a run."""
-    from design import report
+    from design.report import report
     from results.analyse import RunFolderError, load_run
     from sweep.assemble import report_settings, stored_config
 
@@ -167,8 +167,8 @@ def simulate_command(
 ) -> None:
     """Simulate one or a few designs of a config at full time resolution: parquet time series, plots, and
     each design's metrics on stdout."""
-    from design import simulate
-    from design.video import GLUnavailable
+    from design.report import simulate
+    from design.report.video import GLUnavailable
     from mjx_model.params import DesignError
     from sweep import assemble
     from sweep.config import ConfigError, load

@@ -23,7 +23,8 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, Field, model_validator
 from pydantic_core import PydanticCustomError
 
-from design.spec import Count, Positive, Strict
+from design.search.spec import Count, Positive
+from design.settings import Strict
 
 
 class ClusterError(ValueError):

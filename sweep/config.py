@@ -19,9 +19,8 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from design import scenarios as scen
-from design.settings import OptimiseSpec, ReportSpec
-from design.spec import (
+from design.search import scenarios as scen
+from design.search.spec import (
     DISTRIBUTIONS,
     ActuatorValues,
     Count,
@@ -30,9 +29,9 @@ from design.spec import (
     Finite,
     ParamSpec,
     Positive,
-    Strict,
     Values,
 )
+from design.settings import OptimiseSpec, ReportSpec, Strict
 from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
 from mjx_model.controller import KINDS, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
@@ -514,7 +513,7 @@ def _column_problems(cfg: SweepConfig) -> list[str]:
 
 
 def _scenario_problems(cfg: SweepConfig) -> list[str]:
-    """`scenarios:` against `design:` and `optimise:` (design.scenarios.problems)."""
+    """`scenarios:` against `design:` and `optimise:` (design.search.scenarios.problems)."""
     opt = cfg.optimise
     found = scen.problems(
         cfg.scenarios,

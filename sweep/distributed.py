@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from design.searchers import Ask, Searcher
+from design.search.searchers import Ask, Searcher
 from results import dataset
 from sweep import runner, signals
 from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterPlan

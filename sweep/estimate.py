@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from design.space import DesignSpace
+from design.search.space import DesignSpace
 from mjx_model import params, timestep
 from mjx_model.contract import EngineOptions
 from mjx_model.metrics import METRIC_NAMES
@@ -133,14 +133,14 @@ def estimate(
       sp: the design space (chunks are simulated padded to the chunk size).
       options: the run's mode, actuator model, duration and timestep.
       n_constraints: constraints (one margin column each).
-      scenarios: scenarios per design (design.scenarios): each is one more simulation of every design,
+      scenarios: scenarios per design (design.search.scenarios): each is one more simulation of every design,
         and its per-scenario row is written beside the robust one.
       engine: the run's engine, a key of ENGINES.
       max_batch: with scenarios, the most variants per engine call (the config's chunk_size).
 
     Returns:
       Estimate: the engine's overhead_s, plus per distinct compiled (step, batch) shape its compile_s
-      (compile_warm_s for run_cached_s), plus per engine call (design.scenarios' batches, the timestep
+      (compile_warm_s for run_cached_s), plus per engine call (design.search.scenarios' batches, the timestep
       ladder's calls under auto_timestep, mjx_model.timestep.plan) its model building and its variants x
       steps x s_per_step(batch) x the mode's and actuator's factors; BASE_RSS_B plus the larger of one
       chunk's variants x RSS_PER_VARIANT_B and the end-of-run summary's read of every row
@@ -225,7 +225,7 @@ def engine_calls(
     """(timestep, batch, how many such calls) of every engine call of the run, chunks padded.
 
     A chunk is chunk_size x scenarios variants; with scenarios over max_batch, k = ceil(that / max_batch)
-    batches of max_batch each (design.scenarios pads them to one shape). Under auto_timestep each batch
+    batches of max_batch each (design.search.scenarios pads them to one shape). Under auto_timestep each batch
     takes the ladder's calls (mjx_model.timestep.plan of the chunk's designs, the scenarios' own changes
     to a design's step not counted): a step's share of the batch, padded to a power of two when the
     batch takes several steps, as the engines pad them.

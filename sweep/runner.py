@@ -30,10 +30,10 @@ import jax
 import pandas as pd
 import pyarrow as pa
 
-from design import methods
-from design import optimise as opt
-from design import scenarios as scen
-from design.searchers import Ask, GridSearcher, Searcher
+from design.search import methods
+from design.search import optimise as opt
+from design.search import scenarios as scen
+from design.search.searchers import Ask, GridSearcher, Searcher
 from mjx_model.contract import Engine, EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
@@ -168,7 +168,7 @@ class Job:
     compiles: bool = False
     """Whether the first call compiles (the progress display then says so)."""
     scenarios: scen.Scenarios | None = None
-    """Every design under every scenario: a chunk's rows are then robust rows (design.scenarios)."""
+    """Every design under every scenario: a chunk's rows are then robust rows (design.search.scenarios)."""
     max_batch: int | None = None
     """With scenarios: the most variants (design x scenario) per engine call (the config's chunk_size)."""
 

@@ -148,7 +148,7 @@ def test_ties_are_broken_by_the_other_objectives_then_by_variant():
 
 
 def test_one_cell_format():
-    from design import document
+    from design.report import document
     from results import render
 
     assert document.fmt is cons.format_value and render._fmt is cons.format_value

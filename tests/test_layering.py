@@ -58,7 +58,7 @@ def test_importing_hopsweep_changes_no_jax_setting():
     # user's float32 code stays float32, the CPU is not split) and loads no pyplot (no backend chosen);
     # only runtime.configure() changes JAX's settings.
     code = (
-        "import sys, mjx_model.engine, results.analyse, design.report, jax; "
+        "import sys, mjx_model.engine, results.analyse, design.report.report, jax; "
         "print(jax.config.jax_enable_x64, jax.config.jax_num_cpu_devices, 'matplotlib.pyplot' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)

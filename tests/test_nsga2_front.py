@@ -38,7 +38,7 @@ x 12 and x 14, 5.1% at 12 x 8: the measure is the worst front point, so one tria
 front by the search's end is enough to miss. With nsga2's polynomial mutation of every coordinate at a
 fixed index of 10: 2.6% at x 12 (seed 0); over seeds 0-23, median 1.8%, worst 4.2%, 23 of 24 within 3%
 (Optuna's default mutation, seeds 0-11: median 2.8%, worst 4.9%, 7 of 12). With the present setting
-(design/optuna_search.NSGA2_*: crossover share 0.5, index rising 2 -> 80): 0.2% at seed 0; over seeds
+(design/search/optuna_search.NSGA2_*: crossover share 0.5, index rising 2 -> 80): 0.2% at seed 0; over seeds
 0-23 median 1.55%, worst 7.9%, 20 of 24 within 3% (the late generations move less, so a front left with
 a gap fills it less often; two fronts of 24 stop short of 9 kg)."""
 

@@ -21,9 +21,8 @@ import pytest
 from fake_engine import FakeEngine
 from typer.testing import CliRunner
 
-from design import optimise as opt
-from design import problem as prob
-from design import search
+from design.search import optimise as opt
+from design.search import problem as prob
 from mjx_model import metrics
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
@@ -32,7 +31,7 @@ from mjx_model.engines import get_engine
 from mjx_model.params import Design
 from mjx_model.thesis import engine as thesis
 from results import constraints as cons
-from results import dataset
+from results import dataset, search_files
 from sweep import assemble, config, runner
 from sweep.cli import app
 
@@ -306,7 +305,7 @@ def test_search_files_hold_the_feasible_set_the_front_and_the_best(tmp_path):
     rows["margin_energy_margin_j"] = rows["energy_margin_j"] + 0.5
     objectives = [cons.Objective("minimise", "total_mass_kg"), cons.Objective("maximise", "energy_margin_j")]
     summary = cons.summarise(rows, [cons.Constraint.parse("energy_margin_j", min=-0.5)], objectives)
-    paths = search.write(tmp_path, rows, objectives, summary)
+    paths = search_files.write(tmp_path, rows, objectives, summary)
     front = pd.read_parquet(paths["pareto"])
     f = rows[rows["feasible"]]
     # Brute force: a feasible row is on the front unless another is lighter-or-equal with more-or-equal
@@ -343,10 +342,10 @@ def test_run_writes_search_files_beside_rows_that_read_parquet_ignores(tmp_path)
     assert r.exit_code == 0, r.stderr
     rows = pd.read_parquet(tmp_path / "run")  # the sweep's rows only
     assert sorted(rows["variant"]) == [0, 1, 2]
-    feasible = pd.read_parquet(tmp_path / "run" / search.FOLDER / "feasible.parquet")
+    feasible = pd.read_parquet(tmp_path / "run" / search_files.FOLDER / "feasible.parquet")
     assert sorted(feasible["variant"]) == sorted(rows.loc[rows["feasible"], "variant"])
     assert 0 < len(feasible) < 3  # the stiffest spring's stance is too short
-    best = pd.read_parquet(tmp_path / "run" / search.FOLDER / "best.parquet")
+    best = pd.read_parquet(tmp_path / "run" / search_files.FOLDER / "best.parquet")
     assert best["spring_k_n_per_m"].iloc[0] == feasible["spring_k_n_per_m"].min()
 
 

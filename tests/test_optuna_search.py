@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 from test_optimise import TWO_PARAMETERS
 
-from design import optimise as opt
+from design.search import optimise as opt
 from results import dataset
 from sweep import config, runner
 
@@ -69,7 +69,7 @@ def test_tpe_sampler_keeps_the_measured_setting():
     worst +1.53%, 20 of 20 within 2%; Optuna's 24 median +0.74%, worst +2.29%, 19 of 20; without the
     constant liar at 16 x 9 worst +11.6%. Read from the sampler's (private) attributes: no run cheap enough
     for a test tells 24 candidates from 100 apart reliably."""
-    from design import optuna_search
+    from design.search import optuna_search
     from sweep import assemble
 
     cfg = config.parse(CONFIG.replace("METHOD", "tpe"))
@@ -87,7 +87,7 @@ def test_nsga2_sampler_keeps_the_measured_setting():
     """nsga2's crossover share and rising mutation index are the ones bench_methods measured (thesis
     engine, seeds 100-119, against the engine's own optimum: 18 of 20 within 2%, where index 10 and
     Optuna's crossover share 0.9 reached 15 of 20). Read from the sampler's (private) attributes."""
-    from design import optuna_search
+    from design.search import optuna_search
     from sweep import assemble
 
     cfg = config.parse(CONFIG.replace("METHOD", "nsga2"))
@@ -134,7 +134,7 @@ def test_nsga2_mutation_index_rises_over_the_generations():
     import numpy as np
     import optuna
 
-    from design import optuna_search
+    from design.search import optuna_search
 
     mutation = optuna_search.RisingPolynomialMutation((2.0, 80.0), population=6, generations=4)
     study = optuna.create_study()

@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 import tiny_run
 
-from design import figures, report
+from design.report import figures, report
 from mjx_model import trajectory
 from mjx_model.metrics import METRIC_NAMES
 from results import analyse, dataset

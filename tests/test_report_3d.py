@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import tiny_run
 
-from design import report, video
+from design.report import report, video
 
 ARTIFACTS = Path(os.environ.get("HOPSWEEP_TEST_ARTIFACTS") or tempfile.gettempdir()) / "hopsweep-artifacts"
 CONFIG_3D = """\

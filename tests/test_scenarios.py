@@ -17,7 +17,7 @@ import pytest
 from fake_engine import FakeEngine
 from typer.testing import CliRunner
 
-from design import optimise as opt
+from design.search import optimise as opt
 from mjx_model import params
 from mjx_model.params import Design
 from results import constraints as cons
@@ -281,7 +281,7 @@ def test_scenario_draws_are_seeded_and_cover_the_band():
         "  ground_k_n_per_m: {values: [2e4, 1e5]}\n"
         "  tolerance: {spring_k_n_per_m: 0.05, body_mass_kg: 0.03}\n  count: 16\n"
     ).scenarios
-    from design.scenarios import Scenarios
+    from design.search.scenarios import Scenarios
 
     a, b = Scenarios.build(spec, 0), Scenarios.build(spec, 0)
     assert a.n == 1 + 2 * 16
@@ -316,8 +316,8 @@ def test_optimise_searches_and_rechecks_robust_rows(tmp_path):
 
 
 def test_report_spread_of_margins_for_the_top_designs(runs):
-    from design import report_scenarios
-    from design.document import Document
+    from design.report import report_scenarios
+    from design.report.document import Document
     from results import analyse
 
     out, rows, per = runs[64]

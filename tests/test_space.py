@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from design import space
+from design.search import space
 from mjx_model.params import Design
 from sweep import assemble, config
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from design import video
+from design.report import video
 from mjx_model import native, trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller

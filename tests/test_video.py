@@ -10,7 +10,7 @@ import pytest
 import tiny_run
 from PIL import Image
 
-from design import video
+from design.report import video
 from mjx_model import trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller

@@ -180,8 +180,8 @@ def compiled(
     c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool = False, actuator_model: str = "ideal"
 ):
     """The jitted, vmapped batch function (jit's own cache keys it further by batch shape), traceable
-    inside another jit (design.problem); `friction` applies the slides' dry friction (simulate and
-    design.problem pass it: a step 5x dearer, so it is left out where no design has any;
+    inside another jit (design.search.problem); `friction` applies the slides' dry friction (simulate and
+    design.search.problem pass it: a step 5x dearer, so it is left out where no design has any;
     benchmarks/bench_timestep.py); `actuator_model`: ideal or dc_motor."""
     return jax.jit(_batch_fn(c, n_steps, timestep_s, friction, actuator_model))
 

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from design import figures
-from design.document import Document
+from design.report import figures
+from design.report.document import Document
 from results import constraints as cons
 from results import robust, scenario_files
 from results.analyse import Run

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from design.spec import (
+from design.search.spec import (
     ActuatorValues,
     DesignRow,
     DesignSpec,

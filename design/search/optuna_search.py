@@ -6,7 +6,7 @@ Parameters are the problem's unit-box coordinates (log-mapped where the bounds a
 sampler works on the same scale as the gradient search.
 
 - cmaes (Optuna's CmaEsSampler, on the `cmaes` package): one objective, the penalised J of
-  design/problem.py (CMA-ES has no constraint handling of its own).
+  design/search/problem.py (CMA-ES has no constraint handling of its own).
 - tpe, nsga2: Optuna's constraint support (`Trial.set_constraint`: a trial is feasible when every value
   is <= 0): each constraint's margin, normalised as the penalty normalises it, with a sign flip; a design
   that diverged, fell or never reached a metric violates by one whole scale. tpe minimises the first
@@ -33,9 +33,9 @@ import numpy as np
 import optuna
 import pandas as pd
 
-from design import problem as prob
-from design.optimise import _numeric, candidates, checked_designs, recheck_ask
-from design.searchers import Ask
+from design.search import problem as prob
+from design.search.optimise import _numeric, candidates, checked_designs, recheck_ask
+from design.search.searchers import Ask
 from design.settings import OptimiseSpec
 from mjx_model import catalogue
 from results import constraints as cons

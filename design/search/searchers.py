@@ -15,7 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 
-from design.space import DesignSpace
+from design.search.space import DesignSpace
 from mjx_model.params import Design
 
 

@@ -16,7 +16,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from design.figures import (
+from design.report.figures import (
     MAX_BINS,
     STATUS_COLOURS,
     _axis_bins,

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from design import figures, figures3d
-from design.space import DesignSpace
+from design.report import figures, figures3d
+from design.search.space import DesignSpace
 from mjx_model import catalogue, params, trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
@@ -115,7 +115,7 @@ def run(
       out: output folder.
       every_n_steps: keep one step in this many.
       video: also render each design's motion to video-<i>.mp4 and a filmstrip-<i>.png
-        (`design.video`, headless OpenGL).
+        (`design.report.video`, headless OpenGL).
 
     Returns:
       The files written.
@@ -233,7 +233,7 @@ def _plots_3d(tr: trajectory.Trajectories, table: pd.DataFrame, controller: Cont
 
 def _videos(batch: Design, options: EngineOptions, tr, table: pd.DataFrame, controller: Controller, folder):
     """video-<i>.mp4 (real time, 30 frames/s) and filmstrip-<i>.png (8 frames) of each design."""
-    from design import video
+    from design.report import video
 
     written = []
     for i in range(len(table)):

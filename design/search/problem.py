@@ -20,9 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from design import jmetrics
+from design.search import jmetrics
+from design.search.spec import ActuatorValues, DesignSpec, Linspace, Logspace, SettingError, Values
 from design.settings import OptimiseSpec
-from design.spec import ActuatorValues, DesignSpec, Linspace, Logspace, SettingError, Values
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.params import Design

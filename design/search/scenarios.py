@@ -26,8 +26,8 @@ import numpy as np
 import pyarrow as pa
 from pydantic import Field, create_model
 
-from design.space import _grid_points
-from design.spec import (
+from design.search.space import _grid_points
+from design.search.spec import (
     Count,
     Lhs,
     Linspace,

@@ -9,7 +9,7 @@ for .gif) or a filmstrip of a few frames side by side (a matplotlib Figure, or P
 Headless OpenGL: MuJoCo picks its GL backend from MUJOCO_GL when `mujoco` is first imported. When this
 process imported it with MUJOCO_GL=egl or osmesa, frames are rendered here; otherwise (the usual case:
 the CLI and the tests import mujoco long before) they are rendered in a child process
-(`python -m design.video`) started with MUJOCO_GL set to the first of BACKENDS that works (EGL on
+(`python -m design.report.video`) started with MUJOCO_GL set to the first of BACKENDS that works (EGL on
 Mesa's software rasteriser here: Debian's libegl1, libegl-mesa0 and libgl1-mesa-dri; `.ci/run`
 installs them). `GLUnavailable` says why when none works.
 """
@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 from matplotlib.figure import Figure
 
-if TYPE_CHECKING:  # the rendering child (python -m design.video) needs mujoco and numpy only
+if TYPE_CHECKING:  # the rendering child (python -m design.report.video) needs mujoco and numpy only
     from mjx_model.contract import EngineOptions
     from mjx_model.params import Design
 
@@ -130,7 +130,7 @@ def _child(backend: str, args: list[str], timeout_s: float) -> subprocess.Comple
     root = str(Path(__file__).resolve().parent.parent)
     env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
     return subprocess.run(
-        [sys.executable, "-m", "design.video", *args],
+        [sys.executable, "-m", "design.report.video", *args],
         env=env,
         capture_output=True,
         text=True,
@@ -358,7 +358,9 @@ def _main(argv: list[str]) -> int:
         camera = Camera(*(float(v) for v in j["camera"]))
         np.save(out, _render_here(m, j["qpos"], j["lookat"], width, height, camera, bool(seg)))
         return 0
-    print("usage: python -m design.video --probe | --render MODEL.mjb JOB.npz OUT.npy", file=sys.stderr)
+    print(
+        "usage: python -m design.report.video --probe | --render MODEL.mjb JOB.npz OUT.npy", file=sys.stderr
+    )
     return 2
 
 

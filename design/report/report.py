@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from design import figures, figures3d, report_scenarios, video
-from design.document import Document, fmt
+from design.report import figures, figures3d, report_scenarios, video
+from design.report.document import Document, fmt
 from design.settings import ReportSpec
 from mjx_model import params as mparams
 from mjx_model import trajectory

@@ -16,13 +16,13 @@ for the case above (three seeds of 64 pairs; the fit over +-20% in log mass give
 is stable. `gradient: jvp` keeps the forward-mode derivative for smooth problems; on a stance-time
 constraint it sees a zero slope and cannot steer a start into the feasible set.
 
-Adam runs in the unit box of the bounds (log-mapped, see design/problem.py) and each step is projected
+Adam runs in the unit box of the bounds (log-mapped, see design/search/problem.py) and each step is projected
 back into the box, so a bound optimum is reached exactly. Starts are independent (Adam is elementwise),
 so the (starts, parameters) array is optimised at once and each step is one batch of starts x (2 pairs
 + 1) designs on the thesis model. L-BFGS is not offered: its line search assumes the exact, repeatable
 gradient that a smoothed estimate is not.
 
-The search is an `AdamSearcher` (design.searchers' init / ask / tell): the runner simulates every batch
+The search is an `AdamSearcher` (design.search.searchers' init / ask / tell): the runner simulates every batch
 it asks for as one chunk of the run folder `<output>/_optimise/`, so an optimise killed at any point
 resumes to the same answer. Its last ask is the re-check: every candidate (each start's best iterate,
 the reference design, and the best one with every catalogue actuator) is re-simulated by the config's
@@ -41,8 +41,8 @@ import numpy as np
 import optax
 import pandas as pd
 
-from design import problem as prob
-from design.searchers import Ask
+from design.search import problem as prob
+from design.search.searchers import Ask
 from design.settings import OptimiseSpec
 from mjx_model import catalogue
 from mjx_model.params import Design

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from design import problem as prob
-from design.optimise import AdamSearcher, Evaluator
-from design.searchers import Searcher
+from design.search import problem as prob
+from design.search.optimise import AdamSearcher, Evaluator
+from design.search.searchers import Searcher
 from design.settings import OptimiseSpec
 
 
@@ -14,6 +14,6 @@ def searcher(
     """The searcher of `spec.method` (imported on first use: Optuna loads only when asked for)."""
     if spec.method == "adam":
         return AdamSearcher(problem, spec, seed, evaluator=evaluator)
-    from design.optuna_search import OptunaSearcher
+    from design.search.optuna_search import OptunaSearcher
 
     return OptunaSearcher(problem, spec, seed)

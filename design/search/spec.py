@@ -1,8 +1,8 @@
 """The vocabulary of design spaces: a parameter as a value, a grid or a distribution; explicit designs.
 
 These pydantic models are what `design:` and `designs:` in a config hold; sweep.config composes them into
-the whole config schema, and design.space turns them into numbered rows. Every number must be finite, and
-a range must be one numpy can draw from (its width finite).
+the whole config schema, and design.search.space turns them into numbered rows. Every number must be finite,
+and a range must be one numpy can draw from (its width finite).
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ from typing import Annotated, Any
 from pydantic import (
     AfterValidator,
     BaseModel,
-    ConfigDict,
     Discriminator,
     Field,
     Tag,
@@ -21,6 +20,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from design.settings import Strict
 from mjx_model import catalogue
 from mjx_model.params import Design
 
@@ -41,12 +41,6 @@ class SettingError(ValueError):
     def __init__(self, path: KeyPath, message: str):
         self.path, self.message = path, message
         super().__init__(message)
-
-
-class Strict(BaseModel):
-    """Frozen, and unknown keys are an error (sweep.config reports them with the allowed keys)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 def _range(a: float, b: float, what: str) -> None:

@@ -1,0 +1,1 @@
+"""The search wing: design spaces, scenarios and the searchers that walk them (grid, Adam, Optuna)."""
