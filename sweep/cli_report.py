@@ -169,6 +169,7 @@ def simulate_command(
     each design's metrics on stdout."""
     from design.report import simulate
     from design.report.video import GLUnavailable
+    from design.search import choice
     from mjx_model.params import DesignError
     from sweep import assemble
     from sweep.config import ConfigError, load
@@ -176,18 +177,10 @@ def simulate_command(
     try:
         cfg = load(config)
         out = output if output is not None else Path("runs") / f"{cfg.name}-simulate"
-        paths = simulate.run(
-            assemble.design_space(cfg),
-            cfg.controller.build(),
-            cfg.engine_options(),
-            cfg.name,
-            design or [],
-            row or [],
-            out,
-            every,
-            video,
-        )
-    except (ConfigError, DesignError, simulate.SimulateError, GLUnavailable) as e:
+        chosen = choice.choose(assemble.design_space(cfg), design or [], row or [])
+        options = cfg.engine_options()
+        paths = simulate.run(chosen, cfg.controller.build(), options, cfg.name, out, every, video)
+    except (ConfigError, DesignError, choice.ChoiceError, simulate.SimulateError, GLUnavailable) as e:
         raise _fail(str(e)) from None
     metrics = next((p for p in paths if p.name == "metrics.parquet"), None)
     if metrics is not None:

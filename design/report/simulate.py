@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from design.report import figures, figures3d
-from design.search.space import DesignSpace
-from mjx_model import catalogue, params, trajectory
+from mjx_model import params, trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.params import Design
@@ -22,96 +20,25 @@ MAX_DESIGNS = 8
 
 
 class SimulateError(ValueError):
-    """A --design or --row argument that does not name a design of the config."""
-
-
-def parse_design(text: str) -> dict[str, float | str]:
-    """Parse one --design argument.
-
-    Args:
-      text: `FIELD=VALUE[,FIELD=VALUE...]`.
-
-    Returns:
-      {field: float, or actuator: catalogue name}.
-
-    Raises:
-      SimulateError: naming the bad item and what is allowed.
-    """
-    out: dict[str, float | str] = {}
-    fields = Design.field_names()
-    for item in (t.strip() for t in text.split(",") if t.strip()):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep:
-            raise SimulateError(f"--design {item!r} is not FIELD=VALUE")
-        if key == "actuator":
-            if value.strip() not in catalogue.CATALOGUE:
-                raise SimulateError(
-                    f"--design actuator={value.strip()!r} is not allowed: one of "
-                    f"{', '.join(catalogue.CATALOGUE)}"
-                )
-            out[key] = value.strip()
-            continue
-        if key not in fields:
-            raise SimulateError(
-                f"--design {key!r} is not a design field; allowed: actuator, {', '.join(fields)}"
-            )
-        try:
-            out[key] = float(value)
-        except ValueError:
-            raise SimulateError(f"--design {key}={value!r} is not allowed: a number") from None
-    if not out:
-        raise SimulateError(f"--design {text!r} sets no field: give FIELD=VALUE[,FIELD=VALUE...]")
-    return out
-
-
-def design_from(space: DesignSpace, values: dict[str, float | str]) -> Design:
-    """The config's fixed values (on its catalogue actuator), then `values`.
-
-    Args:
-      space: the config's design space.
-      values: field values (every field the config varies must be here), and maybe `actuator`.
-
-    Returns:
-      The (validated) scalar design.
-
-    Raises:
-      SimulateError: a varied field left unset.
-      DesignError: a non-physical value.
-    """
-    varied = [name for name, _ in space.axes] + list(space.sampled)
-    unset = [f for f in varied if f not in values]
-    if unset:
-        raise SimulateError(
-            f"{unset[0]} varies in the config; give its value with --design {unset[0]}=VALUE, or pick "
-            f"a row of the design space with --row N (0 <= N < {space.n_variants})"
-        )
-    actuator = values.get("actuator", space.fixed_actuator)
-    base = Design.from_catalogue(actuator) if actuator is not None else Design()
-    numbers = {k: v for k, v in values.items() if k != "actuator"}
-    return dataclasses.replace(base, **{**space.fixed, **numbers}).validated()
+    """More designs than one call simulates, or a bad --every."""
 
 
 def run(
-    space: DesignSpace,
+    chosen: list[Design],
     controller: Controller,
     options: EngineOptions,
     name: str,
-    designs: list[str],
-    rows: list[int],
     out: str | Path,
     every_n_steps: int = 1,
     video: bool = False,
 ) -> list[Path]:
-    """Simulate the named designs of a config and write their series, hops, metrics and plots.
+    """Simulate the chosen designs of a config and write their series, hops, metrics and plots.
 
     Args:
-      space: the config's design space (its fixed values, and the rows --row picks from).
+      chosen: the designs (`design.search.choice.choose`), at most MAX_DESIGNS.
       controller: the config's controller.
       options: the config's mode, duration, timestep and solver settings.
       name: the config's name (a title when the design has nothing varied to show).
-      designs: `FIELD=VALUE[,...]` strings, one design each.
-      rows: row numbers of the config's design space, one design each.
       out: output folder.
       every_n_steps: keep one step in this many.
       video: also render each design's motion to video-<i>.mp4 and a filmstrip-<i>.png
@@ -121,17 +48,9 @@ def run(
       The files written.
 
     Raises:
-      SimulateError, DesignError: bad arguments.
+      SimulateError: too many designs, or every_n_steps < 1.
       video.GLUnavailable: --video where no headless OpenGL backend works.
     """
-    chosen = [design_from(space, parse_design(t)) for t in designs]
-    for r in rows:
-        if not 0 <= r < space.n_variants:
-            raise SimulateError(f"--row {r} is not allowed: 0 <= N < {space.n_variants}")
-        cols, _ = space.rows(np.asarray([r]))
-        chosen.append(Design.from_columns(cols, 1).row(0))
-    if not chosen:
-        chosen = [design_from(space, {})]
     if len(chosen) > MAX_DESIGNS:
         raise SimulateError(f"{len(chosen)} designs asked for; at most {MAX_DESIGNS} per call")
     if every_n_steps < 1:
@@ -140,24 +59,49 @@ def run(
     tr = trajectory.simulate(batch, controller, options, every_n_steps)
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    design_table = pd.DataFrame(batch.columns()).assign(
-        **{k: np.asarray(v) for k, v in params.derived(batch).items()}
-    )
-    design_table.insert(0, "design", np.arange(len(chosen)))
+    design_table = _design_table(batch)
+    written = _write_tables(folder, tr, design_table)
+    plots = _plots(tr, design_table, name)
+    if options.mode == "3d":
+        plots += _plots_3d(tr, design_table, controller)
+    for plot, fig in plots:
+        path = folder / f"{plot}.png"
+        fig.savefig(path, dpi=110)
+        written.append(path)
+    if video:
+        written += _videos(batch, options, tr, design_table, controller, folder)
+    return written
+
+
+def _design_table(batch: Design) -> pd.DataFrame:
+    """One row per design: its number, its fields and its derived values."""
+    derived = {k: np.asarray(v) for k, v in params.derived(batch).items()}
+    table = pd.DataFrame(batch.columns()).assign(**derived)
+    table.insert(0, "design", np.arange(len(batch)))
+    return table
+
+
+def _write_tables(folder: Path, tr: trajectory.Trajectories, design_table: pd.DataFrame) -> list[Path]:
+    """series.parquet, hops.parquet and metrics.parquet (each design's fields beside its metrics)."""
     written = []
-    for name, frame in (
+    for table, frame in (
         ("series", tr.series),
         ("hops", tr.hops),
         ("metrics", design_table.merge(tr.metrics, on="design")),
     ):
-        path = folder / f"{name}.parquet"
+        path = folder / f"{table}.parquet"
         frame.to_parquet(path, index=False)
         written.append(path)
+    return written
+
+
+def _plots(tr: trajectory.Trajectories, design_table: pd.DataFrame, name: str) -> list:
+    """The trajectories of every design, then each design's actuation and (where it hopped) energy budget."""
     varied = [c for c in Design.field_names() if design_table[c].nunique() > 1]
     shown = varied[:4] or list(SHOWN_WHEN_ONE)  # one design: its key values, not the config's name
     titles = [
         f"design {i}: " + ", ".join(f"{figures.label(c)} {design_table[c].iloc[i]:.4g}" for c in shown)
-        for i in range(len(chosen))
+        for i in range(len(design_table))
     ]
     plots = [
         (
@@ -169,7 +113,7 @@ def run(
             ),
         )
     ]
-    for i in range(len(chosen)):
+    for i in range(len(design_table)):
         s = tr.series[tr.series["design"] == i]
         plots.append(
             (
@@ -187,15 +131,7 @@ def run(
                     ),
                 )
             )
-    if options.mode == "3d":
-        plots += _plots_3d(tr, design_table, controller)
-    for name, fig in plots:
-        path = folder / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        written.append(path)
-    if video:
-        written += _videos(batch, options, tr, design_table, controller, folder)
-    return written
+    return plots
 
 
 def describe(row: pd.Series, controller: Controller) -> str:
