@@ -21,7 +21,7 @@ class CatalogueActuator:
     duty_cycle: float
     lead_m: float
 
-    # ---- the DC motor from the catalogue's electrical data (issue 12) ----------------------------
+    # ---- the DC motor from the catalogue's electrical data ---------------------------------------
     @property
     def motor_torque_constant_n_m_per_a(self) -> float:
         """K_t = K_e from the no-load speed: I = 0 there, so V = K_e omega_0, omega_0 = 2 pi v_0 / lead."""

@@ -47,30 +47,28 @@ class ModelIndices:
     n_limit_start: int
     n_contact_start: int
     is_3d: bool
-    n_friction_start: int = 0  # the dry-friction rows (issue 12) run from here to n_limit_start
+    n_friction_start: int = 0  # the dry-friction rows run from here to n_limit_start
     friction: tuple[bool, bool] = (False, False)  # mjcf.friction_key of the structure
     copies: int = 1  # actuators each modelled actuator stands for (3 in the reduced vertical model)
 
 
 REDUCED_VERTICAL = True
 """Vertical mode steps mjcf.build_xml's reduced model: the three actuators, alike without hip joints, as
-one of three times the force. Measured: the engine at 1.14x its rate on the three-tendon model (6.54e5
-against 5.73e5 variant-steps/s, 1024 variants, interleaved, quiet machine, 2026-12-16);
+one of three times the force, which steps faster than the three-tendon model (docs/performance.md);
 tests/test_reduced_model.py holds it to the full model."""
 
 
 UNROLL_LINALG = True
 """MJX's step runs with its small Cholesky factorisations and triangular solves written out
-(mjx_model.small_linalg) instead of one LAPACK call per variant. Measured: 1.59x the engine's rate with
-LAPACK at 1024 variants, 1.57x at 8192 (bench_peer.py's mjx_lapack, in one process, 2026-12-16)."""
+(mjx_model.small_linalg) instead of one LAPACK call per variant: about 1.6x the engine's rate with
+LAPACK's (benchmarks/bench_peer.py's mjx_lapack)."""
 
 
 XLA_OPTIONS: dict[str, bool] = {"xla_cpu_use_fusion_emitters": False}
 """XLA options of the engine's compile (jax.jit's compiler_options; part of the compile-cache key). XLA's
 CPU backend emits each fusion through its MLIR fusion emitters by default; its older emitters, which write
-LLVM IR directly, compile this program in about two thirds of the time. Measured (2026-12-16, 1024
-variants, 2 devices, interleaved in one process): XLA 4.8-5.5 s against 7.4-10.6 s, 1.04x the rate
-(1.10x at 8192, 1.14x in 3D; bench_peer.py's mjx_mlir), half the peak memory; metrics the same to 7e-12."""
+LLVM IR directly, compile this program in about two thirds of the time, step it no slower and take half
+the peak memory, with the same metrics to round-off (benchmarks/bench_peer.py's mjx_mlir)."""
 
 
 def _mjx_step(m, d):
@@ -151,10 +149,9 @@ def observe(st: ModelIndices, m, d0, d1, radius_m, damping) -> hopstate.Obs:
 
 
 SUB_BATCH = 512
-"""The most variants one device steps at once (sharded.in_sub_batches). Measured in one process,
-interleaved, 2 devices (2026-12-16, load 4.7-7 from niced jobs): 512 ran at 1.06x 256's rate at 1024
-variants (which it runs whole, one slice per device, and so compiles 0.6 s faster, without the
-sub-batch loop) and 1.04x at 8192, level with 1024 there; all at once, 8192 ran at 0.6x the rate of 1024."""
+"""The most variants one device steps at once (sharded.in_sub_batches): a little faster than 256 (and 1024
+variants on two devices run whole, without the sub-batch loop), level with 1024; a large batch stepped
+all at once runs far slower (8192 at about 0.6x the rate of 1024)."""
 
 _STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 """The fields of mjx.Data that one step integrates from the last."""
@@ -400,7 +397,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
       compilation (first call of a shape) and simulation.
     """
     designs = designs.validated()
-    if timestep.split_needed(designs, options):  # one call per step and friction structure (issue 12)
+    if timestep.split_needed(designs, options):  # one call per step and friction structure
         return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()

@@ -301,7 +301,7 @@ def build_xml(
 """
 
 
-# ---- dry friction (issue 12): MuJoCo frictionloss rows on the planariser and leg slides -------------
+# ---- dry friction: MuJoCo frictionloss rows on the planariser and leg slides -------------
 
 
 def _frictionloss(force_n: float) -> str:
@@ -330,7 +330,7 @@ def friction_template(key: tuple[bool, bool]) -> Design:
     return Design(planariser_friction_n=float(key[0]), leg_friction_n=float(key[1]))
 
 
-# ---- the DC motor (issue 12; mjx_model.motor) -------------------------------------------------------
+# ---- the DC motor (mjx_model.motor) ----------------------------------------------------------------
 
 
 def check_actuator_model(actuator_model: str, mode: str) -> None:

@@ -90,7 +90,7 @@ class Design:
     ground_damping_n_s_per_m: float = _p(100.0, 0.0, strict=False, doc="ground contact damping B_G")
     initial_tilt_deg: float = _p(0.0, -45.0, strict=False, high=45.0, doc="leg tilt at release (3D)")
     foot_friction: float = _p(1.0, 0.0, strict=False, doc="Coulomb friction coefficient, foot on ground (3D)")
-    # ---- dry (Coulomb) friction of the slides, thesis (3.9)-(3.30) (issue 12) ----
+    # ---- dry (Coulomb) friction of the slides, thesis (3.9)-(3.30) ---------------
     planariser_friction_n: float = _p(
         0.0, 0.0, strict=False, doc="Coulomb friction F_fr,p of the planariser on the base's slide (vertical)"
     )

@@ -1,4 +1,4 @@
-"""Small dense Cholesky factorisations and triangular solves written out entry by entry (issue 15).
+"""Small dense Cholesky factorisations and triangular solves written out entry by entry.
 
 MJX factors the mass matrix and the Newton solver's Hessian with `jax.scipy.linalg.cho_factor` and
 `cho_solve` (three factorisations and six solves per step for the vertical hopper). On the CPU JAX lowers

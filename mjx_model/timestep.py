@@ -1,4 +1,4 @@
-"""Per-design timesteps (issue 12): the largest step of a power-of-two ladder that resolves a design's
+"""Per-design timesteps: the largest step of a power-of-two ladder that resolves a design's
 fastest mode, and a batch run as one engine call per step (and per dry-friction structure).
 
 A design's step depends on the design alone (never on the others in its chunk), so its metrics do too.

@@ -96,7 +96,7 @@ def chunk_table(
 
 
 def _step_columns(design: Design, timestep_s) -> dict[str, np.ndarray]:
-    """timestep_s, stiffest_mode_dt_ratio and timestep_too_coarse of each row (issue 12)."""
+    """timestep_s, stiffest_mode_dt_ratio and timestep_too_coarse of each row."""
     steps = np.broadcast_to(np.asarray(timestep_s, dtype=np.float64), (len(design),)).copy()
     ratio = np.asarray(mjcf.timestep_ratio(design, steps), dtype=np.float64)
     return {

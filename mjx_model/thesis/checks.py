@@ -147,7 +147,7 @@ def _pitch_values(sim: Engine) -> dict[str, float]:
     return {"pitch_work_j": float(ramp.hops["work_j"][0, 0])}
 
 
-# ---- the CARE33 motors on a dyno (figure 6.5; issue 12) ----------------------------------------------
+# ---- the CARE33 motors on a dyno (figure 6.5) -------------------------------------------------------
 
 DYNO_LOAD_SHARE = 0.8
 """The dyno's loaded case, as a share of the push load; the speed at the push load is extrapolated along

@@ -81,7 +81,7 @@ def step(q, v, extension_cmd_m, d: Design, dt: float, friction: bool = True, dc:
     _, v1 = semi_implicit_euler(q, v, a, dt)
     vm = 0.5 * (v + v1)
     p_friction = jnp.zeros_like(q[0])
-    if friction:  # dry friction, implicit (issue 12)
+    if friction:  # dry friction, implicit
         q_fr, _ = models.ch4_friction_impulse(q, v1, dt, par)
         v1 = v1 + dt * jnp.linalg.solve(models.ch4_mass_matrix(q, par), q_fr)
         vm = 0.5 * (v + v1)
@@ -193,8 +193,8 @@ def _batch_fn(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool
 
 
 SUB_BATCH = 1024
-"""The most variants one device steps at once (sharded.in_sub_batches): at 8192 variants 1.19e7
-variant-steps/s against 9.1e6 all at once (2026-12-16, load 4.5)."""
+"""The most variants one device steps at once (sharded.in_sub_batches): at 8192 variants, sub-batches of
+1024 step about 1.3x faster than the whole batch at once."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -235,7 +235,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
             "(the thesis's chapter 3-4 models move along the vertical only)"
         )
     designs = designs.validated()
-    if timestep.split_needed(designs, options):  # one call per step and friction structure (issue 12)
+    if timestep.split_needed(designs, options):  # one call per step and friction structure
         return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()

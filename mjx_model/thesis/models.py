@@ -181,8 +181,8 @@ class Ch4Params(NamedTuple):
     stop_damping_n_s_per_m: Any  # B_L2
     ground_k_n_per_m: Any  # K_G
     ground_damping_n_s_per_m: Any  # B_G
-    planariser_friction_n: Any = 0.0  # F_fr,p on z' (3.30), issue 12
-    leg_friction_n: Any = 0.0  # F_fr,s on the compression rate d' (the leg sliding), issue 12
+    planariser_friction_n: Any = 0.0  # F_fr,p on z' (3.30)
+    leg_friction_n: Any = 0.0  # F_fr,s on the compression rate d' (the leg sliding)
 
 
 def ch4_actuator_length_m(p_m, par: Ch4Params):
