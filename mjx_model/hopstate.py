@@ -75,7 +75,7 @@ class Obs(NamedTuple):
     rim_clearance_m: Any
     finite: Any
     max_speed_m_per_s: Any
-    p_friction_w: Any  # dry friction of the planariser and leg slides (issue 12)
+    p_friction_w: Any  # dry friction of the planariser and leg slides
     # ---- the DC motor (mjx_model.motor.Electrics, summed over the actuators); NaN: no motor model ----
     p_electrical_w: Any = float("nan")
     p_copper_w: Any = float("nan")
@@ -114,7 +114,7 @@ class HopState(NamedTuple):
     transmission_j: Any
     current_sq_a2_s: Any
     peak_current_a: Any
-    friction_j: Any = 0.0  # cumulative dry-friction loss (issue 12)
+    friction_j: Any = 0.0  # cumulative dry-friction loss
     pending: dict | None = None
     """Events not yet in `hops`: {"index": {event: hop}, "when": {event: bool}, "value": {field: value}}."""
 
@@ -184,52 +184,18 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
     The controller extends while the foot is on the ground (raw contact, as a foot switch would tell)
     and updates per-stance settings at the debounced touchdown.
     """
-    ok = s.status == STATUS_OK
-    diverged = ok & (~o.finite | (o.max_speed_m_per_s > SPEED_LIMIT_M_PER_S))
-    fell = ok & ~diverged & ((o.tilt_deg > MAX_TILT_DEG) | (o.rim_clearance_m < 0.0)) if is_3d else False
-    status = xp.where(diverged, STATUS_DIVERGED, xp.where(fell, STATUS_FELL, s.status))
-    live = ok & ~diverged & ~(fell if is_3d else xp.zeros_like(ok))
+    ok, status, live = _status(s, o, is_3d, xp)
 
     contact = o.foot_clearance_m < 0.0
     touchdown = live & contact & ~s.in_stance
     liftoff = live & s.in_stance & ~contact & (o.t - s.t_last_contact > LIFTOFF_DEBOUNCE_S)
     in_stance = xp.where(touchdown, True, xp.where(liftoff, False, s.in_stance))
     t_last_contact = xp.where(live & contact, o.t, s.t_last_contact)
-
-    # Energy bookkeeping (cumulative), frozen once a variant is no longer live.
-    work = s.work_j + xp.where(live, o.p_actuator_w * dt, 0.0)
-    damping = s.damping_j + xp.where(live, o.p_damping_w * dt, 0.0)
-    contact_e = s.contact_j + xp.where(live, o.p_contact_w * dt, 0.0)
-    stop = s.stop_j + xp.where(live, o.p_stop_w * dt, 0.0)
-    friction = s.friction_j + xp.where(live, o.p_friction_w * dt, 0.0)
-    electrical = s.electrical_j + xp.where(live, o.p_electrical_w * dt, 0.0)
-    copper = s.copper_j + xp.where(live, o.p_copper_w * dt, 0.0)
-    transmission = s.transmission_j + xp.where(live, o.p_transmission_w * dt, 0.0)
-    current_sq = s.current_sq_a2_s + xp.where(live, o.current_sq_a2 * dt, 0.0)
+    books = _books(s, o, live, dt, xp)
 
     # Touchdown i (i = number of earlier touchdowns): close flight i-1 and open hop i.
     i_td = s.n_touchdowns
-    values = {
-        "flight_s": o.t - s.t_liftoff,
-        "energy_td_j": o.energy_j,
-        "work_j": work,
-        "damping_j": damping,
-        "contact_j": contact_e,
-        "stop_j": stop,
-        "friction_j": friction,
-        # The touchdown step's own net work: the cumulative records above include it, the energy_td_j
-        # of state t does not (metrics.hop_table takes it back out of the residual, issue 12).
-        "td_step_j": (o.p_actuator_w - o.p_damping_w - o.p_contact_w - o.p_stop_w - o.p_friction_w) * dt,
-        "electrical_j": electrical,
-        "copper_j": copper,
-        "transmission_j": transmission,
-        "current_sq_a2_s": current_sq,
-        # Lift-off i: stance i ends at the last contact.
-        "stance_s": s.t_last_contact - s.t_touchdown,
-        "peak_force_n": s.stance_peak_force_n,
-        "stroke_m": s.stance_stroke_m,
-        "apex_m": o.foot_clearance_m,
-    }
+    values = _event_values(s, o, books, dt)
     # Apex of flight i: the base stops rising (flight only, after at least one lift-off).
     rising = o.base_vz_m_per_s > 0.0
     apex = live & ~in_stance & s.rising & ~rising & (s.n_liftoffs > 0)
@@ -256,10 +222,6 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         n_liftoffs=s.n_liftoffs + liftoff.astype(s.n_liftoffs.dtype),
         rising=xp.where(live, rising, s.rising),
         last_apex_m=xp.where(apex, o.foot_clearance_m, s.last_apex_m),
-        work_j=work,
-        damping_j=damping,
-        contact_j=contact_e,
-        stop_j=stop,
         stance_peak_force_n=stance_force,
         stance_stroke_m=stance_stroke,
         peak_force_n=xp.where(live, xp.maximum(s.peak_force_n, o.actuator_force_n), s.peak_force_n),
@@ -270,15 +232,62 @@ def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopSta
         max_tilt_deg=xp.where(live, xp.maximum(s.max_tilt_deg, o.tilt_deg), s.max_tilt_deg),
         end_time_s=xp.where(ok & ~live, o.t, s.end_time_s),
         hops=s.hops,
-        friction_j=friction,
-        electrical_j=electrical,
-        copper_j=copper,
-        transmission_j=transmission,
-        current_sq_a2_s=current_sq,
         peak_current_a=xp.where(live, xp.maximum(s.peak_current_a, o.motor_current_a), s.peak_current_a),
         pending=pending,
+        **books,
     )
     return new, touchdown, live & contact
+
+
+def _status(s: HopState, o: Obs, is_3d: bool, xp: Any) -> tuple[Any, Any, Any]:
+    """(ok before this step, the status after it, live: still ok after it): a variant diverges on a
+    non-finite or too fast state and, in 3D, falls on too much tilt or the base ring on the ground."""
+    ok = s.status == STATUS_OK
+    diverged = ok & (~o.finite | (o.max_speed_m_per_s > SPEED_LIMIT_M_PER_S))
+    fell = ok & ~diverged & ((o.tilt_deg > MAX_TILT_DEG) | (o.rim_clearance_m < 0.0)) if is_3d else False
+    status = xp.where(diverged, STATUS_DIVERGED, xp.where(fell, STATUS_FELL, s.status))
+    live = ok & ~diverged & ~(fell if is_3d else xp.zeros_like(ok))
+    return ok, status, live
+
+
+def _books(s: HopState, o: Obs, live: Any, dt: float, xp: Any) -> dict[str, Any]:
+    """The cumulative energy books (HopState fields) after this step, frozen once a variant is not live."""
+    return {
+        "work_j": s.work_j + xp.where(live, o.p_actuator_w * dt, 0.0),
+        "damping_j": s.damping_j + xp.where(live, o.p_damping_w * dt, 0.0),
+        "contact_j": s.contact_j + xp.where(live, o.p_contact_w * dt, 0.0),
+        "stop_j": s.stop_j + xp.where(live, o.p_stop_w * dt, 0.0),
+        "friction_j": s.friction_j + xp.where(live, o.p_friction_w * dt, 0.0),
+        "electrical_j": s.electrical_j + xp.where(live, o.p_electrical_w * dt, 0.0),
+        "copper_j": s.copper_j + xp.where(live, o.p_copper_w * dt, 0.0),
+        "transmission_j": s.transmission_j + xp.where(live, o.p_transmission_w * dt, 0.0),
+        "current_sq_a2_s": s.current_sq_a2_s + xp.where(live, o.current_sq_a2 * dt, 0.0),
+    }
+
+
+def _event_values(s: HopState, o: Obs, books: dict[str, Any], dt: float) -> dict[str, Any]:
+    """Every hop-record field's value should its event happen at this step."""
+    return {
+        "flight_s": o.t - s.t_liftoff,
+        "energy_td_j": o.energy_j,
+        "work_j": books["work_j"],
+        "damping_j": books["damping_j"],
+        "contact_j": books["contact_j"],
+        "stop_j": books["stop_j"],
+        "friction_j": books["friction_j"],
+        # The touchdown step's own net work: the cumulative records above include it, the energy_td_j
+        # of state t does not (metrics.hop_table takes it back out of the residual).
+        "td_step_j": (o.p_actuator_w - o.p_damping_w - o.p_contact_w - o.p_stop_w - o.p_friction_w) * dt,
+        "electrical_j": books["electrical_j"],
+        "copper_j": books["copper_j"],
+        "transmission_j": books["transmission_j"],
+        "current_sq_a2_s": books["current_sq_a2_s"],
+        # Lift-off i: stance i ends at the last contact.
+        "stance_s": s.t_last_contact - s.t_touchdown,
+        "peak_force_n": s.stance_peak_force_n,
+        "stroke_m": s.stance_stroke_m,
+        "apex_m": o.foot_clearance_m,
+    }
 
 
 def _stage(xp, pending: dict, events: dict, values: dict) -> dict:

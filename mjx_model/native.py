@@ -10,7 +10,7 @@ constraint rows are the limits of the spring and of the actuators' travel (rows 
 and the foot's ground contacts. The contact force F on the foot then appears whole on the root joint's
 translational dofs (their Jacobian columns are the identity for every point), its share of each slide
 dof is F . that slide's axis, and the rest of that dof's constraint force is its stop's. Dry-friction
-rows (frictionloss on the planariser and leg slides, issue 12) are read from each variant's MjData of a
+rows (frictionloss on the planariser and leg slides) are read from each variant's MjData of a
 persistent batch and split off first (`_friction_qfrc`).
 """
 
@@ -77,7 +77,7 @@ def _joint_names(m: mujoco.MjModel) -> set[str]:
 
 
 def _friction_qfrc(sims, datas: list[mujoco.MjData], ids: np.ndarray) -> np.ndarray:
-    """(n, nv) the dof forces of the dry-friction (frictionloss) rows of the last step (issue 12).
+    """(n, nv) the dof forces of the dry-friction (frictionloss) rows of the last step.
 
     They mix with the contact's and the stops' in qfrc_constraint, and mujoco.batch binds no efc_* field,
     so each stepped variant's MjData is copied out of the (persistent) batch and its friction rows read;
@@ -149,7 +149,7 @@ def simulate(
       timings_s splits model building (build_s) from simulation (run_s).
     """
     designs = designs.validated()
-    if timestep.split_needed(designs, options):  # one call per step and friction structure (issue 12)
+    if timestep.split_needed(designs, options):  # one call per step and friction structure
         if on_step is not None or trace is not None:
             raise ValueError("on_step and trace need a fixed timestep_s (auto_timestep=False)")
         split = functools.partial(simulate, nthread=nthread)
@@ -157,13 +157,7 @@ def simulate(
     t0 = time.perf_counter()
     st = model_indices(options.mode, options.timestep_s)
     n, dt = len(designs), options.timestep_s
-    models = _models(designs, options)
-    _check_structure(models[0], st.spring_jnt, st.axial_jnt)
-    friction = any(mjcf.friction_key(designs))  # then each step's friction rows are read (_friction_qfrc)
-    sims = mjbatch.Batch(models[0], nsim=n, nthread=nthread, persistent=friction)
-    datas = [mujoco.MjData(m) for m in models] if friction else []
-    sims.set_models(models)
-    sims.reset()
+    models, sims, datas, friction = _batch(designs, options, st, nthread)
     f = {name: sims.bind(name) for name in _BOUND}
     length0 = np.stack([m.tendon_length0 for m in models])
     # The root joint's translational dofs: x, y, z of the free joint (3D) or the base slide (vertical).
@@ -182,17 +176,7 @@ def simulate(
     cs, hs = (None if three else ctl.init(law, stroke, np)), hopstate.init(np, (n,), release)
     tr = travel.init(np, (n,)) if st.is_3d else None
     if three:
-        ri = raibert.indices(models[0])
-        geo = raibert.geometry(
-            designs,
-            length0,
-            np.stack([m.actuator_gainprm[:, 0] for m in models])[:, 0],
-            -np.stack([m.actuator_biasprm[:, 2] for m in models])[:, 0],
-            speed,
-            np.asarray(params.actuator_force_n(designs), dtype=np.float64),
-            np,
-        )
-        rs = raibert.init(controller, geo, params.stance_time_gravity_s(designs), np)
+        ri, geo, rs = _raibert_setup(designs, controller, models, length0, speed)
     t1 = time.perf_counter()
 
     with np.errstate(invalid="ignore", over="ignore"):
@@ -224,30 +208,73 @@ def simulate(
                 foot = f["geom_xpos"][:, st.foot_geom]
                 tr = travel.update(tr, live_now, t, com, base_pos, foot, 0.5 * options.duration_s, np)
             if three:
-                rot = f["xmat"][:, st.base_body].reshape(-1, 3, 3)
-                ro = raibert.Obs(
-                    base_xmat=rot,
-                    base_omega=np.einsum("nij,nj->ni", rot, v0[:, list(ri.omega_dof)]),
-                    hip_pos=base_pos,
-                    com=com,
-                    hip_q=q0[:, list(ri.hip_qpos)],
-                    hip_qd=v0[:, list(ri.hip_dof)],
-                    axial_m=q0[:, ri.axial_qpos],
-                )
+                ro = _raibert_obs(st, ri, f, q0, v0, base_pos, com)
                 rs = raibert.command(controller, rs, ro, geo, on_ground, touchdown, hs, dt, np)
             else:
                 cs = ctl.command(law, cs, on_ground, touchdown, hs.last_apex_m, speed, stroke, dt, np)
             if trace is not None:
                 trace(Step(f, t, q0, v0, ctrl, length0, obs, hs, on_ground, touchdown, rs if three else cs))
     t2 = time.perf_counter()
+    timings_s = {"build_s": t1 - t0, "compile_s": 0.0, "run_s": t2 - t1}
+    return _result(designs, controller, hs, tr, rs if three else None, timings_s)
+
+
+def _batch(
+    designs: Design, options: EngineOptions, st: Any, nthread: int
+) -> tuple[list[mujoco.MjModel], mjbatch.Batch, list[mujoco.MjData], bool]:
+    """Each variant's model in one reset `mujoco.batch.Batch`; where any design has dry friction, the batch
+    is persistent and each variant has an MjData to read its friction rows from (`_friction_qfrc`)."""
+    models = _models(designs, options)
+    _check_structure(models[0], st.spring_jnt, st.axial_jnt)
+    friction = any(mjcf.friction_key(designs))  # then each step's friction rows are read (_friction_qfrc)
+    sims = mjbatch.Batch(models[0], nsim=len(designs), nthread=nthread, persistent=friction)
+    datas = [mujoco.MjData(m) for m in models] if friction else []
+    sims.set_models(models)
+    sims.reset()
+    return models, sims, datas, friction
+
+
+def _raibert_setup(
+    designs: Design, controller: ctl.Controller, models: list[mujoco.MjModel], length0, speed
+) -> tuple[raibert.Indices, raibert.Geometry, raibert.State]:
+    """The raibert controller's addresses in the model, its geometry with the models' servo gains, and
+    its initial state."""
+    ri = raibert.indices(models[0])
+    geo = raibert.geometry(
+        designs,
+        length0,
+        np.stack([m.actuator_gainprm[:, 0] for m in models])[:, 0],
+        -np.stack([m.actuator_biasprm[:, 2] for m in models])[:, 0],
+        speed,
+        np.asarray(params.actuator_force_n(designs), dtype=np.float64),
+        np,
+    )
+    return ri, geo, raibert.init(controller, geo, params.stance_time_gravity_s(designs), np)
+
+
+def _raibert_obs(st, ri: raibert.Indices, f, q0, v0, base_pos, com) -> raibert.Obs:
+    """State t as the raibert controller sees it (q0, v0: qpos and qvel at t)."""
+    rot = f["xmat"][:, st.base_body].reshape(-1, 3, 3)
+    return raibert.Obs(
+        base_xmat=rot,
+        base_omega=np.einsum("nij,nj->ni", rot, v0[:, list(ri.omega_dof)]),
+        hip_pos=base_pos,
+        com=com,
+        hip_q=q0[:, list(ri.hip_qpos)],
+        hip_qd=v0[:, list(ri.hip_dof)],
+        axial_m=q0[:, ri.axial_qpos],
+    )
+
+
+def _result(designs: Design, controller: ctl.Controller, hs, tr, rs, timings_s: dict) -> SimResult:
+    """The metrics (with the travel's, in 3D: `tr` set) and the hop records, as `engine.simulate` returns
+    them; `rs` is the raibert controller's final state (its limit counters), or None."""
     extra = None
-    if st.is_3d:
+    if tr is not None:
         target = controller.target_velocity_m_per_s if controller.kind == "raibert" else (0.0, 0.0)
-        extra = travel.summarise(tr, target, rs._asdict() if three else None, np)
+        extra = travel.summarise(tr, target, rs._asdict() if rs is not None else None, np)
     return SimResult(
-        metrics=metrics.summarise(hs, designs, extra),
-        hops=metrics.hop_table(hs),
-        timings_s={"build_s": t1 - t0, "compile_s": 0.0, "run_s": t2 - t1},
+        metrics=metrics.summarise(hs, designs, extra), hops=metrics.hop_table(hs), timings_s=timings_s
     )
 
 

@@ -49,7 +49,7 @@ MAX_LEG_ANGLE_DEG = 30.0
 """Foot placement asks for at most this leg angle from the vertical."""
 
 PRE_TILT_SHARE = 0.5
-"""Stance pre-tilt (issue 11): the share of the next flight's predicted base turn that the stance servo
+"""Stance pre-tilt: the share of the next flight's predicted base turn that the stance servo
 leans the body against beforehand. In flight no torque acts about the centre of mass, so a leg turn of
 dphi in the world turns the base by -ratio dphi (`swing_ratio`, 2.42 on the thesis robot); 0.5 centres
 the flight's excursion on upright instead of starting it there (running at 0.1 m/s the tilt peaks at
@@ -238,118 +238,30 @@ def command(
     done = ~hs.in_stance & (hs.n_liftoffs > 0)
     stance_s = xp.where(done, hs.t_liftoff - hs.t_touchdown, s.stance_s)
     step = g.speed_m_per_s * dt
-
-    # ---- height law: desired pumping extension, then axial travel -----------------------------
-    pump = ctl.command(
-        pump_law(c), s.pump, on_ground, touchdown, hs.last_apex_m, g.speed_m_per_s, g.stroke_m, dt, xp
-    )
-    axial_want = xp.sqrt(xp.maximum((g.home_m[..., 0] + pump.extension_m) ** 2 - g.radial_m**2, 0.0))
-    axial_want = axial_want - g.depth_m
+    pump, axial_want = _height_law(c, s, g, on_ground, touchdown, hs, dt, xp)
 
     qx, qy = o.hip_q[..., 0], o.hip_q[..., 1]
     length_now, jac = tripod.kinematics(g.base_sites, g.leg_sites, qx, qy, s.axial_m, xp)
     rot = o.base_xmat
 
     # ---- flight: foot placement -----------------------------------------------------------------
-    target_v = xp.asarray(c.target_velocity_m_per_s, dtype=vel.dtype)
-    v_xy = vel[..., :2]
-    x_s = 0.5 * stance_s[..., None] * v_xy + g.placement_gain_s[..., None] * (v_xy - target_v)
-    offset = o.com[..., :2] + x_s - o.hip_pos[..., :2]
-    leg_len = g.leg_length_m + s.axial_m
-    reach = leg_len * math.sin(math.radians(MAX_LEG_ANGLE_DEG))
-    norm = xp.sqrt(xp.sum(offset**2, axis=-1))
-    offset = offset * xp.minimum(1.0, reach / xp.maximum(norm, 1e-12))[..., None]
-    down = -xp.sqrt(xp.maximum(leg_len**2 - xp.sum(offset**2, axis=-1), 0.0))
-    direction = xp.concatenate([offset, down[..., None]], axis=-1) / leg_len[..., None]
+    target_v, leg_len, direction = _placement_direction(c, s, o, g, vel, stance_s, xp)
     tx, ty = tilt(rot, xp)
-    # The leg now, in the world: its axis (hip to foot) and its rate.
-    axis_x = rot[..., :, 0]
-    axis_y = xp.einsum("...ij,...j->...i", rot, xp.stack([xp.zeros_like(qx), xp.cos(qx), xp.sin(qx)], -1))
-    leg_now = xp.einsum(
-        "...ij,...j->...i",
-        rot,
-        xp.stack([-xp.sin(qy), xp.sin(qx) * xp.cos(qy), -xp.cos(qx) * xp.cos(qy)], axis=-1),
-    )
-    leg_omega = o.base_omega + axis_x * o.hip_qd[..., :1] + axis_y * o.hip_qd[..., 1:]
+    axis_x, axis_y, leg_now, leg_omega = _leg_in_world(o, rot, qx, qy, xp)
     lx, ly = _leg_tilt(leg_now, xp)
     wx, wy = _leg_tilt(direction, xp)
-    ratio = g.swing_ratio
-    # Flight: a leg turn dphi turns the base by -ratio dphi; after release, keep the touchdown tilt
-    # within RELEASE_TILT_BUDGET_DEG.
-    budget = xp.where(hs.n_liftoffs > 0, math.inf, math.radians(RELEASE_TILT_BUDGET_DEG))
-    wx = xp.clip(wx, lx + (tx - budget) / ratio, lx + (tx + budget) / ratio)
-    wy = xp.clip(wy, ly + (ty - budget) / ratio, ly + (ty + budget) / ratio)
-    up = xp.stack([xp.tan(wy), -xp.tan(wx), xp.ones_like(wx)], axis=-1)
-    direction = -up / xp.sqrt(xp.sum(up**2, axis=-1))[..., None]
-    dir_base = xp.einsum("...ji,...j->...i", rot, direction)  # R^T d
-    fqx, fqy = tripod.hip_angles(dir_base, xp)
-    swing_target = tripod.lengths(g.base_sites, g.leg_sites, fqx, fqy, s.axial_m, xp)
+    wx, wy, swing_target = _swing_target(s, g, hs, rot, tx, ty, lx, ly, wx, wy, xp)
 
     # ---- stance: attitude servo -----------------------------------------------------------------
-    # Pre-tilt: the next flight swings the leg from about where it is (plus its rate over the flight)
-    # to the foot-placement target, and turns the base by -ratio x that; lean the body against a share.
     flight_s = 2.0 * math.sqrt(2.0 * c.target_apex_m / G)
-    cap = math.radians(MAX_PRE_TILT_DEG)
-    pre_x = xp.clip(
-        PRE_TILT_SHARE * ratio * (wx - lx - LEG_RATE_SHARE * leg_omega[..., 0] * flight_s), -cap, cap
-    )
-    pre_y = xp.clip(
-        PRE_TILT_SHARE * ratio * (wy - ly - LEG_RATE_SHARE * leg_omega[..., 1] * flight_s), -cap, cap
-    )
-    tau = xp.stack(
-        [
-            -g.kp_n_m_per_rad * (tx - pre_x) - g.kd_n_m_s_per_rad * o.base_omega[..., 0],
-            -g.kp_n_m_per_rad * (ty - pre_y) - g.kd_n_m_s_per_rad * o.base_omega[..., 1],
-            xp.zeros_like(tx),
-        ],
-        axis=-1,
-    )
-    # The first stance after release: servo the base's rate to the lift-off state that centres the
-    # next flight's excursion (the pre-tilt law above starts too late: it sees no speed at touchdown).
-    elapsed = hs.t_last_contact - hs.t_touchdown
-    t_s = xp.maximum(stance_s - elapsed, 0.0)
-    v_lo, p_lo = liftoff_prediction(o.com, vel, leg_now, leg_len, t_s, c.target_apex_m, xp)
-    lo_x, lo_y, om_x, om_y = _leg_tilt_and_rate(p_lo, v_lo, leg_len, c.target_apex_m, xp)
-    x_lo = 0.5 * stance_s[..., None] * v_lo + g.placement_gain_s[..., None] * (v_lo - target_v)
-    w_lo_x, w_lo_y = xp.arctan2(x_lo[..., 1], leg_len), xp.arctan2(-x_lo[..., 0], leg_len)
-    horizon = 2.0 * t_s + flight_s
-    rate_x = -(2.0 * tx + ratio * (lo_x + om_x * flight_s - w_lo_x)) / horizon
-    rate_y = -(2.0 * ty + ratio * (lo_y + om_y * flight_s - w_lo_y)) / horizon
-    k_rate = FIRST_STANCE_RATE_GAIN * g.kd_n_m_s_per_rad
-    first = xp.stack(
-        [
-            -k_rate * (o.base_omega[..., 0] - rate_x),
-            -k_rate * (o.base_omega[..., 1] - rate_y),
-            xp.zeros_like(tx),
-        ],
-        axis=-1,
-    )
+    tau = _pre_tilt_torque(o, g, tx, ty, lx, ly, wx, wy, leg_omega, flight_s, xp)
+    first = _first_stance_torque(c, o, g, hs, vel, stance_s, leg_now, leg_len, target_v, tx, ty, flight_s, xp)
     tau = xp.where((hs.n_liftoffs == 0)[..., None], first, tau)
-    # A hinge's torque Q turns the leg by +Q and the base by -Q about its axis.
-    q_hip = xp.stack([-xp.sum(axis_x * tau, -1), -xp.sum(axis_y * tau, -1), xp.zeros_like(tx)], axis=-1)
-    force = _solve3(xp.swapaxes(jac, -1, -2), q_hip, xp)  # J^T F = (Q_x, Q_y, 0)
-    peak = xp.max(xp.abs(force), axis=-1)
-    capped = peak > g.force_n
-    force = force * xp.minimum(1.0, g.force_n / xp.maximum(peak, 1e-12))[..., None]
-    feed = (g.servo_kv / g.servo_kp)[..., None] * xp.einsum("...ij,...j->...i", jac[..., :, :2], o.hip_qd)
-    attitude_target = length_now + force / g.servo_kp[..., None] + feed
+    attitude_target, capped = _attitude_target(o, g, tau, axis_x, axis_y, length_now, jac, tx, xp)
 
     # ---- allocation within the speed limit: attitude / swing first, pumping with what is left --
     target = xp.where(on_ground[..., None], attitude_target, swing_target)
-    delta = target - s.ctrl_m
-    biggest = xp.max(xp.abs(delta), axis=-1)
-    scale = xp.minimum(1.0, step / xp.maximum(biggest, 1e-15))
-    moved = delta * scale[..., None]
-    want = axial_want - s.axial_m
-    sign = xp.where(want >= 0.0, 1.0, -1.0)
-    arm = xp.maximum(jac[..., :, 2], 1e-6)  # dl/ds > 0 for every actuator below the base
-    room = xp.min((step[..., None] - sign[..., None] * moved) / arm, axis=-1)
-    travel = xp.clip(room, 0.0, xp.abs(want))
-    axial = s.axial_m + sign * travel
-    ctrl = s.ctrl_m + moved + jac[..., :, 2] * (sign * travel)[..., None]
-    low, high = g.home_m - g.stroke_m[..., None], g.home_m + g.stroke_m[..., None]
-    clipped = xp.any((ctrl < low) | (ctrl > high), axis=-1)
-    ctrl = xp.clip(ctrl, low, high)
+    ctrl, axial, scale, travel, want, clipped = _allocate(s, g, target, axial_want, jac, step, xp)
     achieved = xp.sqrt(g.radial_m**2 + (g.depth_m + axial) ** 2) - g.home_m[..., 0]
     one = xp.where(hs.status == 0, xp.ones_like(s.swing_limited), 0)  # count live steps only
     return State(
@@ -365,6 +277,172 @@ def command(
         stroke_limited=s.stroke_limited + xp.where(clipped, one, 0 * one),
         pump_starved=s.pump_starved + xp.where(travel < xp.abs(want) - 1e-12, one, 0 * one),
     )
+
+
+def _height_law(
+    c: ctl.Controller, s: State, g: Geometry, on_ground: Any, touchdown: Any, hs: Any, dt: float, xp: Any
+) -> tuple[ctl.ControlState, Any]:
+    """The height law's step, and the axial travel that gives its desired pumping extension."""
+    pump = ctl.command(
+        pump_law(c), s.pump, on_ground, touchdown, hs.last_apex_m, g.speed_m_per_s, g.stroke_m, dt, xp
+    )
+    axial_want = xp.sqrt(xp.maximum((g.home_m[..., 0] + pump.extension_m) ** 2 - g.radial_m**2, 0.0))
+    axial_want = axial_want - g.depth_m
+    return pump, axial_want
+
+
+def _placement_direction(
+    c: ctl.Controller, s: State, o: Obs, g: Geometry, vel: Any, stance_s: Any, xp: Any
+) -> tuple[Any, Any, Any]:
+    """The commanded velocity, the leg's length now, and the world direction (hip to foot) that puts the
+    foot at x_S = T_s xdot / 2 + k_x (xdot - xdot_d) from the CoM, within MAX_LEG_ANGLE_DEG."""
+    target_v = xp.asarray(c.target_velocity_m_per_s, dtype=vel.dtype)
+    v_xy = vel[..., :2]
+    x_s = 0.5 * stance_s[..., None] * v_xy + g.placement_gain_s[..., None] * (v_xy - target_v)
+    offset = o.com[..., :2] + x_s - o.hip_pos[..., :2]
+    leg_len = g.leg_length_m + s.axial_m
+    reach = leg_len * math.sin(math.radians(MAX_LEG_ANGLE_DEG))
+    norm = xp.sqrt(xp.sum(offset**2, axis=-1))
+    offset = offset * xp.minimum(1.0, reach / xp.maximum(norm, 1e-12))[..., None]
+    down = -xp.sqrt(xp.maximum(leg_len**2 - xp.sum(offset**2, axis=-1), 0.0))
+    direction = xp.concatenate([offset, down[..., None]], axis=-1) / leg_len[..., None]
+    return target_v, leg_len, direction
+
+
+def _leg_in_world(o: Obs, rot: Any, qx: Any, qy: Any, xp: Any) -> tuple[Any, Any, Any, Any]:
+    """The hips' axes in the world, and the leg now: its axis (hip to foot) and its angular velocity."""
+    axis_x = rot[..., :, 0]
+    axis_y = xp.einsum("...ij,...j->...i", rot, xp.stack([xp.zeros_like(qx), xp.cos(qx), xp.sin(qx)], -1))
+    leg_now = xp.einsum(
+        "...ij,...j->...i",
+        rot,
+        xp.stack([-xp.sin(qy), xp.sin(qx) * xp.cos(qy), -xp.cos(qx) * xp.cos(qy)], axis=-1),
+    )
+    leg_omega = o.base_omega + axis_x * o.hip_qd[..., :1] + axis_y * o.hip_qd[..., 1:]
+    return axis_x, axis_y, leg_now, leg_omega
+
+
+def _swing_target(
+    s: State, g: Geometry, hs: Any, rot: Any, tx: Any, ty: Any, lx: Any, ly: Any, wx: Any, wy: Any, xp: Any
+) -> tuple[Any, Any, Any]:
+    """The leg's world target tilt (after release, held within RELEASE_TILT_BUDGET_DEG of predicted
+    touchdown tilt) and the actuator lengths that point the leg there from the base as it is now."""
+    ratio = g.swing_ratio
+    # Flight: a leg turn dphi turns the base by -ratio dphi; after release, keep the touchdown tilt
+    # within RELEASE_TILT_BUDGET_DEG.
+    budget = xp.where(hs.n_liftoffs > 0, math.inf, math.radians(RELEASE_TILT_BUDGET_DEG))
+    wx = xp.clip(wx, lx + (tx - budget) / ratio, lx + (tx + budget) / ratio)
+    wy = xp.clip(wy, ly + (ty - budget) / ratio, ly + (ty + budget) / ratio)
+    up = xp.stack([xp.tan(wy), -xp.tan(wx), xp.ones_like(wx)], axis=-1)
+    direction = -up / xp.sqrt(xp.sum(up**2, axis=-1))[..., None]
+    dir_base = xp.einsum("...ji,...j->...i", rot, direction)  # R^T d
+    fqx, fqy = tripod.hip_angles(dir_base, xp)
+    return wx, wy, tripod.lengths(g.base_sites, g.leg_sites, fqx, fqy, s.axial_m, xp)
+
+
+def _pre_tilt_torque(
+    o: Obs, g: Geometry, tx: Any, ty: Any, lx: Any, ly: Any, wx: Any, wy: Any, leg_omega: Any, flight_s, xp
+) -> Any:
+    """The stance attitude servo's torque about the pre-tilt: the next flight swings the leg from about
+    where it is (plus its rate over the flight) to the foot-placement target, and turns the base by
+    -ratio x that; the body leans against a share of it."""
+    ratio = g.swing_ratio
+    cap = math.radians(MAX_PRE_TILT_DEG)
+    pre_x = xp.clip(
+        PRE_TILT_SHARE * ratio * (wx - lx - LEG_RATE_SHARE * leg_omega[..., 0] * flight_s), -cap, cap
+    )
+    pre_y = xp.clip(
+        PRE_TILT_SHARE * ratio * (wy - ly - LEG_RATE_SHARE * leg_omega[..., 1] * flight_s), -cap, cap
+    )
+    return xp.stack(
+        [
+            -g.kp_n_m_per_rad * (tx - pre_x) - g.kd_n_m_s_per_rad * o.base_omega[..., 0],
+            -g.kp_n_m_per_rad * (ty - pre_y) - g.kd_n_m_s_per_rad * o.base_omega[..., 1],
+            xp.zeros_like(tx),
+        ],
+        axis=-1,
+    )
+
+
+def _first_stance_torque(
+    c: ctl.Controller,
+    o: Obs,
+    g: Geometry,
+    hs: Any,
+    vel: Any,
+    stance_s: Any,
+    leg_now: Any,
+    leg_len: Any,
+    target_v: Any,
+    tx: Any,
+    ty: Any,
+    flight_s: float,
+    xp: Any,
+) -> Any:
+    """The first stance after release: a servo of the base's rate to the one that, held to the next
+    touchdown, centres the next flight's excursion on upright (the pre-tilt law starts too late there:
+    it sees no speed at touchdown)."""
+    ratio = g.swing_ratio
+    elapsed = hs.t_last_contact - hs.t_touchdown
+    t_s = xp.maximum(stance_s - elapsed, 0.0)
+    v_lo, p_lo = liftoff_prediction(o.com, vel, leg_now, leg_len, t_s, c.target_apex_m, xp)
+    lo_x, lo_y, om_x, om_y = _leg_tilt_and_rate(p_lo, v_lo, leg_len, c.target_apex_m, xp)
+    x_lo = 0.5 * stance_s[..., None] * v_lo + g.placement_gain_s[..., None] * (v_lo - target_v)
+    w_lo_x, w_lo_y = xp.arctan2(x_lo[..., 1], leg_len), xp.arctan2(-x_lo[..., 0], leg_len)
+    horizon = 2.0 * t_s + flight_s
+    rate_x = -(2.0 * tx + ratio * (lo_x + om_x * flight_s - w_lo_x)) / horizon
+    rate_y = -(2.0 * ty + ratio * (lo_y + om_y * flight_s - w_lo_y)) / horizon
+    k_rate = FIRST_STANCE_RATE_GAIN * g.kd_n_m_s_per_rad
+    return xp.stack(
+        [
+            -k_rate * (o.base_omega[..., 0] - rate_x),
+            -k_rate * (o.base_omega[..., 1] - rate_y),
+            xp.zeros_like(tx),
+        ],
+        axis=-1,
+    )
+
+
+def _attitude_target(
+    o: Obs, g: Geometry, tau: Any, axis_x: Any, axis_y: Any, length_now: Any, jac: Any, tx: Any, xp: Any
+) -> tuple[Any, Any]:
+    """The lengths that make hip torque `tau` with no axial force (F = J^-T (Q_hip, 0), capped at the
+    actuator force, over the servo stiffness, plus the servo damping's feed-forward), and whether the
+    cap bound."""
+    # A hinge's torque Q turns the leg by +Q and the base by -Q about its axis.
+    q_hip = xp.stack([-xp.sum(axis_x * tau, -1), -xp.sum(axis_y * tau, -1), xp.zeros_like(tx)], axis=-1)
+    force = _solve3(xp.swapaxes(jac, -1, -2), q_hip, xp)  # J^T F = (Q_x, Q_y, 0)
+    peak = xp.max(xp.abs(force), axis=-1)
+    capped = peak > g.force_n
+    force = force * xp.minimum(1.0, g.force_n / xp.maximum(peak, 1e-12))[..., None]
+    feed = (g.servo_kv / g.servo_kp)[..., None] * xp.einsum("...ij,...j->...i", jac[..., :, :2], o.hip_qd)
+    return length_now + force / g.servo_kp[..., None] + feed, capped
+
+
+def _allocate(
+    s: State, g: Geometry, target: Any, axial_want: Any, jac: Any, step: Any, xp: Any
+) -> tuple[Any, Any, Any, Any, Any, Any]:
+    """Move toward `target` within the speed limit (scaled as a whole), then give the height law's axial
+    travel the headroom left on the busiest actuator, and clip to the stroke.
+
+    Returns:
+      (lengths, axial travel, the speed scale, the travel given, the travel wanted, whether clipped).
+    """
+    delta = target - s.ctrl_m
+    biggest = xp.max(xp.abs(delta), axis=-1)
+    scale = xp.minimum(1.0, step / xp.maximum(biggest, 1e-15))
+    moved = delta * scale[..., None]
+    want = axial_want - s.axial_m
+    sign = xp.where(want >= 0.0, 1.0, -1.0)
+    arm = xp.maximum(jac[..., :, 2], 1e-6)  # dl/ds > 0 for every actuator below the base
+    room = xp.min((step[..., None] - sign[..., None] * moved) / arm, axis=-1)
+    travel = xp.clip(room, 0.0, xp.abs(want))
+    axial = s.axial_m + sign * travel
+    ctrl = s.ctrl_m + moved + jac[..., :, 2] * (sign * travel)[..., None]
+    low, high = g.home_m - g.stroke_m[..., None], g.home_m + g.stroke_m[..., None]
+    clipped = xp.any((ctrl < low) | (ctrl > high), axis=-1)
+    ctrl = xp.clip(ctrl, low, high)
+    return ctrl, axial, scale, travel, want, clipped
 
 
 def liftoff_prediction(
