@@ -189,78 +189,7 @@ def feasible_region(
     )
     shown: set[int] = set()
     for ax, (px, py) in zip(axes.flat, pairs, strict=False):
-        ex, ix, logx = _axis_bins(rows[px], logs[px])
-        if py is None:
-            ey, iy, logy = np.array([0.0, 1.0]), np.zeros(len(rows), dtype=int), False
-        else:
-            ey, iy, logy = _axis_bins(rows[py], logs[py])
-        grid = np.full((len(ey) - 1, len(ex) - 1), np.nan)
-        share = np.full_like(grid, np.nan)
-        frame = pd.DataFrame({"x": ix, "y": iy, "label": labels.to_numpy(), "ok": feasible})
-        for (cx, cy), cell in frame.groupby(["x", "y"]):
-            share[cy, cx] = cell["ok"].mean()
-            failed = cell.loc[~cell["ok"], "label"]
-            rest = "feasible" if failed.empty else failed.value_counts().index[0]
-            grid[cy, cx] = code[rest]
-            shown.add(code[rest])
-            if share[cy, cx] > 0:
-                shown.add(code["feasible"])
-        ax.pcolormesh(
-            ex,
-            ey,
-            np.ma.masked_invalid(grid),
-            cmap=cmap,
-            vmin=-0.5,
-            vmax=len(categories) - 0.5,
-            edgecolors="white",
-            linewidth=0.5,
-        )
-        for cy, cx in zip(*np.nonzero(share > 0), strict=True):  # the feasible share, from the bottom
-            y0, y1 = ey[cy], ey[cy + 1]
-            top = y0 * (y1 / y0) ** share[cy, cx] if logy else y0 + share[cy, cx] * (y1 - y0)
-            ax.add_patch(
-                Rectangle(
-                    (ex[cx], y0),
-                    ex[cx + 1] - ex[cx],
-                    top - y0,
-                    facecolor=FEASIBLE_COLOUR,
-                    edgecolor="white",
-                    linewidth=0.5,
-                    zorder=2,
-                )
-            )
-        crowded = grid.shape[0] > 12 or grid.shape[1] > 12
-        if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
-            for cy, cx in zip(*np.nonzero(np.isfinite(share)), strict=True):
-                xc = math.sqrt(ex[cx] * ex[cx + 1]) if logx else (ex[cx] + ex[cx + 1]) / 2
-                yc = math.sqrt(ey[cy] * ey[cy + 1]) if logy else (ey[cy] + ey[cy + 1]) / 2
-                ax.text(
-                    xc,
-                    yc,
-                    f"{share[cy, cx]:.0%}",
-                    ha="center",
-                    va="center",
-                    fontsize=7,
-                    zorder=3,
-                    color="white" if share[cy, cx] == 0 else "black",
-                    bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.6)
-                    if 0 < share[cy, cx] < 1
-                    else None,
-                )
-        if reference is not None:
-            ry = 0.5 if py is None else float(reference[py])
-            _mark_reference(ax, float(reference[px]), ry, label=False)
-        if logx:
-            _log_scale(ax, "x")
-        ax.set_xlim(ex[0], ex[-1])
-        ax.set_xlabel(label(px))
-        if py is None:
-            ax.set_yticks([])
-        else:
-            if logy:
-                _log_scale(ax, "y")
-            ax.set_ylim(ey[0], ey[-1])
-            ax.set_ylabel(label(py))
+        shown |= _feasible_map(ax, rows, labels, feasible, px, py, logs, code, cmap, reference)
     for ax in list(axes.flat)[len(pairs) :]:
         ax.set_visible(False)
     present = [c for c in categories if code[c] in shown]
@@ -277,6 +206,115 @@ def feasible_region(
     )
     fig.suptitle("Feasible region over pairs of design parameters")
     return fig
+
+
+def _feasible_map(
+    ax,
+    rows: pd.DataFrame,
+    labels: pd.Series,
+    feasible: np.ndarray,
+    px: str,
+    py: str | None,
+    logs: dict[str, bool],
+    code: dict[str, int],
+    cmap: ListedColormap,
+    reference: pd.Series | None,
+) -> set[int]:
+    """One map of `feasible_region` on `ax`: px against py (None: a strip over px). Returns the codes of
+    the categories it shows."""
+    ex, ix, logx = _axis_bins(rows[px], logs[px])
+    if py is None:
+        ey, iy, logy = np.array([0.0, 1.0]), np.zeros(len(rows), dtype=int), False
+    else:
+        ey, iy, logy = _axis_bins(rows[py], logs[py])
+    frame = pd.DataFrame({"x": ix, "y": iy, "label": labels.to_numpy(), "ok": feasible})
+    grid, share, shown = _cells(frame, ex, ey, code)
+    ax.pcolormesh(
+        ex,
+        ey,
+        np.ma.masked_invalid(grid),
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(code) - 0.5,
+        edgecolors="white",
+        linewidth=0.5,
+    )
+    _feasible_shares(ax, ex, ey, share, logy)
+    crowded = grid.shape[0] > 12 or grid.shape[1] > 12
+    if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
+        _share_numbers(ax, ex, ey, share, logx, logy)
+    if reference is not None:
+        ry = 0.5 if py is None else float(reference[py])
+        _mark_reference(ax, float(reference[px]), ry, label=False)
+    if logx:
+        _log_scale(ax, "x")
+    ax.set_xlim(ex[0], ex[-1])
+    ax.set_xlabel(label(px))
+    if py is None:
+        ax.set_yticks([])
+    else:
+        if logy:
+            _log_scale(ax, "y")
+        ax.set_ylim(ey[0], ey[-1])
+        ax.set_ylabel(label(py))
+    return shown
+
+
+def _cells(
+    frame: pd.DataFrame, ex: np.ndarray, ey: np.ndarray, code: dict[str, int]
+) -> tuple[np.ndarray, np.ndarray, set[int]]:
+    """Per cell of a map, the category code of what rules out its other designs (feasible if nothing
+    does) and its feasible share (NaN: an empty cell), and the codes shown."""
+    grid = np.full((len(ey) - 1, len(ex) - 1), np.nan)
+    share = np.full_like(grid, np.nan)
+    shown: set[int] = set()
+    for (cx, cy), cell in frame.groupby(["x", "y"]):
+        share[cy, cx] = cell["ok"].mean()
+        failed = cell.loc[~cell["ok"], "label"]
+        rest = "feasible" if failed.empty else failed.value_counts().index[0]
+        grid[cy, cx] = code[rest]
+        shown.add(code[rest])
+        if share[cy, cx] > 0:
+            shown.add(code["feasible"])
+    return grid, share, shown
+
+
+def _feasible_shares(ax, ex: np.ndarray, ey: np.ndarray, share: np.ndarray, logy: bool) -> None:
+    """Each cell's feasible share as a green bar from its bottom."""
+    for cy, cx in zip(*np.nonzero(share > 0), strict=True):
+        y0, y1 = ey[cy], ey[cy + 1]
+        top = y0 * (y1 / y0) ** share[cy, cx] if logy else y0 + share[cy, cx] * (y1 - y0)
+        ax.add_patch(
+            Rectangle(
+                (ex[cx], y0),
+                ex[cx + 1] - ex[cx],
+                top - y0,
+                facecolor=FEASIBLE_COLOUR,
+                edgecolor="white",
+                linewidth=0.5,
+                zorder=2,
+            )
+        )
+
+
+def _share_numbers(ax, ex: np.ndarray, ey: np.ndarray, share: np.ndarray, logx: bool, logy: bool) -> None:
+    """Each non-empty cell's feasible share as a percentage at its centre."""
+    for cy, cx in zip(*np.nonzero(np.isfinite(share)), strict=True):
+        xc = math.sqrt(ex[cx] * ex[cx + 1]) if logx else (ex[cx] + ex[cx + 1]) / 2
+        yc = math.sqrt(ey[cy] * ey[cy + 1]) if logy else (ey[cy] + ey[cy + 1]) / 2
+        ax.text(
+            xc,
+            yc,
+            f"{share[cy, cx]:.0%}",
+            ha="center",
+            va="center",
+            fontsize=7,
+            zorder=3,
+            color="white" if share[cy, cx] == 0 else "black",
+            bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.6)
+            if 0 < share[cy, cx] < 1
+            else None,
+        )
 
 
 def pareto(
@@ -304,27 +342,77 @@ def pareto(
     ok = rows["status"] == "ok"
     feas = rows["feasible"].to_numpy(dtype=bool)
     if len(objectives) == 1:
-        ((col, sense),) = objectives
-        fig, ax = subplots(figsize=(7, 4.4), layout="constrained")
-        values = [rows.loc[ok & ~rows["feasible"], col].dropna(), rows.loc[rows["feasible"], col].dropna()]
-        ax.hist(
-            values,
-            bins=30,
-            stacked=True,
-            color=["#bbbbbb", FEASIBLE_COLOUR],
-            label=["infeasible", "feasible"],
-        )
-        if len(top):
-            ax.axvline(top[col].iloc[0], color="#d62728", lw=2, label=f"best ({sense})")
-        if reference is not None and np.isfinite(reference[col]):
-            ax.axvline(reference[col], color=REFERENCE_COLOUR, lw=2, ls="--", label="reference design")
-        ax.set_xlabel(label(col))
-        ax.set_ylabel("designs")
-        fig.legend(loc="outside lower center", ncols=4, fontsize=8)
-        ax.set_title(f"Objective: {sense} {label(col)}")
-        return fig
+        return _objective_histogram(rows, ok, objectives[0], top, reference)
     (cx, sx), (cy, sy) = objectives[:2]
     fig, ax = subplots(figsize=(8, 5.6), layout="constrained")
+    _designs_scatter(fig, ax, rows, ok, feas, objectives)
+    f = rows[front].sort_values(cx)
+    if len(objectives) == 2:
+        ax.plot(f[cx], f[cy], "-o", color="#d62728", ms=5, lw=1.5, label="Pareto front", zorder=3)
+    else:  # the front over every objective is not a line in these two
+        ax.scatter(
+            f[cx],
+            f[cy],
+            s=46,
+            facecolors="none",
+            edgecolors="#d62728",
+            linewidths=1.5,
+            zorder=3,
+            label=f"Pareto front (all {len(objectives)} objectives)",
+        )
+    if reference is not None:
+        _mark_reference(ax, float(reference[cx]), float(reference[cy]))
+    for names, x, y in _rank_groups(rows.loc[ok, [cx, cy]], top, cx, cy):
+        ax.annotate(
+            ", ".join(names),
+            (x, y),
+            textcoords="offset points",
+            xytext=(7, -12),
+            fontsize=8,
+            color="#d62728",
+            weight="bold",
+            bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75),
+            zorder=5,
+        )
+    ax.set_xlabel(f"{label(cx)}: {sx}")
+    ax.set_ylabel(f"{label(cy)}: {sy}")
+    fig.legend(loc="outside lower center", ncols=4, fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title("Pareto front of the feasible designs (#n: rank in the table below)")
+    return fig
+
+
+def _objective_histogram(
+    rows: pd.DataFrame, ok: pd.Series, objective: tuple[str, str], top: pd.DataFrame, reference
+) -> Figure:
+    """`pareto` with one objective: its distribution over feasible and infeasible designs, the best marked."""
+    col, sense = objective
+    fig, ax = subplots(figsize=(7, 4.4), layout="constrained")
+    values = [rows.loc[ok & ~rows["feasible"], col].dropna(), rows.loc[rows["feasible"], col].dropna()]
+    ax.hist(
+        values,
+        bins=30,
+        stacked=True,
+        color=["#bbbbbb", FEASIBLE_COLOUR],
+        label=["infeasible", "feasible"],
+    )
+    if len(top):
+        ax.axvline(top[col].iloc[0], color="#d62728", lw=2, label=f"best ({sense})")
+    if reference is not None and np.isfinite(reference[col]):
+        ax.axvline(reference[col], color=REFERENCE_COLOUR, lw=2, ls="--", label="reference design")
+    ax.set_xlabel(label(col))
+    ax.set_ylabel("designs")
+    fig.legend(loc="outside lower center", ncols=4, fontsize=8)
+    ax.set_title(f"Objective: {sense} {label(col)}")
+    return fig
+
+
+def _designs_scatter(
+    fig: Figure, ax, rows: pd.DataFrame, ok: pd.Series, feas: np.ndarray, objectives: list[tuple[str, str]]
+) -> None:
+    """The 'ok' designs over the first two objectives: infeasible grey, feasible green (coloured by the
+    third objective where there is one)."""
+    (cx, _), (cy, _) = objectives[:2]
     ax.scatter(
         rows.loc[ok & ~rows["feasible"], cx],
         rows.loc[ok & ~rows["feasible"], cy],
@@ -349,23 +437,12 @@ def pareto(
         ax.scatter(
             rows.loc[feas, cx], rows.loc[feas, cy], s=16, color=FEASIBLE_COLOUR, label="feasible", zorder=2
         )
-    f = rows[front].sort_values(cx)
-    if len(objectives) == 2:
-        ax.plot(f[cx], f[cy], "-o", color="#d62728", ms=5, lw=1.5, label="Pareto front", zorder=3)
-    else:  # the front over every objective is not a line in these two
-        ax.scatter(
-            f[cx],
-            f[cy],
-            s=46,
-            facecolors="none",
-            edgecolors="#d62728",
-            linewidths=1.5,
-            zorder=3,
-            label=f"Pareto front (all {len(objectives)} objectives)",
-        )
-    if reference is not None:
-        _mark_reference(ax, float(reference[cx]), float(reference[cy]))
-    shown = rows.loc[ok, [cx, cy]].replace([np.inf, -np.inf], np.nan).dropna()
+
+
+def _rank_groups(ok_rows: pd.DataFrame, top: pd.DataFrame, cx: str, cy: str) -> list[list]:
+    """[rank labels, x, y] per group of the top designs: a rank joins the first group within 3% of the
+    'ok' designs' span (`ok_rows`) in both objectives, else starts a group of its own."""
+    shown = ok_rows.replace([np.inf, -np.inf], np.nan).dropna()
     sx_span = float(np.ptp(shown[cx])) if len(shown) else 1.0
     sy_span = float(np.ptp(shown[cy])) if len(shown) else 1.0
     groups: list[list] = []
@@ -377,24 +454,7 @@ def pareto(
                 break
         else:
             groups.append([[f"#{rank}"], x, y])
-    for names, x, y in groups:
-        ax.annotate(
-            ", ".join(names),
-            (x, y),
-            textcoords="offset points",
-            xytext=(7, -12),
-            fontsize=8,
-            color="#d62728",
-            weight="bold",
-            bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75),
-            zorder=5,
-        )
-    ax.set_xlabel(f"{label(cx)}: {sx}")
-    ax.set_ylabel(f"{label(cy)}: {sy}")
-    fig.legend(loc="outside lower center", ncols=4, fontsize=8)
-    ax.grid(alpha=0.3)
-    ax.set_title("Pareto front of the feasible designs (#n: rank in the table below)")
-    return fig
+    return groups
 
 
 def sensitivity(table: pd.DataFrame) -> Figure:
