@@ -12,23 +12,19 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import psutil
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from design_draws import AROUND_THESIS, random_designs  # noqa: E402  (the tests' shared draws)
-
-from mjx_model import engine, native, runtime  # noqa: E402
-from mjx_model.contract import EngineOptions, SimResult  # noqa: E402
-from mjx_model.controller import Controller  # noqa: E402
-from mjx_model.params import Design  # noqa: E402
+from mjx_model import engine, native, runtime
+from mjx_model.contract import PRECISIONS, EngineOptions, SimResult
+from mjx_model.controller import Controller
+from mjx_model.draws import AROUND_THESIS, random_designs  # the cross-checks' draws (tests/test_native.py)
+from mjx_model.params import Design
 
 MUJOCO_DEFAULT_ITERATIONS, MUJOCO_DEFAULT_LS_ITERATIONS = 100, 50
 """MuJoCo's own solver defaults: the converged reference the MJX options are judged against."""
@@ -170,7 +166,7 @@ def main() -> None:
     p.add_argument("--timestep", type=float, default=0.0005, help="timestep in seconds (both engines)")
     p.add_argument("--mode", choices=("vertical", "3d"), default="vertical")
     p.add_argument("--threads", type=int, default=0, help="native threads; 0 uses every CPU")
-    p.add_argument("--precisions", nargs="+", default=["float64", "float32"], choices=engine.PRECISIONS)
+    p.add_argument("--precisions", nargs="+", default=["float64", "float32"], choices=PRECISIONS)
     p.add_argument("--sweep-size", type=int, default=256, help="variants in the options sweep (0 skips it)")
     p.add_argument("--iterations", type=int, nargs="+", default=[1, 2, 4])
     p.add_argument("--ls-iterations", type=int, nargs="+", default=[1, 2, 4])

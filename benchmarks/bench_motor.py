@@ -1,6 +1,6 @@
 """The DC motor against the ideal servo: variant-steps per second on the same batch, compile excluded.
 
-One process, one batch of hopping designs around the thesis robot (tests/design_draws.py's AROUND_THESIS,
+One process, one batch of hopping designs around the thesis robot (mjx_model.draws's AROUND_THESIS,
 CARE33H motors on 4-10 mm leads), ramp control, the same timestep and duration: MJX and the thesis engine,
 each with `actuator_model: ideal` (position servo, Euler) and `dc_motor` (affine motor, implicitfast,
 the duty and current limit per step, the electrical books). Each is run twice and the second (compiled)
@@ -13,18 +13,14 @@ run is timed; the ratio dc_motor / ideal is printed per engine.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 from mjx_model import runtime
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import AROUND_THESIS, random_designs
 from mjx_model.engines import get_engine
 from mjx_model.params import Design
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from design_draws import AROUND_THESIS, random_designs  # noqa: E402
 
 
 def rate(engine: str, designs: Design, options: EngineOptions) -> tuple[float, float]:

@@ -38,17 +38,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mjx_model.draws import PEER, random_designs
 from mjx_model.params import Design
 
 DURATION_S, TIMESTEP_S = 1.0, 0.0005
 
 
 def peer_designs(n: int, seed: int = 0) -> Design:
-    """n designs with body mass and spring drawn at random around the thesis robot (issue 15's draws)."""
-    rng = np.random.default_rng(seed)
-    return Design.from_columns(
-        {"body_mass_kg": rng.uniform(3.5, 6.5, n), "spring_k_n_per_m": rng.uniform(2500.0, 6000.0, n)}
-    )
+    """n designs with body mass and spring drawn at random around the thesis robot (mjx_model.draws.PEER)."""
+    return random_designs(n, seed, PEER)
 
 
 def native_models(designs: Design, mode: str, reduced: bool = False) -> list[mujoco.MjModel]:

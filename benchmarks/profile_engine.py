@@ -15,14 +15,10 @@ from __future__ import annotations
 import argparse
 import functools
 import statistics
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_peer import peer_designs  # noqa: E402
-
-from mjx_model import runtime  # noqa: E402
+from mjx_model import runtime
+from mjx_model.draws import PEER, random_designs
 
 
 def _variants(st, n_steps: int, unroll: int, jnp, jax, mjx, engine, params):
@@ -85,7 +81,7 @@ def main() -> None:
         from mujoco import mjx
 
         opts = EngineOptions("vertical", args.duration, 0.0005)
-        designs = peer_designs(args.variants).validated()
+        designs = random_designs(args.variants, 0, PEER).validated()  # bench_peer's batch
         reduce = engine.reduced(opts.mode)  # the engine's own model (the reduced vertical one)
         st = engine.model_indices(opts.mode, opts.timestep_s, reduce=reduce)
         mx, in_axes = batch_model(

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from design_draws import THESIS_ENGINE, random_designs
 from test_native import APEX_TOL_F64_M, STANCE_TOL_F64_S, WORK_RTOL_F64, _assert_agree
 
 from mjx_model import catalogue, motor, native, params
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import THESIS_ENGINE, random_designs
 from mjx_model.params import Design
 
 DYNO_S = 0.6
@@ -213,9 +213,9 @@ def test_dc_motor_template_plus_design_equals_compiled_xml():
     import copy
 
     import mujoco
-    from design_draws import WIDE
     from test_variants import numeric_fields
 
+    from mjx_model.draws import WIDE
     from mjx_model.mjcf import build_xml
     from mjx_model.variants import apply_design, template
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from design_draws import AROUND_THESIS, random_designs
 
 from mjx_model import engine, native
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import AROUND_THESIS, random_designs
 from mjx_model.engines import get_engine
 from mjx_model.params import Design
 

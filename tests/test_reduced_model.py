@@ -12,10 +12,10 @@ import copy
 import mujoco
 import numpy as np
 import pytest
-from design_draws import AROUND_THESIS, random_designs
 from test_variants import numeric_fields
 
 from mjx_model import engine, mjcf
+from mjx_model.draws import AROUND_THESIS, random_designs
 from mjx_model.params import N_ACTUATORS, Design
 from mjx_model.variants import apply_design, native_models, template
 

@@ -8,10 +8,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from design_draws import THESIS_ENGINE, random_designs
 
 from mjx_model import Controller, Design, params
 from mjx_model.contract import EngineOptions
+from mjx_model.draws import THESIS_ENGINE, random_designs
 from mjx_model.params import GRAVITY_M_PER_S2 as G
 from mjx_model.thesis import ch7, min_energy, models, pumping, transfer
 from mjx_model.thesis import engine as th_engine

@@ -7,8 +7,8 @@ import io
 import mujoco
 import numpy as np
 import pytest
-from design_draws import WIDE, random_designs
 
+from mjx_model.draws import WIDE, random_designs
 from mjx_model.mjcf import build_xml
 from mjx_model.params import Design
 from mjx_model.variants import VARIED_FIELDS, apply_design, batch_model, template

@@ -1,4 +1,4 @@
-"""Random designs for tests and benchmarks: one function, with the named ranges each check draws from."""
+"""Seeded random designs over named ranges: the batches the cross-checks (tests/) and the benchmarks draw."""
 
 from __future__ import annotations
 
@@ -42,6 +42,10 @@ THESIS_ENGINE = dict(
     lead_m=(0.004, 0.008),
 )
 """Where the thesis's reduced model and MJX must agree (no stop contact: see test_thesis_models)."""
+
+PEER = dict(body_mass_kg=AROUND_THESIS["body_mass_kg"], spring_k_n_per_m=AROUND_THESIS["spring_k_n_per_m"])
+"""Body mass and spring around the thesis robot: the native-peer benchmark's batch (benchmarks/bench_peer.py,
+profile_engine.py)."""
 
 
 def random_designs(n: int, seed: int, ranges: dict[str, tuple[float, float]], **fixed: float) -> Design:
