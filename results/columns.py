@@ -2,7 +2,7 @@
 
 One entry per column of the results table (results.table.chunk_table), of the robust rows of a run with
 `scenarios:` (results.robust), of its per-scenario rows (results.scenario_files) and of an optimisation's
-rows (design.optimise, design.optuna_search). Design fields take
+rows (design.search.optimise, design.search.optuna_search). Design fields take
 their meaning from mjx_model.params.Design, derived columns from the docstrings of the functions that
 compute them; metrics and the rest are defined here. Units are read from the name's suffix (`_n_per_m`:
 N/m), the project's rule that a public name carries its unit, so a name and its unit cannot disagree.

@@ -18,7 +18,7 @@ from results.dataset import RunFolderError
 from sweep.config import ConfigError, SweepConfig
 
 if TYPE_CHECKING:
-    from design.optimise import Outcome
+    from design.search.optimise import Outcome
     from sweep.runner import RunResult
 
 __all__ = [
@@ -181,7 +181,7 @@ def report(run_dir: str | Path, output: str | Path | None = None) -> dict[str, P
       RunFolderError: the run cannot be read, or its stored config is not valid here.
     """
     _configure_jax()
-    from design import report as rep
+    from design.report import report as rep
     from sweep import assemble
 
     run = load_run(run_dir)

@@ -22,7 +22,7 @@ from pydantic import BaseModel, Discriminator
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-from design.spec import SPEC_HELP
+from design.search.spec import SPEC_HELP
 from mjx_model.params import Design
 from results import columns as cols
 

@@ -81,7 +81,7 @@ def step(q, v, extension_cmd_m, d: Design, dt: float, friction: bool = True, dc:
     _, v1 = semi_implicit_euler(q, v, a, dt)
     vm = 0.5 * (v + v1)
     p_friction = jnp.zeros_like(q[0])
-    if friction:  # dry friction, implicit (issue 12)
+    if friction:  # dry friction, implicit
         q_fr, _ = models.ch4_friction_impulse(q, v1, dt, par)
         v1 = v1 + dt * jnp.linalg.solve(models.ch4_mass_matrix(q, par), q_fr)
         vm = 0.5 * (v + v1)
@@ -180,8 +180,8 @@ def compiled(
     c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool = False, actuator_model: str = "ideal"
 ):
     """The jitted, vmapped batch function (jit's own cache keys it further by batch shape), traceable
-    inside another jit (design.problem); `friction` applies the slides' dry friction (simulate and
-    design.problem pass it: a step 5x dearer, so it is left out where no design has any;
+    inside another jit (design.search.problem); `friction` applies the slides' dry friction (simulate and
+    design.search.problem pass it: a step 5x dearer, so it is left out where no design has any;
     benchmarks/bench_timestep.py); `actuator_model`: ideal or dc_motor."""
     return jax.jit(_batch_fn(c, n_steps, timestep_s, friction, actuator_model))
 
@@ -193,8 +193,8 @@ def _batch_fn(c: ctl.Controller, n_steps: int, timestep_s: float, friction: bool
 
 
 SUB_BATCH = 1024
-"""The most variants one device steps at once (sharded.in_sub_batches): at 8192 variants 1.19e7
-variant-steps/s against 9.1e6 all at once (2026-12-16, load 4.5)."""
+"""The most variants one device steps at once (sharded.in_sub_batches): at 8192 variants, sub-batches of
+1024 step about 1.3x faster than the whole batch at once."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -235,7 +235,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
             "(the thesis's chapter 3-4 models move along the vertical only)"
         )
     designs = designs.validated()
-    if timestep.split_needed(designs, options):  # one call per step and friction structure (issue 12)
+    if timestep.split_needed(designs, options):  # one call per step and friction structure
         return timestep.simulate_split(simulate, designs, controller, options)
     counter = compile_counter()
     t0 = time.perf_counter()
