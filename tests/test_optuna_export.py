@@ -7,7 +7,7 @@ import optuna
 import pandas as pd
 import pytest
 
-from design import optuna_export as ox
+from design.search import optuna_export as ox
 from results import constraints as cons
 
 

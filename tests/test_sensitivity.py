@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from design import sampling
+from design.search import sampling
 from results import sensitivity as sens
 
 N_BASE = 2048
