@@ -29,7 +29,7 @@ def design_space(cfg: SweepConfig) -> DesignSpace:
     sc = scenarios(cfg)
     chunk_size = cfg.chunk_size if sc is None else sc.designs_per_chunk(cfg.chunk_size)
     try:
-        space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, chunk_size)
+        space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, chunk_size, cfg.sampling)
         space.validate()
         for i in range(space.n_chunks if sc is not None else 0):
             sc.check(space.chunk(i).designs)

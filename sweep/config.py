@@ -20,6 +20,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from design.search import scenarios as scen
+from design.search.sampling import FOR_SENSITIVITY, SAMPLINGS, needs_power_of_two
 from design.search.spec import (
     DISTRIBUTIONS,
     ActuatorValues,
@@ -213,7 +214,13 @@ class SweepConfig(Strict):
     seed: int = Field(0, ge=0, strict=True)
     """Seeds every random draw of the run (distributions, scenarios, the optimiser)."""
     samples: Count | None = None
-    """How many designs to draw from the distributions in `design:` (needed exactly when there are some)."""
+    """How many designs to draw from the distributions in `design:` (needed exactly when there are some);
+    under `sampling: saltelli` the base sample N (N x (D + 2) designs for D distributions), under
+    `sampling: morris` the trajectories (N x (D + 1) designs)."""
+    sampling: Literal[SAMPLINGS] = "random"
+    """How the distributions are drawn: `random` (each alone; `lhs` ones jointly), `lhs` (one Latin
+    hypercube), `sobol` (a scrambled Sobol' sequence), `saltelli` or `morris` (laid out for
+    `hopsweep analyse RUN --sensitivity sobol|morris`)."""
     chunk_size: Count = 1024
     """Designs simulated per batch and written per parquet file (the unit of resume)."""
     design: DesignSpec = Field(default_factory=DesignSpec)  # type: ignore[valid-type]
@@ -515,6 +522,7 @@ def _space_problems(cfg: SweepConfig) -> list[str]:
             f"{cfg.where(('samples',))}: samples: {cfg.samples} but no parameter has a distribution to draw "
             f"from; allowed: a distribution ({{uniform: [low, high]}}, ...) in design:, or no samples:"
         )
+    problems += _sampling_problems(cfg, sampled, varied, origin)
     if cfg.designs is not None:
         if isinstance(cfg.design.actuator, ActuatorValues):
             varied.insert(0, "actuator")
@@ -524,6 +532,34 @@ def _space_problems(cfg: SweepConfig) -> list[str]:
                 f"list, `design:` and the controller's gains may hold only fixed values (the defaults of "
                 f"every listed design)"
             )
+    return problems
+
+
+def _sampling_problems(cfg: SweepConfig, sampled: list[str], varied: list[str], origin: dict) -> list[str]:
+    """A sampling other than random draws every distribution at once; the sensitivity ones lay out whole
+    blocks, which a grid axis or an explicit list would cut."""
+    if cfg.sampling == "random":
+        return []
+    where = cfg.where(("sampling",))
+    if not sampled:
+        return [f"{where}: {cfg.sampling} needs a distribution ({{uniform: [low, high]}}, ...) in design:"]
+    problems = []
+    n = cfg.samples or 0
+    if needs_power_of_two(cfg.sampling) and n & (n - 1):
+        problems.append(
+            f"{cfg.where(('samples',))}: {n} under sampling: {cfg.sampling}; allowed: a power of two (a "
+            f"Sobol' sequence is balanced only there), e.g. {1 << max(n.bit_length() - 1, 0)} or "
+            f"{1 << n.bit_length()}"
+        )
+    grids = [k for k in varied if k not in sampled]
+    if isinstance(cfg.design.actuator, ActuatorValues):
+        grids.insert(0, "actuator")
+    if cfg.sampling in FOR_SENSITIVITY and (grids or cfg.designs is not None):
+        key = origin.get(grids[0], ("design", grids[0])) if grids else ("designs",)
+        problems.append(
+            f"{cfg.where(key)}: sampling: {cfg.sampling} varies parameters through distributions only; "
+            f"allowed: a fixed value here, or sampling: random to cross a grid with the draws"
+        )
     return problems
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from design.search import sampling as smp
 from design.search.spec import (
     ActuatorValues,
     DesignRow,
@@ -29,6 +30,7 @@ from design.search.spec import (
     Values,
 )
 from mjx_model.params import CONTROLLER_FIELDS, Design, DesignError
+from results.sensitivity import Parameter
 
 FIELDS = Design.field_names()
 MAX_VARIANTS = 100_000_000
@@ -96,13 +98,18 @@ class DesignSpace:
         samples: int | None = None,
         seed: int = 0,
         chunk_size: int = 1024,
+        sampling: smp.Sampling = "random",
     ):
         self.spec, self.designs, self.samples, self.seed = spec, designs, samples, seed
+        self.sampling = sampling
         set_fields = {f: getattr(spec, f) for f in FIELDS if getattr(spec, f) is not None}
+        self.distributions = {
+            f: v for f, v in set_fields.items() if isinstance(v, Uniform | Loguniform | Lhs)
+        }
         self.fixed = {f: v for f, v in set_fields.items() if isinstance(v, float)}
         grids = {f: v for f, v in set_fields.items() if isinstance(v, Values | Linspace | Logspace)}
         self.fixed_actuator = spec.actuator if isinstance(spec.actuator, str) else None
-        self.n_samples = samples if self._has_draws(set_fields) else 1
+        self.n_samples = smp.n_rows(sampling, samples, len(self.distributions)) if self.distributions else 1
         self.n_variants = self._count(spec, grids, designs)
         self.axes: list[tuple[str, np.ndarray]] = []
         if isinstance(spec.actuator, ActuatorValues):
@@ -132,12 +139,28 @@ class DesignSpace:
             )
         return n
 
-    @staticmethod
-    def _has_draws(set_fields: dict) -> bool:
-        return any(isinstance(v, Uniform | Loguniform | Lhs) for v in set_fields.values())
+    def parameters(self) -> list[Parameter]:
+        """The distributions as the sensitivity analysis reads them, in the sampler's column order."""
+        out = []
+        for f, v in self.distributions.items():
+            log = isinstance(v, Loguniform)
+            out.append(
+                Parameter(f, *(v.loguniform if log else v.uniform if isinstance(v, Uniform) else v.lhs), log)
+            )
+        return out
 
     def _draws(self, set_fields: dict) -> dict[str, np.ndarray]:
-        """Every distribution's `samples` draws, seeded: uniform/loguniform each alone, lhs jointly."""
+        """Every distribution's draws, seeded: under `random` uniform/loguniform each alone and lhs jointly;
+        otherwise all of them from one unit-cube sample (design.search.sampling), mapped to their bounds."""
+        if self.sampling != "random" and self.distributions:
+            params = self.parameters()
+            u = smp.unit_sample(self.sampling, self.samples, len(params), self.seed)
+            out = {}
+            for j, p in enumerate(params):
+                lo, hi = (np.log(p.low), np.log(p.high)) if p.log else (p.low, p.high)
+                v = lo + (hi - lo) * u[:, j]
+                out[p.name] = np.exp(v) if p.log else v
+            return out
         rng = np.random.default_rng(self.seed)
         n = self.samples or 0
         out: dict[str, np.ndarray] = {}
