@@ -14,6 +14,7 @@ from rich.table import Table
 
 from results import constraints as cons
 from results.analyse import Analysis
+from results.sensitivity import CONF_LEVEL, Sensitivity
 
 TABLES: tuple[str, ...] = ("counts", "best", "constraints", "sensitivity", "rows")
 """Tables one can ask for by name (`--table`); "all" means every one but the raw rows."""
@@ -215,3 +216,64 @@ def _design_scenarios_table(variant: int, rows: pd.DataFrame) -> Table:
             continue
         t.add_row(c, *[_fmt(v) for v in rows[c]])
     return t
+
+
+WIDE_INTERVAL = 0.1
+"""A half-width above which indices no longer tell 0 from a small effect: the summary says so."""
+
+
+def sensitivity_json(s: Sensitivity) -> str:
+    """Global indices as JSON: {method, samples, outputs: {COLUMN: {PARAMETER: {index: x}}}, kept, ...}."""
+    doc = s.as_dict()
+    doc["outputs"] = {
+        o: {p: {k: _json_value(v) for k, v in ix.items()} for p, ix in per.items()}
+        for o, per in doc["outputs"].items()
+    }
+    doc["kept"] = {k: _json_value(v) for k, v in doc["kept"].items()}
+    doc["success_share"] = _json_value(doc["success_share"])
+    return json.dumps(doc, indent=2)
+
+
+def sensitivity_csv(s: Sensitivity) -> str:
+    """One row per (output, parameter), the indices as columns, with each output's kept share."""
+    frame = s.table()
+    if not frame.empty:
+        frame["kept"] = frame["output"].map(s.kept)
+    return frame.to_csv(index=False)
+
+
+def print_sensitivity(s: Sensitivity, console: Console) -> None:
+    """One table per output, failure's first: each parameter's indices, largest total effect first."""
+    main = ("S1", "ST") if s.method == "sobol" else ("mu_star", "sigma")
+    console.print(
+        f"[bold]{s.method} sensitivity[/] over {s.samples} "
+        f"{'base samples' if s.method == 'sobol' else 'trajectories'}; {s.success_share:.1%} of rows ok; "
+        f"intervals at {CONF_LEVEL:.0%} (bootstrap). Metrics are conditional on success: computed from the "
+        "blocks whose every row hopped (kept share given per output)."
+    )
+    for name, per in s.outputs.items():
+        order = sorted(per, key=lambda p: -per[p][main[1] if s.method == "sobol" else main[0]])
+        t = Table(
+            title=f"{name}  (kept {s.kept[name]:.0%} of blocks)", title_justify="left", header_style="bold"
+        )
+        t.add_column("parameter")
+        for k in main:
+            t.add_column(k, justify="right")
+        for p in order:
+            ix = per[p]
+            t.add_row(
+                p,
+                *[
+                    f"{ix[k]:.3f} ± {ix[k + '_conf']:.3f}" if k + "_conf" in ix else f"{ix[k]:.3g}"
+                    for k in main
+                ],
+            )
+        console.print(t)
+    for name, why in s.notes.items():
+        console.print(f"[yellow]note:[/] {name}: no indices ({why})")
+    widest = max(
+        (ix.get(k + "_conf", 0.0) for per in s.outputs.values() for ix in per.values() for k in main),
+        default=0,
+    )
+    if widest > WIDE_INTERVAL:
+        console.print(f"[yellow]note:[/] intervals up to ±{widest:.2f}: four times the samples halve them")
