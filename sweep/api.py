@@ -182,8 +182,10 @@ def report(run_dir: str | Path, output: str | Path | None = None) -> dict[str, P
     """
     _configure_jax()
     from design.report import report as rep
-    from sweep import assemble
+    from sweep import assemble, sensitivity
 
     run = load_run(run_dir)
-    settings = assemble.report_settings(assemble.stored_config(run.manifest, Path(run_dir)))
+    settings = assemble.report_settings(
+        assemble.stored_config(run.manifest, Path(run_dir)), sensitivity.of_sampled_run(run)
+    )
     return rep.build(run, settings, output)

@@ -18,6 +18,7 @@ from sweep.config import ConfigError, SweepConfig, parse
 
 if TYPE_CHECKING:  # the report (matplotlib, 0.3 s to import) loads only when one is built
     from design.report.report import Settings
+    from results.sensitivity import Sensitivity
 
 
 def design_space(cfg: SweepConfig) -> DesignSpace:
@@ -89,8 +90,13 @@ def stored_config(manifest: dict[str, Any], folder: Path) -> SweepConfig:
         raise RunFolderError(f"{folder}: the run's stored config is not valid here:\n{e}") from None
 
 
-def report_settings(cfg: SweepConfig) -> Settings:
-    """What the report takes of a run's config."""
+def report_settings(cfg: SweepConfig, indices: Sensitivity | None = None) -> Settings:
+    """What the report takes of a run's config, and the run's global sensitivity where it has one."""
     from design.report.report import Settings
 
-    return Settings(report=cfg.report, options=cfg.engine_options(), controller=cfg.controller.build())
+    return Settings(
+        report=cfg.report,
+        options=cfg.engine_options(),
+        controller=cfg.controller.build(),
+        sensitivity=indices,
+    )

@@ -123,10 +123,12 @@ def report_command(
     from design.report import report
     from results.analyse import RunFolderError, load_run
     from sweep.assemble import report_settings, stored_config
+    from sweep.sensitivity import of_sampled_run
 
     try:
         run = load_run(run_dir)
-        paths = report.build(run, report_settings(stored_config(run.manifest, run_dir)), output)
+        settings = report_settings(stored_config(run.manifest, run_dir), of_sampled_run(run))
+        paths = report.build(run, settings, output)
     except RunFolderError as e:
         raise _fail(str(e)) from None
     typer.echo(f"wrote {paths['html']} and {paths['markdown']} (figures in {paths['figures']})")

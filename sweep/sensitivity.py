@@ -47,3 +47,14 @@ def analyse(run: Run, method: sens.Method) -> sens.Sensitivity:
         )
     rows = run.rows.sort_values("variant", kind="stable").reset_index(drop=True)
     return sens.analyse(rows, space.parameters(), outputs(run), method, seed=cfg.seed)
+
+
+def of_sampled_run(run: Run) -> sens.Sensitivity | None:
+    """The indices of a finished run sampled for them (saltelli or morris); None for any other run."""
+    cfg = assemble.stored_config(run.manifest, run.path)
+    if cfg.sampling not in FOR_SENSITIVITY:
+        return None
+    try:
+        return analyse(run, FOR_SENSITIVITY[cfg.sampling])
+    except SensitivityError:
+        return None  # an unfinished run: its report shows what it has

@@ -14,6 +14,7 @@ from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from mjx_model.thesis import transfer
+from results.sensitivity import Sensitivity
 
 UNITS: tuple[tuple[str, str], ...] = (
     ("_n_s_per_m", "N s/m"),
@@ -849,4 +850,42 @@ def bode(
         f"Thesis transfer function (7.8): H(s) = 1 / ({mass_kg:g} s² + {damping_n_s_per_m:g} s + "
         f"{stiffness_n_per_m:g})"
     )
+    return fig
+
+
+def global_sensitivity(s: Sensitivity) -> Figure:
+    """Sobol indices (S1 and ST) or Morris effects (mu_star, sigma) per output, failure's first, with the
+    bootstrap intervals as error bars."""
+    outputs = list(s.outputs)
+    params = list(next(iter(s.outputs.values()))) if outputs else []
+    first, second = ("S1", "ST") if s.method == "sobol" else ("mu_star", "sigma")
+    cols = min(3, max(len(outputs), 1))
+    rows = -(-len(outputs) // cols) or 1
+    fig, axes = subplots(
+        rows,
+        cols,
+        figsize=(4.2 * cols, 0.42 * len(params) * rows + 1.6 * rows),
+        layout="constrained",
+        squeeze=False,
+    )
+    y = np.arange(len(params))
+    for ax, name in zip(axes.flat, outputs, strict=False):
+        per = s.outputs[name]
+        for k, dy, colour in ((first, -0.2, "#4c72b0"), (second, 0.2, "#dd8452")):
+            v = np.array([per[p][k] for p in params])
+            err = np.array([per[p].get(k + "_conf", 0.0) for p in params])
+            ax.barh(
+                y + dy, v, height=0.38, xerr=err, color=colour, label=k, error_kw={"lw": 0.8, "capsize": 2}
+            )
+        ax.set_yticks(y, [label(p) for p in params], fontsize=8)
+        ax.invert_yaxis()
+        ax.axvline(0, color="0.3", lw=0.6)
+        if s.method == "sobol":
+            ax.set_xlim(-0.1, 1.1)
+        title = {"failed": "failure (status not ok)", "feasible": "feasibility"}.get(name, label(name))
+        ax.set_title(f"{title}\n(kept {s.kept[name]:.0%} of blocks)", fontsize=9)
+        ax.tick_params(axis="x", labelsize=8)
+    for ax in list(axes.flat)[len(outputs) :]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=8, loc="lower right")
     return fig

@@ -30,6 +30,7 @@ from mjx_model.params import Design, DesignError
 from results import analyse
 from results import constraints as cons
 from results.analyse import Run, RunFolderError
+from results.sensitivity import Sensitivity
 
 DEFAULT_DIR = "_report"
 """The report's folder inside the run folder (pyarrow's dataset discovery skips names starting with '_')."""
@@ -92,6 +93,8 @@ class Settings:
     report: ReportSpec
     options: EngineOptions
     controller: Controller
+    sensitivity: Sensitivity | None = None
+    """The run's global indices, where it was sampled for them (`sampling: saltelli` or `morris`)."""
 
 
 @dataclass
@@ -288,6 +291,7 @@ def build(run_dir: str | Path | Run, settings: Settings, out_dir: str | Path | N
         _question,
         _at_a_glance,
         _failures,
+        _what_matters,
         _feasible_region,
         _pareto_and_top,
         _scenario_spread,
@@ -690,6 +694,35 @@ def _filmstrip(r: _Report) -> None:
         + f", t = {span[0]:.2f} to {span[1]:.2f} s, in {FILMSTRIP_FRAMES} frames (MuJoCo, headless); the "
         f"camera follows the centre of mass and the floor grid is {video.GRID_M:g} m.",
     )
+
+
+def _what_matters(r: _Report) -> None:
+    s = r.settings.sensitivity
+    if s is None or not s.outputs:
+        return
+    r.doc.heading("What matters")
+    main = "total index ST" if s.method == "sobol" else "mean absolute elementary effect mu*"
+    lines = []
+    for name, per in s.outputs.items():
+        key = "ST" if s.method == "sobol" else "mu_star"
+        top = sorted(per, key=lambda p: -per[p][key])[:2]
+        lines.append(f"{name}: " + ", ".join(f"{p} ({per[p][key]:.2f})" for p in top))
+    r.doc.text(
+        f"Which parameters move each output, by {main} ({s.method}, {s.samples} "
+        f"{'base samples' if s.method == 'sobol' else 'trajectories'}; {s.success_share:.0%} of designs "
+        "hopped). `failed` is 1 where a design fell, diverged or hopped too few times, so its indices say "
+        "what makes designs fail; a metric's indices are conditional on success (from the sample blocks "
+        "whose every design hopped). Largest first: " + "; ".join(lines) + "."
+    )
+    r.doc.figure(
+        "what-matters",
+        figures.global_sensitivity(s),
+        ("First-order (S1) and total (ST) Sobol indices" if s.method == "sobol" else "Morris mu* and sigma")
+        + " per output, failure first; bars are 95% bootstrap intervals. ST well above S1 means the "
+        "parameter acts through interactions.",
+    )
+    if s.notes:
+        r.doc.text("No indices for " + "; ".join(f"{name} ({why})" for name, why in s.notes.items()) + ".")
 
 
 def _sensitivities(r: _Report) -> None:
