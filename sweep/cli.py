@@ -17,7 +17,7 @@ from typing import Annotated
 import typer
 import typer.core
 
-from sweep import cli_report, cli_validate, signals
+from sweep import cli_export, cli_report, cli_validate, signals
 
 EXIT_FAILED = 1
 """Exit status after an OS error mid-run (a full disk, a read-only folder): finished chunks are kept."""
@@ -400,12 +400,7 @@ def check(config_path: ConfigArg) -> None:
     hours = est.run_s / 3600
     lines = [
         f"config: {config_path} (name {cfg.name}, engine {cfg.engine}, mode {cfg.mode})",
-        f"variants: {sp.n_variants}"
-        + (
-            f" ({sp.n_variants // sp.n_samples} grid points x {sp.n_samples} samples)"
-            if sp.n_samples > 1
-            else ""
-        ),
+        f"variants: {sp.n_variants}{sp.size_note()}",
         f"chunks: {sp.n_chunks} of {sp.chunk_size} variants"
         + (f" (the last holds {last}, padded to {sp.chunk_size})" if last != sp.chunk_size else ""),
         *(
@@ -623,6 +618,7 @@ def mjcf(
 
 cli_report.register(app)
 cli_validate.register(app)
+cli_export.register(app)
 
 
 def main() -> None:

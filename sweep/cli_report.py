@@ -67,6 +67,15 @@ def analyse_command(
             "marked, and which scenarios break each design (a run with a `scenarios:` section).",
         ),
     ] = False,
+    sensitivity: Annotated[
+        str | None,
+        typer.Option(
+            metavar="METHOD",
+            help="Instead, global sensitivity: sobol (a run with `sampling: saltelli`) or morris (`sampling: "
+            "morris`): first-order and total indices with bootstrap intervals for every objective, "
+            "constrained column and for failure itself.",
+        ),
+    ] = None,
 ) -> None:
     """Counts by status and feasibility, best designs, binding constraints and sensitivities of a run."""
     from rich.console import Console
@@ -80,6 +89,9 @@ def analyse_command(
     if scenarios:
         _scenarios(run_dir, where, format)
         return
+    if sensitivity is not None:
+        _global_sensitivity(run_dir, sensitivity, format)
+        return
     try:
         result = analyse.analyse(analyse.load_run(run_dir), where)
     except (analyse.RunFolderError, analyse.FilterError) as e:
@@ -90,6 +102,28 @@ def analyse_command(
         typer.echo(render.to_csv(result, table or "rows"), nl=False)
     else:
         render.print_tables(result, Console(), table or "all")
+
+
+def _global_sensitivity(run_dir: Path, method: str, format: str) -> None:
+    """`analyse --sensitivity`: Sobol or Morris indices in the chosen format."""
+    from rich.console import Console
+
+    from results import analyse, render
+    from results.sensitivity import METHODS
+    from sweep import sensitivity
+
+    if method not in METHODS:
+        raise _fail(f"--sensitivity {method!r} is not allowed: one of {', '.join(METHODS)}")
+    try:
+        s = sensitivity.analyse(analyse.load_run(run_dir), method)
+    except (analyse.RunFolderError, sensitivity.SensitivityError) as e:
+        raise _fail(str(e)) from None
+    if format == "json":
+        typer.echo(render.sensitivity_json(s))
+    elif format == "csv":
+        typer.echo(render.sensitivity_csv(s), nl=False)
+    else:
+        render.print_sensitivity(s, Console())
 
 
 def _scenarios(run_dir: Path, where: str | None, format: str) -> None:

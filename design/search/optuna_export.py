@@ -79,7 +79,7 @@ def export(
     axes: list[Axis],
     objectives: list[cons.Objective],
     constraints: list[cons.Constraint],
-    storage: str,
+    storage: str | optuna.storages.BaseStorage,
     study_name: str,
     attrs: dict[str, object] | None = None,
 ) -> optuna.Study:
@@ -90,7 +90,7 @@ def export(
       axes: the varied parameters (fixed ones go to the study's user attributes through `attrs`).
       objectives: the trial values, in order; with none, every trial has one value, its feasibility.
       constraints: the run's constraints (their margin columns must be in `rows`).
-      storage: an Optuna storage URL (`sqlite:///file.db`, a database URL, or a journal file).
+      storage: an Optuna storage or its URL (`sqlite:///file.db`).
       study_name: the study to create.
       attrs: study user attributes (the config's name and hash, the fixed design values).
 
@@ -106,7 +106,8 @@ def export(
     try:
         study = optuna.create_study(storage=storage, study_name=study_name, directions=directions)
     except optuna.exceptions.DuplicatedStudyError:
-        raise ExportError(f"study {study_name!r} already exists in {storage}: pass another --study") from None
+        where = storage if isinstance(storage, str) else "this storage"
+        raise ExportError(f"study {study_name!r} already exists in {where}: pass another --study") from None
     with warnings.catch_warnings():  # experimental since Optuna 3.2; the dashboard labels its axes with it
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         study.set_metric_names([o.column for o in objectives])

@@ -139,6 +139,18 @@ class DesignSpace:
             )
         return n
 
+    def size_note(self) -> str:
+        """How the variant count comes about (for `check`): grid points x draws, or the sampler's layout."""
+        if self.n_samples <= 1:
+            return ""
+        grid = self.n_variants // self.n_samples
+        d = len(self.distributions)
+        if self.sampling in smp.FOR_SENSITIVITY:
+            block = self.n_samples // self.samples
+            what = "Saltelli blocks" if self.sampling == "saltelli" else "Morris trajectories"
+            return f" ({self.samples} {what} x {block} designs, for {d} distributions)"
+        return f" ({grid} grid points x {self.n_samples} {self.sampling} samples)"
+
     def parameters(self) -> list[Parameter]:
         """The distributions as the sensitivity analysis reads them, in the sampler's column order."""
         out = []
