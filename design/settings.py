@@ -6,11 +6,11 @@ matplotlib; sweep.config composes them into the whole config.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field
 
-from design.spec import Strict
+from design.spec import Count, Finite, Positive, Strict
 from mjx_model.engines import ENGINE_NAMES
 
 METHODS: tuple[str, ...] = ("adam", "cmaes", "nsga2", "tpe")
@@ -30,28 +30,28 @@ class OptimiseSpec(Strict):
     engine: Literal[ENGINE_NAMES] | None = None
     """The engine the search evaluates on: default the thesis model in vertical mode (cheap and smooth),
     MJX in 3D, which the thesis model cannot run. The config's own engine always re-checks."""
-    bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
-    starts: int = Field(16, ge=1)
-    steps: int = Field(200, ge=1)
+    bounds: dict[str, tuple[Finite, Finite]] = Field(default_factory=dict)
+    starts: Count = 16
+    steps: Count = 200
     objective: str | None = None
     """The column optimised (default the first of `objectives`), in the sense `objectives` gives it
     (minimised if `objectives` does not name it)."""
-    reference: dict[str, float] = Field(default_factory=dict)
+    reference: dict[str, Finite] = Field(default_factory=dict)
     """A design (Design fields over `design:`) reported first; the first start if it sets every parameter."""
     gradient: Literal["smoothed", "jvp"] = "smoothed"
     """smoothed: slope of the Gaussian-smoothed objective (design scale); jvp: forward-mode, local."""
-    smoothing: float = Field(0.05, gt=0, le=0.5)
+    smoothing: Positive = Field(0.05, le=0.5)
     """Gaussian smoothing scale: a share of each parameter (in log space for positive bounds)."""
-    pairs: int = Field(4, ge=1)
+    pairs: Count = 4
     """Antithetic perturbation pairs per start and step (common to every start)."""
-    learning_rate: float = Field(0.05, gt=0)
+    learning_rate: Positive = 0.05
     """Adam's step, in the unit box of the bounds."""
-    penalty: float = Field(100.0, gt=0)
+    penalty: Positive = 100.0
     """Weight of the squared, normalised constraint violations."""
-    refine: float | None = Field(None, ge=0, lt=1)
+    refine: Annotated[Finite, Field(ge=0, lt=1)] | None = None
     """tpe: the share of the batches (the last ones) asked in a box of side `refine_width` around the best
     trial so far, by a new study of the same sampler told the trials already inside it (default 0.25)."""
-    refine_width: float = Field(0.1, gt=0, le=1)
+    refine_width: Positive = Field(0.1, le=1)
     """The refining box's side, a share of each parameter's range in the unit box."""
 
 
@@ -59,8 +59,8 @@ class ReportSpec(Strict):
     """What `hopsweep report` adds: how many top designs it re-simulates, the thesis's Bode plot (7.8),
     and a reference design to mark."""
 
-    top_designs: int = Field(3, ge=1)
-    bode: bool = False
-    reference: dict[str, float] = Field(default_factory=dict)
+    top_designs: Count = 3
+    bode: bool = Field(False, strict=True)
+    reference: dict[str, Finite] = Field(default_factory=dict)
     """A design (Design fields over the run's designs) marked in every figure, with its own row in the
     top-designs table and its own energy budget (e.g. the thesis's robot); default optimise.reference."""

@@ -376,11 +376,12 @@ def timestep_ratio(d: Design, timestep_s: float):
     xp = params._xp(d)
     sprung = params.sprung_mass_kg(d)
     reduced = d.foot_mass_kg * sprung / (d.foot_mass_kg + sprung)
-    rates = (
-        xp.sqrt(d.ground_k_n_per_m / d.foot_mass_kg),
-        xp.sqrt(d.stop_k_n_per_m / reduced),
-        xp.sqrt(servo_axial_stiffness_n_per_m(d, timestep_s) / axial_mass_kg(d)),
-        d.ground_damping_n_s_per_m / d.foot_mass_kg,
-        d.stop_damping_n_s_per_m / reduced,
-    )
-    return timestep_s * functools.reduce(xp.maximum, rates)
+    with np.errstate(over="ignore"):  # a stiffness near the float limit: its rate is inf, not a warning
+        rates = (
+            xp.sqrt(d.ground_k_n_per_m / d.foot_mass_kg),
+            xp.sqrt(d.stop_k_n_per_m / reduced),
+            xp.sqrt(servo_axial_stiffness_n_per_m(d, timestep_s) / axial_mass_kg(d)),
+            d.ground_damping_n_s_per_m / d.foot_mass_kg,
+            d.stop_damping_n_s_per_m / reduced,
+        )
+        return timestep_s * functools.reduce(xp.maximum, rates)

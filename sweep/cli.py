@@ -386,14 +386,10 @@ def check(config_path: ConfigArg) -> None:
     from sweep import config
 
     cfg = config.load(config_path)
-    from results.dataset import RunFolderError
-    from results.lock import folder_problem
-    from sweep import assemble, estimate
+    from sweep import assemble, estimate, preflight
 
     out = cfg.output_dir()
-    problem = folder_problem(out)
-    if problem:
-        raise RunFolderError(problem)
+    preflight.check(cfg)
     sp, est = estimate.for_config(cfg)
     sc = assemble.scenarios(cfg)
     n_scenarios = sc.n if sc is not None else 1
@@ -515,7 +511,7 @@ def _timestep_line(sp, options) -> str:
         if coarse.any()
         else ""
     )
-    return f"{line}fastest model rate x timestep: at most {ratio.max():.2f}{advice}"
+    return f"{line}fastest model rate x timestep: at most {ratio.max():.3g}{advice}"
 
 
 def parse_sets(pairs: list[str]) -> dict[str, str]:

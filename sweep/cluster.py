@@ -20,7 +20,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, Field, model_validator
+from pydantic import AfterValidator, Field
 from pydantic_core import PydanticCustomError
 
 from design.spec import Count, Positive, Strict
@@ -42,9 +42,12 @@ KINDS = ("local", *JOBQUEUE_CLASSES)
 CONNECT_TIMEOUT_S = 10.0
 """How long a client waits for a scheduler (`cluster.connect_timeout_s`): then it stops with a message."""
 _BATCH_KEYS = ("cores", "memory", "walltime", "jobs", "queue", "account", "interface", "job_extra_directives")
-_ADDRESS_RE = re.compile(r"((tcp|tls|ws|wss|ucx|inproc)://)?[^\s:/]+(:\d{1,5})?")
+_PORT = r"(6553[0-5]|655[0-2]\d|65[0-4]\d\d|6[0-4]\d{3}|[1-5]\d{4}|[1-9]\d{0,3})"
+"""A TCP port, 1-65535, without leading zeros."""
+_ADDRESS_RE = re.compile(rf"((tcp|tls|ws|wss|ucx|inproc)://)?[^\s:/]+(:{_PORT})?")
 _MEMORY_RE = re.compile(r"\d+(\.\d+)?\s*([kKMGTP]i?B|B)")
-_WALLTIME_RE = re.compile(r"(\d+-)?\d{1,4}:\d{2}(:\d{2})?")
+_WALLTIME_RE = re.compile(r"(\d{1,4}:|\d+-([01]\d|2[0-3]):)[0-5]\d:[0-5]\d")
+"""HH:MM:SS (hours up to 9999) or D-HH:MM:SS (hours < 24), minutes and seconds < 60."""
 
 
 def _matching(pattern: re.Pattern, what: str, allowed: str) -> Any:
@@ -62,9 +65,11 @@ def _matching(pattern: re.Pattern, what: str, allowed: str) -> Any:
     return Annotated[str, AfterValidator(check)]
 
 
-Address = _matching(_ADDRESS_RE, "a scheduler address", "tcp://HOST:PORT (or HOST:PORT)")
+Address = _matching(_ADDRESS_RE, "a scheduler address", "tcp://HOST:PORT (or HOST:PORT), PORT 1-65535")
 Memory = _matching(_MEMORY_RE, "an amount of memory", "e.g. 32GB, 500MB, 64GiB")
-Walltime = _matching(_WALLTIME_RE, "a time", "HH:MM:SS or D-HH:MM:SS (quoted in YAML)")
+Walltime = _matching(
+    _WALLTIME_RE, "a time", "HH:MM:SS or D-HH:MM:SS, minutes and seconds < 60 (quoted in YAML)"
+)
 
 
 class ClusterSpec(Strict):
@@ -87,38 +92,39 @@ class ClusterSpec(Strict):
     """The network interface workers and scheduler talk over (e.g. ib0), where the default is not it."""
     job_extra_directives: list[str] | None = None
 
-    @model_validator(mode="after")
-    def _consistent(self) -> ClusterSpec:
+    def problems(self) -> list[tuple[str, str]]:
+        """(key, message) for each key that does not fit the others: checked after the keys themselves,
+        so that each message names the key's own line (sweep.config) rather than the section's."""
         if self.workers is not None and self.scheduler is not None:
-            raise PydanticCustomError(
-                "cluster",
-                "workers and scheduler both given; allowed: one of them (workers: N starts a "
-                "local cluster, scheduler: ADDRESS joins one)",
-            )
-        if self.kind == "local":
-            extra = [k for k in _BATCH_KEYS if getattr(self, k) is not None]
-            if extra:
-                raise PydanticCustomError(
-                    "cluster",
-                    "{k} is for a batch queue; allowed: kind: {kinds} with it (kind is local)",
-                    {"k": extra[0], "kinds": " | ".join(JOBQUEUE_CLASSES)},
+            return [
+                (
+                    "scheduler",
+                    "workers and scheduler both given; allowed: one of them (workers: N starts a local "
+                    "cluster, scheduler: ADDRESS joins one)",
                 )
-            return self
-        if self.workers is not None or self.scheduler is not None:
-            key = "workers" if self.workers is not None else "scheduler"
-            raise PydanticCustomError(
-                "cluster",
-                "{key} with kind: {kind}; allowed: jobs: N (how many batch jobs to submit)",
-                {"key": key, "kind": self.kind},
-            )
+            ]
+        if self.kind == "local":
+            kinds = " | ".join(JOBQUEUE_CLASSES)
+            return [
+                (k, f"{k} is for a batch queue; allowed: kind: {kinds} with it (kind is local)")
+                for k in _BATCH_KEYS
+                if getattr(self, k) is not None
+            ]
+        out = [
+            (k, f"{k} with kind: {self.kind}; allowed: jobs: N (how many batch jobs to submit)")
+            for k in ("workers", "scheduler")
+            if getattr(self, k) is not None
+        ]
         missing = [k for k in ("cores", "memory") if getattr(self, k) is None]
         if missing:
-            raise PydanticCustomError(
-                "cluster",
-                "kind: {kind} needs {k} (per job, e.g. cores: 16, memory: 32GB)",
-                {"kind": self.kind, "k": " and ".join(missing)},
+            out.append(
+                (
+                    "kind",
+                    f"kind: {self.kind} needs {' and '.join(missing)} (per job, e.g. cores: 16, "
+                    "memory: 32GB)",
+                )
             )
-        return self
+        return out
 
 
 @dataclass(frozen=True)
@@ -155,6 +161,8 @@ def plan(spec: ClusterSpec | None, workers: int | None = None, scheduler: str | 
     """The plan for a run: `--workers` or `--scheduler` when given (the flag wins over the file), else the
     config's `cluster:` section, else this process."""
     spec = spec or ClusterSpec()
+    if spec.problems():
+        raise ClusterError(f"cluster.{spec.problems()[0][0]}: {spec.problems()[0][1]}")
     common = dict(connect_timeout_s=spec.connect_timeout_s, cache_dir=spec.cache_dir)
     if workers is not None:
         return ClusterPlan(workers=workers, **common)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import json
@@ -15,6 +16,7 @@ from pydantic import (
     BaseModel,
     Field,
     ValidationError,
+    WrapValidator,
     model_validator,
 )
 from pydantic_core import PydanticCustomError
@@ -82,6 +84,27 @@ Gain = Annotated[ParamSpec, AfterValidator(_non_negative)]
 """A raibert gain under `controller:`: a value, a grid or a distribution, like a design parameter."""
 
 
+def _one_error(message: str) -> WrapValidator:
+    """A union's errors as one message (pydantic reports each member's, the first of which misleads)."""
+
+    def wrap(value: Any, handler: Any) -> Any:
+        try:
+            return handler(value)
+        except ValidationError:
+            raise PydanticCustomError("one_of", message) from None
+
+    return WrapValidator(wrap)
+
+
+Timestep = Annotated[
+    Literal["auto"] | Annotated[float, Field(gt=0, le=MAX_TIMESTEP_S, strict=True, allow_inf_nan=False)],
+    _one_error(f"must be auto or a fixed step in seconds, 0 < timestep_s <= {MAX_TIMESTEP_S:g}"),
+]
+"""`timestep_s`: auto, or a fixed step."""
+Bound = Annotated[Finite | Literal["rated"], _one_error("must be a finite number or rated")]
+"""A constraint's min or max."""
+
+
 class ControllerSpec(Strict):
     """`controller:` the control law (mjx_model.controller.Controller) and the raibert gains.
 
@@ -121,8 +144,8 @@ class ControllerSpec(Strict):
 class ConstraintSpec(Strict):
     """A bound on a column: {min: x}, {max: x} or both; `rated` = the design's own actuator limit."""
 
-    min: Finite | Literal["rated"] | None = None
-    max: Finite | Literal["rated"] | None = None
+    min: Bound | None = None
+    max: Bound | None = None
 
     @model_validator(mode="after")
     def _check(self) -> ConstraintSpec:
@@ -185,7 +208,7 @@ class SweepConfig(Strict):
     mode: Literal[MODES] = _ENGINE_DEFAULTS.mode
     engine: Literal[ENGINE_NAMES] = "mjx"
     duration_s: Positive = Field(_ENGINE_DEFAULTS.duration_s, le=MAX_DURATION_S)
-    timestep_s: Literal["auto"] | Annotated[float, Field(gt=0, le=MAX_TIMESTEP_S, strict=True)] = "auto"
+    timestep_s: Timestep = "auto"
     """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it (issue 12)."""
     iterations: Count = _ENGINE_DEFAULTS.iterations
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
@@ -344,7 +367,11 @@ def _format(err: dict, lines: dict[KeyPath, int], source: str) -> str:
         msg = "required key missing"
     elif err["type"] == "model_type":
         msg = f"expected a mapping with keys {', '.join(_model_at(loc).model_fields)} (got {err['input']!r})"
-    elif "input" in err and not isinstance(err["input"], dict | list) and err["type"] != "unknown_actuator":
+    elif (
+        "input" in err
+        and not isinstance(err["input"], dict | list)
+        and err["type"] not in ("unknown_actuator", "cluster_value")
+    ):
         msg = f"{msg} (got {err['input']!r})"
     return f"{source}:{line_of(lines, loc)}: {dotted(path)}: {msg}"
 
@@ -417,6 +444,9 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
         *(_scenario_problems(cfg) if cfg.scenarios is not None else []),
         *_report_problems(cfg),
+        *_range_problems(cfg),
+        *_no_effect_problems(cfg),
+        *_cluster_problems(cfg),
     ]
 
 
@@ -586,3 +616,93 @@ def _optimise_problems(cfg: SweepConfig) -> list[str]:
                 f"allowed: [low, high] with low < high"
             )
     return problems
+
+
+THREE_D_FIELDS = ("initial_tilt_deg", "foot_friction")
+"""Design fields only the 3D model uses (the vertical mode's foot has no tilt and slides on no ground)."""
+
+
+def _ends(spec: Any) -> tuple[float, float] | None:
+    """The lowest and highest value a distribution can draw (None for a value or a grid: their rows are
+    checked one by one, design.space)."""
+    if isinstance(spec, tuple(DISTRIBUTIONS.values())):
+        lo, hi = next(iter(spec.model_dump().values()))
+        return float(lo), float(hi)
+    return None
+
+
+def _field_range_problem(name: str, lo: float, hi: float) -> str | None:
+    """What is wrong when values from `lo` to `hi` of Design field `name` reach outside its allowed range."""
+    meta = next(f.metadata for f in dataclasses.fields(Design) if f.name == name)
+    low, high, strict = meta["low"], meta["high"], meta["strict"]
+    below = lo <= low if strict else lo < low
+    above = high is not None and hi > high
+    if not (below or above):
+        return None
+    allowed = f"{name} {'>' if strict else '>='} {low:g}" + ("" if high is None else f" and <= {high:g}")
+    if lo == hi:
+        return f"{name} = {lo:g} is not allowed; allowed: {allowed} ({meta['doc']})"
+    return (
+        f"the range [{lo:g}, {hi:g}] reaches {lo if below else hi:g}; allowed: a range with both ends "
+        f"{allowed} ({meta['doc']})"
+    )
+
+
+def _range_problems(cfg: SweepConfig) -> list[str]:
+    """A distribution's bounds, optimise.bounds and the reference designs inside each field's allowed range:
+    checked as a range, so whether a config passes does not depend on what the seed draws."""
+    origin = {f: ("controller", f) for f in CONTROLLER_FIELDS if f in cfg.controller.model_fields_set}
+    ranges: list[tuple[KeyPath, str, tuple[float, float] | None]] = [
+        (origin.get(k, ("design", k)), k, _ends(v)) for k, v in cfg.design_spec() if k != "actuator"
+    ]
+    if cfg.scenarios is not None:
+        ranges += [(("scenarios", f), f, _ends(getattr(cfg.scenarios, f))) for f in scen.CONDITION_FIELDS]
+    fields = Design.field_names()
+    opt = cfg.optimise
+    if opt is not None:
+        ranges += [(("optimise", "bounds", k), k, (lo, hi)) for k, (lo, hi) in opt.bounds.items()]
+        ranges += [(("optimise", "reference", k), k, (v, v)) for k, v in opt.reference.items()]
+    ranges += [(("report", "reference", k), k, (v, v)) for k, v in cfg.report.reference.items()]
+    problems = []
+    for path, name, ends in ranges:
+        problem = _field_range_problem(name, *ends) if ends is not None and name in fields else None
+        if problem:
+            problems.append(f"{cfg.where(path)}: {problem}")
+    return problems
+
+
+def _no_effect_problems(cfg: SweepConfig) -> list[str]:
+    """A key varied (or set as a scenario) where it changes nothing: each value would only repeat the same
+    simulation (a tilt grid in vertical mode, raibert gains under another controller)."""
+    inert = list(THREE_D_FIELDS) if cfg.mode == "vertical" else []
+    why = {f: f"{f} acts in mode 3d only (mode is {cfg.mode})" for f in inert}
+    if cfg.controller.kind != "raibert":
+        inert += CONTROLLER_FIELDS
+        why.update(
+            {f: f"{f} is a gain of kind raibert (kind is {cfg.controller.kind})" for f in CONTROLLER_FIELDS}
+        )
+    spec = cfg.design_spec()
+    origin = {f: ("controller", f) for f in CONTROLLER_FIELDS if f in cfg.controller.model_fields_set}
+    found = [
+        (origin.get(f, ("design", f)), f)
+        for f in inert
+        if getattr(spec, f) is not None and not isinstance(getattr(spec, f), float)
+    ]
+    if cfg.scenarios is not None:
+        found += [(("scenarios", f), f) for f in inert if getattr(cfg.scenarios, f, None) is not None]
+    if cfg.optimise is not None:
+        found += [
+            (("optimise", "parameters", i), f) for i, f in enumerate(cfg.optimise.parameters) if f in inert
+        ]
+    return [
+        f"{cfg.where(path)}: {why[f]}: every value would repeat the same simulation; allowed: leave it out "
+        "(or a fixed value in design:)"
+        for path, f in found
+    ]
+
+
+def _cluster_problems(cfg: SweepConfig) -> list[str]:
+    """`cluster:` keys that do not fit together, each at its own line."""
+    if cfg.cluster is None:
+        return []
+    return [f"{cfg.where(('cluster', key))}: {message}" for key, message in cfg.cluster.problems()]

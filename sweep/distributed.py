@@ -128,12 +128,9 @@ def _start(plan: ClusterPlan):
             silence_logs=logging.ERROR,
         )
     else:
-        submit = _jobqueue_class(plan).job_cls.submit_command
-        if shutil.which(submit) is None:
-            raise ClusterError(
-                f"cluster.kind: {plan.kind} submits its workers with `{submit}`, which is not on this "
-                f"machine's PATH: run hopsweep on the cluster's login node (or without cluster:)"
-            )
+        problem = start_problem(plan)
+        if problem:
+            raise ClusterError(problem)
         cluster = jobqueue_cluster(plan)
         try:
             cluster.scale(jobs=plan.jobs)
@@ -145,6 +142,23 @@ def _start(plan: ClusterPlan):
     except BaseException:
         cluster.close()
         raise
+
+
+def start_problem(plan: ClusterPlan) -> str | None:
+    """Why a batch-queue plan cannot submit from this machine (dask-jobqueue or its submit command
+    missing), found without starting anything; None for any other plan."""
+    if plan.kind == "local":
+        return None
+    try:
+        submit = _jobqueue_class(plan).job_cls.submit_command
+    except ClusterError as e:
+        return str(e)
+    if shutil.which(submit) is None:
+        return (
+            f"cluster.kind: {plan.kind} submits its workers with `{submit}`, which is not on this "
+            f"machine's PATH: run hopsweep on the cluster's login node (or without cluster:)"
+        )
+    return None
 
 
 def _jobqueue_class(plan: ClusterPlan) -> Any:
