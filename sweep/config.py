@@ -406,7 +406,7 @@ def parse(text: str, source: str = "<config>") -> SweepConfig:
     cfg._source, cfg._lines, cfg._text = source, lines, text
     problems = _semantic_problems(cfg)
     if problems:
-        raise ConfigError(problems)
+        raise ConfigError(sorted(problems, key=_line_key))
     return cfg
 
 
