@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 from matplotlib.figure import Figure
 
+from results import dataset
 from results.constraints import format_value
 
 FIGURE_DPI = 110
@@ -149,14 +150,13 @@ class Document:
 
     def write(self, out_dir: Path) -> dict[str, Path]:
         """Write report.html, report.md and figures/*.png under out_dir; returns their paths."""
-        out_dir.mkdir(parents=True, exist_ok=True)
         figures = out_dir / "figures"
-        figures.mkdir(exist_ok=True)
-        for img in self.images:
-            (figures / f"{img.name}.png").write_bytes(img.png)
+        for img in self.images:  # each file atomically (results.dataset): an OS error leaves no half file
+            dataset.write_bytes(figures / f"{img.name}.png", img.png)
+        figures.mkdir(parents=True, exist_ok=True)
         paths = {"html": out_dir / "report.html", "markdown": out_dir / "report.md", "figures": figures}
-        paths["html"].write_text(self.html())
-        paths["markdown"].write_text(self.markdown())
+        dataset.write_bytes(paths["html"], self.html().encode())
+        dataset.write_bytes(paths["markdown"], self.markdown().encode())
         return paths
 
 

@@ -115,6 +115,13 @@ def write_table(path: str | Path, table: pa.Table) -> Path:
     return path
 
 
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write a file atomically (a report's page or figure): the whole file or, after an error, none."""
+    path = Path(path)
+    _atomic_write(path, lambda f: f.write(data))
+    return path
+
+
 def write_json(path: str | Path, body: dict[str, Any]) -> None:
     """Write a JSON document atomically."""
     text = json.dumps(body, indent=2, default=str)

@@ -141,19 +141,9 @@ def _interrupted(out: Path, again: str) -> typer.Exit:
 
 def _os_failure(e: OSError, out: Path, again: str) -> typer.Exit:
     """One message for an OS error mid-run (no traceback), and the exit to raise (1)."""
-    from results import dataset
+    from results import write_failure
 
-    what = e.strerror or str(e) or type(e).__name__
-    where = f" ({e.filename})" if e.filename else ""
-    lines = [f"error: the run stopped: {what}{where} [{type(e).__name__}, errno {e.errno}]"]
-    try:
-        n = len(dataset.finished_chunks(out))
-        lines.append(f"  {n} finished chunk{' is' if n == 1 else 's are'} kept in {out}")
-    except Exception:
-        pass
-    lines += [f"  {note}" for note in getattr(e, "__notes__", [])]
-    lines.append(f"  fix that (free space, permissions), then `{again}` finishes the run")
-    typer.echo("\n".join(lines), err=True)
+    typer.echo(write_failure.message(e, out, again), err=True)
     return typer.Exit(EXIT_FAILED)
 
 
@@ -234,6 +224,8 @@ def run(
         raise _os_failure(e, out, again) from None
     try:
         _summarise(result, cfg)
+    except OSError as e:  # the rows are all written: a resume replays them and writes the summary
+        raise _os_failure(e, out, again) from None
     except KeyboardInterrupt:
         signals.stopping()
         typer.echo(

@@ -7,6 +7,7 @@ inside each command (pandas, JAX and MuJoCo take seconds to import; `--help` sho
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 from typing import Annotated
 
@@ -129,6 +130,14 @@ def report_command(
         paths = report.build(run, report_settings(stored_config(run.manifest, run_dir)), output)
     except RunFolderError as e:
         raise _fail(str(e)) from None
+    except OSError as e:
+        from results import write_failure
+
+        again = shlex.join(
+            ["hopsweep", "report", str(run_dir), *(["--output", str(output)] if output else [])]
+        )
+        typer.echo(write_failure.message(e, run_dir, again, "the report", "writes it again"), err=True)
+        raise typer.Exit(1) from None
     typer.echo(f"wrote {paths['html']} and {paths['markdown']} (figures in {paths['figures']})")
 
 
