@@ -11,12 +11,14 @@ every mjx_model module. A missing, stale or unreadable artefact means tracing as
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
 import pickle
 import re
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -26,7 +28,14 @@ import jaxlib
 import mujoco
 import numpy as np
 
-from mjx_model.runtime import cache_dir
+from mjx_model.runtime import (
+    ATIME_SUFFIX,
+    ENTRY_SUFFIX,
+    XLA_SHARE,
+    cache_dir,
+    cache_max_bytes,
+    stamp_unused_entries,
+)
 
 FORMAT = 1
 """Bumped when the artefact's layout changes."""
@@ -77,12 +86,90 @@ def _key(key: str, in_tree: Any, flat: list) -> str:
 
 def _load(path: Path, compiler_options: dict[str, Any] | None) -> tuple[Callable, Any] | None:
     """The deserialized function (jitted with `compiler_options`) and its output tree, or None when absent
-    or unreadable."""
+    or unreadable (then said once in a warning: the function is traced again and the artefact replaced).
+    A load marks the artefact used (its mtime), which is what eviction goes by."""
     try:
         blob, out_tree = pickle.loads(path.read_bytes())
-        return jax.jit(jax.export.deserialize(blob).call, compiler_options=compiler_options), out_tree
-    except Exception:  # noqa: BLE001  (any unreadable artefact: trace instead)
+        loaded = jax.jit(jax.export.deserialize(blob).call, compiler_options=compiler_options), out_tree
+    except Exception as e:  # noqa: BLE001  (any unreadable artefact: trace instead)
+        warnings.warn(
+            f"hopsweep: the compile cache entry {path} could not be read ({type(e).__name__}); traced and "
+            "compiled again, and the entry replaced",
+            CacheEntryWarning,
+            stacklevel=2,
+        )
         return None
+    with contextlib.suppress(OSError):
+        os.utime(path)
+    return loaded
+
+
+class CacheEntryWarning(UserWarning):
+    """A compile cache entry that could not be read (it is compiled again and replaced)."""
+
+
+_XLA_READ_ERROR = "Error reading persistent compilation cache entry"
+"""How JAX's warning for an XLA cache entry it cannot read begins (jax._src.compiler._cache_read)."""
+_XLA_WRITE_ERROR = "Error writing persistent compilation cache entry"
+"""... and for one it could not write (its eviction found an entry without a last-use stamp, written by a
+process without the cap at the same time): the entries are stamped, and the next compile writes it."""
+
+
+def _first_call(run: Callable, flat: list, folder: Path) -> Any:
+    """The first call of a compiled function, which reads XLA's code from the cache. An entry JAX cannot
+    read it warns about and compiles again, but never replaces (it skips a key that exists), so every
+    later process would warn and compile again: the entry is deleted here and said once, in one line."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = run(*flat)
+    for w in caught:
+        if issubclass(w.category, UserWarning) and str(w.message).startswith(_XLA_READ_ERROR):
+            entry = _drop_last_read(folder)
+            reason = str(w.message).split(": ", 1)[-1]
+            warnings.warn(
+                f"hopsweep: the compile cache entry {entry or 'of this function'} could not be read "
+                f"({reason}); compiled again"
+                + (" and the entry deleted (the next compile writes it anew)" if entry else ""),
+                CacheEntryWarning,
+                stacklevel=3,
+            )
+        elif str(w.message).startswith(_XLA_WRITE_ERROR) and ATIME_SUFFIX in str(w.message):
+            stamp_unused_entries(folder)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    return out
+
+
+def _drop_last_read(folder: Path) -> Path | None:
+    """Delete the XLA entry read last (the newest last-use stamp: JAX stamps an entry as it reads it, before
+    it decodes it); its path, or None when no entry is stamped (the cache was set up without a cap)."""
+    stamps = []
+    for stamp in folder.glob(f"*{ATIME_SUFFIX}"):
+        with contextlib.suppress(OSError, ValueError):
+            stamps.append((int.from_bytes(stamp.read_bytes(), "little"), stamp))
+    if not stamps:
+        return None
+    _, stamp = max(stamps)
+    entry = stamp.with_name(stamp.name.removesuffix(ATIME_SUFFIX) + ENTRY_SUFFIX)
+    for p in (entry, stamp):
+        with contextlib.suppress(OSError):
+            p.unlink()
+    return entry
+
+
+def _evict(folder: Path, max_bytes: int) -> None:
+    """Delete the least recently used artefacts (oldest mtime) until those left fit in max_bytes."""
+    try:
+        entries = sorted((p.stat().st_mtime_ns, p.stat().st_size, p) for p in folder.glob("*.bin"))
+    except OSError:
+        return  # another process evicting at the same time: it makes the room
+    total = sum(size for _, size, _ in entries)
+    for _, size, p in entries:
+        if total <= max_bytes:
+            break
+        with contextlib.suppress(OSError):
+            p.unlink()
+        total -= size
 
 
 def _save(path: Path, blob: bytes, out_tree: Any) -> None:
@@ -94,7 +181,8 @@ def _save(path: Path, blob: bytes, out_tree: Any) -> None:
             f.write(pickle.dumps((blob, out_tree)))
         os.replace(tmp, path)
     except OSError:
-        pass
+        return
+    _evict(path.parent, cache_max_bytes() - int(cache_max_bytes() * XLA_SHARE))
 
 
 def jit(fn: Callable, key: str | None, compiler_options: dict[str, Any] | None = None) -> Callable:
@@ -119,6 +207,7 @@ def call_cached(fn: Callable, key: str, compiler_options: dict[str, Any] | None 
     """
     direct = jax.jit(fn, compiler_options=compiler_options) if compiler_options else fn
     loaded: dict[str, tuple[Callable, Any]] = {}
+    called: set[str] = set()
 
     def call(*args):
         flat, in_tree = jax.tree.flatten(args)
@@ -145,6 +234,9 @@ def call_cached(fn: Callable, key: str, compiler_options: dict[str, Any] | None 
                 got = jax.jit(exported.call, compiler_options=compiler_options), out_tree[0]
             loaded[name] = got
         run, out_tree = loaded[name]
+        if name not in called:  # the call that compiles, or loads XLA's code from the cache
+            called.add(name)
+            return jax.tree.unflatten(out_tree, _first_call(run, flat, folder))
         return jax.tree.unflatten(out_tree, run(*flat))
 
     return call

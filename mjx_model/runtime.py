@@ -26,6 +26,16 @@ HOST_DEVICES_ENV = "HOPSWEEP_HOST_DEVICES"
 """Environment variable overriding the number of XLA host devices (default: the usable cores)."""
 CACHE_DIR_ENV = "HOPSWEEP_CACHE_DIR"
 """Environment variable overriding where compiled engines are cached ("off": no cache)."""
+CACHE_MAX_ENV = "HOPSWEEP_CACHE_MAX_BYTES"
+"""Environment variable overriding the compile cache's size cap, in bytes."""
+DEFAULT_CACHE_MAX_BYTES = 2**30
+"""The compile cache's default cap, 1 GiB: about 1500 compiled engines (an MJX engine's XLA code is about
+0.5 MB and its traced export 0.05-0.15 MB). Past it the least recently used entries are deleted."""
+XLA_SHARE = 0.75
+"""The cap's share for XLA's compiled code (JAX's own LRU eviction, `jax_compilation_cache_max_size`);
+the rest is for the traced exports in `export/` (mjx_model.aot, least recently used first)."""
+ATIME_SUFFIX, ENTRY_SUFFIX = "-atime", "-cache"
+"""JAX's names for an XLA entry (`<key>-cache`) and its last use (`<key>-atime`, nanoseconds)."""
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -50,6 +60,43 @@ def cache_dir() -> Path | None:
         return None if override.lower() == "off" else Path(override)
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "hopsweep" / "jax"
+
+
+class CacheSettingError(ValueError):
+    """HOPSWEEP_CACHE_MAX_BYTES set to what is not a size (the CLI exits 2 with the message)."""
+
+
+def cache_max_bytes() -> int:
+    """The compile cache's size cap: HOPSWEEP_CACHE_MAX_BYTES, else DEFAULT_CACHE_MAX_BYTES.
+
+    Raises:
+      CacheSettingError: HOPSWEEP_CACHE_MAX_BYTES is not a whole number of bytes >= 1 MiB.
+    """
+    text = os.environ.get(CACHE_MAX_ENV, "").strip()
+    if not text:
+        return DEFAULT_CACHE_MAX_BYTES
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 2**20:
+        raise CacheSettingError(
+            f"{CACHE_MAX_ENV}={text!r}: allowed: a whole number of bytes >= 1048576 (1 MiB), e.g. "
+            f"{DEFAULT_CACHE_MAX_BYTES} (the default); {CACHE_DIR_ENV}=off turns the cache off"
+        )
+    return value
+
+
+def stamp_unused_entries(folder: Path) -> None:
+    """Give each XLA entry without a last-use stamp one (its file's time): entries written with eviction
+    off have none, and JAX's eviction reads every entry's stamp."""
+    for entry in folder.glob(f"*{ENTRY_SUFFIX}"):
+        stamp = entry.with_name(entry.name.removesuffix(ENTRY_SUFFIX) + ATIME_SUFFIX)
+        if not stamp.exists():
+            try:
+                stamp.write_bytes(entry.stat().st_mtime_ns.to_bytes(8, "little"))
+            except OSError:
+                pass  # a folder we cannot write: JAX cannot cache there either
 
 
 def default_host_devices() -> int:
@@ -87,6 +134,9 @@ def configure(host_devices: int | None = None, *, quiet: bool = False) -> Runtim
         # tracing, which the cache does not hold).
         jax.config.update("jax_compilation_cache_dir", str(cache))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        if cache.is_dir():
+            stamp_unused_entries(cache)
+        jax.config.update("jax_compilation_cache_max_size", int(cache_max_bytes() * XLA_SHARE))
     if note and not quiet:
         warnings.warn(f"hopsweep: {note}", RuntimeWarning, stacklevel=2)
     return Runtime(True, jax.local_device_count(), wanted, note, None if cache is None else str(cache))

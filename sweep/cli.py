@@ -17,7 +17,7 @@ from typing import Annotated
 import typer
 import typer.core
 
-from sweep import cli_report, cli_validate, signals
+from sweep import cli_cache, cli_report, cli_validate, signals
 
 EXIT_FAILED = 1
 """Exit status after an OS error mid-run (a full disk, a read-only folder): finished chunks are kept."""
@@ -74,12 +74,13 @@ app = typer.Typer(
 
 def _user_error_types() -> tuple[type[Exception], ...]:
     from mjx_model.params import DesignError
+    from mjx_model.runtime import CacheSettingError
     from results.constraints import ConstraintError
     from results.dataset import RunFolderError
     from sweep.cluster import ClusterError
     from sweep.config import ConfigError
 
-    return ConfigError, DesignError, RunFolderError, ConstraintError, ClusterError
+    return ConfigError, DesignError, RunFolderError, ConstraintError, ClusterError, CacheSettingError
 
 
 def user_errors(fn):
@@ -440,14 +441,17 @@ def _duration(seconds: float) -> str:
 
 
 def _cache_line() -> str:
-    """Where the compile cache is (mjx_model.runtime.cache_dir) and how many compiled functions it holds."""
-    from mjx_model.runtime import CACHE_DIR_ENV, cache_dir
+    """Where the compile cache is (mjx_model.runtime.cache_dir), how many compiled functions it holds and
+    its size against its cap (`hopsweep cache` shows more)."""
+    from sweep import cache
 
-    folder = cache_dir()
-    if folder is None:
-        return f"off ({CACHE_DIR_ENV}=off): every run compiles"
-    held = sum(1 for p in folder.iterdir() if p.is_file()) if folder.is_dir() else 0
-    return f"{folder} ({held} compiled function{'s' if held != 1 else ''} held, of any config)"
+    c = cache.info()
+    if c.folder is None:
+        return cache.describe(c).removeprefix("compile cache: ")
+    return (
+        f"{c.folder} ({c.compiled} compiled function{'s' if c.compiled != 1 else ''} held, of any config; "
+        f"{c.size_bytes / 2**20:.0f} of {c.max_bytes / 2**20:.0f} MiB)"
+    )
 
 
 def _step_scan(sp, options):
@@ -612,6 +616,7 @@ def mjcf(
 
 cli_report.register(app)
 cli_validate.register(app)
+cli_cache.register(app)
 
 
 def main() -> None:

@@ -37,7 +37,8 @@ def test_second_process_loads_without_tracing_and_corrupt_artefact_is_retraced(t
         np.testing.assert_array_equal(np.asarray(second[k]), np.asarray(first[k]))
         np.testing.assert_allclose(np.asarray(second[k]), want[k], rtol=1e-15)
     artefact.write_bytes(b"not an export")
-    third = _fresh(traces)(x, pair)
+    with pytest.warns(aot.CacheEntryWarning, match="could not be read"):
+        third = _fresh(traces)(x, pair)
     assert len(traces) == 2  # traced again
     np.testing.assert_array_equal(np.asarray(third["prod"]), np.asarray(first["prod"]))
 

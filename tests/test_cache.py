@@ -1,0 +1,136 @@
+"""The compile cache: a corrupted entry (XLA's code or hopsweep's traced export) is compiled again with the
+same numbers and said once, in one line; the size cap evicts the least recently used entries; and
+`hopsweep cache [--clear]` shows the folder, size and entries, and empties it.
+
+Each process below is a new one (JAX sets its persistent cache up once per process), with its own cache
+folder; a tiny function stands in for the engine (the cache round trip is the same: tests/test_aot.py)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from mjx_model import aot, runtime
+from sweep import cache
+from sweep.cli import app
+
+SCRIPT = """
+import json, sys, warnings
+import numpy as np
+from mjx_model import aot, runtime
+runtime.configure(quiet=True)
+import jax, jax.numpy as jnp
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)  # cache even a tiny function
+out = {}
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    n, size = int(sys.argv[1]), int(sys.argv[2])  # functions; values of the constant each one holds
+    for k in range(n):
+        c = np.random.default_rng(k).random(size)  # incompressible: the entry holds it whole
+        g = jax.jit(lambda x, c=c: jnp.sin(x) * 2.0 + jnp.sum(jnp.sin(x[:, None] * c), 1))
+        f = aot.call_cached(g, key=f"cache-{k}")
+        out[k] = np.asarray(f(np.linspace(0.0, 1.0, 7))).tolist()
+print(json.dumps({"y": out, "warnings": [f"{w.category.__name__}: {w.message}" for w in caught]}))
+"""
+
+
+def _run(folder, n: int = 1, max_bytes: int | None = None, size: int = 1) -> dict:
+    env = {**os.environ, runtime.CACHE_DIR_ENV: str(folder)}
+    env.pop(runtime.CACHE_MAX_ENV, None)
+    if max_bytes is not None:
+        env[runtime.CACHE_MAX_ENV] = str(max_bytes)
+    proc = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(n), str(size)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("part", ["xla", "export"])
+def test_a_corrupted_entry_is_compiled_again_said_once_with_the_same_numbers(tmp_path, part):
+    first = _run(tmp_path)
+    assert first["warnings"] == []
+    (entry,) = tmp_path.glob("*-cache") if part == "xla" else (tmp_path / "export").glob("*.bin")
+    entry.write_bytes(b"\x00 not a cache entry \xff" * 8)
+    second = _run(tmp_path)
+    assert second["y"] == first["y"]
+    assert len(second["warnings"]) == 1, second["warnings"]  # one line, hopsweep's, no raw JAX warning
+    assert second["warnings"][0].startswith(f"CacheEntryWarning: hopsweep: the compile cache entry {entry}")
+    assert "could not be read" in second["warnings"][0]
+    third = _run(tmp_path)
+    assert third == first  # no warning again: the entry was replaced (export) or written anew (XLA)
+    assert entry.exists()
+
+
+def test_the_cap_evicts_the_least_recently_used_compiled_functions(tmp_path):
+    """A 1 MiB cap (768 KiB for XLA's code, 256 KiB for the exports): 12 functions, each holding a
+    10000-value constant (80 kB in its compiled code and in its export), overflow both; the least recently
+    used are deleted, and what stays fits the cap."""
+    cap = 2**20
+    first = _run(tmp_path, n=12, max_bytes=cap, size=10_000)
+    assert first["warnings"] == []
+    c = cache.info()  # this process's view with the same settings
+    assert c.folder is not None
+    sizes = [p.stat().st_size for p in tmp_path.glob("*-cache")]
+    assert len(sizes) < 12, "nothing was evicted: the test no longer overflows the cap"
+    assert sum(sizes) <= cap * runtime.XLA_SHARE
+    exports = sum(p.stat().st_size for p in (tmp_path / "export").glob("*.bin"))
+    assert exports <= cap - int(cap * runtime.XLA_SHARE)
+    again = _run(tmp_path, n=12, max_bytes=cap, size=10_000)
+    assert again["y"] == first["y"]  # evicted functions are compiled again, to the same numbers
+
+
+def test_old_entries_without_a_use_stamp_are_stamped(tmp_path):
+    """Entries written with no cap have no last-use stamp; JAX's eviction reads every entry's stamp."""
+    entry = tmp_path / "jit_f-0123-cache"
+    entry.write_bytes(b"x" * 10)
+    runtime.stamp_unused_entries(tmp_path)
+    stamp = tmp_path / "jit_f-0123-atime"
+    assert int.from_bytes(stamp.read_bytes(), "little") == entry.stat().st_mtime_ns
+
+
+def test_exports_are_evicted_least_recently_used_first(tmp_path):
+    for i, age_s in enumerate((300, 100, 200)):
+        p = tmp_path / f"{i}.bin"
+        p.write_bytes(b"x" * 1000)
+        t = 1_000_000 - age_s
+        os.utime(p, (t, t))
+    aot._evict(tmp_path, 2000)
+    assert sorted(p.name for p in tmp_path.glob("*.bin")) == ["1.bin", "2.bin"]  # 0.bin was used longest ago
+
+
+def test_hopsweep_cache_shows_and_clears_only_its_own_files(tmp_path, monkeypatch):
+    monkeypatch.setenv(runtime.CACHE_DIR_ENV, str(tmp_path))
+    monkeypatch.delenv(runtime.CACHE_MAX_ENV, raising=False)
+    (tmp_path / "export").mkdir()
+    for name, size in (("jit_a-1-cache", 3 * 2**20), ("jit_a-1-atime", 8), ("jit_b-2-cache", 2**20)):
+        (tmp_path / name).write_bytes(b"x" * size)
+    (tmp_path / "export" / "e.bin").write_bytes(b"x" * 2**19)
+    (tmp_path / "notes.txt").write_text("the user's own file")
+    r = CliRunner().invoke(app, ["cache"])
+    assert r.exit_code == 0, r.output
+    assert r.stdout.splitlines() == [
+        f"compile cache: {tmp_path} (HOPSWEEP_CACHE_DIR sets it)",
+        "  3 entries: 2 compiled functions (XLA, 4.0 MiB) and 1 traced exports (0.5 MiB)",
+        "  4.5 MiB of its cap 1.00 GiB (HOPSWEEP_CACHE_MAX_BYTES sets it, in bytes; 75% for compiled "
+        "functions): past it the least recently used entries are deleted",
+    ]
+    r = CliRunner().invoke(app, ["cache", "--clear"])
+    assert r.exit_code == 0, r.output
+    assert r.stdout.startswith(f"cleared 3 entries (4.5 MiB) from {tmp_path}\n")
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["notes.txt"]
+    monkeypatch.setenv(runtime.CACHE_MAX_ENV, "lots")
+    r = CliRunner().invoke(app, ["cache"])
+    assert (
+        r.exit_code == 2 and "HOPSWEEP_CACHE_MAX_BYTES='lots': allowed: a whole number of bytes" in r.stderr
+    )
