@@ -20,7 +20,8 @@ import typer.core
 from sweep import cli_cache, cli_report, cli_validate, signals
 
 EXIT_FAILED = 1
-"""Exit status after an OS error mid-run (a full disk, a read-only folder): finished chunks are kept."""
+"""Exit status after an OS error mid-run (a full disk, a read-only folder) or a cluster lost mid-run:
+finished chunks are kept."""
 EXIT_USAGE = 2
 """Exit status for a bad config, design or run folder, or a run folder in use (as for a usage error)."""
 EXIT_INTERRUPTED = 130
@@ -31,7 +32,8 @@ ONE_HOUR_S = 3600.0
 """`check` warns when the estimated run time is above this."""
 
 EPILOG = (
-    "Exit status: 0 done; 1 an OS error mid-run (full disk, read-only folder; finished chunks are kept); "
+    "Exit status: 0 done; 1 an OS error or a lost cluster mid-run (full disk, read-only folder, a dead "
+    "scheduler; finished chunks are kept); "
     "2 bad input, or a run folder in use or not this run's; 130 interrupted by SIGINT (^C), 143 by SIGTERM "
     "(finished chunks are kept, `--resume` finishes the run)."
 )
@@ -148,6 +150,24 @@ def _os_failure(e: OSError, out: Path, again: str) -> typer.Exit:
     return typer.Exit(EXIT_FAILED)
 
 
+def _cluster_lost(e: Exception, out: Path, again: str) -> typer.Exit:
+    """One message for a cluster lost mid-run: what was lost, what is kept, the resume; the exit (1)."""
+    from results import dataset
+
+    lines = [f"error: the run stopped: {e}"]
+    try:
+        n = len(dataset.finished_chunks(out))
+        lines.append(f"  {n} finished chunk{' is' if n == 1 else 's are'} kept in {out}")
+    except Exception:  # noqa: BLE001  (an unreadable folder: the message goes on without the count)
+        pass
+    lines += [f"  {note}" for note in getattr(e, "__notes__", [])]
+    lines.append(
+        f"  `{again}` finishes the run here (or add --scheduler ADDRESS or --workers N for a new cluster)"
+    )
+    typer.echo("\n".join(lines), err=True)
+    return typer.Exit(EXIT_FAILED)
+
+
 def _run_flags(resume: bool, overwrite: bool, output: Path | None) -> list[str]:
     flags = ["--resume"] if resume else []
     flags += ["--overwrite"] if overwrite else []
@@ -199,7 +219,7 @@ def run(
     cfg = config.load(config_path)
     plan = _cluster_plan(cfg, workers, scheduler)
     from mjx_model import runtime
-    from sweep import progress, runner
+    from sweep import cluster, progress, runner
 
     runtime.configure(quiet=True)
     from sweep import assemble
@@ -223,6 +243,8 @@ def run(
         raise _interrupted(out, again) from None
     except OSError as e:
         raise _os_failure(e, out, again) from None
+    except cluster.ClusterLost as e:
+        raise _cluster_lost(e, out, again) from None
     try:
         _summarise(result, cfg)
     except OSError as e:  # the rows are all written: a resume replays them and writes the summary

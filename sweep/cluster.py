@@ -30,6 +30,11 @@ class ClusterError(ValueError):
     """A cluster that cannot be reached or started, or a chunk it could not finish (the CLI exits 2)."""
 
 
+class ClusterLost(ClusterError):
+    """The cluster failed mid-run (its scheduler went away, or a chunk's workers died too often): the
+    finished chunks are kept, and a resume here or on another cluster finishes the run (the CLI exits 1)."""
+
+
 JOBQUEUE_CLASSES = {
     "slurm": "SLURMCluster",
     "pbs": "PBSCluster",

@@ -28,6 +28,7 @@ import shutil
 import threading
 import uuid
 from collections.abc import Iterator
+from concurrent.futures import CancelledError
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ from typing import Any
 from design.searchers import Ask, Searcher
 from results import dataset
 from sweep import runner, signals
-from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterPlan
+from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterLost, ClusterPlan
 from sweep.progress import RunProgress
 
 IN_FLIGHT_PER_THREAD = 2
@@ -98,6 +99,17 @@ def run_task(job: runner.Job, task: ChunkTask) -> dict[str, Any]:
 
 
 # ---- on the client ------------------------------------------------------------------------------
+
+
+def _spans(indices: list[int]) -> str:
+    """Chunk numbers as ranges: [0, 1, 2, 5] -> '0-2, 5'."""
+    spans: list[list[int]] = []
+    for i in indices:
+        if spans and i == spans[-1][1] + 1:
+            spans[-1][1] = i
+        else:
+            spans.append([i, i])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in spans)
 
 
 def _local_threads(workers: int) -> int:
@@ -186,10 +198,26 @@ def connect(plan: ClusterPlan) -> Iterator[DaskChunks]:
     try:
         yield DaskChunks(client, plan)
     finally:
-        with signals.shielded():
+        with signals.shielded(), _silent_if_lost(client):
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+@contextlib.contextmanager
+def _silent_if_lost(client: Any) -> Iterator[None]:
+    """Closing a client whose scheduler is gone cancels its reconnecting, which Dask logs as an error with a
+    traceback: the run's own message (ClusterLost) says what happened, so Dask's is not shown."""
+    if client.status == "running":
+        yield
+        return
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
 
 
 class DaskChunks:
@@ -198,6 +226,13 @@ class DaskChunks:
     def __init__(self, client: Any, plan: ClusterPlan):
         self.client = client
         self.plan = plan
+
+    def _lost(self, in_flight: list[int], out: Path) -> str:
+        """What a lost scheduler took: the chunks in flight whose files are not written."""
+        lost = sorted(j for j in in_flight if not dataset.chunk_path(out, j).exists())
+        s = "s" if len(lost) != 1 else ""
+        what = f"chunk{s} {_spans(lost)} {'were' if s else 'was'} not finished" if lost else "no chunk lost"
+        return f"the cluster's scheduler went away mid-run ({self.plan.describe()}): {what}"
 
     def _threads(self) -> int:
         return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
@@ -213,6 +248,7 @@ class DaskChunks:
         progress: RunProgress | None,
     ) -> tuple[Any, int, int, int]:
         from distributed import as_completed
+        from distributed.comm import CommClosedError
         from distributed.scheduler import KilledWorker
 
         from mjx_model import runtime
@@ -268,10 +304,10 @@ class DaskChunks:
                     try:
                         entries.append((i, ask, future.result()))
                     except KilledWorker as e:
-                        raise ClusterError(
-                            f"chunk {i} was lost with its worker too often ({e}); the finished chunks are "
-                            f"kept: resume the run"
-                        ) from None
+                        raise ClusterLost(f"chunk {i} was lost with its worker too often ({e})") from None
+                    except (CancelledError, CommClosedError):  # the scheduler went (the client cancels
+                        # every future then, or loses the one it was fetching)
+                        raise ClusterLost(self._lost([i, *(j for j, _ in pending.values())], out)) from None
                 with signals.shielded():
                     for i, _, entry in entries:
                         manifest["chunks"][str(i)] = entry
@@ -283,7 +319,7 @@ class DaskChunks:
                         progress.advance(ask.n_rows)
                 submit_more()
         finally:
-            if pending:
+            if pending and self.client.status == "running":  # (a lost scheduler cancelled them already)
                 with signals.shielded():
                     self.client.cancel(list(pending))
         dataset.remove_temporary(out)  # what workers killed mid-write left

@@ -9,6 +9,7 @@ import errno
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -143,3 +144,68 @@ def test_an_os_error_while_the_report_is_written_is_one_message_exit_1(tmp_path,
     r = CliRunner().invoke(app, ["report", str(reference)])
     assert r.exit_code == 0, r.output
     assert (reference / "_report" / "report.md").exists()
+
+
+@pytest.mark.slow
+def test_the_scheduler_killed_mid_run_is_one_message_and_a_local_resume_gives_the_same_rows(tmp_path):
+    """SIGKILL the `dask scheduler` of `hopsweep run --scheduler` after its first chunk: the client exits 1
+    with one message naming the chunks in flight that were lost, the finished chunks kept and the resume
+    command; `--resume` in one process then gives exactly the rows of a run that met no fault."""
+    from test_distributed import FAKE_CONFIG, WAIT_S, _env, _free_port, _same_rows, _start_cli, _tear_down
+
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(FAKE_CONFIG)
+    runner.run(config.load(cfg), output=tmp_path / "reference", engine=FakeEngine())
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    common = dict(env=_env(), cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    dask = [sys.executable, "-m", "dask"]
+    scheduler = subprocess.Popen(
+        [*dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], **common
+    )
+    worker = subprocess.Popen(
+        [*dask, "worker", address, "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"], **common
+    )
+    markers, out = tmp_path / "markers", tmp_path / "run"
+    markers.mkdir()
+    proc = None
+    try:
+        args = ["run", str(cfg), "--output", str(out), "--scheduler", address]
+        proc = _start_cli(args, markers, delay_s=1.5)
+        deadline = time.monotonic() + WAIT_S
+        while not dataset.finished_chunks(out) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        assert dataset.finished_chunks(out), "no chunk was written"
+        worker.kill()  # the whole cluster dies: first its worker (so no chunk is written after), then
+        worker.wait()  # its scheduler
+        scheduler.kill()
+        output, _ = proc.communicate(timeout=WAIT_S)
+    finally:
+        for p in (scheduler, worker):
+            p.kill()
+            p.wait()
+        if proc is not None:
+            _tear_down(proc)
+    assert proc.returncode == 1, output
+    assert "Traceback" not in output
+    message = output[output.index("error: ") :]
+    lines = message.strip().splitlines()
+    assert lines[0].startswith(
+        "error: the run stopped: the cluster's scheduler went away mid-run "
+        f"(the Dask scheduler at {address}): "
+    ), message
+    done = len(dataset.finished_chunks(out))
+    assert lines[0].endswith(
+        f"chunk{'s' if done < 4 else ''} {done}{'-4' if done < 4 else ''} "
+        f"{'were' if done < 4 else 'was'} not finished"
+    ), lines[0]
+    assert 1 <= done < 5
+    assert f"  {done} finished chunk{' is' if done == 1 else 's are'} kept in {out}" in lines
+    assert lines[-1] == (
+        f"  `hopsweep run {cfg} --resume --output {out}` finishes the run here (or add --scheduler ADDRESS "
+        "or --workers N for a new cluster)"
+    )
+    assert dataset.read_manifest(out)["status"] == "failed"
+    result = runner.run(config.load(cfg), output=out, resume=True, engine=FakeEngine())
+    assert result.chunks_skipped == done and result.chunks_run == 5 - done
+    _same_rows(out, tmp_path / "reference")
