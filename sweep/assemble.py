@@ -13,6 +13,7 @@ from design import problem as prob
 from design import scenarios as scen
 from design.space import DesignSpace
 from design.spec import SettingError
+from mjx_model.params import DesignError
 from results.dataset import RunFolderError
 from sweep.config import ConfigError, SweepConfig, parse
 
@@ -72,6 +73,11 @@ def optimise_problem(cfg: SweepConfig) -> prob.Problem:
         return problem
     except SettingError as e:
         raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
+    except DesignError as e:  # the reference design (the first start) is not physical
+        given = cfg.optimise.reference
+        path = ("optimise", "reference", e.field_name) if e.field_name in given else ("optimise", "reference")
+        path = path if given else ("design", e.field_name)
+        raise ConfigError([f"{cfg.where(path)}: the reference design (the first start): {e}"]) from None
 
 
 def stored_config(manifest: dict[str, Any], folder: Path) -> SweepConfig:

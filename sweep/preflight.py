@@ -13,7 +13,6 @@ import os
 import tempfile
 from pathlib import Path
 
-from mjx_model.params import DesignError
 from results.lock import folder_problem
 from sweep import assemble
 from sweep.cluster import ClusterError, plan
@@ -54,11 +53,6 @@ def _optimise(cfg: SweepConfig) -> list[str]:
         assemble.optimise_problem(cfg)
     except ConfigError as e:
         return e.problems
-    except DesignError as e:
-        path = ("optimise", "reference", e.field_name)
-        if e.field_name not in cfg.optimise.reference:
-            path = ("optimise", "reference") if cfg.optimise.reference else ("design", e.field_name)
-        return [f"{cfg.where(path)}: the reference design (the first start): {e}"]
     return []
 
 

@@ -341,3 +341,16 @@ def test_a_range_is_judged_by_its_ends_not_by_the_draws(seed, section):
 def test_shipped_configs_pass_check(path):
     result = CliRunner().invoke(app, ["check", str(path)])
     assert result.exit_code == 0, result.output
+
+
+def test_an_absurd_ground_stiffness_is_a_warning_in_words_not_numpys(tmp_path):
+    """1e308 N/m: its rate overflows to inf; check warns naming timestep_s (the rows would say
+    timestep_too_coarse) and no numpy RuntimeWarning reaches the user (warnings are errors here)."""
+    p = tmp_path / "hard.yaml"
+    p.write_text(BASE + "design:\n  ground_k_n_per_m: 1.0e308\n")
+    result = CliRunner().invoke(app, ["check", str(p)])
+    assert result.exit_code == 0, result.output
+    assert result.exception is None
+    assert result.stderr.startswith("warning: timestep_s = auto (the ladder's finest step) is too coarse")
+    assert "RuntimeWarning" not in result.output
+    assert "fastest model rate x timestep: at most inf" in result.stdout
