@@ -66,7 +66,7 @@ Spread = Annotated[float, Field(gt=0, lt=1, strict=True, allow_inf_nan=False)]
 class RobustSpec(Strict):
     """`scenarios.robust`: which value over the scenarios a design is judged by (results.robust)."""
 
-    quantile: float = Field(0.0, ge=0.0, lt=0.5, allow_inf_nan=False)
+    quantile: float = Field(0.0, ge=0.0, lt=0.5, allow_inf_nan=False, strict=True)
     """0: the worst case; q: the floor(q (S - 1))-th worst of the S scenarios (never above nominal)."""
 
 

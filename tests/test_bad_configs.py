@@ -80,6 +80,11 @@ LINED = {
         "5: scenarios.robust.quantile",
         "finite",
     ),
+    "robust quantile true": (
+        "scenarios:\n  drop_height_m: 0.1\n  robust: {quantile: true}\n",
+        "5: scenarios.robust.quantile",
+        "a valid number",
+    ),
     "cluster timeout nan": (
         "cluster:\n  connect_timeout_s: .nan\n",
         "4: cluster.connect_timeout_s",
