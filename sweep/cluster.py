@@ -73,7 +73,9 @@ def _matching(pattern: re.Pattern, what: str, allowed: str) -> Any:
 Address = _matching(_ADDRESS_RE, "a scheduler address", "tcp://HOST:PORT (or HOST:PORT), PORT 1-65535")
 Memory = _matching(_MEMORY_RE, "an amount of memory", "e.g. 32GB, 500MB, 64GiB")
 Walltime = _matching(
-    _WALLTIME_RE, "a time", "HH:MM:SS or D-HH:MM:SS, minutes and seconds < 60 (quoted in YAML)"
+    _WALLTIME_RE,
+    "a time",
+    "HH:MM:SS or D-HH:MM:SS (HH < 24 after days), minutes and seconds < 60 (quoted in YAML)",
 )
 
 

@@ -185,7 +185,7 @@ def _check_name(name: str) -> str:
     if not NAME_RE.fullmatch(name):
         raise PydanticCustomError(
             "run_name",
-            "{name!r} is not allowed: letters, digits, '.', '_' and '-', starting with a letter or digit "
+            "'{name}' is not allowed: letters, digits, '.', '_' and '-', starting with a letter or digit "
             "(it names the folder runs/<name>)",
             {"name": name},
         )

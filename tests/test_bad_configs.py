@@ -31,7 +31,7 @@ BAD = {
     "chunk_size true": ("chunk_size: true\n", "chunk_size"),
     "duration yes": ("duration_s: yes\n", "duration_s"),
     "samples without a distribution": ("samples: 10\ndesign:\n  body_mass_kg: 4.0\n", "samples"),
-    "name climbing out of runs/": ("name: ../../x\n", "name"),
+    "name climbing out of runs/": ("name: ../../x\n", "name: '../../x' is not allowed"),
     "alias bomb": ("design:\n  body_mass_kg: &a 4.0\n  foot_mass_kg: *a\n", "alias"),
     "unclosed brace": ("design: {body_mass_kg: 4.0\n", "not closed"),
     "integer key": ("design:\n  1: 4.0\n", "bad.yaml:4: design[1]"),
