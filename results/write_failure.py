@@ -27,12 +27,18 @@ def message(
     """
     why = e.strerror or str(e) or type(e).__name__
     where = f" ({e.filename})" if e.filename else ""
-    lines = [f"error: {what} stopped: {why}{where} [{type(e).__name__}, errno {e.errno}]"]
+    lines = [f"error: {what} stopped: {why}{where} [{type(e).__name__}, errno {e.errno}]", *kept(folder, e)]
+    lines.append(f"  fix that (free space, a file-size limit, permissions), then `{again}` {then}")
+    return "\n".join(lines)
+
+
+def kept(folder: Path, e: BaseException) -> list[str]:
+    """The lines after a run stopped: how many finished chunks `folder` keeps, and the notes on `e` (what
+    the manifest says)."""
+    lines = []
     try:
         n = len(dataset.finished_chunks(folder))
         lines.append(f"  {n} finished chunk{' is' if n == 1 else 's are'} kept in {folder}")
     except Exception:  # noqa: BLE001  (an unreadable folder: the message goes on without the count)
         pass
-    lines += [f"  {note}" for note in getattr(e, "__notes__", [])]
-    lines.append(f"  fix that (free space, a file-size limit, permissions), then `{again}` {then}")
-    return "\n".join(lines)
+    return lines + [f"  {note}" for note in getattr(e, "__notes__", [])]

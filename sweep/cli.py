@@ -152,15 +152,9 @@ def _os_failure(e: OSError, out: Path, again: str) -> typer.Exit:
 
 def _cluster_lost(e: Exception, out: Path, again: str) -> typer.Exit:
     """One message for a cluster lost mid-run: what was lost, what is kept, the resume; the exit (1)."""
-    from results import dataset
+    from results import write_failure
 
-    lines = [f"error: the run stopped: {e}"]
-    try:
-        n = len(dataset.finished_chunks(out))
-        lines.append(f"  {n} finished chunk{' is' if n == 1 else 's are'} kept in {out}")
-    except Exception:  # noqa: BLE001  (an unreadable folder: the message goes on without the count)
-        pass
-    lines += [f"  {note}" for note in getattr(e, "__notes__", [])]
+    lines = [f"error: the run stopped: {e}", *write_failure.kept(out, e)]
     lines.append(
         f"  `{again}` finishes the run here (or add --scheduler ADDRESS or --workers N for a new cluster)"
     )
@@ -395,8 +389,10 @@ def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
 def check(config_path: ConfigArg) -> None:
     """Validate CONFIG and print its variants, chunks and a rough memory and run-time estimate.
 
-    Nothing is simulated. A run of more than an hour is flagged with a warning; the output folder is
-    checked (a file there, or a parent that cannot be written, exits with status 2).
+    Nothing is simulated. Every refusal `run` and `optimise` would make is made here (exit status 2, one
+    line per problem naming its key and line): the design space and its scenarios, the optimise problem,
+    the cluster plan (nothing is contacted) and the output folder (made and removed again). A run of more
+    than an hour is flagged with a warning.
     """
     from sweep import config
 
