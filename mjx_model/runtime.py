@@ -13,6 +13,7 @@ context), so a user's own float32 JAX code is left as it is and results are the 
 from __future__ import annotations
 
 import functools
+import importlib.util
 import os
 import warnings
 from collections.abc import Callable
@@ -134,9 +135,12 @@ def configure(host_devices: int | None = None, *, quiet: bool = False) -> Runtim
         # tracing, which the cache does not hold).
         jax.config.update("jax_compilation_cache_dir", str(cache))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        if cache.is_dir():
-            stamp_unused_entries(cache)
-        jax.config.update("jax_compilation_cache_max_size", int(cache_max_bytes() * XLA_SHARE))
+        if importlib.util.find_spec("filelock") is not None:  # JAX's capped cache locks with it
+            if cache.is_dir():
+                stamp_unused_entries(cache)
+            jax.config.update("jax_compilation_cache_max_size", int(cache_max_bytes() * XLA_SHARE))
+        else:
+            note = note or "the package filelock is missing: the compile cache is not capped (pip install it)"
     if note and not quiet:
         warnings.warn(f"hopsweep: {note}", RuntimeWarning, stacklevel=2)
     return Runtime(True, jax.local_device_count(), wanted, note, None if cache is None else str(cache))

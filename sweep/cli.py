@@ -11,6 +11,7 @@ import functools
 import os
 import shlex
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -637,6 +638,20 @@ cli_validate.register(app)
 cli_cache.register(app)
 
 
+def _plain_warnings() -> None:
+    """hopsweep's own warnings (their text starts `hopsweep: `, e.g. mjx_model.aot.CacheEntryWarning) as
+    one `warning: ...` line on stderr, as the CLI's other warnings are, without Python's file and source."""
+    shown = warnings.showwarning
+
+    def showwarning(message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        if not text.startswith("hopsweep: "):
+            return shown(message, category, filename, lineno, file, line)
+        print(f"warning: {text.removeprefix('hopsweep: ')}", file=file or sys.stderr)
+
+    warnings.showwarning = showwarning
+
+
 def main() -> None:
     """Console-script entry point.
 
@@ -644,6 +659,7 @@ def main() -> None:
     interpreter teardown with XLA's compile threads still running is what crashed (exit 139) when ^C
     landed in a compile.
     """
+    _plain_warnings()
     try:
         app(prog_name="hopsweep")
     except SystemExit as e:

@@ -11,11 +11,14 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
 from mjx_model import aot, runtime
+from results import dataset
 from sweep import cache
 from sweep.cli import app
 
@@ -23,6 +26,7 @@ SCRIPT = """
 import json, sys, warnings
 import numpy as np
 from mjx_model import aot, runtime
+from results import dataset
 runtime.configure(quiet=True)
 import jax, jax.numpy as jnp
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)  # cache even a tiny function
@@ -134,3 +138,38 @@ def test_hopsweep_cache_shows_and_clears_only_its_own_files(tmp_path, monkeypatc
     assert (
         r.exit_code == 2 and "HOPSWEEP_CACHE_MAX_BYTES='lots': allowed: a whole number of bytes" in r.stderr
     )
+
+
+@pytest.mark.slow
+def test_a_corrupted_engine_entry_gives_the_same_rows_and_one_warning_line(tmp_path):
+    """`hopsweep run` of a tiny MJX config, its XLA cache entry overwritten, run again: one `warning:` line
+    naming the entry, the same rows bit for bit (the same compiled function, compiled again); the run
+    after that warns no more."""
+    config_path = tmp_path / "tiny.yaml"
+    config_path.write_text(
+        "name: tiny\nduration_s: 0.05\nchunk_size: 2\ndesign:\n  body_mass_kg: {values: [4.0, 5.0]}\n"
+    )
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {**os.environ, runtime.CACHE_DIR_ENV: str(tmp_path / "cache")}
+    env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
+    env.pop(runtime.CACHE_MAX_ENV, None)
+
+    def run(name: str) -> str:
+        args = [sys.executable, "-c", "from sweep.cli import main; main()", "run", str(config_path)]
+        args += ["--output", str(tmp_path / name)]
+        proc = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return proc.stderr
+
+    assert "warning: the compile cache" not in run("first")
+    entries = list((tmp_path / "cache").glob("*-cache"))
+    assert entries
+    for entry in entries:
+        entry.write_bytes(b"garbage")
+    warned = [line for line in run("second").splitlines() if "compile cache entry" in line]
+    assert len(warned) == 1 and warned[0].startswith("warning: the compile cache entry "), warned
+    assert "could not be read" in warned[0] and "CacheEntryWarning" not in warned[0]
+    assert "compile cache entry" not in run("third")
+    first = dataset.read_run(tmp_path / "first")
+    for name in ("second", "third"):
+        pd.testing.assert_frame_equal(dataset.read_run(tmp_path / name), first, check_exact=True)
