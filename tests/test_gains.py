@@ -33,9 +33,12 @@ def test_scalar_gains_and_other_kinds_dump_as_before():
 
 
 def test_a_gain_distribution_needs_samples_and_draws():
-    with pytest.raises(ConfigError, match=r":3: controller.attitude_kp_n_m_per_rad: a distribution needs"):
-        parse("name: g\ncontroller:\n  attitude_kp_n_m_per_rad: {uniform: [1, 2]}\n")
-    cfg = parse("name: g\nsamples: 5\ncontroller:\n  attitude_kp_n_m_per_rad: {uniform: [1, 2]}\n")
+    raibert = (
+        "name: g\nmode: 3d\ncontroller:\n  kind: raibert\n  attitude_kp_n_m_per_rad: {uniform: [1, 2]}\n"
+    )
+    with pytest.raises(ConfigError, match=r":5: controller.attitude_kp_n_m_per_rad: a distribution needs"):
+        parse(raibert)
+    cfg = parse(raibert + "samples: 5\n")
     kp = design_space(cfg).chunk(0).designs.attitude_kp_n_m_per_rad
     assert len(set(kp)) == 5 and ((1 <= kp) & (kp <= 2)).all()
 
