@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field
 from pydantic_core import PydanticCustomError
 
 from design.spec import Count, Positive, Strict
+from results import dataset
 
 
 class ClusterError(ValueError):
@@ -179,3 +181,22 @@ def plan(spec: ClusterSpec | None, workers: int | None = None, scheduler: str | 
         return ClusterPlan(workers=spec.workers, scheduler=spec.scheduler, **common)
     args = {k: getattr(spec, k) for k in _BATCH_KEYS if k != "jobs" and getattr(spec, k) is not None}
     return ClusterPlan(kind=spec.kind, jobqueue=args, jobs=spec.jobs or 1, **common)
+
+
+def scheduler_lost(plan: ClusterPlan, in_flight: list[int], out: Path) -> str:
+    """What a scheduler lost mid-run took: the chunks in flight whose files are not written in `out`."""
+    lost = sorted(j for j in in_flight if not dataset.chunk_path(out, j).exists())
+    s = "s" if len(lost) != 1 else ""
+    what = f"chunk{s} {spans(lost)} {'were' if s else 'was'} not finished" if lost else "no chunk lost"
+    return f"the cluster's scheduler went away mid-run ({plan.describe()}): {what}"
+
+
+def spans(indices: list[int]) -> str:
+    """Chunk numbers as ranges: [0, 1, 2, 5] -> '0-2, 5'."""
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and i == runs[-1][1] + 1:
+            runs[-1][1] = i
+        else:
+            runs.append([i, i])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)

@@ -36,7 +36,7 @@ from typing import Any
 from design.searchers import Ask, Searcher
 from results import dataset
 from sweep import runner, signals
-from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterLost, ClusterPlan
+from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterLost, ClusterPlan, scheduler_lost
 from sweep.progress import RunProgress
 
 IN_FLIGHT_PER_THREAD = 2
@@ -99,17 +99,6 @@ def run_task(job: runner.Job, task: ChunkTask) -> dict[str, Any]:
 
 
 # ---- on the client ------------------------------------------------------------------------------
-
-
-def _spans(indices: list[int]) -> str:
-    """Chunk numbers as ranges: [0, 1, 2, 5] -> '0-2, 5'."""
-    spans: list[list[int]] = []
-    for i in indices:
-        if spans and i == spans[-1][1] + 1:
-            spans[-1][1] = i
-        else:
-            spans.append([i, i])
-    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in spans)
 
 
 def _local_threads(workers: int) -> int:
@@ -227,13 +216,6 @@ class DaskChunks:
         self.client = client
         self.plan = plan
 
-    def _lost(self, in_flight: list[int], out: Path) -> str:
-        """What a lost scheduler took: the chunks in flight whose files are not written."""
-        lost = sorted(j for j in in_flight if not dataset.chunk_path(out, j).exists())
-        s = "s" if len(lost) != 1 else ""
-        what = f"chunk{s} {_spans(lost)} {'were' if s else 'was'} not finished" if lost else "no chunk lost"
-        return f"the cluster's scheduler went away mid-run ({self.plan.describe()}): {what}"
-
     def _threads(self) -> int:
         return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
 
@@ -307,7 +289,8 @@ class DaskChunks:
                         raise ClusterLost(f"chunk {i} was lost with its worker too often ({e})") from None
                     except (CancelledError, CommClosedError):  # the scheduler went (the client cancels
                         # every future then, or loses the one it was fetching)
-                        raise ClusterLost(self._lost([i, *(j for j, _ in pending.values())], out)) from None
+                        in_flight = [i, *(j for j, _ in pending.values())]
+                        raise ClusterLost(scheduler_lost(self.plan, in_flight, out)) from None
                 with signals.shielded():
                     for i, _, entry in entries:
                         manifest["chunks"][str(i)] = entry

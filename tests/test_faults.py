@@ -153,7 +153,7 @@ def test_the_scheduler_killed_mid_run_is_one_message_and_a_local_resume_gives_th
     command; `--resume` in one process then gives exactly the rows of a run that met no fault."""
     from test_distributed import FAKE_CONFIG, WAIT_S, _env, _free_port, _same_rows, _start_cli, _tear_down
 
-    from sweep.distributed import _spans
+    from sweep.cluster import spans
 
     cfg = tmp_path / "cfg.yaml"
     cfg.write_text(FAKE_CONFIG)
@@ -198,7 +198,7 @@ def test_the_scheduler_killed_mid_run_is_one_message_and_a_local_resume_gives_th
     ), message
     done = len(dataset.finished_chunks(out))
     lost = sorted(set(range(5)) - set(dataset.finished_chunks(out)))
-    were = "s " + _spans(lost) + " were" if len(lost) > 1 else f" {lost[0]} was"
+    were = "s " + spans(lost) + " were" if len(lost) > 1 else f" {lost[0]} was"
     assert lines[0].endswith(f"chunk{were} not finished"), lines[0]
     assert 1 <= done < 5
     assert f"  {done} finished chunk{' is' if done == 1 else 's are'} kept in {out}" in lines
