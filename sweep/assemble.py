@@ -15,6 +15,7 @@ from design.space import DesignSpace
 from design.spec import SettingError
 from mjx_model.params import DesignError
 from results.dataset import RunFolderError
+from sweep import ranges
 from sweep.config import ConfigError, SweepConfig, parse
 
 if TYPE_CHECKING:  # the report (matplotlib, 0.3 s to import) loads only when one is built
@@ -31,6 +32,7 @@ def design_space(cfg: SweepConfig) -> DesignSpace:
     chunk_size = cfg.chunk_size if sc is None else sc.designs_per_chunk(cfg.chunk_size)
     try:
         space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, chunk_size)
+        ranges.check(cfg, space, sc)  # at the ends of every range first: the same verdict at any seed
         space.validate()
         for i in range(space.n_chunks if sc is not None else 0):
             sc.check(space.chunk(i).designs)

@@ -124,6 +124,21 @@ LINED = {
         "5: scenarios.initial_tilt_deg",
         "reaches 60",
     ),
+    "stroke range past the actuator's own": (
+        "samples: 4\ndesign:\n  actuator_stroke_m: {uniform: [0.1, 0.6]}\n",
+        "5: design.actuator_stroke_m",
+        "at an end of a range (whatever the seed draws): actuator_stroke_m = 0.6 is not allowed",
+    ),
+    "own stroke range below the stroke": (
+        "samples: 4\ndesign:\n  actuator_stroke_m: 0.45\n  actuator_max_stroke_m: {uniform: [0.3, 0.6]}\n",
+        "6: design.actuator_max_stroke_m",
+        "actuator_max_stroke_m = 0.3",
+    ),
+    "stroke tolerance past the actuator's own": (
+        "design:\n  actuator_stroke_m: 0.47\nscenarios:\n  tolerance: {actuator_stroke_m: 0.1}\n  count: 4\n",
+        "6: scenarios.tolerance.actuator_stroke_m",
+        "at an end of its band (whatever the seed draws): actuator_stroke_m = 0.517 is not allowed",
+    ),
     "optimise bounds below 0": (
         OPT.replace("[3, 6]", "[-3, 6]"),
         "7: optimise.bounds.body_mass_kg",
@@ -340,6 +355,24 @@ def test_a_range_is_judged_by_its_ends_not_by_the_draws(seed, section):
         "at release)"
     ]
     assert found(0.0) == []
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_checks_across_fields_are_judged_by_the_ends_too(seed):
+    """A stroke drawn in [0.1, 0.6] m beside the actuator's own 0.5 m is refused at every seed, with one
+    message (draws alone passed it at some seeds); [0.1, 0.4] passes at every seed."""
+    from sweep import preflight
+
+    def found(high: float) -> list[str]:
+        text = f"{BASE}seed: {seed}\nsamples: 4\ndesign:\n  actuator_stroke_m: {{uniform: [0.1, {high}]}}\n"
+        return preflight.problems(config.parse(text, "c.yaml"))
+
+    assert found(0.6) == [
+        "c.yaml:6: design.actuator_stroke_m: at an end of a range (whatever the seed draws): "
+        "actuator_stroke_m = 0.6 is not allowed: at most the actuator's own stroke, "
+        "actuator_max_stroke_m = 0.5"
+    ]
+    assert found(0.4) == []
 
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.name)
