@@ -60,6 +60,7 @@ def _run(folder, n: int = 1, max_bytes: int | None = None, size: int = 1) -> dic
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("part", ["xla", "export"])
 def test_a_corrupted_entry_is_compiled_again_said_once_with_the_same_numbers(tmp_path, part):
     first = _run(tmp_path)
@@ -76,6 +77,7 @@ def test_a_corrupted_entry_is_compiled_again_said_once_with_the_same_numbers(tmp
     assert entry.exists()
 
 
+@pytest.mark.slow
 def test_the_cap_evicts_the_least_recently_used_compiled_functions(tmp_path):
     """A 1 MiB cap (768 KiB for XLA's code, 256 KiB for the exports): 12 functions, each holding a
     10000-value constant (80 kB in its compiled code and in its export), overflow both; the least recently

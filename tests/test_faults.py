@@ -120,6 +120,7 @@ def test_a_file_size_limit_is_one_message_exit_1_and_resume_completes(
         )
 
 
+@pytest.mark.slow
 def test_an_os_error_while_the_report_is_written_is_one_message_exit_1(tmp_path, reference, monkeypatch):
     write_bytes = dataset.write_bytes
 
