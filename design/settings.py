@@ -7,11 +7,17 @@ composes them into the whole config.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from mjx_model.engines import ENGINE_NAMES
+
+Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+"""A finite number: not .inf or .nan, and not a boolean (YAML's `yes` is not 1.0)."""
+Positive = Annotated[float, Field(gt=0, strict=True, allow_inf_nan=False)]
+Count = Annotated[int, Field(ge=1, strict=True)]
+"""A whole number >= 1 (not a boolean, not 2.0)."""
 
 
 class Strict(BaseModel):
@@ -40,31 +46,31 @@ class OptimiseSpec(Strict):
     engine: Literal[ENGINE_NAMES] | None = None
     """The engine the search evaluates on: default the thesis model in vertical mode (cheap and smooth),
     MJX in 3D, which the thesis model cannot run. The config's own engine always re-checks."""
-    bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    bounds: dict[str, tuple[Finite, Finite]] = Field(default_factory=dict)
     """Each searched parameter's [low, high], in its unit."""
-    starts: int = Field(16, ge=1)
+    starts: Count = 16
     """adam: searches run at once; cmaes, nsga2, tpe: designs asked per batch (the population)."""
-    steps: int = Field(200, ge=1)
+    steps: Count = 200
     """adam: steps of every search; cmaes, nsga2, tpe: batches."""
     objective: str | None = None
     """The column optimised (default the first of `objectives`), in the sense `objectives` gives it
     (minimised if `objectives` does not name it)."""
-    reference: dict[str, float] = Field(default_factory=dict)
+    reference: dict[str, Finite] = Field(default_factory=dict)
     """A design (Design fields over `design:`) reported first; the first start if it sets every parameter."""
     gradient: Literal["smoothed", "jvp"] = "smoothed"
     """smoothed: slope of the Gaussian-smoothed objective (design scale); jvp: forward-mode, local."""
-    smoothing: float = Field(0.05, gt=0, le=0.5)
+    smoothing: Positive = Field(0.05, le=0.5)
     """Gaussian smoothing scale: a share of each parameter (in log space for positive bounds)."""
-    pairs: int = Field(4, ge=1)
+    pairs: Count = 4
     """Antithetic perturbation pairs per start and step (common to every start)."""
-    learning_rate: float = Field(0.05, gt=0)
+    learning_rate: Positive = 0.05
     """Adam's step, in the unit box of the bounds."""
-    penalty: float = Field(100.0, gt=0)
+    penalty: Positive = 100.0
     """Weight of the squared, normalised constraint violations."""
-    refine: float | None = Field(None, ge=0, lt=1)
+    refine: Annotated[Finite, Field(ge=0, lt=1)] | None = None
     """tpe: the share of the batches (the last ones) asked in a box of side `refine_width` around the best
     trial so far, by a new study of the same sampler told the trials already inside it (default 0.25)."""
-    refine_width: float = Field(0.1, gt=0, le=1)
+    refine_width: Positive = Field(0.1, le=1)
     """The refining box's side, a share of each parameter's range in the unit box."""
 
 
@@ -72,10 +78,10 @@ class ReportSpec(Strict):
     """What `hopsweep report` adds: how many top designs it re-simulates, the thesis's Bode plot (7.8),
     and a reference design to mark."""
 
-    top_designs: int = Field(3, ge=1)
+    top_designs: Count = 3
     """How many of the best designs the report re-simulates and shows (trajectories, energy budget)."""
-    bode: bool = False
+    bode: bool = Field(False, strict=True)
     """Add the thesis's Bode plot of the leg (figure 7.8) to the report."""
-    reference: dict[str, float] = Field(default_factory=dict)
+    reference: dict[str, Finite] = Field(default_factory=dict)
     """A design (Design fields over the run's designs) marked in every figure, with its own row in the
     top-designs table and its own energy budget (e.g. the thesis's robot); default optimise.reference."""

@@ -13,7 +13,9 @@ from design.search import problem as prob
 from design.search import scenarios as scen
 from design.search.space import DesignSpace
 from design.search.spec import SettingError
+from mjx_model.params import DesignError
 from results.dataset import RunFolderError
+from sweep import ranges
 from sweep.config import ConfigError, SweepConfig, parse
 
 if TYPE_CHECKING:  # the report (matplotlib, 0.3 s to import) loads only when one is built
@@ -31,6 +33,7 @@ def design_space(cfg: SweepConfig) -> DesignSpace:
     chunk_size = cfg.chunk_size if sc is None else sc.designs_per_chunk(cfg.chunk_size)
     try:
         space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, chunk_size, cfg.sampling)
+        ranges.check(cfg, space, sc)  # at the ends of every range first: the same verdict at any seed
         space.validate()
         for i in range(space.n_chunks if sc is not None else 0):
             sc.check(space.chunk(i).designs)
@@ -73,6 +76,11 @@ def optimise_problem(cfg: SweepConfig) -> prob.Problem:
         return problem
     except SettingError as e:
         raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
+    except DesignError as e:  # the reference design (the first start) is not physical
+        given = cfg.optimise.reference
+        path = ("optimise", "reference", e.field_name) if e.field_name in given else ("optimise", "reference")
+        path = path if given else ("design", e.field_name)
+        raise ConfigError([f"{cfg.where(path)}: the reference design (the first start): {e}"]) from None
 
 
 def stored_config(manifest: dict[str, Any], folder: Path) -> SweepConfig:

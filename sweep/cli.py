@@ -11,16 +11,18 @@ import functools
 import os
 import shlex
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
 import typer
 import typer.core
 
-from sweep import cli_export, cli_report, cli_validate, signals
+from sweep import cli_cache, cli_export, cli_report, cli_validate, signals
 
 EXIT_FAILED = 1
-"""Exit status after an OS error mid-run (a full disk, a read-only folder): finished chunks are kept."""
+"""Exit status after an OS error mid-run (a full disk, a read-only folder) or a cluster lost mid-run:
+finished chunks are kept."""
 EXIT_USAGE = 2
 """Exit status for a bad config, design or run folder, or a run folder in use (as for a usage error)."""
 EXIT_INTERRUPTED = 130
@@ -31,7 +33,8 @@ ONE_HOUR_S = 3600.0
 """`check` warns when the estimated run time is above this."""
 
 EPILOG = (
-    "Exit status: 0 done; 1 an OS error mid-run (full disk, read-only folder; finished chunks are kept); "
+    "Exit status: 0 done; 1 an OS error or a lost cluster mid-run (full disk, read-only folder, a dead "
+    "scheduler; finished chunks are kept); "
     "2 bad input, or a run folder in use or not this run's; 130 interrupted by SIGINT (^C), 143 by SIGTERM "
     "(finished chunks are kept, `--resume` finishes the run)."
 )
@@ -74,12 +77,13 @@ app = typer.Typer(
 
 def _user_error_types() -> tuple[type[Exception], ...]:
     from mjx_model.params import DesignError
+    from mjx_model.runtime import CacheSettingError
     from results.constraints import ConstraintError
     from results.dataset import RunFolderError
     from sweep.cluster import ClusterError
     from sweep.config import ConfigError
 
-    return ConfigError, DesignError, RunFolderError, ConstraintError, ClusterError
+    return ConfigError, DesignError, RunFolderError, ConstraintError, ClusterError, CacheSettingError
 
 
 def user_errors(fn):
@@ -141,18 +145,20 @@ def _interrupted(out: Path, again: str) -> typer.Exit:
 
 def _os_failure(e: OSError, out: Path, again: str) -> typer.Exit:
     """One message for an OS error mid-run (no traceback), and the exit to raise (1)."""
-    from results import dataset
+    from results import write_failure
 
-    what = e.strerror or str(e) or type(e).__name__
-    where = f" ({e.filename})" if e.filename else ""
-    lines = [f"error: the run stopped: {what}{where} [{type(e).__name__}, errno {e.errno}]"]
-    try:
-        n = len(dataset.finished_chunks(out))
-        lines.append(f"  {n} finished chunk{' is' if n == 1 else 's are'} kept in {out}")
-    except Exception:
-        pass
-    lines += [f"  {note}" for note in getattr(e, "__notes__", [])]
-    lines.append(f"  fix that (free space, permissions), then `{again}` finishes the run")
+    typer.echo(write_failure.message(e, out, again), err=True)
+    return typer.Exit(EXIT_FAILED)
+
+
+def _cluster_lost(e: Exception, out: Path, again: str) -> typer.Exit:
+    """One message for a cluster lost mid-run: what was lost, what is kept, the resume; the exit (1)."""
+    from results import write_failure
+
+    lines = [f"error: the run stopped: {e}", *write_failure.kept(out, e)]
+    lines.append(
+        f"  `{again}` finishes the run here (or add --scheduler ADDRESS or --workers N for a new cluster)"
+    )
     typer.echo("\n".join(lines), err=True)
     return typer.Exit(EXIT_FAILED)
 
@@ -208,7 +214,7 @@ def run(
     cfg = config.load(config_path)
     plan = _cluster_plan(cfg, workers, scheduler)
     from mjx_model import runtime
-    from sweep import progress, runner
+    from sweep import cluster, progress, runner
 
     runtime.configure(quiet=True)
     from sweep import assemble
@@ -232,8 +238,12 @@ def run(
         raise _interrupted(out, again) from None
     except OSError as e:
         raise _os_failure(e, out, again) from None
+    except cluster.ClusterLost as e:
+        raise _cluster_lost(e, out, again) from None
     try:
         _summarise(result, cfg)
+    except OSError as e:  # the rows are all written: a resume replays them and writes the summary
+        raise _os_failure(e, out, again) from None
     except KeyboardInterrupt:
         signals.stopping()
         typer.echo(
@@ -379,20 +389,18 @@ def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
 def check(config_path: ConfigArg) -> None:
     """Validate CONFIG and print its variants, chunks and a rough memory and run-time estimate.
 
-    Nothing is simulated. A run of more than an hour is flagged with a warning; the output folder is
-    checked (a file there, or a parent that cannot be written, exits with status 2).
+    Nothing is simulated. Every refusal `run` and `optimise` would make is made here (exit status 2, one
+    line per problem naming its key and line): the design space and its scenarios, the optimise problem,
+    the cluster plan (nothing is contacted) and the output folder (made and removed again). A run of more
+    than an hour is flagged with a warning.
     """
     from sweep import config
 
     cfg = config.load(config_path)
-    from results.dataset import RunFolderError
-    from results.lock import folder_problem
-    from sweep import assemble, estimate
+    from sweep import assemble, estimate, preflight
 
     out = cfg.output_dir()
-    problem = folder_problem(out)
-    if problem:
-        raise RunFolderError(problem)
+    preflight.check(cfg)
     sp, est = estimate.for_config(cfg)
     sc = assemble.scenarios(cfg)
     n_scenarios = sc.n if sc is not None else 1
@@ -446,14 +454,17 @@ def _duration(seconds: float) -> str:
 
 
 def _cache_line() -> str:
-    """Where the compile cache is (mjx_model.runtime.cache_dir) and how many compiled functions it holds."""
-    from mjx_model.runtime import CACHE_DIR_ENV, cache_dir
+    """Where the compile cache is (mjx_model.runtime.cache_dir), how many compiled functions it holds and
+    its size against its cap (`hopsweep cache` shows more)."""
+    from sweep import cache
 
-    folder = cache_dir()
-    if folder is None:
-        return f"off ({CACHE_DIR_ENV}=off): every run compiles"
-    held = sum(1 for p in folder.iterdir() if p.is_file()) if folder.is_dir() else 0
-    return f"{folder} ({held} compiled function{'s' if held != 1 else ''} held, of any config)"
+    c = cache.info()
+    if c.folder is None:
+        return cache.describe(c).removeprefix("compile cache: ")
+    return (
+        f"{c.folder} ({c.compiled} compiled function{'s' if c.compiled != 1 else ''} held, of any config; "
+        f"{c.size_bytes / 2**20:.0f} of {c.max_bytes / 2**20:.0f} MiB)"
+    )
 
 
 def _step_scan(sp, options):
@@ -509,7 +520,7 @@ def _timestep_line(sp, options) -> str:
         if coarse.any()
         else ""
     )
-    return f"{line}fastest model rate x timestep: at most {ratio.max():.2f}{advice}"
+    return f"{line}fastest model rate x timestep: at most {ratio.max():.3g}{advice}"
 
 
 def parse_sets(pairs: list[str]) -> dict[str, str]:
@@ -619,6 +630,21 @@ def mjcf(
 cli_report.register(app)
 cli_validate.register(app)
 cli_export.register(app)
+cli_cache.register(app)
+
+
+def _plain_warnings() -> None:
+    """hopsweep's own warnings (their text starts `hopsweep: `, e.g. mjx_model.aot.CacheEntryWarning) as
+    one `warning: ...` line on stderr, as the CLI's other warnings are, without Python's file and source."""
+    shown = warnings.showwarning
+
+    def showwarning(message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        if not text.startswith("hopsweep: "):
+            return shown(message, category, filename, lineno, file, line)
+        print(f"warning: {text.removeprefix('hopsweep: ')}", file=file or sys.stderr)
+
+    warnings.showwarning = showwarning
 
 
 def main() -> None:
@@ -628,6 +654,7 @@ def main() -> None:
     interpreter teardown with XLA's compile threads still running is what crashed (exit 139) when ^C
     landed in a compile.
     """
+    _plain_warnings()
     try:
         app(prog_name="hopsweep")
     except SystemExit as e:

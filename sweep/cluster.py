@@ -18,17 +18,23 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, Field, model_validator
+from pydantic import AfterValidator, Field
 from pydantic_core import PydanticCustomError
 
-from design.search.spec import Count, Positive
-from design.settings import Strict
+from design.settings import Count, Positive, Strict
+from results import dataset
 
 
 class ClusterError(ValueError):
     """A cluster that cannot be reached or started, or a chunk it could not finish (the CLI exits 2)."""
+
+
+class ClusterLost(ClusterError):
+    """The cluster failed mid-run (its scheduler went away, or a chunk's workers died too often): the
+    finished chunks are kept, and a resume here or on another cluster finishes the run (the CLI exits 1)."""
 
 
 JOBQUEUE_CLASSES = {
@@ -43,9 +49,12 @@ KINDS = ("local", *JOBQUEUE_CLASSES)
 CONNECT_TIMEOUT_S = 10.0
 """How long a client waits for a scheduler (`cluster.connect_timeout_s`): then it stops with a message."""
 _BATCH_KEYS = ("cores", "memory", "walltime", "jobs", "queue", "account", "interface", "job_extra_directives")
-_ADDRESS_RE = re.compile(r"((tcp|tls|ws|wss|ucx|inproc)://)?[^\s:/]+(:\d{1,5})?")
+_PORT = r"(6553[0-5]|655[0-2]\d|65[0-4]\d\d|6[0-4]\d{3}|[1-5]\d{4}|[1-9]\d{0,3})"
+"""A TCP port, 1-65535, without leading zeros."""
+_ADDRESS_RE = re.compile(rf"((tcp|tls|ws|wss|ucx|inproc)://)?[^\s:/]+(:{_PORT})?")
 _MEMORY_RE = re.compile(r"\d+(\.\d+)?\s*([kKMGTP]i?B|B)")
-_WALLTIME_RE = re.compile(r"(\d+-)?\d{1,4}:\d{2}(:\d{2})?")
+_WALLTIME_RE = re.compile(r"(\d{1,4}:|\d+-([01]\d|2[0-3]):)[0-5]\d:[0-5]\d")
+"""HH:MM:SS (hours up to 9999) or D-HH:MM:SS (hours < 24), minutes and seconds < 60."""
 
 
 def _matching(pattern: re.Pattern, what: str, allowed: str) -> Any:
@@ -63,9 +72,13 @@ def _matching(pattern: re.Pattern, what: str, allowed: str) -> Any:
     return Annotated[str, AfterValidator(check)]
 
 
-Address = _matching(_ADDRESS_RE, "a scheduler address", "tcp://HOST:PORT (or HOST:PORT)")
+Address = _matching(_ADDRESS_RE, "a scheduler address", "tcp://HOST:PORT (or HOST:PORT), PORT 1-65535")
 Memory = _matching(_MEMORY_RE, "an amount of memory", "e.g. 32GB, 500MB, 64GiB")
-Walltime = _matching(_WALLTIME_RE, "a time", "HH:MM:SS or D-HH:MM:SS (quoted in YAML)")
+Walltime = _matching(
+    _WALLTIME_RE,
+    "a time",
+    "HH:MM:SS or D-HH:MM:SS (HH < 24 after days), minutes and seconds < 60 (quoted in YAML)",
+)
 
 
 class ClusterSpec(Strict):
@@ -100,38 +113,39 @@ class ClusterSpec(Strict):
     job_extra_directives: list[str] | None = None
     """Batch queue: extra scheduler directives per job, e.g. ['--gres=gpu:1']."""
 
-    @model_validator(mode="after")
-    def _consistent(self) -> ClusterSpec:
+    def problems(self) -> list[tuple[str, str]]:
+        """(key, message) for each key that does not fit the others: checked after the keys themselves,
+        so that each message names the key's own line (sweep.config) rather than the section's."""
         if self.workers is not None and self.scheduler is not None:
-            raise PydanticCustomError(
-                "cluster",
-                "workers and scheduler both given; allowed: one of them (workers: N starts a "
-                "local cluster, scheduler: ADDRESS joins one)",
-            )
-        if self.kind == "local":
-            extra = [k for k in _BATCH_KEYS if getattr(self, k) is not None]
-            if extra:
-                raise PydanticCustomError(
-                    "cluster",
-                    "{k} is for a batch queue; allowed: kind: {kinds} with it (kind is local)",
-                    {"k": extra[0], "kinds": " | ".join(JOBQUEUE_CLASSES)},
+            return [
+                (
+                    "scheduler",
+                    "workers and scheduler both given; allowed: one of them (workers: N starts a local "
+                    "cluster, scheduler: ADDRESS joins one)",
                 )
-            return self
-        if self.workers is not None or self.scheduler is not None:
-            key = "workers" if self.workers is not None else "scheduler"
-            raise PydanticCustomError(
-                "cluster",
-                "{key} with kind: {kind}; allowed: jobs: N (how many batch jobs to submit)",
-                {"key": key, "kind": self.kind},
-            )
+            ]
+        if self.kind == "local":
+            kinds = " | ".join(JOBQUEUE_CLASSES)
+            return [
+                (k, f"{k} is for a batch queue; allowed: kind: {kinds} with it (kind is local)")
+                for k in _BATCH_KEYS
+                if getattr(self, k) is not None
+            ]
+        out = [
+            (k, f"{k} with kind: {self.kind}; allowed: jobs: N (how many batch jobs to submit)")
+            for k in ("workers", "scheduler")
+            if getattr(self, k) is not None
+        ]
         missing = [k for k in ("cores", "memory") if getattr(self, k) is None]
         if missing:
-            raise PydanticCustomError(
-                "cluster",
-                "kind: {kind} needs {k} (per job, e.g. cores: 16, memory: 32GB)",
-                {"kind": self.kind, "k": " and ".join(missing)},
+            out.append(
+                (
+                    "kind",
+                    f"kind: {self.kind} needs {' and '.join(missing)} (per job, e.g. cores: 16, "
+                    "memory: 32GB)",
+                )
             )
-        return self
+        return out
 
 
 @dataclass(frozen=True)
@@ -168,6 +182,8 @@ def plan(spec: ClusterSpec | None, workers: int | None = None, scheduler: str | 
     """The plan for a run: `--workers` or `--scheduler` when given (the flag wins over the file), else the
     config's `cluster:` section, else this process."""
     spec = spec or ClusterSpec()
+    if spec.problems():
+        raise ClusterError(f"cluster.{spec.problems()[0][0]}: {spec.problems()[0][1]}")
     common = dict(connect_timeout_s=spec.connect_timeout_s, cache_dir=spec.cache_dir)
     if workers is not None:
         return ClusterPlan(workers=workers, **common)
@@ -177,3 +193,22 @@ def plan(spec: ClusterSpec | None, workers: int | None = None, scheduler: str | 
         return ClusterPlan(workers=spec.workers, scheduler=spec.scheduler, **common)
     args = {k: getattr(spec, k) for k in _BATCH_KEYS if k != "jobs" and getattr(spec, k) is not None}
     return ClusterPlan(kind=spec.kind, jobqueue=args, jobs=spec.jobs or 1, **common)
+
+
+def scheduler_lost(plan: ClusterPlan, in_flight: list[int], out: Path) -> str:
+    """What a scheduler lost mid-run took: the chunks in flight whose files are not written in `out`."""
+    lost = sorted(j for j in in_flight if not dataset.chunk_path(out, j).exists())
+    s = "s" if len(lost) != 1 else ""
+    what = f"chunk{s} {spans(lost)} {'were' if s else 'was'} not finished" if lost else "no chunk lost"
+    return f"the cluster's scheduler went away mid-run ({plan.describe()}): {what}"
+
+
+def spans(indices: list[int]) -> str:
+    """Chunk numbers as ranges: [0, 1, 2, 5] -> '0-2, 5'."""
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and i == runs[-1][1] + 1:
+            runs[-1][1] = i
+        else:
+            runs.append([i, i])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)

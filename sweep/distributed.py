@@ -28,6 +28,7 @@ import shutil
 import threading
 import uuid
 from collections.abc import Iterator
+from concurrent.futures import CancelledError
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ from typing import Any
 from design.search.searchers import Ask, Searcher
 from results import dataset
 from sweep import runner, signals
-from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterPlan
+from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterLost, ClusterPlan, scheduler_lost
 from sweep.progress import RunProgress
 
 IN_FLIGHT_PER_THREAD = 2
@@ -128,12 +129,9 @@ def _start(plan: ClusterPlan):
             silence_logs=logging.ERROR,
         )
     else:
-        submit = _jobqueue_class(plan).job_cls.submit_command
-        if shutil.which(submit) is None:
-            raise ClusterError(
-                f"cluster.kind: {plan.kind} submits its workers with `{submit}`, which is not on this "
-                f"machine's PATH: run hopsweep on the cluster's login node (or without cluster:)"
-            )
+        problem = start_problem(plan)
+        if problem:
+            raise ClusterError(problem)
         cluster = jobqueue_cluster(plan)
         try:
             cluster.scale(jobs=plan.jobs)
@@ -145,6 +143,23 @@ def _start(plan: ClusterPlan):
     except BaseException:
         cluster.close()
         raise
+
+
+def start_problem(plan: ClusterPlan) -> str | None:
+    """Why a batch-queue plan cannot submit from this machine (dask-jobqueue or its submit command
+    missing), found without starting anything; None for any other plan."""
+    if plan.kind == "local":
+        return None
+    try:
+        submit = _jobqueue_class(plan).job_cls.submit_command
+    except ClusterError as e:
+        return str(e)
+    if shutil.which(submit) is None:
+        return (
+            f"cluster.kind: {plan.kind} submits its workers with `{submit}`, which is not on this "
+            f"machine's PATH: run hopsweep on the cluster's login node (or without cluster:)"
+        )
+    return None
 
 
 def _jobqueue_class(plan: ClusterPlan) -> Any:
@@ -172,10 +187,26 @@ def connect(plan: ClusterPlan) -> Iterator[DaskChunks]:
     try:
         yield DaskChunks(client, plan)
     finally:
-        with signals.shielded():
+        with signals.shielded(), _silent_if_lost(client):
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+@contextlib.contextmanager
+def _silent_if_lost(client: Any) -> Iterator[None]:
+    """Closing a client whose scheduler is gone cancels its reconnecting, which Dask logs as an error with a
+    traceback: the run's own message (ClusterLost) says what happened, so Dask's is not shown."""
+    if client.status == "running":
+        yield
+        return
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
 
 
 class DaskChunks:
@@ -199,6 +230,7 @@ class DaskChunks:
         progress: RunProgress | None,
     ) -> tuple[Any, int, int, int]:
         from distributed import as_completed
+        from distributed.comm import CommClosedError
         from distributed.scheduler import KilledWorker
 
         from mjx_model import runtime
@@ -254,10 +286,11 @@ class DaskChunks:
                     try:
                         entries.append((i, ask, future.result()))
                     except KilledWorker as e:
-                        raise ClusterError(
-                            f"chunk {i} was lost with its worker too often ({e}); the finished chunks are "
-                            f"kept: resume the run"
-                        ) from None
+                        raise ClusterLost(f"chunk {i} was lost with its worker too often ({e})") from None
+                    except (CancelledError, CommClosedError):  # the scheduler went (the client cancels
+                        # every future then, or loses the one it was fetching)
+                        in_flight = [i, *(j for j, _ in pending.values())]
+                        raise ClusterLost(scheduler_lost(self.plan, in_flight, out)) from None
                 with signals.shielded():
                     for i, _, entry in entries:
                         manifest["chunks"][str(i)] = entry
@@ -269,7 +302,7 @@ class DaskChunks:
                         progress.advance(ask.n_rows)
                 submit_more()
         finally:
-            if pending:
+            if pending and self.client.status == "running":  # (a lost scheduler cancelled them already)
                 with signals.shielded():
                     self.client.cancel(list(pending))
         dataset.remove_temporary(out)  # what workers killed mid-write left

@@ -20,16 +20,9 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from design.settings import Strict
+from design.settings import Count, Finite, Positive, Strict
 from mjx_model import catalogue
 from mjx_model.params import Design
-
-Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-"""A finite number: not .inf or .nan, and not a boolean (YAML's `yes` is not 1.0)."""
-Positive = Annotated[float, Field(gt=0, strict=True, allow_inf_nan=False)]
-Count = Annotated[int, Field(ge=1, strict=True)]
-"""A whole number >= 1 (not a boolean, not 2.0)."""
-
 
 KeyPath = tuple[str | int, ...]
 """Where in a config a setting came from: ("design", "spring_k_n_per_m"), ("designs", 3, "lead_m"), ..."""
