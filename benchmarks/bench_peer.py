@@ -1,4 +1,4 @@
-"""hopsweep against what a MuJoCo user writes by hand, on the same cores, designs and MJCF (issue 15).
+"""hopsweep against what a MuJoCo user writes by hand, on the same cores, designs and MJCF.
 
 Engines, each timed on the same designs in one process, interleaved, --repeats times (medians printed),
 compile and model building apart:
@@ -10,6 +10,8 @@ compile and model building apart:
   peer     the lean native peer: mujoco.batch.Batch over hopsweep's own per-variant native models on every
            core, and per step only ctrl = length0 + extension, the extension ramped +/- rated speed x dt by
            the foot's height in numpy; no hop bookkeeping
+  peer_x   the same loop on one model with only the varied fields per simulation (Batch.expand, then
+           Batch.set_const for the constants they feed): MJX's ratio is taken against the faster of the two
   peer1    the same peer on the reduced vertical model that the MJX engine steps (three actuators as one,
            mjcf.build_xml(reduced=True)): how much of MJX's lead is that model's (vertical rows only)
   native   hopsweep's native engine (the same Batch, with the engine's observation and hop logic in numpy)
@@ -91,6 +93,42 @@ class Peer:
             down = geom_xpos[:, self.foot, 2] < self.radius
             ext = np.clip(ext + np.where(down, self.dv, -self.dv), 0.0, self.stroke)
         return sims.bind("qpos").copy()
+
+
+class ExpandedPeer(Peer):
+    """The same loop on ONE model whose varied fields alone are per-simulation (`Batch.expand`), their
+    derived constants recomputed by `Batch.set_const`: what a MuJoCo user who knows mujoco.batch writes."""
+
+    def __init__(self, designs: Design, mode: str, reduced: bool = False) -> None:
+        from mujoco import batch as mjbatch
+
+        super().__init__(designs, mode, reduced)
+        base = self.models[0]
+        self.sims = mjbatch.Batch(base, nsim=len(designs), nthread=0)
+        self.varied = varied_fields(self.models)
+        for name in self.varied:
+            self.sims.expand(name)[:] = np.stack([getattr(m, name) for m in self.models])
+        self.sims.set_const()
+
+
+def varied_fields(models: list[mujoco.MjModel]) -> list[str]:
+    """The MjModel array fields whose values differ between the models, outside what mj_setConst derives
+    (those follow from `set_const`)."""
+    derived = set(getattr(mujoco.MjModel, "_setconst_outputs", ()))
+    first, out = models[0], []
+    for name in dir(first):
+        value = getattr(first, name, None)
+        if (
+            name.startswith("_")
+            or name in derived
+            or not isinstance(value, np.ndarray)
+            or value.dtype.kind != "f"
+        ):
+            continue
+        stacked = np.stack([getattr(m, name) for m in models])
+        if not np.all(stacked == stacked[:1]):
+            out.append(name)
+    return out
 
 
 class OpenLoop:
@@ -185,6 +223,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             "mjx_lapack": lambda d=designs: _mjx_runner(d, ctl, opts, UNROLL_LINALG=False),
             "mjx_mlir": lambda d=designs: _mjx_runner(d, ctl, opts, XLA_OPTIONS={}),
             "peer": lambda d=designs: functools.partial(Peer(d, mode), opts.n_steps),
+            "peer_x": lambda d=designs: functools.partial(ExpandedPeer(d, mode), opts.n_steps),
             "peer1": lambda d=designs: functools.partial(Peer(d, mode, reduced=True), opts.n_steps),
             "native": lambda d=designs: functools.partial(native.simulate, d, ctl, opts),
             "rollout": lambda d=designs: functools.partial(OpenLoop(d, mode), opts.n_steps),
@@ -208,11 +247,14 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
         r = nan | {k: steps / statistics.median(v) for k, v in wall.items()}
         rc = nan | {k: steps / statistics.median(v) for k, v in cpu.items()}
         spread = max((max(v) - min(v)) / statistics.median(v) for v in wall.values())
+        best = np.nanmax([r["peer"], r["peer_x"]])  # the faster peer (either may be left out)
+        best_c = np.nanmax([rc["peer"], rc["peer_x"]])
         print(
             f"| {mode} | {n} | {r['mjx']:.3g} ({rc['mjx']:.3g}) | {r['peer']:.3g} ({rc['peer']:.3g}) "
+            f"| {r['peer_x']:.3g} ({rc['peer_x']:.3g}) "
             f"| {r['peer1']:.3g} ({rc['peer1']:.3g}) "
             f"| {r['native']:.3g} ({rc['native']:.3g}) | {r['rollout']:.3g} ({rc['rollout']:.3g}) "
-            f"| **{r['mjx'] / r['peer']:.2f}** ({rc['mjx'] / rc['peer']:.2f}) "
+            f"| **{r['mjx'] / best:.2f}** ({rc['mjx'] / best_c:.2f}) "
             f"| {r['mjx'] / r['peer1']:.2f} ({rc['mjx'] / rc['peer1']:.2f}) "
             f"| {r['mjx'] / r['rollout']:.2f} ({rc['mjx'] / rc['rollout']:.2f}) "
             f"| {r['native'] / r['peer']:.2f} "
@@ -329,7 +371,7 @@ def main() -> None:
     p.add_argument(
         "--engines",
         nargs="+",
-        default=["mjx", "mjx_lapack", "mjx_mlir", "peer", "peer1", "native", "rollout"],
+        default=["mjx", "mjx_lapack", "mjx_mlir", "peer", "peer_x", "peer1", "native", "rollout"],
     )
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
     args = p.parse_args()
@@ -342,12 +384,13 @@ def main() -> None:
     print("(in brackets: per second of this process's CPU time, all its threads; a shared machine's load")
     print(" stretches wall time but less so CPU time)")
     print(
-        "| mode | variants | hopsweep MJX | lean native peer | peer, reduced model | hopsweep native "
-        "| mujoco.rollout open loop | MJX / peer | MJX / reduced peer | MJX / rollout | native / peer "
+        "| mode | variants | hopsweep MJX | lean native peer (per-variant models) | lean peer (expanded "
+        "fields) | peer, reduced model | hopsweep native "
+        "| mujoco.rollout open loop | MJX / faster peer | MJX / reduced peer | MJX / rollout | native / peer "
         "| MJX, LAPACK solves | MJX / MJX-LAPACK | MJX, MLIR emitters | MJX / MJX-MLIR "
         "| MJX first call s (compile or load + one run) | worst wall spread | load |"
     )
-    print("|" + " --- |" * 18)
+    print("|" + " --- |" * 19)
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:
