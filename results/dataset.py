@@ -21,6 +21,7 @@ import os
 import re
 import tempfile
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,22 @@ DATA_DIR = "data"
 _CHUNK_RE = re.compile(r"^chunk-(\d{5,})\.parquet$")
 CHUNK_META_KEY = b"hopsweep.chunk"
 """Key of a chunk's provenance in its parquet footer: JSON {config_hash, chunk, start, stop}."""
+
+
+class RunStatus(StrEnum):
+    """A run's status in its manifest (`status`), and each session's: running until it ends finished,
+    interrupted (SIGINT, SIGTERM) or failed (an error, named in the session's `error`)."""
+
+    RUNNING = "running"
+    FINISHED = "finished"
+    INTERRUPTED = "interrupted"
+    FAILED = "failed"
+
+
+class ChunkStatus(StrEnum):
+    """A chunk's status in the manifest's `chunks`: only a written chunk is entered."""
+
+    DONE = "done"
 
 
 class RunFolderError(ValueError):

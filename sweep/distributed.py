@@ -32,11 +32,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from design.searchers import Ask, Searcher
+from design.searchers import Ask
 from results import dataset
-from sweep import runner, signals
+from sweep import signals
+from sweep.chunk import ChunkRun, Job, LoopEnd, replay, simulate_chunk
 from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterPlan
-from sweep.progress import RunProgress
 
 IN_FLIGHT_PER_THREAD = 2
 """Chunks submitted ahead per worker thread (at least MIN_IN_FLIGHT): enough that no worker waits for the
@@ -80,13 +80,11 @@ def _configure_worker(cache_dir: str | None) -> Any:
     return _worker_runtime
 
 
-def run_task(job: runner.Job, task: ChunkTask) -> dict[str, Any]:
+def run_task(job: Job, task: ChunkTask) -> dict[str, Any]:
     """Simulate and write one chunk on a Dask worker; its manifest entry (with the worker that ran it)."""
     with _one_chunk_at_a_time:  # one batch uses all the worker's devices
         rt = _configure_worker(task.cache_dir)
-        entry, _ = runner.simulate_chunk(
-            job, task.ask, task.index, task.start, Path(task.out), task.config_hash
-        )
+        entry, _ = simulate_chunk(job, task.ask, task.index, task.start, Path(task.out), task.config_hash)
     from distributed import get_worker
 
     return {
@@ -167,7 +165,7 @@ def jobqueue_cluster(plan: ClusterPlan) -> Any:
 
 @contextlib.contextmanager
 def connect(plan: ClusterPlan) -> Iterator[DaskChunks]:
-    """The chunk loop (runner.ChunkLoop) on the plan's cluster; the cluster (if started here) closes after."""
+    """The chunk loop (sweep.chunk.ChunkLoop) on the plan's cluster; a cluster started here closes after."""
     client, cluster = _start(plan)
     try:
         yield DaskChunks(client, plan)
@@ -179,7 +177,7 @@ def connect(plan: ClusterPlan) -> Iterator[DaskChunks]:
 
 
 class DaskChunks:
-    """runner.ChunkLoop on Dask: every chunk a task, submitted ahead while the searcher needs no rows."""
+    """sweep.chunk.ChunkLoop on Dask: every chunk a task, submitted ahead while the searcher needs no rows."""
 
     def __init__(self, client: Any, plan: ClusterPlan):
         self.client = client
@@ -188,22 +186,14 @@ class DaskChunks:
     def _threads(self) -> int:
         return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
 
-    def __call__(
-        self,
-        searcher: Searcher,
-        job: runner.Job,
-        out: Path,
-        manifest: dict[str, Any],
-        finished: dict[int, dataset.ChunkFile],
-        session: dict[str, Any],
-        progress: RunProgress | None,
-    ) -> tuple[Any, int, int, int]:
+    def __call__(self, run: ChunkRun) -> LoopEnd:
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 
         from mjx_model import runtime
 
-        config_hash = manifest["config_hash"]
+        searcher, job, out, progress = run.searcher, run.job, run.out, run.progress
+        manifest, finished, session, config_hash = run.manifest, run.finished, run.session, run.config_hash
         cache = self.plan.cache_dir or (str(runtime.cache_dir()) if runtime.cache_dir() else None)
         workers = len(self.client.scheduler_info()["workers"])
         session.update(cluster=self.plan.describe(), workers_at_start=workers)
@@ -228,7 +218,7 @@ class DaskChunks:
                         "process (without --workers, --scheduler or cluster:)"
                     )
                 if index in finished:
-                    runner.replay(finished[index], ask, config_hash, start)
+                    replay(finished[index], ask, config_hash, start)
                 else:
                     task = ChunkTask(index, start, ask, str(out), config_hash, cache)
                     key = f"hopsweep-chunk-{index:05d}-{token}"
@@ -273,4 +263,4 @@ class DaskChunks:
                 with signals.shielded():
                     self.client.cancel(list(pending))
         dataset.remove_temporary(out)  # what workers killed mid-write left
-        return state, index, start, ran
+        return LoopEnd(state, index, start, ran)

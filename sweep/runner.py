@@ -19,10 +19,8 @@ import functools
 import importlib.metadata
 import os
 import platform
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -32,15 +30,15 @@ import pyarrow as pa
 
 from design import methods
 from design import optimise as opt
-from design import scenarios as scen
-from design.searchers import Ask, GridSearcher, Searcher
+from design.searchers import GridSearcher, Searcher
 from mjx_model.contract import Engine, EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
 from results import constraints as cons
-from results import dataset, lock, scenario_files, table
-from results.dataset import RunFolderError
+from results import dataset, lock, scenario_files
+from results.dataset import ChunkStatus, RunFolderError, RunStatus
 from sweep import assemble, signals
+from sweep.chunk import ChunkLoop, ChunkRun, Job, LoopEnd, now_utc, record_chunk, replay, simulate_chunk
 from sweep.cluster import ClusterPlan
 from sweep.config import HASH_EXCLUDES, SweepConfig
 from sweep.progress import RunProgress
@@ -69,10 +67,6 @@ class RunResult:
     chunks_run: int
     chunks_skipped: int
     manifest: dict[str, Any]
-
-
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
 def versions() -> dict[str, str | None]:
@@ -156,47 +150,6 @@ def _prepare(
     return manifest, finished
 
 
-@dataclass(frozen=True)
-class Job:
-    """What every chunk of a run shares: the engine for asks that name none, the controller and options,
-    the constraints that give each row its margins."""
-
-    engine: Engine
-    controller: Controller
-    options: EngineOptions
-    constraints: list[cons.Constraint]
-    compiles: bool = False
-    """Whether the first call compiles (the progress display then says so)."""
-    scenarios: scen.Scenarios | None = None
-    """Every design under every scenario: a chunk's rows are then robust rows (design.scenarios)."""
-    max_batch: int | None = None
-    """With scenarios: the most variants (design x scenario) per engine call (the config's chunk_size)."""
-
-    def engine_for(self, ask: Ask) -> Engine:
-        """The engine of one ask (the ask's own, when it names one)."""
-        return self.engine if ask.engine is None else get_engine(ask.engine)
-
-    def simulate(self, ask: Ask):
-        """The engine's result for one ask."""
-        return self.engine_for(ask)(ask.designs, self.controller, self.options)
-
-    def rows(self, ask: Ask, index: int, start: int) -> tuple[pa.Table, pa.Table | None, dict]:
-        """Simulate one ask: (its rows, its per-scenario rows or None, the engine's timings)."""
-        if self.scenarios is None:
-            result = self.simulate(ask)
-            rows = table.chunk_table(
-                start, index, ask.designs, ask.actuator, result, self.constraints, self.options.timestep_s
-            )
-            return rows, None, result.timings_s
-        expanded, result = self.scenarios.simulate(
-            self.engine_for(ask), ask.designs, self.controller, self.options, self.max_batch
-        )
-        rows, per = self.scenarios.chunk_tables(
-            start, index, expanded, ask.actuator, result, self.constraints, self.options.timestep_s
-        )
-        return rows, per, result.timings_s
-
-
 def new_manifest(cfg: SweepConfig, config_hash: str, options: EngineOptions, controller: Controller) -> dict:
     """The manifest a new run folder starts with (the chunks are added as they finish)."""
     return {
@@ -210,53 +163,37 @@ def new_manifest(cfg: SweepConfig, config_hash: str, options: EngineOptions, con
         "controller": dataclasses.asdict(controller),
         "versions": versions(),
         "platform": platform_info(),
-        "started_utc": _now(),
+        "started_utc": now_utc(),
         "finished_utc": None,
-        "status": "running",
+        "status": RunStatus.RUNNING,
         "sessions": [],
         "chunks": {},
     }
 
 
-ChunkLoop = Callable[
-    [Searcher, Job, Path, dict[str, Any], dict[int, dataset.ChunkFile], dict[str, Any], RunProgress | None],
-    tuple[Any, int, int, int],
-]
-"""Runs a searcher's chunks (serial_chunks here; sweep.distributed's on Dask workers): (searcher, job,
-out, manifest, finished, session, progress) -> (final state, chunks asked, rows asked, chunks run)."""
-
-
-def serial_chunks(
-    searcher: Searcher,
-    job: Job,
-    out: Path,
-    manifest: dict[str, Any],
-    finished: dict[int, dataset.ChunkFile],
-    session: dict[str, Any],
-    progress: RunProgress | None,
-) -> tuple[Any, int, int, int]:
+def serial_chunks(run: ChunkRun) -> LoopEnd:
     """Ask, simulate (or replay a finished chunk), write and tell, one chunk at a time in this process."""
-    config_hash = manifest["config_hash"]
+    searcher, progress = run.searcher, run.progress
     state, index, start, ran = searcher.init(), 0, 0, 0
     while True:
         signals.checkpoint()  # a signal something swallowed (e.g. during a compile) stops here
         ask = searcher.ask(state)
         if ask is None:
             break
-        if index in finished:
-            rows = replay(finished[index], ask, config_hash, start)
+        if index in run.finished:
+            rows = replay(run.finished[index], ask, run.config_hash, start)
         else:
             if progress is not None and ran == 0:
-                progress.phase("compiling" if job.compiles else "simulating the first chunk")
-            record = functools.partial(record_chunk, out, manifest, session, index)
-            _, table_ = simulate_chunk(job, ask, index, start, out, config_hash, record)
+                progress.phase("compiling" if run.job.compiles else "simulating the first chunk")
+            record = functools.partial(record_chunk, run, index)
+            _, table_ = simulate_chunk(run.job, ask, index, start, run.out, run.config_hash, record)
             rows = table_.to_pandas()
             ran += 1
             if progress is not None:
                 progress.advance(ask.n_rows)
         state = searcher.tell(state, ask, rows)
         index, start = index + 1, start + ask.n_rows
-    return state, index, start, ran
+    return LoopEnd(state, index, start, ran)
 
 
 def drive(
@@ -292,25 +229,27 @@ def drive(
         says so, or that the manifest could not be updated.
     """
     for i, c in finished.items():  # written before a kill, after which the manifest could not record it
-        manifest["chunks"].setdefault(str(i), {"status": "done", "rows": c.rows, "note": "found on resume"})
+        found = {"status": ChunkStatus.DONE, "rows": c.rows, "note": "found on resume"}
+        manifest["chunks"].setdefault(str(i), found)
     session = {
-        "started_utc": _now(),
+        "started_utc": now_utc(),
         "finished_utc": None,
         "resumed": bool(finished),
-        "status": "running",
+        "status": RunStatus.RUNNING,
         "chunks_run": 0,
         "versions": versions(),
         "platform": platform_info(),
         **(session_info or {}),
     }
     manifest["sessions"].append(session)
-    manifest["status"] = "running"
+    manifest["status"] = RunStatus.RUNNING
     try:
         with signals.shielded():
             dataset.write_manifest(out, manifest)
         if progress is not None:
             progress.start(searcher.total_rows() or 0, sum(c.rows for c in finished.values()))
-        state, index, start, ran = chunks(searcher, job, out, manifest, finished, session, progress)
+        end = chunks(ChunkRun(searcher, job, out, manifest, finished, session, progress))
+        index = end.n_chunks
         extra = sorted(i for i in finished if i >= index)
         if extra:
             raise RunFolderError(
@@ -328,104 +267,29 @@ def drive(
     finally:
         if progress is not None:
             progress.stop()
-    manifest.update(n_chunks=index, n_variants=start)
-    session["status"] = manifest["status"] = "finished"
-    session["finished_utc"] = manifest["finished_utc"] = _now()
+    manifest.update(n_chunks=index, n_variants=end.n_rows)
+    session["status"] = manifest["status"] = RunStatus.FINISHED
+    session["finished_utc"] = manifest["finished_utc"] = now_utc()
     with signals.shielded():
         dataset.write_manifest(out, manifest)
-    return state, RunResult(out, ran, len(finished), manifest)
+    return end.state, RunResult(out, end.chunks_run, len(finished), manifest)
 
 
 def _record_failure(out: Path, manifest: dict, session: dict, e: BaseException, interrupted: bool) -> None:
     """Mark the manifest interrupted or failed; if it cannot be written, say so in a note on `e`."""
-    session["status"] = manifest["status"] = "interrupted" if interrupted else "failed"
+    session["status"] = manifest["status"] = RunStatus.INTERRUPTED if interrupted else RunStatus.FAILED
     if not interrupted:
         session["error"] = f"{type(e).__name__}: {e}"
-    session["finished_utc"] = _now()
+    session["finished_utc"] = now_utc()
     try:
         dataset.write_manifest(out, manifest)
     except OSError as w:
         e.add_note(
             f"{out / dataset.MANIFEST_NAME} could not be updated ({w.strerror or w}): it still says "
-            f"status 'running' (the chunk files, not the manifest, say what is done)"
+            f"status '{RunStatus.RUNNING}' (the chunk files, not the manifest, say what is done)"
         )
     else:
         e.add_note(f"{out / dataset.MANIFEST_NAME} says status '{manifest['status']}'")
-
-
-def replay(chunk: dataset.ChunkFile, ask: Ask, config_hash: str, start: int) -> pd.DataFrame | None:
-    """A finished chunk in place of its simulation: its provenance checked, read only if needed."""
-    problem = chunk.problem(config_hash)
-    if problem is None and (chunk.meta["start"], chunk.rows) != (start, ask.n_rows):
-        problem = (
-            f"{chunk.path} is not this run's chunk: it holds rows {chunk.meta['start']} to "
-            f"{chunk.meta['stop'] - 1}, this run's chunk {chunk.index} is rows {start} to "
-            f"{start + ask.n_rows - 1}"
-        )
-    if problem:
-        raise RunFolderError(f"{problem}; delete it, or --overwrite to start again")
-    if not ask.needs_rows:
-        return None
-    try:
-        return pd.read_parquet(chunk.path)
-    except (OSError, ValueError, pa.ArrowException) as e:
-        raise RunFolderError(f"{chunk.path} cannot be read as parquet ({e}): delete it and resume") from None
-
-
-def simulate_chunk(
-    job: Job,
-    ask: Ask,
-    index: int,
-    start: int,
-    out: Path,
-    config_hash: str,
-    record: Callable[[dict[str, Any]], None] | None = None,
-) -> tuple[dict[str, Any], pa.Table]:
-    """Simulate one chunk and write its file atomically (here or on a Dask worker); return its manifest
-    entry and its rows. `record(entry)` runs in the same signal-shielded block as the write."""
-    started, t0 = _now(), time.perf_counter()
-    rows, per_scenario, engine_timings = job.rows(ask, index, start)
-    t1 = time.perf_counter()
-    for name, values in ask.tags.items():
-        rows = rows.append_column(name, pa.array(values))
-    with signals.shielded():  # the chunk and the manifest entry that records it, unbroken by a ^C
-        if per_scenario is not None:  # first: a finished chunk always has its scenario rows
-            scenario_files.write(out, index, per_scenario, config_hash, start, job.scenarios.n)
-        path = dataset.write_chunk(out, index, rows, config_hash, start)
-        t2 = time.perf_counter()
-        entry = {
-            "status": "done",
-            "rows": ask.n_rows,
-            "padded_to": len(ask.designs),
-            "start": start,
-            "stop": start + ask.n_rows,
-            "file": str(path.relative_to(out)),
-            "started_utc": started,
-            "engine_s": t1 - t0,
-            "table_and_write_s": t2 - t1,
-            "wall_s": t2 - t0,
-            "engine_timings_s": dict(engine_timings),
-            "timesteps_s": _step_counts(rows),
-        }
-        if record is not None:
-            record(entry)
-    return entry, rows
-
-
-def record_chunk(out: Path, manifest: dict, session: dict, index: int, entry: dict[str, Any]) -> None:
-    """Enter a written chunk in the manifest and rewrite it."""
-    manifest["chunks"][str(index)] = entry
-    session["chunks_run"] += 1
-    dataset.write_manifest(out, manifest)
-
-
-def _step_counts(rows: pa.Table) -> dict[str, int]:
-    """The chunk's rows per timestep (its timestep_s column), as {"<step in s>": rows}: one entry unless
-    timestep_s is auto (issue 12)."""
-    counts: dict[str, int] = {}
-    for dt in rows.column("timestep_s").to_pylist():
-        counts[f"{dt:.6g}"] = counts.get(f"{dt:.6g}", 0) + 1
-    return counts
 
 
 def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str, Any]:
