@@ -20,13 +20,13 @@ if TYPE_CHECKING:  # the report (matplotlib, 0.3 s to import) loads only when on
     from design.report import Settings
 
 
-def design_space(cfg: SweepConfig) -> DesignSpace:
-    """The config's design space, every row checked.
+def design_space(cfg: SweepConfig, sc: scen.Scenarios | None = None) -> DesignSpace:
+    """The config's design space, every row checked (under every scenario of `sc`, default the config's).
 
     Raises:
       ConfigError: naming the key (and line) that makes the space too big or sets a non-physical value.
     """
-    sc = scenarios(cfg)
+    sc = scenarios(cfg) if sc is None else sc
     chunk_size = cfg.chunk_size if sc is None else sc.designs_per_chunk(cfg.chunk_size)
     try:
         space = DesignSpace(cfg.design_spec(), cfg.designs, cfg.samples, cfg.seed, chunk_size)
@@ -48,7 +48,13 @@ def scenarios(cfg: SweepConfig, objectives: list | None = None) -> scen.Scenario
 
 
 def optimise_problem(cfg: SweepConfig) -> prob.Problem:
-    """The optimisation problem of the config's `optimise:` section.
+    """The optimisation problem of the config's `optimise:` section (see optimise_setup)."""
+    return optimise_setup(cfg)[0]
+
+
+def optimise_setup(cfg: SweepConfig) -> tuple[prob.Problem, scen.Scenarios | None]:
+    """The optimisation problem of the config's `optimise:` section, and its scenarios (judged by the
+    problem's objectives: the config's, or the one it searches), checked on the box's corners and centre.
 
     Raises:
       ConfigError: no `optimise:` section, or one the search engine cannot serve.
@@ -66,10 +72,10 @@ def optimise_problem(cfg: SweepConfig) -> prob.Problem:
             cfg.controller.build(),
             cfg.engine_options(),
         )
-        sc = scenarios(cfg)
-        if sc is not None:  # the box's corners and centre under every scenario
+        sc = scenarios(cfg, list(problem.objectives))
+        if sc is not None:
             sc.check(problem.designs(np.array([[0.0], [0.5], [1.0]]) * np.ones(len(problem.axes))))
-        return problem
+        return problem, sc
     except SettingError as e:
         raise ConfigError([f"{cfg.where(e.path)}: {e.message}"]) from None
 

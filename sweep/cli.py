@@ -206,34 +206,33 @@ def run(
     from sweep import config
 
     cfg = config.load(config_path)
-    plan = _cluster_plan(cfg, workers, scheduler)
+    cluster = _cluster_plan(cfg, workers, scheduler)
     from mjx_model import runtime
-    from sweep import progress, runner
+    from sweep import plan, progress, runner, stepscan
 
     runtime.configure(quiet=True)
-    from sweep import assemble
-
-    warning = _timestep_warning(assemble.design_space(cfg), cfg.engine_options())
+    the_plan = plan.build(cfg)
+    warning = stepscan.warning(stepscan.scan(the_plan.space, the_plan.options))
     if warning:
         typer.echo(warning, err=True)
-    out = output or cfg.output_dir()
+    out = output or the_plan.output
     again = _command("run", config_path, "--resume", *(["--output", output] if output else []))
     try:
         result = runner.run(
-            cfg,
+            the_plan,
             output=output,
             resume=resume,
             overwrite=overwrite,
             progress=progress.for_stream(sys.stderr),
             command=_command("run", config_path, *_run_flags(resume, overwrite, output)),
-            cluster=plan,
+            cluster=cluster,
         )
     except KeyboardInterrupt:
         raise _interrupted(out, again) from None
     except OSError as e:
         raise _os_failure(e, out, again) from None
     try:
-        _summarise(result, cfg)
+        _print_summary(result, the_plan)
     except KeyboardInterrupt:
         signals.stopping()
         typer.echo(
@@ -259,24 +258,18 @@ def _cluster_plan(cfg, workers: int | None, scheduler: str | None):
     return cluster.plan(cfg.cluster, workers, scheduler)
 
 
-def _summarise(result, cfg) -> None:
-    """The end-of-run summary on stdout, and the feasible set, Pareto front and best designs in _search/.
-
-    It reads every row (sweep.estimate counts that memory: END_READ_B_PER_ROW).
-    """
-    from design import search
+def _print_summary(result, plan) -> None:
+    """The end-of-run summary on stdout (sweep.summary, which also writes the run's _search/ files)."""
     from results import constraints as cons
-    from results import dataset
+    from sweep import summary
 
-    df = dataset.read_run(result.output)
+    done = summary.summarise(result, plan)
     typer.echo(
-        f"{result.output}: {len(df)} rows ({result.chunks_run} chunks run, "
+        f"{result.output}: {done.n_rows} rows ({result.chunks_run} chunks run, "
         f"{result.chunks_skipped} already written)"
     )
-    summary = cons.summarise(df, cfg.constraint_list(), cfg.objective_list())
-    typer.echo(cons.format_summary(summary))
-    written = search.write(result.output, df, cfg.objective_list(), summary)
-    typer.echo(f"feasible set, Pareto front and best designs: {written['best'].parent}/")
+    typer.echo(cons.format_summary(done.summary))
+    typer.echo(f"feasible set, Pareto front and best designs: {done.search_dir}/")
 
 
 @app.command(epilog=EPILOG)
@@ -307,19 +300,21 @@ def optimise(
     cfg = config.load(config_path)
     from design import optimise as opt
     from mjx_model import runtime
-    from sweep import progress, runner
+    from sweep import plan, progress, runner
+    from sweep.stepscan import coarse_answer_warning
 
     if cfg.optimise is not None and (starts or steps):
         changes = {k: v for k, v in (("starts", starts), ("steps", steps)) if v}
         cfg = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update=changes)})
     runtime.configure(quiet=True)
-    out = output or cfg.output_dir()
+    the_plan = plan.build_optimise(cfg)
+    out = output or the_plan.output
     again = _command("optimise", config_path, "--resume", *(["--output", output] if output else []))
     flags = _run_flags(resume, False, output)
     flags += [*(["--starts", str(starts)] if starts else []), *(["--steps", str(steps)] if steps else [])]
     try:
         outcome = runner.optimise(
-            cfg,
+            the_plan,
             output=output,
             resume=resume,
             progress=progress.for_stream(sys.stderr),
@@ -334,23 +329,6 @@ def optimise(
     warning = coarse_answer_warning(outcome.designs)
     if warning:
         typer.echo(warning, err=True)
-
-
-def coarse_answer_warning(designs) -> str | None:
-    """A warning when re-checked designs are too stiff for their step (`timestep_too_coarse`): a light
-    design the search reached may be the coarse step's answer, not the robot's."""
-    from mjx_model.timestep import MAX_RATE_DT
-
-    if "timestep_too_coarse" not in designs or not designs["timestep_too_coarse"].astype(bool).any():
-        return None
-    coarse = designs[designs["timestep_too_coarse"].astype(bool)]
-    steps = ", ".join(f"{t:g}" for t in sorted(set(coarse["timestep_s"])))
-    return (
-        f"warning: {len(coarse)} of {len(designs)} re-checked designs are too stiff for the step they ran at "
-        f"(timestep_s {steps}; stiffest_mode_dt_ratio up to {coarse['stiffest_mode_dt_ratio'].max():.2f}, "
-        f"above {MAX_RATE_DT}; their rows say timestep_too_coarse): their verdicts may be the coarse step's, "
-        "not the robot's; optimise again with a finer timestep_s or timestep_s: auto"
-    )
 
 
 def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
@@ -388,13 +366,14 @@ def check(config_path: ConfigArg) -> None:
     cfg = config.load(config_path)
     from results.dataset import RunFolderError
     from results.lock import folder_problem
-    from sweep import assemble, estimate
+    from sweep import assemble, estimate, stepscan
 
     out = cfg.output_dir()
     problem = folder_problem(out)
     if problem:
         raise RunFolderError(problem)
     sp, est = estimate.for_config(cfg)
+    scan = stepscan.scan(sp, cfg.engine_options())
     sc = assemble.scenarios(cfg)
     n_scenarios = sc.n if sc is not None else 1
     last = sp.n_variants - (sp.n_chunks - 1) * sp.chunk_size
@@ -428,12 +407,12 @@ def check(config_path: ConfigArg) -> None:
         f"  ({est.basis})",
         f"  compile cache: {_cache_line()}",
         _folder_line(out, sp.n_chunks, cfg.config_hash()),
-        _timestep_line(sp, cfg.engine_options()),
+        stepscan.line(scan),
         f"chunks run on: {_cluster_plan(cfg, None, None).describe()} (run --workers N or --scheduler "
         f"ADDRESS to change)",
     ]
     typer.echo("\n".join(lines))
-    warning = _timestep_warning(sp, cfg.engine_options())
+    warning = stepscan.warning(scan)
     if warning:
         typer.echo(warning, err=True)
     if est.run_s >= ONE_HOUR_S:
@@ -460,62 +439,6 @@ def _cache_line() -> str:
         return f"off ({CACHE_DIR_ENV}=off): every run compiles"
     held = sum(1 for p in folder.iterdir() if p.is_file()) if folder.is_dir() else 0
     return f"{folder} ({held} compiled function{'s' if held != 1 else ''} held, of any config)"
-
-
-def _step_scan(sp, options):
-    """Per real row of the space: (its step, fastest model rate x that step, the step that resolves it)."""
-    import numpy as np
-
-    from mjx_model import timestep
-    from mjx_model.mjcf import timestep_ratio
-
-    parts = []
-    for c in map(sp.chunk, range(sp.n_chunks)):
-        steps = timestep.timesteps_s(c.designs, options)[: c.n_rows]
-        rows = type(c.designs)(**{k: v[: c.n_rows] for k, v in c.designs.columns().items()})
-        ratio = np.atleast_1d(timestep_ratio(rows, steps))
-        parts.append((steps, ratio, timestep.resolving_timestep_s(rows, steps)))
-    return tuple(np.concatenate(p) for p in zip(*parts, strict=True))
-
-
-def _timestep_warning(sp, options) -> str | None:
-    """A warning naming timestep_s when some designs are too stiff for their step, and the step they need."""
-    from mjx_model.timestep import MAX_RATE_DT
-
-    steps, ratio, needed = _step_scan(sp, options)
-    coarse = ratio > MAX_RATE_DT
-    if not coarse.any():
-        return None
-    what = "auto (the ladder's finest step)" if options.auto_timestep else f"{options.timestep_s:g}"
-    return (
-        f"warning: timestep_s = {what} is too coarse for {int(coarse.sum())} of {sp.n_variants} designs "
-        f"(fastest model rate x timestep above {MAX_RATE_DT}, column stiffest_mode_dt_ratio): they need "
-        f"timestep_s <= {needed[coarse].min():.3g}"
-        + ("" if options.auto_timestep else " (or timestep_s: auto)")
-        + "; they may diverge or their energy books drift, and their rows say timestep_too_coarse"
-    )
-
-
-def _timestep_line(sp, options) -> str:
-    """The steps the run takes (under auto, how many designs at each) and how many are too stiff for it."""
-    import numpy as np
-
-    from mjx_model.timestep import MAX_RATE_DT
-
-    steps, ratio, needed = _step_scan(sp, options)
-    coarse = ratio > MAX_RATE_DT
-    line = ""
-    if options.auto_timestep:
-        values, counts = np.unique(steps, return_counts=True)
-        each = ", ".join(f"{c} at {v:.3g} s" for v, c in zip(values[::-1], counts[::-1], strict=True))
-        line = f"timestep_s: auto ({each}); "
-    advice = (
-        f"; {int(coarse.sum())} variants above {MAX_RATE_DT}: timestep_s <= {needed[coarse].min():.3g} "
-        "resolves them"
-        if coarse.any()
-        else ""
-    )
-    return f"{line}fastest model rate x timestep: at most {ratio.max():.2f}{advice}"
 
 
 def parse_sets(pairs: list[str]) -> dict[str, str]:

@@ -179,14 +179,14 @@ HASH_EXCLUDES = {False: ("output", "optimise", "report", "cluster"), True: ("out
 
 
 class SweepConfig(Strict):
-    """A whole sweep config (issue 3's shape; see configs/ for examples)."""
+    """A whole sweep config (see configs/ for examples)."""
 
     name: RunName
     mode: Literal[MODES] = _ENGINE_DEFAULTS.mode
     engine: Literal[ENGINE_NAMES] = "mjx"
     duration_s: Positive = Field(_ENGINE_DEFAULTS.duration_s, le=MAX_DURATION_S)
     timestep_s: Literal["auto"] | Annotated[float, Field(gt=0, le=MAX_TIMESTEP_S, strict=True)] = "auto"
-    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it (issue 12)."""
+    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it."""
     iterations: Count = _ENGINE_DEFAULTS.iterations
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
@@ -431,7 +431,7 @@ def _timing_problems(cfg: SweepConfig) -> list[str]:
 
 
 def _planariser_problems(cfg: SweepConfig) -> list[str]:
-    """The planariser is the vertical mode's slide: in 3D its friction must stay 0 (issue 12)."""
+    """The planariser is the vertical mode's slide: in 3D its friction must stay 0."""
     if cfg.mode != "3d":
         return []
     specs = [(("design", "planariser_friction_n"), cfg.design.planariser_friction_n)]

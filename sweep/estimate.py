@@ -21,7 +21,7 @@ from mjx_model import params, timestep
 from mjx_model.contract import EngineOptions
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
-from sweep import assemble
+from sweep import plan
 from sweep.config import ConfigError, SweepConfig
 
 
@@ -94,14 +94,14 @@ ENGINES: dict[str, EngineConstants] = {
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
 BASE_RSS_B = 0.516e9
 """Peak resident memory of a process that imported and compiled the MJX engine at batch 16
-(estimate_constants.py, 2026-12-16, fifth round of issue 15: 0.916e9 before XLA's direct emitters)."""
+(estimate_constants.py; about 0.9e9 before XLA's direct emitters)."""
 RSS_PER_VARIANT_B = 3.1e4
 """Extra peak memory per variant of a chunk: (0.547 GB - 0.516 GB) / (1024 - 16) variants
 (bench_memory.py: 23-24 kB from 256 to 4096 variants)."""
 END_READ_B_PER_ROW = 2.2e3
 """Peak memory per row of the end-of-run summary, which reads every row (results.dataset.read_run) and
 copies the feasible ones: 1.2 kB measured at 50,000 rows with 67% feasible (66 columns, 530 B of them the
-frame itself); 2.2 kB is issue 10's measurement at 1M rows (2.2 GB), kept as the bound."""
+frame itself); 2.2 kB was measured at 1M rows (2.2 GB), kept as the bound."""
 
 
 @dataclass(frozen=True)
@@ -207,16 +207,13 @@ def for_config(cfg: SweepConfig) -> tuple[DesignSpace, Estimate]:
     Raises:
       ConfigError: the space is not valid, or the engine does not run the config's mode.
     """
-    sp = assemble.design_space(cfg)
-    sc = assemble.scenarios(cfg)
-    n_scenarios = sc.n if sc is not None else 1
+    p = plan.build(cfg)
+    n_scenarios = p.scenarios.n if p.scenarios is not None else 1
     try:
-        est = estimate(
-            sp, cfg.engine_options(), len(cfg.constraints), n_scenarios, cfg.engine, cfg.chunk_size
-        )
+        est = estimate(p.space, p.options, len(p.constraints), n_scenarios, p.engine, p.chunk_size)
     except ValueError as e:
         raise ConfigError([f"{cfg.where(('engine',))}: {e}"]) from None
-    return sp, est
+    return p.space, est
 
 
 def engine_calls(

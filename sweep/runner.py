@@ -37,10 +37,13 @@ from mjx_model.engines import get_engine
 from results import constraints as cons
 from results import dataset, lock, scenario_files
 from results.dataset import ChunkStatus, RunFolderError, RunStatus
-from sweep import assemble, signals
+from sweep import signals
 from sweep.chunk import ChunkLoop, ChunkRun, Job, LoopEnd, now_utc, record_chunk, replay, simulate_chunk
 from sweep.cluster import ClusterPlan
-from sweep.config import HASH_EXCLUDES, SweepConfig
+from sweep.config import SweepConfig
+from sweep.plan import OptimisePlan, Provenance, RunPlan
+from sweep.plan import build as build_plan
+from sweep.plan import build_optimise as build_optimise_plan
 from sweep.progress import RunProgress
 
 PACKAGES = (
@@ -94,14 +97,6 @@ def platform_info() -> dict[str, Any]:
     }
 
 
-def changed_keys(
-    stored: dict[str, Any], current: dict[str, Any], include_optimise: bool = False
-) -> list[str]:
-    """The top-level config keys (among those hashed) whose values differ between two configs."""
-    skip = HASH_EXCLUDES[include_optimise]
-    return sorted(k for k in set(stored) | set(current) if k not in skip and stored.get(k) != current.get(k))
-
-
 def _check_manifest_shape(out: Path, manifest: dict[str, Any]) -> None:
     """The manifest keys a resume updates must be there, with their types (else: a corrupt manifest)."""
     for key, kind in (("config_hash", str), ("chunks", dict), ("sessions", list), ("config", dict)):
@@ -113,7 +108,7 @@ def _check_manifest_shape(out: Path, manifest: dict[str, Any]) -> None:
 
 
 def _prepare(
-    out: Path, config: dict[str, Any], config_hash: str, resume: bool, overwrite: bool, include_optimise: bool
+    out: Path, provenance: Provenance, resume: bool, overwrite: bool
 ) -> tuple[dict | None, dict[int, dataset.ChunkFile]]:
     """Check the folder against the run asked for; return its manifest (when resuming) and finished chunks."""
     manifest_path = out / dataset.MANIFEST_NAME
@@ -136,8 +131,9 @@ def _prepare(
         return None, {}
     manifest = dataset.read_manifest(out)
     _check_manifest_shape(out, manifest)
+    config_hash = provenance.config_hash
     if manifest["config_hash"] != config_hash:
-        keys = changed_keys(manifest["config"], config, include_optimise)
+        keys = provenance.changed_keys(manifest["config"])
         what = (
             f"{', '.join(keys)} {'differs' if len(keys) == 1 else 'differ'}"
             if keys
@@ -150,15 +146,15 @@ def _prepare(
     return manifest, finished
 
 
-def new_manifest(cfg: SweepConfig, config_hash: str, options: EngineOptions, controller: Controller) -> dict:
+def new_manifest(provenance: Provenance, engine: str, options: EngineOptions, controller: Controller) -> dict:
     """The manifest a new run folder starts with (the chunks are added as they finish)."""
     return {
-        "name": cfg.name,
-        "config": cfg.as_dict(),
-        "config_hash": config_hash,
-        "config_source": cfg.source,
-        "config_yaml": cfg.text,
-        "engine": cfg.engine,
+        "name": provenance.name,
+        "config": provenance.config,
+        "config_hash": provenance.config_hash,
+        "config_source": provenance.source,
+        "config_yaml": provenance.text,
+        "engine": engine,
         "engine_options": dataclasses.asdict(options),
         "controller": dataclasses.asdict(controller),
         "versions": versions(),
@@ -302,7 +298,7 @@ def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str
 
 
 def run(
-    cfg: SweepConfig,
+    plan: RunPlan | SweepConfig,
     *,
     output: str | Path | None = None,
     resume: bool = False,
@@ -312,14 +308,14 @@ def run(
     command: str | None = None,
     cluster: ClusterPlan | None = None,
 ) -> RunResult:
-    """Simulate every variant of `cfg` not yet written and write it, chunk by chunk (the grid searcher).
+    """Simulate every variant of a plan not yet written and write it, chunk by chunk (the grid searcher).
 
     Args:
-      cfg: a validated config.
-      output: the run folder (default cfg.output_dir()).
+      plan: the run's plan (sweep.plan.build), or a validated config to build it from.
+      output: the run folder (default the plan's output).
       resume: skip chunks already written (the folder must hold a run of the same config).
       overwrite: delete the folder's run first.
-      engine: the engine to call (default get_engine(cfg.engine)); tests pass a fake one here.
+      engine: the engine to call (default get_engine(plan.engine)); tests pass a fake one here.
       progress: where to report progress (None: silent).
       command: what to show a process refused the folder while this run holds it (default: argv).
       cluster: where the chunks run (None or a plan that is not distributed: this process; else Dask
@@ -329,36 +325,37 @@ def run(
       RunResult.
 
     Raises:
-      ConfigError: a design of the space is not physical (naming its key and line).
+      ConfigError: (given a config) a design of the space is not physical (naming its key and line).
       RunFolderError: the folder holds another run (or this one, without --resume), another process
         holds it (lock.FolderInUse), or a chunk in it is not this run's.
       ClusterError: the cluster cannot be reached or started, or lost a chunk's workers too often.
       KeyboardInterrupt: re-raised after the manifest is marked interrupted; no partial chunk is left.
       OSError: e.g. a full disk, after the manifest is marked failed (see drive).
     """
-    out = Path(output) if output is not None else cfg.output_dir()
-    sp = assemble.design_space(cfg)
+    plan = plan if isinstance(plan, RunPlan) else build_plan(plan)
+    out = Path(output) if output is not None else plan.output
+    sp, provenance = plan.space, plan.provenance
     job = Job(
-        engine=engine if engine is not None else get_engine(cfg.engine),
-        controller=cfg.controller.build(),
-        options=cfg.engine_options(),
-        constraints=cfg.constraint_list(),
-        compiles=engine is None and cfg.engine != "native",
-        scenarios=assemble.scenarios(cfg),
-        max_batch=cfg.chunk_size,
+        engine=engine if engine is not None else get_engine(plan.engine),
+        controller=plan.controller,
+        options=plan.options,
+        constraints=list(plan.constraints),
+        compiles=engine is None and plan.engine != "native",
+        scenarios=plan.scenarios,
+        max_batch=plan.chunk_size,
     )
-    config_hash = cfg.config_hash()
     with lock.acquire(out, command) as held:
-        manifest, finished = _prepare(out, cfg.as_dict(), config_hash, resume, overwrite, False)
+        manifest, finished = _prepare(out, provenance, resume, overwrite)
         for c in finished.values():  # every file checked before any is trusted (extra ones included)
-            problem = c.problem(config_hash, sp.n_chunks)
+            problem = c.problem(provenance.config_hash, sp.n_chunks)
             if problem:
                 raise RunFolderError(f"{problem}; delete it, or --overwrite to start again")
         if manifest is None:
-            manifest = new_manifest(cfg, config_hash, job.options, job.controller)
+            manifest = new_manifest(provenance, plan.engine, job.options, job.controller)
         # On resume the hash matched, so the rows are the same; the sections outside the hash (optimise,
         # report) are recorded as this session ran them.
-        manifest.update(config=cfg.as_dict(), config_yaml=cfg.text, config_source=cfg.source)
+        p = provenance
+        manifest.update(config=p.config, config_yaml=p.text, config_source=p.source)
         manifest.update(n_variants=sp.n_variants, chunk_size=sp.chunk_size, n_chunks=sp.n_chunks)
         info = _lock_notes(held, progress)
         with _chunk_loop(cluster) as chunks:
@@ -379,7 +376,7 @@ def _chunk_loop(cluster: ClusterPlan | None) -> Iterator[ChunkLoop]:
 
 
 def optimise(
-    cfg: SweepConfig,
+    plan: OptimisePlan | SweepConfig,
     *,
     output: str | Path | None = None,
     resume: bool = False,
@@ -388,15 +385,16 @@ def optimise(
     evaluator: opt.Evaluator | None = None,
     command: str | None = None,
 ) -> opt.Outcome:
-    """Search the config's `optimise:` parameters, re-check the answers, and write `<output>/_optimise/`.
+    """Search the plan's `optimise:` parameters, re-check the answers, and write `<output>/_optimise/`.
 
     The search's own run folder is `<output>/_optimise/` (manifest and one chunk per batch); without
     `resume` a search already there is replaced (as an optimise always did), with it the search continues
     from its finished chunks to the answer an uninterrupted search gives.
 
     Args:
-      cfg: a validated config with an `optimise:` section.
-      output: the output folder (default cfg.output_dir()).
+      plan: the search's plan (sweep.plan.build_optimise), or a validated config with an `optimise:`
+        section to build it from.
+      output: the output folder (default the plan's output).
       resume: continue the search already in the folder (it must be of the same config).
       engine: the forward engine for the re-check (default the config's); tests pass a fake one.
       progress: where to report progress (None: silent).
@@ -407,29 +405,29 @@ def optimise(
       Outcome.
 
     Raises:
-      ConfigError: no `optimise:` section, or one the search engine cannot serve.
+      ConfigError: (given a config) no `optimise:` section, or one the search engine cannot serve.
       RunFolderError: `--resume` on a search of another config, or another process holds the folder.
     """
-    problem = assemble.optimise_problem(cfg)
-    out = Path(output) if output is not None else cfg.output_dir()
+    plan = plan if isinstance(plan, OptimisePlan) else build_optimise_plan(plan)
+    problem, provenance = plan.problem, plan.provenance
+    out = Path(output) if output is not None else plan.output
     folder = out / opt.FOLDER
-    config_hash = cfg.config_hash(include_optimise=True)
     job = Job(
-        engine=engine if engine is not None else get_engine(cfg.engine),
+        engine=engine if engine is not None else get_engine(plan.check_engine),
         controller=problem.controller,
         options=problem.options,
         constraints=list(problem.constraints),
         compiles=True,  # the search engine (the thesis model) is jitted
-        scenarios=assemble.scenarios(cfg, cfg.objective_list() or [problem.objective]),
-        max_batch=cfg.chunk_size,
+        scenarios=plan.scenarios,
+        max_batch=plan.chunk_size,
     )
     lock.make_folder(out)
     with lock.acquire(folder, command) as held:
-        manifest, finished = _prepare(folder, cfg.as_dict(), config_hash, resume, not resume, True)
+        manifest, finished = _prepare(folder, provenance, resume, not resume)
         if manifest is None:
-            manifest = new_manifest(cfg, config_hash, job.options, job.controller)
-            manifest.update(search_engine=problem.engine, method=cfg.optimise.method)
-        searcher = methods.searcher(problem, cfg.optimise, cfg.seed, evaluator)
+            manifest = new_manifest(provenance, plan.check_engine, job.options, job.controller)
+            manifest.update(search_engine=problem.engine, method=plan.spec.method)
+        searcher = methods.searcher(problem, plan.spec, plan.seed, evaluator)
         info = _lock_notes(held, progress)
         state, _ = drive(searcher, job, folder, manifest, finished, progress, info)
         chunks = [manifest["chunks"][str(i)] for i in range(manifest["n_chunks"])]
@@ -439,35 +437,34 @@ def optimise(
             "search_s": sum(c.get("wall_s", 0.0) for c in chunks[:-1]),
             "recheck_s": chunks[-1].get("wall_s", 0.0),
         }
-        objectives = cfg.objective_list() or [problem.objective]
         outcome = opt.Outcome(
             history=pd.concat(state.records, ignore_index=True),
             designs=checked,
-            summary=cons.summarise(checked, list(problem.constraints), objectives),
+            summary=cons.summarise(checked, list(problem.constraints), list(problem.objectives)),
             n_search_variants=n_search,
             n_check_variants=len(checked),
             timings_s=timings,
             output=out,
             search_engine=problem.engine,
-            method=cfg.optimise.method,
+            method=plan.spec.method,
         )
-        _write_outcome(outcome, folder, cfg)
+        _write_outcome(outcome, folder, plan)
     return outcome
 
 
-def _write_outcome(outcome: opt.Outcome, folder: Path, cfg: SweepConfig) -> None:
+def _write_outcome(outcome: opt.Outcome, folder: Path, plan: OptimisePlan) -> None:
     """history.parquet, designs.parquet and optimise.json in the search's folder, each atomically."""
     for name, df in (("history", outcome.history), ("designs", outcome.designs)):
         dataset.write_table(folder / f"{name}.parquet", pa.Table.from_pandas(df, preserve_index=False))
     dataset.write_json(
         folder / "optimise.json",
         {
-            "name": cfg.name,
-            "config": cfg.as_dict(),
-            "config_hash": cfg.config_hash(include_optimise=True),
+            "name": plan.provenance.name,
+            "config": plan.provenance.config,
+            "config_hash": plan.provenance.config_hash,
             "search_engine": outcome.search_engine,
             "method": outcome.method,
-            "check_engine": cfg.engine,
+            "check_engine": plan.check_engine,
             "n_search_variants": outcome.n_search_variants,
             "n_check_variants": outcome.n_check_variants,
             "timings_s": outcome.timings_s,

@@ -84,10 +84,10 @@ def test_a_timestep_too_coarse_for_some_designs_is_named_before_the_run(tmp_path
     assert "1 variants above 0.5: timestep_s <= 1.25e-05 resolves them" in result.stdout
     assert result.stderr.startswith("warning: timestep_s = 0.0005 is too coarse for 1 of 2 designs")
     assert "they need timestep_s <= 1.25e-05 (or timestep_s: auto)" in result.stderr
-    from sweep import assemble, cli
+    from sweep import assemble, stepscan
 
     cfg = config.load(p)
-    warning = cli._timestep_warning(assemble.design_space(cfg), cfg.engine_options())
+    warning = stepscan.warning(stepscan.scan(assemble.design_space(cfg), cfg.engine_options()))
     assert warning.startswith("warning: timestep_s = 0.0005 is too coarse for 1 of 2 designs")
 
 

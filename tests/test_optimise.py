@@ -415,7 +415,7 @@ def test_optimise_killed_then_resumed_ends_with_the_uninterrupted_answer(two_out
 
 
 def test_optimise_warns_when_re_checked_designs_are_too_stiff_for_their_step():
-    from sweep.cli import coarse_answer_warning
+    from sweep.stepscan import coarse_answer_warning
 
     designs = pd.DataFrame(
         {
