@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from design import figures, figures3d
+from design import figures, figures3d, keyvalue
 from design.space import DesignSpace
-from mjx_model import catalogue, params, trajectory
+from mjx_model import params, trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.params import Design
@@ -26,40 +26,16 @@ class SimulateError(ValueError):
 
 
 def parse_design(text: str) -> dict[str, float | str]:
-    """Parse one --design argument.
-
-    Args:
-      text: `FIELD=VALUE[,FIELD=VALUE...]`.
-
-    Returns:
-      {field: float, or actuator: catalogue name}.
+    """Parse one --design argument (`FIELD=VALUE[,FIELD=VALUE...]`, design.keyvalue) into
+    {field: float, or actuator: catalogue name}.
 
     Raises:
       SimulateError: naming the bad item and what is allowed.
     """
-    out: dict[str, float | str] = {}
-    fields = Design.field_names()
-    for item in (t.strip() for t in text.split(",") if t.strip()):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep:
-            raise SimulateError(f"--design {item!r} is not FIELD=VALUE")
-        if key == "actuator":
-            if value.strip() not in catalogue.CATALOGUE:
-                raise SimulateError(
-                    f"--design actuator={value.strip()!r} is not allowed: one of "
-                    f"{', '.join(catalogue.CATALOGUE)}"
-                )
-            out[key] = value.strip()
-            continue
-        if key not in fields:
-            raise SimulateError(
-                f"--design {key!r} is not a design field; allowed: actuator, {', '.join(fields)}"
-            )
-        try:
-            out[key] = float(value)
-        except ValueError:
-            raise SimulateError(f"--design {key}={value!r} is not allowed: a number") from None
+    try:
+        out = keyvalue.design_values([text], "--design")
+    except keyvalue.KeyValueError as e:
+        raise SimulateError(str(e)) from None
     if not out:
         raise SimulateError(f"--design {text!r} sets no field: give FIELD=VALUE[,FIELD=VALUE...]")
     return out

@@ -24,6 +24,9 @@ from typing import Any, NamedTuple
 ACTUATOR_MODELS: tuple[str, ...] = ("ideal", "dc_motor")
 """`ideal`: the constant-speed position servo (rated speed lead x motor speed, force-limited);
 `dc_motor`: the voltage-driven DC motor of this module."""
+DEFAULT_ACTUATOR_MODEL: dict[str, str] = {"vertical": "dc_motor", "3d": "ideal"}
+"""Mode -> the actuator model a config (or `hopsweep mjcf` without one) uses when it names none: the DC
+motor, and in 3D the ideal servo (raibert's attitude servo is written for it)."""
 LOOP_RATE_DT = 0.25
 """Position loop gain as no-load speed x gain x timestep: the length error closes by this share per step
 when the duty is not saturated (a P loop with a one-sample delay is well damped below about 0.25)."""

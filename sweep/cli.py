@@ -15,14 +15,12 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-import typer.core
 
-from sweep import cli_report, cli_validate, signals
+from sweep import cli_help, cli_report, cli_validate, signals
+from sweep.cli_errors import UsageError, user_errors
 
 EXIT_FAILED = 1
 """Exit status after an OS error mid-run (a full disk, a read-only folder): finished chunks are kept."""
-EXIT_USAGE = 2
-"""Exit status for a bad config, design or run folder, or a run folder in use (as for a usage error)."""
 EXIT_INTERRUPTED = 130
 """Exit status after SIGINT (128 + 2, the shell convention)."""
 EXIT_TERMINATED = 143
@@ -37,32 +35,8 @@ EPILOG = (
 )
 
 
-def _plain_flags() -> None:
-    """Help without typer's `<bool>` type label on plain flags (--resume, --help) and without braces
-    around required arguments (`CONFIG`, as `--help` shows it, not `{CONFIG}`)."""
-    option, argument = typer.core.TyperOption, typer.core.TyperArgument
-    if not getattr(option, "_hopsweep_plain", False) and hasattr(option, "display_type_rich"):
-        shown = option.display_type_rich
-
-        def display_type_rich(self, ctx):
-            return None if self.is_flag and self.metavar is None else shown(self, ctx)
-
-        option.display_type_rich = display_type_rich
-        option._hopsweep_plain = True
-    if not getattr(argument, "_hopsweep_plain", False) and hasattr(argument, "_usage_display_name"):
-        usage = argument._usage_display_name
-
-        def _usage_display_name(self):
-            name = usage(self)
-            return name[1:-1] if name.startswith("{") and name.endswith("}") else name
-
-        argument._usage_display_name = _usage_display_name
-        argument._hopsweep_plain = True
-
-
-_plain_flags()
-
 app = typer.Typer(
+    cls=cli_help.Group,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -70,32 +44,6 @@ app = typer.Typer(
     help="Design sweeps of a one-legged tripod hopping robot in MuJoCo MJX.",
     epilog=EPILOG,
 )
-
-
-def _user_error_types() -> tuple[type[Exception], ...]:
-    from mjx_model.params import DesignError
-    from results.constraints import ConstraintError
-    from results.dataset import RunFolderError
-    from sweep.cluster import ClusterError
-    from sweep.config import ConfigError
-
-    return ConfigError, DesignError, RunFolderError, ConstraintError, ClusterError
-
-
-def user_errors(fn):
-    """Turn config, design and run-folder errors into a message on stderr and exit status 2."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except Exception as e:
-            if not isinstance(e, _user_error_types()):
-                raise
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(EXIT_USAGE) from None
-
-    return wrapper
 
 
 def interruptible(fn):
@@ -163,7 +111,7 @@ def _run_flags(resume: bool, overwrite: bool, output: Path | None) -> list[str]:
     return flags + (["--output", str(output)] if output else [])
 
 
-@app.command(epilog=EPILOG)
+@app.command(cls=cli_help.Command, epilog=EPILOG)
 @user_errors
 @interruptible
 def run(
@@ -246,15 +194,14 @@ def _cluster_plan(cfg, workers: int | None, scheduler: str | None):
     from pydantic import ValidationError
 
     from sweep import cluster
-    from sweep.config import ConfigError
 
     if workers is not None and scheduler is not None:
-        raise ConfigError(["--workers and --scheduler: give one of them (a local cluster, or an existing)"])
+        raise UsageError("--workers and --scheduler: give one of them (a local cluster, or an existing)")
     if scheduler is not None:
         try:
             cluster.ClusterSpec(scheduler=scheduler)
         except ValidationError as e:
-            raise ConfigError([f"--scheduler {scheduler}: {e.errors()[0]['msg']}"]) from None
+            raise UsageError(f"--scheduler {scheduler}: {e.errors()[0]['msg']}") from None
     return cluster.plan(cfg.cluster, workers, scheduler)
 
 
@@ -272,7 +219,7 @@ def _print_summary(result, plan) -> None:
     typer.echo(f"feasible set, Pareto front and best designs: {done.search_dir}/")
 
 
-@app.command(epilog=EPILOG)
+@app.command(cls=cli_help.Command, epilog=EPILOG)
 @user_errors
 @interruptible
 def optimise(
@@ -353,7 +300,7 @@ def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
     return f"output: {out}" + (f" ({'; '.join(notes)})" if notes else "")
 
 
-@app.command(epilog=EPILOG)
+@app.command(cls=cli_help.Command, epilog=EPILOG)
 @user_errors
 def check(config_path: ConfigArg) -> None:
     """Validate CONFIG and print its variants, chunks and a rough memory and run-time estimate.
@@ -441,36 +388,7 @@ def _cache_line() -> str:
     return f"{folder} ({held} compiled function{'s' if held != 1 else ''} held, of any config)"
 
 
-def parse_sets(pairs: list[str]) -> dict[str, str]:
-    """--set values: each KEY=VALUE or a comma list KEY=VALUE,KEY=VALUE (as simulate's --design takes)."""
-    from mjx_model.params import Design
-    from sweep.config import ConfigError
-
-    allowed = ("actuator", *Design.field_names())
-    out = {}
-    for pair in (p.strip() for arg in pairs for p in arg.split(",") if p.strip()):
-        key, sep, value = pair.partition("=")
-        key, value = key.strip(), value.strip()
-        if not sep or key not in allowed:
-            raise ConfigError(
-                [f"--set {pair}: expected KEY=VALUE[,KEY=VALUE...] with KEY one of {', '.join(allowed)}"]
-            )
-        if key in out:
-            raise ConfigError([f"--set {pair}: {key} is given twice; give each key once"])
-        out[key] = value
-    return out
-
-
-def _float(key: str, value: str) -> float:
-    from sweep.config import ConfigError
-
-    try:
-        return float(value)
-    except ValueError:
-        raise ConfigError([f"--set {key}={value}: {key} takes a number"]) from None
-
-
-@app.command()
+@app.command(cls=cli_help.Command)
 @user_errors
 def mjcf(
     out: Annotated[
@@ -502,23 +420,23 @@ def mjcf(
     ] = None,
 ) -> None:
     """Write the MJCF of one design (a config's variant and/or --set values) for `python -m mujoco.viewer`."""
+    from design import keyvalue
     from mjx_model import timestep
-    from mjx_model.contract import EngineOptions
+    from mjx_model.contract import MAX_TIMESTEP_S, EngineOptions
     from mjx_model.mjcf import MODES, build_xml
+    from mjx_model.motor import DEFAULT_ACTUATOR_MODEL
     from mjx_model.params import Design
     from sweep import assemble, config
-    from sweep.config import ConfigError
 
-    sets = parse_sets(set_ or [])
-    actuator = sets.pop("actuator", None)
-    fields = {k: _float(k, v) for k, v in sets.items()}
+    fields = keyvalue.design_values(set_ or [], "--set")
+    actuator = fields.pop("actuator", None)
     if config_path is not None:
         cfg = config.load(config_path)
         if actuator is not None:
-            raise ConfigError([f"--set actuator={actuator}: with a config, set the actuator in the config"])
+            raise UsageError(f"--set actuator={actuator}: with a config, set the actuator in the config")
         sp = assemble.design_space(cfg)
         if not 0 <= variant < sp.n_variants:
-            raise ConfigError([f"--variant {variant}: allowed 0 to {sp.n_variants - 1}"])
+            raise UsageError(f"--variant {variant}: allowed 0 to {sp.n_variants - 1}")
         cols, _ = sp.rows([variant])
         design = Design.from_columns(cols, 1).row(0).replace(**fields).validated()
         mode, options = mode or cfg.mode, cfg.engine_options()
@@ -529,19 +447,18 @@ def mjcf(
         actuator_model = None
     if timestep_s is None:  # the step the design runs at (under auto, its own step of the ladder)
         timestep_s = float(timestep.timesteps_s(Design.stack([design]), options)[0])
-    mode = mode or "vertical"
-    # Without a config, the configs' default: the DC motor in vertical mode, the ideal servo in 3D.
-    actuator_model = actuator_model or ("dc_motor" if mode == "vertical" else "ideal")
+    mode = mode or EngineOptions().mode
     if mode not in MODES:
-        raise ConfigError([f"--mode {mode}: allowed {', '.join(MODES)}"])
-    if not 0 < timestep_s <= 0.005:
-        raise ConfigError([f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= 0.005"])
+        raise UsageError(f"--mode {mode}: allowed {', '.join(MODES)}")
+    actuator_model = actuator_model or DEFAULT_ACTUATOR_MODEL[mode]  # without a config, the configs' default
+    if not 0 < timestep_s <= MAX_TIMESTEP_S:
+        raise UsageError(f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= {MAX_TIMESTEP_S:g}")
     xml = build_xml(design, mode, timestep_s, actuator_model)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(xml)
     except OSError as e:
-        raise ConfigError([f"--out {out}: cannot write it: {e.strerror or e}"]) from None
+        raise UsageError(f"--out {out}: cannot write it: {e.strerror or e}") from None
     typer.echo(f"wrote {out}; view it with: python -m mujoco.viewer --mjcf {out}")
 
 

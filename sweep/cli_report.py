@@ -1,8 +1,9 @@
 """`hopsweep analyse`, `report` and `simulate` commands (registered on the main CLI app).
 
-Each parses its arguments, calls the library and turns a user error into a one-line message on stderr
-and exit status 2 (never a traceback); stdout carries only the command's output. The library is imported
-inside each command (pandas, JAX and MuJoCo take seconds to import; `--help` should not wait for them).
+Each parses its arguments and calls the library; a user error becomes a one-line message on stderr and
+exit status 2 (sweep.cli_errors, never a traceback); stdout carries only the command's output. The
+library is imported inside each command (pandas, JAX and MuJoCo take seconds to import; `--help` should
+not wait for them).
 """
 
 from __future__ import annotations
@@ -11,6 +12,9 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from sweep import cli_help
+from sweep.cli_errors import UsageError, user_errors
 
 FORMATS: tuple[str, ...] = ("table", "csv", "json")
 """results.render.FORMATS, spelt out here so that the help needs no pandas (tests/test_cli.py checks)."""
@@ -32,11 +36,6 @@ RunDirArg = Annotated[
     Path,
     typer.Argument(metavar="RUN_DIR", help="The run folder (written by hopsweep run).", show_default=False),
 ]
-
-
-def _fail(message: str) -> typer.Exit:
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(2)
 
 
 def analyse_command(
@@ -74,16 +73,13 @@ def analyse_command(
     from results import analyse, render
 
     if format not in FORMATS:
-        raise _fail(f"--format {format!r} is not allowed: one of {', '.join(FORMATS)}")
+        raise UsageError(f"--format {format!r} is not allowed: one of {', '.join(FORMATS)}")
     if table is not None and table not in TABLES:
-        raise _fail(f"--table {table!r} is not allowed: one of {', '.join(TABLES)}")
+        raise UsageError(f"--table {table!r} is not allowed: one of {', '.join(TABLES)}")
     if scenarios:
         _scenarios(run_dir, where, format)
         return
-    try:
-        result = analyse.analyse(analyse.load_run(run_dir), where)
-    except (analyse.RunFolderError, analyse.FilterError) as e:
-        raise _fail(str(e)) from None
+    result = analyse.analyse(analyse.load_run(run_dir), where)
     if format == "json":
         typer.echo(render.to_json(result, table or "all"))
     elif format == "csv":
@@ -98,11 +94,8 @@ def _scenarios(run_dir: Path, where: str | None, format: str) -> None:
 
     from results import analyse, render, scenario_view
 
-    try:
-        run = analyse.load_run(run_dir)
-        per = scenario_view.scenario_rows(run, where)
-    except (analyse.RunFolderError, analyse.FilterError) as e:
-        raise _fail(str(e)) from None
+    run = analyse.load_run(run_dir)
+    per = scenario_view.scenario_rows(run, where)
     if format == "csv":
         typer.echo(per.to_csv(index=False), nl=False)
     elif format == "json":
@@ -121,14 +114,11 @@ def report_command(
 ) -> None:
     """Write report.html (self-contained) and report.md with its figures for a run."""
     from design import report
-    from results.analyse import RunFolderError, load_run
+    from results.analyse import load_run
     from sweep.assemble import report_settings, stored_config
 
-    try:
-        run = load_run(run_dir)
-        paths = report.build(run, report_settings(stored_config(run.manifest, run_dir)), output)
-    except RunFolderError as e:
-        raise _fail(str(e)) from None
+    run = load_run(run_dir)
+    paths = report.build(run, report_settings(stored_config(run.manifest, run_dir)), output)
     typer.echo(f"wrote {paths['html']} and {paths['markdown']} (figures in {paths['figures']})")
 
 
@@ -168,27 +158,22 @@ def simulate_command(
     """Simulate one or a few designs of a config at full time resolution: parquet time series, plots, and
     each design's metrics on stdout."""
     from design import simulate
-    from design.video import GLUnavailable
-    from mjx_model.params import DesignError
     from sweep import assemble
-    from sweep.config import ConfigError, load
+    from sweep.config import load
 
-    try:
-        cfg = load(config)
-        out = output if output is not None else Path("runs") / f"{cfg.name}-simulate"
-        paths = simulate.run(
-            assemble.design_space(cfg),
-            cfg.controller.build(),
-            cfg.engine_options(),
-            cfg.name,
-            design or [],
-            row or [],
-            out,
-            every,
-            video,
-        )
-    except (ConfigError, DesignError, simulate.SimulateError, GLUnavailable) as e:
-        raise _fail(str(e)) from None
+    cfg = load(config)
+    out = output if output is not None else Path("runs") / f"{cfg.name}-simulate"
+    paths = simulate.run(
+        assemble.design_space(cfg),
+        cfg.controller.build(),
+        cfg.engine_options(),
+        cfg.name,
+        design or [],
+        row or [],
+        out,
+        every,
+        video,
+    )
     metrics = next((p for p in paths if p.name == "metrics.parquet"), None)
     if metrics is not None:
         typer.echo(_metrics_text(metrics))
@@ -221,6 +206,6 @@ def _num(v) -> str:
 
 def register(app: typer.Typer) -> None:
     """Add the analysis and report commands to `app`."""
-    app.command("analyse")(analyse_command)
-    app.command("report")(report_command)
-    app.command("simulate")(simulate_command)
+    app.command("analyse", cls=cli_help.Command)(user_errors(analyse_command))
+    app.command("report", cls=cli_help.Command)(user_errors(report_command))
+    app.command("simulate", cls=cli_help.Command)(user_errors(simulate_command))

@@ -18,6 +18,8 @@ from rich.console import Console, Group
 from rich.table import Table
 from rich.text import Text
 
+from sweep import cli_help
+
 if TYPE_CHECKING:
     from mjx_model.thesis.checks import Check
 
@@ -251,4 +253,4 @@ def validate(
 
 def register(app: typer.Typer) -> None:
     """Add the `validate` command to `app`."""
-    app.command("validate")(validate)
+    app.command("validate", cls=cli_help.Command)(validate)

@@ -37,7 +37,7 @@ from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
 from mjx_model.controller import KINDS, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
-from mjx_model.motor import ACTUATOR_MODELS
+from mjx_model.motor import ACTUATOR_MODELS, DEFAULT_ACTUATOR_MODEL
 from mjx_model.params import CONTROLLER_FIELDS, Design
 from results import constraints as cons
 from sweep.cluster import ClusterSpec
@@ -190,7 +190,7 @@ class SweepConfig(Strict):
     iterations: Count = _ENGINE_DEFAULTS.iterations
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
-    actuator_model: Literal[ACTUATOR_MODELS] = "dc_motor"  # 3d: ideal unless set (_actuator_model_by_mode)
+    actuator_model: Literal[ACTUATOR_MODELS] = DEFAULT_ACTUATOR_MODEL["vertical"]  # by mode: see below
     seed: int = Field(0, ge=0, strict=True)
     samples: Count | None = None
     chunk_size: Count = 1024
@@ -216,7 +216,7 @@ class SweepConfig(Strict):
         """actuator_model defaults to dc_motor, and to ideal in 3D (the motor is vertical-only for now); a
         dumped config keeps the model it ran with, so a resume under another default is refused."""
         if isinstance(data, dict) and "actuator_model" not in data and data.get("mode") == "3d":
-            data = {**data, "actuator_model": "ideal"}
+            data = {**data, "actuator_model": DEFAULT_ACTUATOR_MODEL["3d"]}
         return data
 
     # ---- what the rest of the package uses ----------------------------------------------------

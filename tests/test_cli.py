@@ -255,3 +255,16 @@ def test_simulate_prints_each_designs_values_and_metrics(tmp_path):
     assert "  status: ok" in lines and any(line.startswith("  stance_time_s: 0.1") for line in lines)
     assert "design 1: spring_k_n_per_m = 4000, lead_m = 0.005" in lines
     assert lines[-1].startswith("wrote ") and f" files in {out}/: series.parquet, hops.parquet, " in lines[-1]
+
+
+def test_every_user_error_the_cli_catches_names_an_exception_class():
+    # cli_errors looks the classes up by name (so that an error costs no import): a moved or renamed one
+    # would turn its messages back into tracebacks.
+    import importlib
+
+    from sweep import cli_errors
+
+    for module, name in cli_errors.USER_ERRORS:
+        cls = getattr(importlib.import_module(module), name)
+        assert isinstance(cls, type) and issubclass(cls, Exception), (module, name)
+    assert cli_errors.is_user_error(cli_errors.UsageError("x")) and not cli_errors.is_user_error(KeyError())
