@@ -14,6 +14,7 @@ from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from mjx_model.thesis import transfer
+from results import constraints as cons
 
 UNITS: tuple[tuple[str, str], ...] = (
     ("_n_s_per_m", "N s/m"),
@@ -33,7 +34,11 @@ UNITS: tuple[tuple[str, str], ...] = (
 )
 """Column-name suffixes and the units they name (longest first, so `_n_per_m` wins over `_m`)."""
 FEASIBLE_COLOUR = "#2ca02c"
-STATUS_COLOURS = {"diverged": "#222222", "fell": "#8c564b", "too_few_hops": "#aaaaaa"}
+STATUS_COLOURS = {
+    cons.RowStatus.DIVERGED: "#222222",
+    cons.RowStatus.FELL: "#8c564b",
+    cons.RowStatus.TOO_FEW_HOPS: "#aaaaaa",
+}
 REFERENCE_COLOUR = "#ff00aa"
 REFERENCE_MARKER = dict(marker="*", s=260, color=REFERENCE_COLOUR, edgecolors="black", linewidths=0.8)
 """How every figure marks the config's reference design (`report.reference` or `optimise.reference`)."""
@@ -301,7 +306,7 @@ def pareto(
     Returns:
       The Figure.
     """
-    ok = rows["status"] == "ok"
+    ok = rows["status"] == cons.RowStatus.OK
     feas = rows["feasible"].to_numpy(dtype=bool)
     if len(objectives) == 1:
         ((col, sense),) = objectives
@@ -589,7 +594,7 @@ def pitch_problem(
     Returns:
       The Figure (a note in place of the points when no 'ok' design has a work value).
     """
-    ok = rows[(rows["status"] == "ok") & np.isfinite(rows["actuator_work_per_stance_j"])]
+    ok = rows[(rows["status"] == cons.RowStatus.OK) & np.isfinite(rows["actuator_work_per_stance_j"])]
     fig, (a1, a2) = subplots(
         1, 2, figsize=(11.5, 5.4), layout="constrained", gridspec_kw={"width_ratios": [1.5, 1]}
     )

@@ -25,12 +25,13 @@ from design.figures import (
     label,
     subplots,
 )
+from results import constraints as cons
 
 STANCE_COLOUR = "#dddddd"
 X_COLOUR, Y_COLOUR = "#1f77b4", "#d62728"
 DESIGN_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#7f7f7f")
 """One colour per overlaid design, in order (the first is the best)."""
-DARK_LABELS = frozenset({"diverged", "fell"})
+DARK_LABELS = frozenset(cons.STOPPED)
 """Map categories whose colour is dark enough for white text."""
 
 
@@ -195,10 +196,10 @@ def _cell_text(cell: pd.DataFrame) -> str:
     tilt = cell["max_tilt_deg"].max() if "max_tilt_deg" in cell else float("nan")
     tilt_text = f"tilt {tilt:.1f}°" if np.isfinite(tilt) else ""
     if len(cell) > 1:
-        ok = int((cell["status"] == "ok").sum())
+        ok = int((cell["status"] == cons.RowStatus.OK).sum())
         return f"{ok}/{len(cell)} ok\nmax {tilt_text}".strip()
     row = cell.iloc[0]
-    if row["status"] in ("fell", "diverged") and np.isfinite(row.get("end_time_s", np.nan)):
+    if row["status"] in cons.STOPPED and np.isfinite(row.get("end_time_s", np.nan)):
         head = f"{row['status']} at {row['end_time_s']:.2f} s"
     else:
         hops = row.get("n_hops", np.nan)

@@ -45,11 +45,13 @@ from design import problem as prob
 from design.searchers import Ask
 from design.settings import OptimiseSpec
 from mjx_model import catalogue
+from mjx_model.hopstate import STATUS_OK
 from mjx_model.params import Design
 from mjx_model.runtime import float64
 from results import constraints as cons
+from results.layout import OPTIMISE_DIR
 
-FOLDER = "_optimise"
+FOLDER = OPTIMISE_DIR
 """Subfolder of the output for the optimiser's run folder and files (pyarrow's discovery skips it)."""
 START_MARGIN = 0.05
 """Starts are drawn in [0.05, 0.95] of the unit box: a start on a bound has no room on one side."""
@@ -125,7 +127,7 @@ class Evaluator:
 
 def _traced_parts(problem: prob.Problem, t, scales: dict) -> dict:
     cols = prob.columns(problem, t)
-    return prob.penalised(problem, cols, cols["status"] == 0, scales)
+    return prob.penalised(problem, cols, cols["status"] == STATUS_OK, scales)
 
 
 def smoothing_scales(problem: prob.Problem, smoothing: float) -> np.ndarray:
@@ -317,7 +319,8 @@ class AdamSearcher:
         )
 
     def _parts(self, rows: pd.DataFrame, scales: dict) -> dict:
-        return prob.penalised(self.problem, _numeric(rows), (rows["status"] == "ok").to_numpy(), scales)
+        ok = (rows["status"] == cons.RowStatus.OK).to_numpy()
+        return prob.penalised(self.problem, _numeric(rows), ok, scales)
 
     def _gradient(self, state: AdamState, parts: dict) -> np.ndarray:
         if self.spec.gradient == "jvp":

@@ -234,7 +234,7 @@ class OptunaSearcher:
             return replace(state, phase="done", designs=checked_designs(rows))
         cols = _numeric(rows)
         scales = state.scales or prob.calibrate(self.problem, cols)
-        ok = (rows["status"] == "ok").to_numpy()
+        ok = (rows["status"] == cons.RowStatus.OK).to_numpy()
         parts = prob.penalised(self.problem, cols, ok, scales)
         violation = self._violations(cols, ok, scales)
         for k, trial in enumerate(state.pending):

@@ -30,8 +30,9 @@ from mjx_model.params import Design, DesignError
 from results import analyse
 from results import constraints as cons
 from results.analyse import Run, RunFolderError
+from results.layout import REPORT_DIR
 
-DEFAULT_DIR = "_report"
+DEFAULT_DIR = REPORT_DIR
 """The report's folder inside the run folder (pyarrow's dataset discovery skips names starting with '_')."""
 TOP_TABLE_ROWS = 8
 """Rows of the top-designs table."""
@@ -119,7 +120,7 @@ class _Report:
 
     @property
     def n_ok(self) -> int:
-        return int((self.rows["status"] == cons.OK).sum())
+        return int((self.rows["status"] == cons.RowStatus.OK).sum())
 
     @property
     def n_feasible(self) -> int:
@@ -237,7 +238,7 @@ def _prepare(run: Run, settings: Settings) -> _Report:
     params = analyse.varied_parameters(rows)
     name = run.config.get("name") or run.path.name
     top = analyse.top_designs(run, rows, n=TOP_TABLE_ROWS)
-    ran = top[top["status"] == cons.OK].head(settings.report.top_designs)
+    ran = top[top["status"] == cons.RowStatus.OK].head(settings.report.top_designs)
     titles = [_design_title(i + 1, r, params) for i, (_, r) in enumerate(ran.iterrows())]
     designs = [designs_of(ran).row(i) for i in range(len(ran))]
     values = reference_values(run, settings)
@@ -316,7 +317,7 @@ def _reference_sentence(r: _Report) -> str:
     ref = r.reference
     values = ", ".join(f"{k} {fmt(float(v))}" for k, v in reference_values(r.run, r.settings).items())
     verdict = "feasible" if ref["feasible"] else "infeasible"
-    if ref["status"] != cons.OK:
+    if ref["status"] != cons.RowStatus.OK:
         verdict += f": {cons.STATUS_TEXT.get(ref['status'], ref['status'])}"
     elif not ref["feasible"]:
         verdict += ": fails " + "; ".join(_failed_constraints(r, ref))
@@ -404,9 +405,10 @@ def _at_a_glance(r: _Report) -> None:
     doc, a = r.doc, r.a
     doc.heading("Results at a glance")
     doc.table(a.counts.assign(share=[f"{v:.1%}" for v in a.counts["share"]]))
-    if (r.rows["status"] == cons.TOO_FEW_HOPS).any():
+    if (r.rows["status"] == cons.RowStatus.TOO_FEW_HOPS).any():
         doc.text(
-            f"`{cons.TOO_FEW_HOPS}`: the design ran to the end but made fewer than {cons.MIN_HOPS} hops, "
+            f"`{cons.RowStatus.TOO_FEW_HOPS}`: the design ran to the end but made fewer than "
+            f"{cons.MIN_HOPS} hops, "
             "so its steady-state metrics (which skip the first hop, the drop's transient) rest on too "
             "little; a longer `duration_s` evaluates it if it was still hopping (one that sank and stopped "
             "stays `too_few_hops`)."
@@ -423,7 +425,7 @@ def _at_a_glance(r: _Report) -> None:
 def _failures(r: _Report) -> None:
     """What happened to designs that diverged or fell: counts, and time to fall against each parameter."""
     rows = r.rows
-    failed = rows["status"].isin(["diverged", "fell"])
+    failed = rows["status"].isin(cons.STOPPED)
     if not failed.any():
         return
     doc = r.doc
@@ -555,13 +557,13 @@ def _outcome_by_value(rows: pd.DataFrame, column: str) -> str:
     """What happened at each value of `column`: statuses, hops and tilt of those ok, fall times."""
     parts = []
     for value, g in rows.groupby(column, sort=True):
-        ok = g[g["status"] == cons.OK]
+        ok = g[g["status"] == cons.RowStatus.OK]
         bits = []
         if len(ok):
             hops, tilt = _range(ok["n_hops"], " hops", 0), _range(ok["max_tilt_deg"], "°", 1)
             bits.append(f"{len(ok)} ok ({hops}, max tilt {tilt})")
-        for status, f in g[g["status"] != cons.OK].groupby("status"):
-            when = _range(f["end_time_s"], " s") if status in ("fell", "diverged") else ""
+        for status, f in g[g["status"] != cons.RowStatus.OK].groupby("status"):
+            when = _range(f["end_time_s"], " s") if status in cons.STOPPED else ""
             bits.append(f"{len(f)} {status}" + (f" at {when}" if when else ""))
         parts.append(f"{fmt(float(value))}: " + ", ".join(bits))
     return f"{figures.label(column)} — " + "; ".join(parts)
@@ -580,7 +582,7 @@ def _hopping_3d(r: _Report) -> None:
     axes = _map_axes(r)
     if not axes:
         doc.text("The run varies no parameter: there is no map.")
-    hop = rows[rows["status"] == cons.OK]
+    hop = rows[rows["status"] == cons.RowStatus.OK]
     for k, (px, py) in enumerate(axes):
         shared = len(rows.groupby([px] + ([py] if py else [])).size()) < len(rows)
         gain_note = (
@@ -639,7 +641,7 @@ def _hopping_3d(r: _Report) -> None:
                 if np.isfinite(m.get("n_hops", np.nan))
                 else ""
             )
-            + (f", {m['status']} at {m['end_time_s']:.2f} s" if m["status"] in ("fell", "diverged") else "")
+            + (f", {m['status']} at {m['end_time_s']:.2f} s" if m["status"] in cons.STOPPED else "")
             for t, (_, m) in zip(titles, tr.metrics.iterrows(), strict=True)
             if np.isfinite(m.get("drift_m", np.nan))
         )
@@ -816,7 +818,7 @@ def _best_budget(r: _Report) -> None:
 def _pitch_problem(r: _Report) -> None:
     """The thesis's ½ k x² against the simulation: for a vertical run with actuation, where designs ran."""
     rows = r.rows
-    ok = rows[rows["status"] == cons.OK]
+    ok = rows[rows["status"] == cons.RowStatus.OK]
     applies = (
         r.settings.options.mode == "vertical"
         and r.settings.controller.kind != "none"

@@ -12,10 +12,10 @@ import pandas as pd
 import pyarrow as pa
 
 from results import constraints as cons
-from results import dataset
+from results import dataset, layout
 from results.analyse import pareto_mask
 
-FOLDER = "_search"
+FOLDER = layout.SEARCH_DIR
 """Subfolder of a run folder for the search results."""
 
 
@@ -62,6 +62,8 @@ def write(
         "best": best_rows(summary),
     }
     return {
-        name: dataset.write_table(out / f"{name}.parquet", pa.Table.from_pandas(df, preserve_index=False))
+        name: dataset.write_table(
+            out / layout.table_name(name), pa.Table.from_pandas(df, preserve_index=False)
+        )
         for name, df in tables.items()
     }

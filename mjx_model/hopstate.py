@@ -15,6 +15,7 @@ the cumulative work and losses between them give each hop's balance:
 
 from __future__ import annotations
 
+from enum import IntEnum
 from typing import Any, NamedTuple
 
 import jax
@@ -25,8 +26,21 @@ MAX_HOPS = 48
 LIFTOFF_DEBOUNCE_S = 0.02
 """A stance ends only after the foot has been off the ground this long: a light foot bounces for a few
 milliseconds after touchdown, and those bounces belong to the stance (a real 20 ms flight is a 0.5 mm hop)."""
-STATUS_OK, STATUS_DIVERGED, STATUS_FELL = 0, 1, 2
-STATUS_NAMES = ("ok", "diverged", "fell")
+
+
+class HopStatus(IntEnum):
+    """A variant's status code in the engines (`status` of the metrics): ok while it runs; diverged or
+    fell when it stopped early (results.constraints.RowStatus names them in the rows)."""
+
+    OK = 0
+    DIVERGED = 1
+    FELL = 2
+
+
+STATUS_OK, STATUS_DIVERGED, STATUS_FELL = (int(s) for s in HopStatus)
+"""The codes as plain ints, for the traced engine code."""
+STATUS_NAMES = tuple(s.name.lower() for s in HopStatus)
+"""The codes' names, indexed by code: ("ok", "diverged", "fell")."""
 MAX_TILT_DEG = 45.0
 """A 3D hopper whose base tilts past this, or whose base ring touches the ground, has fallen."""
 SPEED_LIMIT_M_PER_S = 100.0

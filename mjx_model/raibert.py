@@ -43,7 +43,7 @@ import math
 from typing import Any, NamedTuple
 
 from mjx_model import controller as ctl
-from mjx_model import tripod
+from mjx_model import hopstate, tripod
 
 MAX_LEG_ANGLE_DEG = 30.0
 """Foot placement asks for at most this leg angle from the vertical."""
@@ -351,7 +351,7 @@ def command(
     clipped = xp.any((ctrl < low) | (ctrl > high), axis=-1)
     ctrl = xp.clip(ctrl, low, high)
     achieved = xp.sqrt(g.radial_m**2 + (g.depth_m + axial) ** 2) - g.home_m[..., 0]
-    one = xp.where(hs.status == 0, xp.ones_like(s.swing_limited), 0)  # count live steps only
+    one = xp.where(hs.status == hopstate.STATUS_OK, xp.ones_like(s.swing_limited), 0)  # count live steps only
     return State(
         ctrl_m=ctrl,
         pump=pump._replace(extension_m=achieved),

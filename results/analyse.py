@@ -15,7 +15,7 @@ import pandas as pd
 
 from mjx_model.params import Design
 from results import constraints as cons
-from results import dataset
+from results import dataset, layout
 from results.dataset import RunFolderError
 
 SENSITIVITY_TARGETS: tuple[str, ...] = ("stance_time_s", "energy_margin_j", "apex_last_m")
@@ -125,7 +125,7 @@ def load_run(path: str | Path) -> Run:
             f"{dataset.MANIFEST_NAME} and {dataset.DATA_DIR}/)"
         )
     manifest_path = path / dataset.MANIFEST_NAME
-    files = sorted((path / dataset.DATA_DIR).glob("chunk-*.parquet"))
+    files = sorted((path / dataset.DATA_DIR).glob(layout.CHUNK_GLOB))
     if not manifest_path.exists():
         what = (
             f"has data but no {dataset.MANIFEST_NAME} (half-written, or not a hopsweep run)"
@@ -323,7 +323,7 @@ def top_designs(run: Run, rows: pd.DataFrame, n: int = 5) -> pd.DataFrame:
     feasible = rows[rows["feasible"]]
     variant = rows["variant"] if "variant" in rows.columns else pd.Series(np.arange(len(rows)), rows.index)
     if feasible.empty:
-        ok = rows[rows["status"] == cons.OK]
+        ok = rows[rows["status"] == cons.RowStatus.OK]
         if ok.empty:
             lasted = rows["end_time_s"].fillna(np.inf) if "end_time_s" in rows.columns else variant * 0.0
             order = np.lexsort([variant.to_numpy(), -lasted.to_numpy(dtype=float)])
@@ -404,7 +404,7 @@ def binding_labels(run: Run, rows: pd.DataFrame) -> pd.Series:
     labels = pd.Series("feasible", index=rows.index, dtype=object)
     for k in table["constraint"][::-1]:  # most binding last, so it wins
         labels[~rows["feasible"] & ~(rows[cons.margin_name(k)] >= 0.0)] = k
-    not_ok = rows["status"] != cons.OK
+    not_ok = rows["status"] != cons.RowStatus.OK
     labels[not_ok] = rows.loc[not_ok, "status"]
     return labels
 
@@ -437,9 +437,9 @@ def sensitivities(run: Run, rows: pd.DataFrame) -> pd.DataFrame:
     params = varied_parameters(rows)
     targets = list(dict.fromkeys([*SENSITIVITY_TARGETS, *(c for c, _ in run.objectives)]))
     targets = [t for t in targets if t in rows.columns and t not in params]
-    ok = rows[rows["status"] == cons.OK]
+    ok = rows[rows["status"] == cons.RowStatus.OK]
     jobs = [(t, ok[[*params, t]], "ok") for t in targets]
-    if rows["status"].isin(["diverged", "fell"]).any():
+    if rows["status"].isin(cons.STOPPED).any():
         for t in FAILURE_TARGETS:
             if t not in rows.columns or t in params or t in targets:
                 continue
@@ -535,8 +535,8 @@ def status_notes(run: Run, rows: pd.DataFrame) -> list[str]:
     if summary.n_too_few_hops:
         notes.append(
             f"{summary.n_too_few_hops} of {len(rows)} designs made fewer than {cons.MIN_HOPS} hops in "
-            f"{run.duration_s:g} s (status {cons.TOO_FEW_HOPS}): the steady-state metrics skip the first "
-            f"hop and need {cons.MIN_HOPS}, so these designs are not evaluated (a longer duration_s "
+            f"{run.duration_s:g} s (status {cons.RowStatus.TOO_FEW_HOPS}): the steady-state metrics skip the "
+            f"first hop and need {cons.MIN_HOPS}, so these designs are not evaluated (a longer duration_s "
             "evaluates those still hopping; a design that stopped hopping stays too_few_hops)"
         )
     if summary.n_designs and summary.n_designs == summary.n_not_ok:

@@ -5,12 +5,14 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
 
 from mjx_model import params
+from mjx_model.hopstate import STATUS_NAMES, HopStatus
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
 
@@ -136,7 +138,7 @@ def margins(df: pd.DataFrame, constraints: list[Constraint]) -> pd.DataFrame:
       A DataFrame on df's index: one margin column per constraint, then `feasible` (bool).
     """
     out = pd.DataFrame(index=df.index)
-    ok = (df["status"] == "ok").to_numpy()
+    ok = (df["status"] == RowStatus.OK).to_numpy()
     for c in constraints:
         m = c.margin(df)
         out[margin_name(c.key)] = m
@@ -145,10 +147,19 @@ def margins(df: pd.DataFrame, constraints: list[Constraint]) -> pd.DataFrame:
     return out
 
 
-OK = "ok"
-"""The status of a design that ran to the end and hopped enough for its metrics (see MIN_HOPS)."""
-TOO_FEW_HOPS = "too_few_hops"
-"""The status of a design that ran to the end (the engine said `ok`) with fewer than MIN_HOPS hops."""
+class RowStatus(StrEnum):
+    """A row's `status`: the engine's (mjx_model.hopstate.HopStatus, by name), with `ok` split by hops."""
+
+    OK = STATUS_NAMES[HopStatus.OK]
+    """Ran to the end and hopped enough for its metrics (see MIN_HOPS)."""
+    DIVERGED = STATUS_NAMES[HopStatus.DIVERGED]
+    FELL = STATUS_NAMES[HopStatus.FELL]
+    TOO_FEW_HOPS = "too_few_hops"
+    """Ran to the end (the engine said `ok`) with fewer than MIN_HOPS hops."""
+
+
+STOPPED = (RowStatus.DIVERGED, RowStatus.FELL)
+"""The statuses of a design the engine stopped early (its end_time_s says when)."""
 MIN_HOPS = 3
 """Hops (lift-offs) a design needs for its metrics to describe steady hopping. The steady means (stance
 and flight time, actuator work, losses and so the energy margin) skip the first hop, the drop's
@@ -156,15 +167,15 @@ transient, and a hop's energy runs from one touchdown to the next: the third lif
 guarantees a complete second hop (touchdowns 2 and 3) and two distinct apexes (so apex_first_m and
 apex_last_m are different flights). With fewer, the margin would rest on the first hop alone."""
 STATUS_TEXT: dict[str, str] = {
-    "diverged": "diverged",
-    "fell": "fell",
-    TOO_FEW_HOPS: f"made fewer than {MIN_HOPS} hops",
+    RowStatus.DIVERGED: "diverged",
+    RowStatus.FELL: "fell",
+    RowStatus.TOO_FEW_HOPS: f"made fewer than {MIN_HOPS} hops",
 }
 """How the summary words each status other than ok."""
 
 
 def hop_status(status: np.ndarray, n_hops: np.ndarray) -> np.ndarray:
-    """The engine's status names with `ok` turned into TOO_FEW_HOPS where n_hops < MIN_HOPS.
+    """The engine's status names with `ok` turned into `too_few_hops` where n_hops < MIN_HOPS.
 
     Args:
       status: per row, the engine's status name (ok, diverged, fell).
@@ -175,7 +186,8 @@ def hop_status(status: np.ndarray, n_hops: np.ndarray) -> np.ndarray:
     """
     status = np.asarray(status, dtype=object)
     hops = np.nan_to_num(np.asarray(n_hops, dtype=np.float64), nan=0.0)
-    return np.where((status == OK) & (hops < MIN_HOPS), TOO_FEW_HOPS, status).astype(object)
+    too_few = (status == RowStatus.OK) & (hops < MIN_HOPS)
+    return np.where(too_few, RowStatus.TOO_FEW_HOPS.value, status).astype(object)
 
 
 def format_value(v: Any) -> str:
@@ -264,7 +276,7 @@ def constraint_reports(df: pd.DataFrame, constraints: list[Constraint]) -> list[
     """
     if not constraints:
         return []
-    ok = (df["status"] == OK).to_numpy()
+    ok = (df["status"] == RowStatus.OK).to_numpy()
     m = np.column_stack([df[margin_name(c.key)].to_numpy(dtype=np.float64) for c in constraints])
     excluded = ok[:, None] & ~(m >= 0.0)
     n_failed = excluded.sum(axis=1)
@@ -313,7 +325,7 @@ class Summary:
     @property
     def n_too_few_hops(self) -> int:
         """Designs that ran to the end but made fewer than MIN_HOPS hops."""
-        return self.statuses.get(TOO_FEW_HOPS, 0)
+        return self.statuses.get(RowStatus.TOO_FEW_HOPS, 0)
 
 
 def summarise(df: pd.DataFrame, constraints: list[Constraint], objectives: list[Objective]) -> Summary:
@@ -328,12 +340,12 @@ def summarise(df: pd.DataFrame, constraints: list[Constraint], objectives: list[
       Summary; `best` holds None for an objective when no feasible design has a finite value.
     """
     feasible = df["feasible"].to_numpy(dtype=bool)
-    statuses = df.loc[df["status"] != OK, "status"].value_counts()
+    statuses = df.loc[df["status"] != RowStatus.OK, "status"].value_counts()
     shown = [c for c in ("actuator", *Design.field_names()) if c in df and df[c].nunique(dropna=False) > 1]
     return Summary(
         len(df),
         int(feasible.sum()),
-        int((df["status"] != OK).sum()),
+        int((df["status"] != RowStatus.OK).sum()),
         best(df, objectives),
         constraint_reports(df, constraints),
         shown,
@@ -356,8 +368,8 @@ def format_summary(s: Summary) -> str:
     if s.n_too_few_hops:
         lines.append(
             f"warning: {s.n_too_few_hops} of {s.n_designs} designs made fewer than {MIN_HOPS} hops in the "
-            f"simulated time (status {TOO_FEW_HOPS}): the steady-state metrics skip the first hop and need "
-            f"{MIN_HOPS}, so these designs are not evaluated (a longer duration_s evaluates those "
+            f"simulated time (status {RowStatus.TOO_FEW_HOPS}): the steady-state metrics skip the first hop "
+            f"and need {MIN_HOPS}, so these designs are not evaluated (a longer duration_s evaluates those "
             "still hopping)"
         )
     for obj, row in s.best:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import tempfile
 from dataclasses import dataclass
 from enum import StrEnum
@@ -29,12 +28,12 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from results import layout
+from results.layout import DATA_DIR, MANIFEST_NAME
+
 SCHEMA_VERSION = 2
 """Version of this folder layout and manifest; bumped when either changes incompatibly (2: every chunk
 carries its provenance, CHUNK_META_KEY)."""
-MANIFEST_NAME = "_manifest.json"
-DATA_DIR = "data"
-_CHUNK_RE = re.compile(r"^chunk-(\d{5,})\.parquet$")
 CHUNK_META_KEY = b"hopsweep.chunk"
 """Key of a chunk's provenance in its parquet footer: JSON {config_hash, chunk, start, stop}."""
 
@@ -61,7 +60,7 @@ class RunFolderError(ValueError):
 
 def chunk_path(folder: str | Path, index: int) -> Path:
     """Where chunk `index` of a run lives."""
-    return Path(folder) / DATA_DIR / f"chunk-{index:05d}.parquet"
+    return Path(folder) / DATA_DIR / layout.chunk_name(index)
 
 
 def _umask() -> int:
@@ -173,8 +172,8 @@ def read_manifest(folder: str | Path) -> dict[str, Any]:
 
 def _chunk_files(folder: str | Path) -> dict[int, Path]:
     data = Path(folder) / DATA_DIR
-    files = sorted(data.glob("chunk-*.parquet")) if data.is_dir() else []
-    return {int(m.group(1)): p for p in files if (m := _CHUNK_RE.match(p.name))}
+    files = sorted(data.glob(layout.CHUNK_GLOB)) if data.is_dir() else []
+    return {int(m.group(1)): p for p in files if (m := layout.CHUNK_RE.match(p.name))}
 
 
 @dataclass(frozen=True)

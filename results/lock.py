@@ -34,8 +34,8 @@ from pathlib import Path
 from typing import Any
 
 from results.dataset import RunFolderError
+from results.layout import LOCK_NAME
 
-LOCK_NAME = "_lock.json"
 """The lock file in a run folder (a leading '_': `pandas.read_parquet(folder)` skips it)."""
 
 

@@ -126,7 +126,7 @@ class Robust:
                 continue  # recomputed below, from the robust status and margins
             else:
                 out[c] = at(c, picked.get(c, critical))
-        ok = out["status"] == cons.OK
+        ok = out["status"] == cons.RowStatus.OK
         for name in margin_cols:
             ok = ok & (out[name] >= 0.0)
         out["feasible"] = np.asarray(ok, dtype=bool)
@@ -141,7 +141,7 @@ class Robust:
 
     def _critical(self, per: pd.DataFrame, n: int, s: int, k: int) -> np.ndarray:
         """Each design's critical scenario (module docstring)."""
-        ok = (per["status"] == cons.OK).to_numpy().reshape(n, s)
+        ok = (per["status"] == cons.RowStatus.OK).to_numpy().reshape(n, s)
         if self.constraints:
             rel = np.full((n, s), np.inf)
             for c in self.constraints:

@@ -18,15 +18,14 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from results import dataset
+from results import dataset, layout
 from results.dataset import CHUNK_META_KEY, RunFolderError
-
-SCENARIO_DIR = "_scenarios"
+from results.layout import SCENARIO_DIR
 
 
 def scenario_path(folder: str | Path, index: int) -> Path:
     """Where chunk `index`'s per-scenario rows live."""
-    return Path(folder) / SCENARIO_DIR / f"chunk-{index:05d}.parquet"
+    return Path(folder) / SCENARIO_DIR / layout.chunk_name(index)
 
 
 def write(
@@ -123,5 +122,5 @@ def clear(folder: str | Path) -> None:
     """Delete a run's scenario rows (for --overwrite) and any temporary file left in their folder."""
     d = Path(folder) / SCENARIO_DIR
     if d.is_dir():
-        for p in [*d.glob("chunk-*.parquet"), *d.glob(".*.tmp")]:
+        for p in [*d.glob(layout.CHUNK_GLOB), *d.glob(".*.tmp")]:
             p.unlink(missing_ok=True)

@@ -35,7 +35,7 @@ from mjx_model.contract import Engine, EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
 from results import constraints as cons
-from results import dataset, lock, scenario_files
+from results import dataset, layout, lock, scenario_files
 from results.dataset import ChunkStatus, RunFolderError, RunStatus
 from sweep import signals
 from sweep.chunk import ChunkLoop, ChunkRun, Job, LoopEnd, now_utc, record_chunk, replay, simulate_chunk
@@ -455,9 +455,9 @@ def optimise(
 def _write_outcome(outcome: opt.Outcome, folder: Path, plan: OptimisePlan) -> None:
     """history.parquet, designs.parquet and optimise.json in the search's folder, each atomically."""
     for name, df in (("history", outcome.history), ("designs", outcome.designs)):
-        dataset.write_table(folder / f"{name}.parquet", pa.Table.from_pandas(df, preserve_index=False))
+        dataset.write_table(folder / layout.table_name(name), pa.Table.from_pandas(df, preserve_index=False))
     dataset.write_json(
-        folder / "optimise.json",
+        folder / layout.OPTIMISE_JSON,
         {
             "name": plan.provenance.name,
             "config": plan.provenance.config,
