@@ -46,7 +46,7 @@ from design.searchers import Ask
 from design.settings import OptimiseSpec
 from mjx_model import catalogue
 from mjx_model.hopstate import STATUS_OK
-from mjx_model.params import Design
+from mjx_model.params import CATALOGUE_FIELDS, Design
 from mjx_model.runtime import float64
 from results import constraints as cons
 from results.layout import OPTIMISE_DIR
@@ -394,7 +394,7 @@ def candidates(problem: prob.Problem, best: pd.DataFrame, key: str = "start") ->
     keep = {
         k: v
         for k, v in vars(top_design).items()
-        if k not in prob.ACTUATOR_FIELDS or (k in problem.fixed_fields and k not in prob.SCREW_FIELDS)
+        if k not in CATALOGUE_FIELDS or (k in problem.fixed_fields and k not in prob.SCREW_FIELDS)
     }
     for name in catalogue.CATALOGUE:
         designs.append(Design.from_catalogue(name, **keep))

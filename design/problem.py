@@ -25,7 +25,7 @@ from design.settings import OptimiseSpec
 from design.spec import ActuatorValues, DesignSpec, Linspace, Logspace, SettingError, Values
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
-from mjx_model.params import Design
+from mjx_model.params import CATALOGUE_FIELDS, Design
 from results import constraints as cons
 
 SEARCH_ENGINE = "thesis"
@@ -45,17 +45,6 @@ MOTOR_FIELDS = (
 """The DC motor's fields a catalogue actuator sets (its efficiency, R and K_t are each model's own)."""
 SCREW_FIELDS = ("lead_m", "motor_torque_n_m", "push_load_n", "actuator_max_stroke_m", *MOTOR_FIELDS)
 """What a catalogue swap always replaces."""
-ACTUATOR_FIELDS = (
-    "lead_m",
-    "motor_speed_rev_per_s",
-    "motor_torque_n_m",
-    "screw_efficiency",
-    "push_load_n",
-    "actuator_max_stroke_m",
-    "actuator_mass_kg",
-    *MOTOR_FIELDS,
-)
-"""Fields a catalogue actuator sets: optimising one of them makes the design a custom actuator."""
 
 
 @dataclass(frozen=True)
@@ -127,7 +116,7 @@ class Problem:
 
     def actuator_name(self) -> str | None:
         """The catalogue name of the optimised designs (None once an actuator field is optimised)."""
-        return None if set(self.names) & set(ACTUATOR_FIELDS) else self.actuator
+        return None if set(self.names) & set(CATALOGUE_FIELDS) else self.actuator
 
 
 def _middle(spec) -> float:

@@ -26,7 +26,7 @@ from mjx_model import params as mparams
 from mjx_model import trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
-from mjx_model.params import Design, DesignError
+from mjx_model.params import CATALOGUE_FIELDS, Design, DesignError
 from results import analyse
 from results import constraints as cons
 from results.analyse import Run, RunFolderError
@@ -58,22 +58,6 @@ TOP_COLUMNS = (
 """Metrics of the top-designs table, after the variant, the varied parameters and the objectives."""
 LOG_SPECS = ("logspace", "loguniform")
 """Design-space specifications whose parameter is drawn on log axes."""
-CATALOGUE_FIELDS = frozenset(
-    {
-        "lead_m",
-        "motor_speed_rev_per_s",
-        "motor_torque_n_m",
-        "screw_efficiency",
-        "push_load_n",
-        "actuator_max_stroke_m",
-        "actuator_mass_kg",
-        "supply_voltage_v",
-        "motor_resistance_ohm",
-        "motor_torque_constant_n_m_per_a",
-        "motor_current_limit_a",
-    }
-)
-"""Design fields a catalogue actuator sets: a reference that sets one is no longer that catalogue entry."""
 REFERENCE_MATCH_RTOL = 1e-9
 """A run's row is the reference design when each of the reference's values matches it this closely."""
 GAIN_COLUMNS = ("foot_placement_gain_s", "attitude_kp_n_m_per_rad", "attitude_kd_n_m_s_per_rad")
@@ -221,7 +205,7 @@ def _resimulated_row(
     """A results row for a design the run does not hold, from its re-simulated metrics."""
     row: dict[str, Any] = {"variant": np.nan, "chunk": np.nan}
     # the run's catalogue name holds unless the reference changes what the catalogue sets
-    row["actuator"] = None if set(values) & CATALOGUE_FIELDS else base.get("actuator")
+    row["actuator"] = None if set(values) & set(CATALOGUE_FIELDS) else base.get("actuator")
     row.update({k: float(np.ravel(v)[0]) for k, v in design.columns().items()})
     row.update({k: metrics[k] for k in metrics.index if k != "design"})
     row.update({k: float(np.ravel(v)[0]) for k, v in mparams.derived(design).items()})

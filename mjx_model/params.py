@@ -26,6 +26,27 @@ _CARE33H = catalogue.CATALOGUE["CARE33H"]
 """The default design's actuator."""
 
 
+def catalogue_values(act: catalogue.CatalogueActuator) -> dict[str, float]:
+    """The design fields a catalogue actuator sets (lead, torque, push load, stroke, mass, DC motor)."""
+    return dict(
+        lead_m=act.lead_m,
+        motor_speed_rev_per_s=catalogue.MOTOR_SPEED_REV_PER_S,
+        motor_torque_n_m=act.motor_torque_n_m,
+        screw_efficiency=act.efficiency,
+        supply_voltage_v=catalogue.SUPPLY_VOLTAGE_V,
+        motor_resistance_ohm=act.motor_resistance_ohm,
+        motor_torque_constant_n_m_per_a=act.motor_torque_constant_n_m_per_a,
+        motor_current_limit_a=catalogue.RATED_CURRENT_A,
+        push_load_n=act.push_load_n,
+        actuator_max_stroke_m=act.max_stroke_m,
+        actuator_mass_kg=act.mass_kg,
+    )
+
+
+CATALOGUE_FIELDS: tuple[str, ...] = tuple(catalogue_values(_CARE33H))
+"""Design fields a catalogue actuator sets: a design that changes one is no longer that catalogue entry."""
+
+
 class DesignError(ValueError):
     """A design parameter outside its physical range; names the field, the bad value and what is allowed."""
 
@@ -125,19 +146,7 @@ class Design:
             act = catalogue.lookup(name)
         except KeyError as e:
             raise DesignError("actuator", name, f"one of {', '.join(catalogue.CATALOGUE)}") from e
-        values = dict(
-            lead_m=act.lead_m,
-            motor_speed_rev_per_s=catalogue.MOTOR_SPEED_REV_PER_S,
-            motor_torque_n_m=act.motor_torque_n_m,
-            screw_efficiency=act.efficiency,
-            supply_voltage_v=catalogue.SUPPLY_VOLTAGE_V,
-            motor_resistance_ohm=act.motor_resistance_ohm,
-            motor_torque_constant_n_m_per_a=act.motor_torque_constant_n_m_per_a,
-            motor_current_limit_a=catalogue.RATED_CURRENT_A,
-            push_load_n=act.push_load_n,
-            actuator_max_stroke_m=act.max_stroke_m,
-            actuator_mass_kg=act.mass_kg,
-        )
+        values = catalogue_values(act)
         values.update(overrides)
         return cls(**values).validated()
 
