@@ -2,8 +2,8 @@
 its options, controller, constraints and objectives, output folder) or of an `optimise` (its problem and
 searcher settings in place of the space), each with the provenance the run folder records.
 
-The runner, the chunk loops and the summary take a plan whole; only this module (and sweep.assemble,
-which it calls) reads the config's YAML-shaped settings.
+Built once per command, in one place (here, through sweep.assemble); the runner, the chunk loops and the
+end-of-run summary take the plan whole and read no config.
 """
 
 from __future__ import annotations
