@@ -16,15 +16,13 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-import typer.core
 
-from sweep import cli_cache, cli_export, cli_report, cli_validate, signals
+from sweep import cli_cache, cli_export, cli_help, cli_report, cli_validate, signals
+from sweep.cli_errors import UsageError, user_errors
 
 EXIT_FAILED = 1
 """Exit status after an OS error mid-run (a full disk, a read-only folder) or a cluster lost mid-run:
 finished chunks are kept."""
-EXIT_USAGE = 2
-"""Exit status for a bad config, design or run folder, or a run folder in use (as for a usage error)."""
 EXIT_INTERRUPTED = 130
 """Exit status after SIGINT (128 + 2, the shell convention)."""
 EXIT_TERMINATED = 143
@@ -40,32 +38,8 @@ EPILOG = (
 )
 
 
-def _plain_flags() -> None:
-    """Help without typer's `<bool>` type label on plain flags (--resume, --help) and without braces
-    around required arguments (`CONFIG`, as `--help` shows it, not `{CONFIG}`)."""
-    option, argument = typer.core.TyperOption, typer.core.TyperArgument
-    if not getattr(option, "_hopsweep_plain", False) and hasattr(option, "display_type_rich"):
-        shown = option.display_type_rich
-
-        def display_type_rich(self, ctx):
-            return None if self.is_flag and self.metavar is None else shown(self, ctx)
-
-        option.display_type_rich = display_type_rich
-        option._hopsweep_plain = True
-    if not getattr(argument, "_hopsweep_plain", False) and hasattr(argument, "_usage_display_name"):
-        usage = argument._usage_display_name
-
-        def _usage_display_name(self):
-            name = usage(self)
-            return name[1:-1] if name.startswith("{") and name.endswith("}") else name
-
-        argument._usage_display_name = _usage_display_name
-        argument._hopsweep_plain = True
-
-
-_plain_flags()
-
 app = typer.Typer(
+    cls=cli_help.Group,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -73,33 +47,6 @@ app = typer.Typer(
     help="Design sweeps of a one-legged tripod hopping robot in MuJoCo MJX.",
     epilog=EPILOG,
 )
-
-
-def _user_error_types() -> tuple[type[Exception], ...]:
-    from mjx_model.params import DesignError
-    from mjx_model.runtime import CacheSettingError
-    from results.constraints import ConstraintError
-    from results.dataset import RunFolderError
-    from sweep.cluster import ClusterError
-    from sweep.config import ConfigError
-
-    return ConfigError, DesignError, RunFolderError, ConstraintError, ClusterError, CacheSettingError
-
-
-def user_errors(fn):
-    """Turn config, design and run-folder errors into a message on stderr and exit status 2."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except Exception as e:
-            if not isinstance(e, _user_error_types()):
-                raise
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(EXIT_USAGE) from None
-
-    return wrapper
 
 
 def interruptible(fn):
@@ -169,7 +116,7 @@ def _run_flags(resume: bool, overwrite: bool, output: Path | None) -> list[str]:
     return flags + (["--output", str(output)] if output else [])
 
 
-@app.command(epilog=EPILOG)
+@app.command(cls=cli_help.Command, epilog=EPILOG)
 @user_errors
 @interruptible
 def run(
@@ -212,27 +159,26 @@ def run(
     from sweep import config
 
     cfg = config.load(config_path)
-    plan = _cluster_plan(cfg, workers, scheduler)
+    where = _cluster_plan(cfg, workers, scheduler)
     from mjx_model import runtime
-    from sweep import cluster, progress, runner
+    from sweep import cluster, plan, progress, runner, stepscan
 
     runtime.configure(quiet=True)
-    from sweep import assemble
-
-    warning = _timestep_warning(assemble.design_space(cfg), cfg.engine_options())
+    the_plan = plan.build(cfg)
+    warning = stepscan.warning(stepscan.scan(the_plan.space, the_plan.options))
     if warning:
         typer.echo(warning, err=True)
-    out = output or cfg.output_dir()
+    out = output or the_plan.output
     again = _command("run", config_path, "--resume", *(["--output", output] if output else []))
     try:
         result = runner.run(
-            cfg,
+            the_plan,
             output=output,
             resume=resume,
             overwrite=overwrite,
             progress=progress.for_stream(sys.stderr),
             command=_command("run", config_path, *_run_flags(resume, overwrite, output)),
-            cluster=plan,
+            cluster=where,
         )
     except KeyboardInterrupt:
         raise _interrupted(out, again) from None
@@ -241,7 +187,7 @@ def run(
     except cluster.ClusterLost as e:
         raise _cluster_lost(e, out, again) from None
     try:
-        _summarise(result, cfg)
+        _print_summary(result, the_plan)
     except OSError as e:  # the rows are all written: a resume replays them and writes the summary
         raise _os_failure(e, out, again) from None
     except KeyboardInterrupt:
@@ -257,38 +203,32 @@ def _cluster_plan(cfg, workers: int | None, scheduler: str | None):
     from pydantic import ValidationError
 
     from sweep import cluster
-    from sweep.config import ConfigError
 
     if workers is not None and scheduler is not None:
-        raise ConfigError(["--workers and --scheduler: give one of them (a local cluster, or an existing)"])
+        raise UsageError("--workers and --scheduler: give one of them (a local cluster, or an existing)")
     if scheduler is not None:
         try:
             cluster.ClusterSpec(scheduler=scheduler)
         except ValidationError as e:
-            raise ConfigError([f"--scheduler {scheduler}: {e.errors()[0]['msg']}"]) from None
+            raise UsageError(f"--scheduler {scheduler}: {e.errors()[0]['msg']}") from None
     return cluster.plan(cfg.cluster, workers, scheduler)
 
 
-def _summarise(result, cfg) -> None:
-    """The end-of-run summary on stdout, and the feasible set, Pareto front and best designs in _search/.
-
-    It reads every row (sweep.estimate counts that memory: END_READ_B_PER_ROW).
-    """
+def _print_summary(result, plan) -> None:
+    """The end-of-run summary on stdout (sweep.summary, which also writes the run's _search/ files)."""
     from results import constraints as cons
-    from results import dataset, search_files
+    from sweep import summary
 
-    df = dataset.read_run(result.output)
+    done = summary.summarise(result, plan)
     typer.echo(
-        f"{result.output}: {len(df)} rows ({result.chunks_run} chunks run, "
+        f"{result.output}: {done.n_rows} rows ({result.chunks_run} chunks run, "
         f"{result.chunks_skipped} already written)"
     )
-    summary = cons.summarise(df, cfg.constraint_list(), cfg.objective_list())
-    typer.echo(cons.format_summary(summary))
-    written = search_files.write(result.output, df, cfg.objective_list(), summary)
-    typer.echo(f"feasible set, Pareto front and best designs: {written['best'].parent}/")
+    typer.echo(cons.format_summary(done.summary))
+    typer.echo(f"feasible set, Pareto front and best designs: {done.search_dir}/")
 
 
-@app.command(epilog=EPILOG)
+@app.command(cls=cli_help.Command, epilog=EPILOG)
 @user_errors
 @interruptible
 def optimise(
@@ -316,19 +256,21 @@ def optimise(
     cfg = config.load(config_path)
     from design.search import optimise as opt
     from mjx_model import runtime
-    from sweep import progress, runner
+    from sweep import plan, progress, runner
+    from sweep.stepscan import coarse_answer_warning
 
     if cfg.optimise is not None and (starts or steps):
         changes = {k: v for k, v in (("starts", starts), ("steps", steps)) if v}
         cfg = cfg.model_copy(update={"optimise": cfg.optimise.model_copy(update=changes)})
     runtime.configure(quiet=True)
-    out = output or cfg.output_dir()
+    the_plan = plan.build_optimise(cfg)
+    out = output or the_plan.output
     again = _command("optimise", config_path, "--resume", *(["--output", output] if output else []))
     flags = _run_flags(resume, False, output)
     flags += [*(["--starts", str(starts)] if starts else []), *(["--steps", str(steps)] if steps else [])]
     try:
         outcome = runner.optimise(
-            cfg,
+            the_plan,
             output=output,
             resume=resume,
             progress=progress.for_stream(sys.stderr),
@@ -343,23 +285,6 @@ def optimise(
     warning = coarse_answer_warning(outcome.designs)
     if warning:
         typer.echo(warning, err=True)
-
-
-def coarse_answer_warning(designs) -> str | None:
-    """A warning when re-checked designs are too stiff for their step (`timestep_too_coarse`): a light
-    design the search reached may be the coarse step's answer, not the robot's."""
-    from mjx_model.timestep import MAX_RATE_DT
-
-    if "timestep_too_coarse" not in designs or not designs["timestep_too_coarse"].astype(bool).any():
-        return None
-    coarse = designs[designs["timestep_too_coarse"].astype(bool)]
-    steps = ", ".join(f"{t:g}" for t in sorted(set(coarse["timestep_s"])))
-    return (
-        f"warning: {len(coarse)} of {len(designs)} re-checked designs are too stiff for the step they ran at "
-        f"(timestep_s {steps}; stiffest_mode_dt_ratio up to {coarse['stiffest_mode_dt_ratio'].max():.2f}, "
-        f"above {MAX_RATE_DT}; their rows say timestep_too_coarse): their verdicts may be the coarse step's, "
-        "not the robot's; optimise again with a finer timestep_s or timestep_s: auto"
-    )
 
 
 def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
@@ -384,7 +309,7 @@ def _folder_line(out: Path, n_chunks: int, config_hash: str) -> str:
     return f"output: {out}" + (f" ({'; '.join(notes)})" if notes else "")
 
 
-@app.command(epilog=EPILOG)
+@app.command(cls=cli_help.Command, epilog=EPILOG)
 @user_errors
 def check(config_path: ConfigArg) -> None:
     """Validate CONFIG and print its variants, chunks and a rough memory and run-time estimate.
@@ -397,11 +322,12 @@ def check(config_path: ConfigArg) -> None:
     from sweep import config
 
     cfg = config.load(config_path)
-    from sweep import assemble, estimate, preflight
+    from sweep import assemble, estimate, preflight, stepscan
 
     out = cfg.output_dir()
     preflight.check(cfg)
     sp, est = estimate.for_config(cfg)
+    scan = stepscan.scan(sp, cfg.engine_options())
     sc = assemble.scenarios(cfg)
     n_scenarios = sc.n if sc is not None else 1
     last = sp.n_variants - (sp.n_chunks - 1) * sp.chunk_size
@@ -430,12 +356,12 @@ def check(config_path: ConfigArg) -> None:
         f"  ({est.basis})",
         f"  compile cache: {_cache_line()}",
         _folder_line(out, sp.n_chunks, cfg.config_hash()),
-        _timestep_line(sp, cfg.engine_options()),
+        stepscan.line(scan),
         f"chunks run on: {_cluster_plan(cfg, None, None).describe()} (run --workers N or --scheduler "
         f"ADDRESS to change)",
     ]
     typer.echo("\n".join(lines))
-    warning = _timestep_warning(sp, cfg.engine_options())
+    warning = stepscan.warning(scan)
     if warning:
         typer.echo(warning, err=True)
     if est.run_s >= ONE_HOUR_S:
@@ -467,92 +393,7 @@ def _cache_line() -> str:
     )
 
 
-def _step_scan(sp, options):
-    """Per real row of the space: (its step, fastest model rate x that step, the step that resolves it)."""
-    import numpy as np
-
-    from mjx_model import timestep
-    from mjx_model.mjcf import timestep_ratio
-
-    parts = []
-    for c in map(sp.chunk, range(sp.n_chunks)):
-        steps = timestep.timesteps_s(c.designs, options)[: c.n_rows]
-        rows = type(c.designs)(**{k: v[: c.n_rows] for k, v in c.designs.columns().items()})
-        ratio = np.atleast_1d(timestep_ratio(rows, steps))
-        parts.append((steps, ratio, timestep.resolving_timestep_s(rows, steps)))
-    return tuple(np.concatenate(p) for p in zip(*parts, strict=True))
-
-
-def _timestep_warning(sp, options) -> str | None:
-    """A warning naming timestep_s when some designs are too stiff for their step, and the step they need."""
-    from mjx_model.timestep import MAX_RATE_DT
-
-    steps, ratio, needed = _step_scan(sp, options)
-    coarse = ratio > MAX_RATE_DT
-    if not coarse.any():
-        return None
-    what = "auto (the ladder's finest step)" if options.auto_timestep else f"{options.timestep_s:g}"
-    return (
-        f"warning: timestep_s = {what} is too coarse for {int(coarse.sum())} of {sp.n_variants} designs "
-        f"(fastest model rate x timestep above {MAX_RATE_DT}, column stiffest_mode_dt_ratio): they need "
-        f"timestep_s <= {needed[coarse].min():.3g}"
-        + ("" if options.auto_timestep else " (or timestep_s: auto)")
-        + "; they may diverge or their energy books drift, and their rows say timestep_too_coarse"
-    )
-
-
-def _timestep_line(sp, options) -> str:
-    """The steps the run takes (under auto, how many designs at each) and how many are too stiff for it."""
-    import numpy as np
-
-    from mjx_model.timestep import MAX_RATE_DT
-
-    steps, ratio, needed = _step_scan(sp, options)
-    coarse = ratio > MAX_RATE_DT
-    line = ""
-    if options.auto_timestep:
-        values, counts = np.unique(steps, return_counts=True)
-        each = ", ".join(f"{c} at {v:.3g} s" for v, c in zip(values[::-1], counts[::-1], strict=True))
-        line = f"timestep_s: auto ({each}); "
-    advice = (
-        f"; {int(coarse.sum())} variants above {MAX_RATE_DT}: timestep_s <= {needed[coarse].min():.3g} "
-        "resolves them"
-        if coarse.any()
-        else ""
-    )
-    return f"{line}fastest model rate x timestep: at most {ratio.max():.3g}{advice}"
-
-
-def parse_sets(pairs: list[str]) -> dict[str, str]:
-    """--set values: each KEY=VALUE or a comma list KEY=VALUE,KEY=VALUE (as simulate's --design takes)."""
-    from mjx_model.params import Design
-    from sweep.config import ConfigError
-
-    allowed = ("actuator", *Design.field_names())
-    out = {}
-    for pair in (p.strip() for arg in pairs for p in arg.split(",") if p.strip()):
-        key, sep, value = pair.partition("=")
-        key, value = key.strip(), value.strip()
-        if not sep or key not in allowed:
-            raise ConfigError(
-                [f"--set {pair}: expected KEY=VALUE[,KEY=VALUE...] with KEY one of {', '.join(allowed)}"]
-            )
-        if key in out:
-            raise ConfigError([f"--set {pair}: {key} is given twice; give each key once"])
-        out[key] = value
-    return out
-
-
-def _float(key: str, value: str) -> float:
-    from sweep.config import ConfigError
-
-    try:
-        return float(value)
-    except ValueError:
-        raise ConfigError([f"--set {key}={value}: {key} takes a number"]) from None
-
-
-@app.command()
+@app.command(cls=cli_help.Command)
 @user_errors
 def mjcf(
     out: Annotated[
@@ -584,23 +425,23 @@ def mjcf(
     ] = None,
 ) -> None:
     """Write the MJCF of one design (a config's variant and/or --set values) for `python -m mujoco.viewer`."""
+    from design.search import keyvalue
     from mjx_model import timestep
-    from mjx_model.contract import EngineOptions
+    from mjx_model.contract import MAX_TIMESTEP_S, EngineOptions
     from mjx_model.mjcf import MODES, build_xml
+    from mjx_model.motor import DEFAULT_ACTUATOR_MODEL
     from mjx_model.params import Design
     from sweep import assemble, config
-    from sweep.config import ConfigError
 
-    sets = parse_sets(set_ or [])
-    actuator = sets.pop("actuator", None)
-    fields = {k: _float(k, v) for k, v in sets.items()}
+    fields = keyvalue.design_values(set_ or [], "--set")
+    actuator = fields.pop("actuator", None)
     if config_path is not None:
         cfg = config.load(config_path)
         if actuator is not None:
-            raise ConfigError([f"--set actuator={actuator}: with a config, set the actuator in the config"])
+            raise UsageError(f"--set actuator={actuator}: with a config, set the actuator in the config")
         sp = assemble.design_space(cfg)
         if not 0 <= variant < sp.n_variants:
-            raise ConfigError([f"--variant {variant}: allowed 0 to {sp.n_variants - 1}"])
+            raise UsageError(f"--variant {variant}: allowed 0 to {sp.n_variants - 1}")
         cols, _ = sp.rows([variant])
         design = Design.from_columns(cols, 1).row(0).replace(**fields).validated()
         mode, options = mode or cfg.mode, cfg.engine_options()
@@ -611,19 +452,18 @@ def mjcf(
         actuator_model = None
     if timestep_s is None:  # the step the design runs at (under auto, its own step of the ladder)
         timestep_s = float(timestep.timesteps_s(Design.stack([design]), options)[0])
-    mode = mode or "vertical"
-    # Without a config, the configs' default: the DC motor in vertical mode, the ideal servo in 3D.
-    actuator_model = actuator_model or ("dc_motor" if mode == "vertical" else "ideal")
+    mode = mode or EngineOptions().mode
     if mode not in MODES:
-        raise ConfigError([f"--mode {mode}: allowed {', '.join(MODES)}"])
-    if not 0 < timestep_s <= 0.005:
-        raise ConfigError([f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= 0.005"])
+        raise UsageError(f"--mode {mode}: allowed {', '.join(MODES)}")
+    actuator_model = actuator_model or DEFAULT_ACTUATOR_MODEL[mode]  # without a config, the configs' default
+    if not 0 < timestep_s <= MAX_TIMESTEP_S:
+        raise UsageError(f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= {MAX_TIMESTEP_S:g}")
     xml = build_xml(design, mode, timestep_s, actuator_model)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(xml)
     except OSError as e:
-        raise ConfigError([f"--out {out}: cannot write it: {e.strerror or e}"]) from None
+        raise UsageError(f"--out {out}: cannot write it: {e.strerror or e}") from None
     typer.echo(f"wrote {out}; view it with: python -m mujoco.viewer --mjcf {out}")
 
 

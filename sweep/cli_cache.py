@@ -6,6 +6,9 @@ from typing import Annotated
 
 import typer
 
+from sweep import cli_help
+from sweep.cli_errors import user_errors
+
 
 def cache_command(
     clear: Annotated[
@@ -17,7 +20,6 @@ def cache_command(
     Compiled engines are kept there so that a second run of a config skips the compile; past the cap
     (HOPSWEEP_CACHE_MAX_BYTES, default 1 GiB) the least recently used entries are deleted.
     """
-    from mjx_model.runtime import CacheSettingError
     from sweep import cache
 
     try:
@@ -27,9 +29,6 @@ def cache_command(
                 f"cleared {gone.entries} entries ({gone.size_bytes / 2**20:.1f} MiB) from {gone.folder}"
             )
         typer.echo(cache.describe(cache.info()))
-    except CacheSettingError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
     except OSError as e:
         typer.echo(f"error: the cache could not be cleared: {e.strerror or e} ({e.filename})", err=True)
         raise typer.Exit(1) from None
@@ -37,4 +36,4 @@ def cache_command(
 
 def register(app: typer.Typer) -> None:
     """Add the `cache` command to `app`."""
-    app.command("cache")(cache_command)
+    app.command("cache", cls=cli_help.Command)(user_errors(cache_command))

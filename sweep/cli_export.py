@@ -11,6 +11,9 @@ from typing import Annotated
 
 import typer
 
+from sweep import cli_help
+from sweep.cli_errors import UsageError, user_errors
+
 
 def export_command(
     run_dir: Annotated[
@@ -38,19 +41,15 @@ def export_command(
     and status."""
     from sqlalchemy.exc import SQLAlchemyError
 
-    from results.analyse import RunFolderError, load_run
+    from results.analyse import load_run
     from sweep import export
 
+    run = load_run(run_dir)
+    name = study or run.config.get("name") or run_dir.name
     try:
-        run = load_run(run_dir)
-        name = study or run.config.get("name") or run_dir.name
         made = export.to_optuna(run, optuna, name)
-    except (RunFolderError, export.ExportError) as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
-    except (SQLAlchemyError, ValueError) as e:  # a storage URL that Optuna (SQLAlchemy) cannot open
-        typer.echo(f"error: --optuna {optuna!r}: {str(e).splitlines()[0]}", err=True)
-        raise typer.Exit(2) from None
+    except SQLAlchemyError as e:  # a storage URL that Optuna (SQLAlchemy) cannot open
+        raise UsageError(f"--optuna {optuna!r}: {str(e).splitlines()[0]}") from None
     done = sum(t.state.name == "COMPLETE" for t in made.get_trials(deepcopy=False))
     typer.echo(
         f"study {name!r} in {optuna}: {len(run.rows)} trials ({done} complete, {len(run.rows) - done} "
@@ -60,4 +59,4 @@ def export_command(
 
 def register(app: typer.Typer) -> None:
     """Add the export command to `app`."""
-    app.command("export")(export_command)
+    app.command("export", cls=cli_help.Command)(user_errors(export_command))

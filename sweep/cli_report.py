@@ -1,8 +1,9 @@
 """`hopsweep analyse`, `report` and `simulate` commands (registered on the main CLI app).
 
-Each parses its arguments, calls the library and turns a user error into a one-line message on stderr
-and exit status 2 (never a traceback); stdout carries only the command's output. The library is imported
-inside each command (pandas, JAX and MuJoCo take seconds to import; `--help` should not wait for them).
+Each parses its arguments and calls the library; a user error becomes a one-line message on stderr and
+exit status 2 (sweep.cli_errors, never a traceback); stdout carries only the command's output. The
+library is imported inside each command (pandas, JAX and MuJoCo take seconds to import; `--help` should
+not wait for them).
 """
 
 from __future__ import annotations
@@ -12,6 +13,9 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from sweep import cli_help
+from sweep.cli_errors import UsageError, user_errors
 
 FORMATS: tuple[str, ...] = ("table", "csv", "json")
 """results.render.FORMATS, spelt out here so that the help needs no pandas (tests/test_cli.py checks)."""
@@ -33,11 +37,6 @@ RunDirArg = Annotated[
     Path,
     typer.Argument(metavar="RUN_DIR", help="The run folder (written by hopsweep run).", show_default=False),
 ]
-
-
-def _fail(message: str) -> typer.Exit:
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(2)
 
 
 def analyse_command(
@@ -84,19 +83,16 @@ def analyse_command(
     from results import analyse, render
 
     if format not in FORMATS:
-        raise _fail(f"--format {format!r} is not allowed: one of {', '.join(FORMATS)}")
+        raise UsageError(f"--format {format!r} is not allowed: one of {', '.join(FORMATS)}")
     if table is not None and table not in TABLES:
-        raise _fail(f"--table {table!r} is not allowed: one of {', '.join(TABLES)}")
+        raise UsageError(f"--table {table!r} is not allowed: one of {', '.join(TABLES)}")
     if scenarios:
         _scenarios(run_dir, where, format)
         return
     if sensitivity is not None:
         _global_sensitivity(run_dir, sensitivity, format)
         return
-    try:
-        result = analyse.analyse(analyse.load_run(run_dir), where)
-    except (analyse.RunFolderError, analyse.FilterError) as e:
-        raise _fail(str(e)) from None
+    result = analyse.analyse(analyse.load_run(run_dir), where)
     if format == "json":
         typer.echo(render.to_json(result, table or "all"))
     elif format == "csv":
@@ -114,11 +110,8 @@ def _global_sensitivity(run_dir: Path, method: str, format: str) -> None:
     from sweep import sensitivity
 
     if method not in METHODS:
-        raise _fail(f"--sensitivity {method!r} is not allowed: one of {', '.join(METHODS)}")
-    try:
-        s = sensitivity.analyse(analyse.load_run(run_dir), method)
-    except (analyse.RunFolderError, sensitivity.SensitivityError) as e:
-        raise _fail(str(e)) from None
+        raise UsageError(f"--sensitivity {method!r} is not allowed: one of {', '.join(METHODS)}")
+    s = sensitivity.analyse(analyse.load_run(run_dir), method)
     if format == "json":
         typer.echo(render.sensitivity_json(s))
     elif format == "csv":
@@ -133,11 +126,8 @@ def _scenarios(run_dir: Path, where: str | None, format: str) -> None:
 
     from results import analyse, render, scenario_view
 
-    try:
-        run = analyse.load_run(run_dir)
-        per = scenario_view.scenario_rows(run, where)
-    except (analyse.RunFolderError, analyse.FilterError) as e:
-        raise _fail(str(e)) from None
+    run = analyse.load_run(run_dir)
+    per = scenario_view.scenario_rows(run, where)
     if format == "csv":
         typer.echo(per.to_csv(index=False), nl=False)
     elif format == "json":
@@ -156,16 +146,14 @@ def report_command(
 ) -> None:
     """Write report.html (self-contained) and report.md with its figures for a run."""
     from design.report import report
-    from results.analyse import RunFolderError, load_run
+    from results.analyse import load_run
     from sweep.assemble import report_settings, stored_config
     from sweep.sensitivity import of_sampled_run
 
+    run = load_run(run_dir)
     try:
-        run = load_run(run_dir)
         settings = report_settings(stored_config(run.manifest, run_dir), of_sampled_run(run))
         paths = report.build(run, settings, output)
-    except RunFolderError as e:
-        raise _fail(str(e)) from None
     except OSError as e:
         from results import write_failure
 
@@ -213,20 +201,14 @@ def simulate_command(
     """Simulate one or a few designs of a config at full time resolution: parquet time series, plots, and
     each design's metrics on stdout."""
     from design.report import simulate
-    from design.report.video import GLUnavailable
     from design.search import choice
-    from mjx_model.params import DesignError
     from sweep import assemble
-    from sweep.config import ConfigError, load
+    from sweep.config import load
 
-    try:
-        cfg = load(config)
-        out = output if output is not None else Path("runs") / f"{cfg.name}-simulate"
-        chosen = choice.choose(assemble.design_space(cfg), design or [], row or [])
-        options = cfg.engine_options()
-        paths = simulate.run(chosen, cfg.controller.build(), options, cfg.name, out, every, video)
-    except (ConfigError, DesignError, choice.ChoiceError, simulate.SimulateError, GLUnavailable) as e:
-        raise _fail(str(e)) from None
+    cfg = load(config)
+    out = output if output is not None else Path("runs") / f"{cfg.name}-simulate"
+    chosen = choice.choose(assemble.design_space(cfg), design or [], row or [])
+    paths = simulate.run(chosen, cfg.controller.build(), cfg.engine_options(), cfg.name, out, every, video)
     metrics = next((p for p in paths if p.name == "metrics.parquet"), None)
     if metrics is not None:
         typer.echo(_metrics_text(metrics))
@@ -259,6 +241,6 @@ def _num(v) -> str:
 
 def register(app: typer.Typer) -> None:
     """Add the analysis and report commands to `app`."""
-    app.command("analyse")(analyse_command)
-    app.command("report")(report_command)
-    app.command("simulate")(simulate_command)
+    app.command("analyse", cls=cli_help.Command)(user_errors(analyse_command))
+    app.command("report", cls=cli_help.Command)(user_errors(report_command))
+    app.command("simulate", cls=cli_help.Command)(user_errors(simulate_command))

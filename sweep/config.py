@@ -39,7 +39,7 @@ from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
 from mjx_model.controller import KINDS, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
-from mjx_model.motor import ACTUATOR_MODELS
+from mjx_model.motor import ACTUATOR_MODELS, DEFAULT_ACTUATOR_MODEL
 from mjx_model.params import CONTROLLER_FIELDS, Design
 from results import constraints as cons
 from sweep.cluster import ClusterSpec
@@ -212,7 +212,7 @@ HASH_EXCLUDES = {False: ("output", "optimise", "report", "cluster"), True: ("out
 
 
 class SweepConfig(Strict):
-    """A whole sweep config (issue 3's shape; see configs/ for examples)."""
+    """A whole sweep config (see configs/ for examples)."""
 
     name: RunName
     """The run's name: letters, digits, '.', '_' and '-'; its folder is runs/<name> unless `output` is set."""
@@ -231,7 +231,7 @@ class SweepConfig(Strict):
     """MJX line-search iterations per solver iteration."""
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
     """The engine's floating-point precision (float32 is faster, and gains energy step by step)."""
-    actuator_model: Literal[ACTUATOR_MODELS] = "dc_motor"  # 3d: ideal unless set (_actuator_model_by_mode)
+    actuator_model: Literal[ACTUATOR_MODELS] = DEFAULT_ACTUATOR_MODEL["vertical"]  # by mode: see below
     """ideal: the constant-speed position servo; dc_motor: the voltage-driven DC motor (vertical mode; the
     default there, ideal in 3d)."""
     seed: int = Field(0, ge=0, strict=True)
@@ -280,7 +280,7 @@ class SweepConfig(Strict):
         """actuator_model defaults to dc_motor, and to ideal in 3D (the motor is vertical-only for now); a
         dumped config keeps the model it ran with, so a resume under another default is refused."""
         if isinstance(data, dict) and "actuator_model" not in data and data.get("mode") == "3d":
-            data = {**data, "actuator_model": "ideal"}
+            data = {**data, "actuator_model": DEFAULT_ACTUATOR_MODEL["3d"]}
         return data
 
     # ---- what the rest of the package uses ----------------------------------------------------
@@ -502,7 +502,7 @@ def _timing_problems(cfg: SweepConfig) -> list[str]:
 
 
 def _planariser_problems(cfg: SweepConfig) -> list[str]:
-    """The planariser is the vertical mode's slide: in 3D its friction must stay 0 (issue 12)."""
+    """The planariser is the vertical mode's slide: in 3D its friction must stay 0."""
     if cfg.mode != "3d":
         return []
     specs = [(("design", "planariser_friction_n"), cfg.design.planariser_friction_n)]

@@ -33,11 +33,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from design.search.searchers import Ask, Searcher
+from design.search.searchers import Ask
 from results import dataset
-from sweep import runner, signals
+from sweep import signals
+from sweep.chunk import ChunkRun, Job, LoopEnd, replay, simulate_chunk
 from sweep.cluster import JOBQUEUE_CLASSES, ClusterError, ClusterLost, ClusterPlan, scheduler_lost
-from sweep.progress import RunProgress
 
 IN_FLIGHT_PER_THREAD = 2
 """Chunks submitted ahead per worker thread (at least MIN_IN_FLIGHT): enough that no worker waits for the
@@ -81,13 +81,11 @@ def _configure_worker(cache_dir: str | None) -> Any:
     return _worker_runtime
 
 
-def run_task(job: runner.Job, task: ChunkTask) -> dict[str, Any]:
+def run_task(job: Job, task: ChunkTask) -> dict[str, Any]:
     """Simulate and write one chunk on a Dask worker; its manifest entry (with the worker that ran it)."""
     with _one_chunk_at_a_time:  # one batch uses all the worker's devices
         rt = _configure_worker(task.cache_dir)
-        entry, _ = runner.simulate_chunk(
-            job, task.ask, task.index, task.start, Path(task.out), task.config_hash
-        )
+        entry, _ = simulate_chunk(job, task.ask, task.index, task.start, Path(task.out), task.config_hash)
     from distributed import get_worker
 
     return {
@@ -182,7 +180,7 @@ def jobqueue_cluster(plan: ClusterPlan) -> Any:
 
 @contextlib.contextmanager
 def connect(plan: ClusterPlan) -> Iterator[DaskChunks]:
-    """The chunk loop (runner.ChunkLoop) on the plan's cluster; the cluster (if started here) closes after."""
+    """The chunk loop (sweep.chunk.ChunkLoop) on the plan's cluster; a cluster started here closes after."""
     client, cluster = _start(plan)
     try:
         yield DaskChunks(client, plan)
@@ -210,7 +208,7 @@ def _silent_if_lost(client: Any) -> Iterator[None]:
 
 
 class DaskChunks:
-    """runner.ChunkLoop on Dask: every chunk a task, submitted ahead while the searcher needs no rows."""
+    """sweep.chunk.ChunkLoop on Dask: every chunk a task, submitted ahead while the searcher needs no rows."""
 
     def __init__(self, client: Any, plan: ClusterPlan):
         self.client = client
@@ -219,23 +217,15 @@ class DaskChunks:
     def _threads(self) -> int:
         return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
 
-    def __call__(
-        self,
-        searcher: Searcher,
-        job: runner.Job,
-        out: Path,
-        manifest: dict[str, Any],
-        finished: dict[int, dataset.ChunkFile],
-        session: dict[str, Any],
-        progress: RunProgress | None,
-    ) -> tuple[Any, int, int, int]:
+    def __call__(self, run: ChunkRun) -> LoopEnd:
         from distributed import as_completed
         from distributed.comm import CommClosedError
         from distributed.scheduler import KilledWorker
 
         from mjx_model import runtime
 
-        config_hash = manifest["config_hash"]
+        searcher, job, out, progress = run.searcher, run.job, run.out, run.progress
+        manifest, finished, session, config_hash = run.manifest, run.finished, run.session, run.config_hash
         cache = self.plan.cache_dir or (str(runtime.cache_dir()) if runtime.cache_dir() else None)
         workers = len(self.client.scheduler_info()["workers"])
         session.update(cluster=self.plan.describe(), workers_at_start=workers)
@@ -260,7 +250,7 @@ class DaskChunks:
                         "process (without --workers, --scheduler or cluster:)"
                     )
                 if index in finished:
-                    runner.replay(finished[index], ask, config_hash, start)
+                    replay(finished[index], ask, config_hash, start)
                 else:
                     task = ChunkTask(index, start, ask, str(out), config_hash, cache)
                     key = f"hopsweep-chunk-{index:05d}-{token}"
@@ -306,4 +296,4 @@ class DaskChunks:
                 with signals.shielded():
                     self.client.cancel(list(pending))
         dataset.remove_temporary(out)  # what workers killed mid-write left
-        return state, index, start, ran
+        return LoopEnd(state, index, start, ran)

@@ -19,10 +19,8 @@ import functools
 import importlib.metadata
 import os
 import platform
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -32,17 +30,20 @@ import pyarrow as pa
 
 from design.search import methods
 from design.search import optimise as opt
-from design.search import scenarios as scen
-from design.search.searchers import Ask, GridSearcher, Searcher
+from design.search.searchers import GridSearcher, Searcher
 from mjx_model.contract import Engine, EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
 from results import constraints as cons
-from results import dataset, lock, scenario_files, table
-from results.dataset import RunFolderError
-from sweep import assemble, signals
+from results import dataset, layout, lock, scenario_files
+from results.dataset import ChunkStatus, RunFolderError, RunStatus
+from sweep import signals
+from sweep.chunk import ChunkLoop, ChunkRun, Job, LoopEnd, now_utc, record_chunk, replay, simulate_chunk
 from sweep.cluster import ClusterPlan
-from sweep.config import HASH_EXCLUDES, SweepConfig
+from sweep.config import SweepConfig
+from sweep.plan import OptimisePlan, Provenance, RunPlan
+from sweep.plan import build as build_plan
+from sweep.plan import build_optimise as build_optimise_plan
 from sweep.progress import RunProgress
 
 PACKAGES = (
@@ -71,10 +72,6 @@ class RunResult:
     manifest: dict[str, Any]
 
 
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="milliseconds")
-
-
 def versions() -> dict[str, str | None]:
     """Installed versions of PACKAGES (None where one is missing)."""
     out = {}
@@ -100,14 +97,6 @@ def platform_info() -> dict[str, Any]:
     }
 
 
-def changed_keys(
-    stored: dict[str, Any], current: dict[str, Any], include_optimise: bool = False
-) -> list[str]:
-    """The top-level config keys (among those hashed) whose values differ between two configs."""
-    skip = HASH_EXCLUDES[include_optimise]
-    return sorted(k for k in set(stored) | set(current) if k not in skip and stored.get(k) != current.get(k))
-
-
 def _check_manifest_shape(out: Path, manifest: dict[str, Any]) -> None:
     """The manifest keys a resume updates must be there, with their types (else: a corrupt manifest)."""
     for key, kind in (("config_hash", str), ("chunks", dict), ("sessions", list), ("config", dict)):
@@ -119,7 +108,7 @@ def _check_manifest_shape(out: Path, manifest: dict[str, Any]) -> None:
 
 
 def _prepare(
-    out: Path, config: dict[str, Any], config_hash: str, resume: bool, overwrite: bool, include_optimise: bool
+    out: Path, provenance: Provenance, resume: bool, overwrite: bool
 ) -> tuple[dict | None, dict[int, dataset.ChunkFile]]:
     """Check the folder against the run asked for; return its manifest (when resuming) and finished chunks."""
     manifest_path = out / dataset.MANIFEST_NAME
@@ -142,8 +131,9 @@ def _prepare(
         return None, {}
     manifest = dataset.read_manifest(out)
     _check_manifest_shape(out, manifest)
+    config_hash = provenance.config_hash
     if manifest["config_hash"] != config_hash:
-        keys = changed_keys(manifest["config"], config, include_optimise)
+        keys = provenance.changed_keys(manifest["config"])
         what = (
             f"{', '.join(keys)} {'differs' if len(keys) == 1 else 'differ'}"
             if keys
@@ -156,107 +146,50 @@ def _prepare(
     return manifest, finished
 
 
-@dataclass(frozen=True)
-class Job:
-    """What every chunk of a run shares: the engine for asks that name none, the controller and options,
-    the constraints that give each row its margins."""
-
-    engine: Engine
-    controller: Controller
-    options: EngineOptions
-    constraints: list[cons.Constraint]
-    compiles: bool = False
-    """Whether the first call compiles (the progress display then says so)."""
-    scenarios: scen.Scenarios | None = None
-    """Every design under every scenario: a chunk's rows are then robust rows (design.search.scenarios)."""
-    max_batch: int | None = None
-    """With scenarios: the most variants (design x scenario) per engine call (the config's chunk_size)."""
-
-    def engine_for(self, ask: Ask) -> Engine:
-        """The engine of one ask (the ask's own, when it names one)."""
-        return self.engine if ask.engine is None else get_engine(ask.engine)
-
-    def simulate(self, ask: Ask):
-        """The engine's result for one ask."""
-        return self.engine_for(ask)(ask.designs, self.controller, self.options)
-
-    def rows(self, ask: Ask, index: int, start: int) -> tuple[pa.Table, pa.Table | None, dict]:
-        """Simulate one ask: (its rows, its per-scenario rows or None, the engine's timings)."""
-        if self.scenarios is None:
-            result = self.simulate(ask)
-            rows = table.chunk_table(
-                start, index, ask.designs, ask.actuator, result, self.constraints, self.options.timestep_s
-            )
-            return rows, None, result.timings_s
-        expanded, result = self.scenarios.simulate(
-            self.engine_for(ask), ask.designs, self.controller, self.options, self.max_batch
-        )
-        rows, per = self.scenarios.chunk_tables(
-            start, index, expanded, ask.actuator, result, self.constraints, self.options.timestep_s
-        )
-        return rows, per, result.timings_s
-
-
-def new_manifest(cfg: SweepConfig, config_hash: str, options: EngineOptions, controller: Controller) -> dict:
+def new_manifest(provenance: Provenance, engine: str, options: EngineOptions, controller: Controller) -> dict:
     """The manifest a new run folder starts with (the chunks are added as they finish)."""
     return {
-        "name": cfg.name,
-        "config": cfg.as_dict(),
-        "config_hash": config_hash,
-        "config_source": cfg.source,
-        "config_yaml": cfg.text,
-        "engine": cfg.engine,
+        "name": provenance.name,
+        "config": provenance.config,
+        "config_hash": provenance.config_hash,
+        "config_source": provenance.source,
+        "config_yaml": provenance.text,
+        "engine": engine,
         "engine_options": dataclasses.asdict(options),
         "controller": dataclasses.asdict(controller),
         "versions": versions(),
         "platform": platform_info(),
-        "started_utc": _now(),
+        "started_utc": now_utc(),
         "finished_utc": None,
-        "status": "running",
+        "status": RunStatus.RUNNING,
         "sessions": [],
         "chunks": {},
     }
 
 
-ChunkLoop = Callable[
-    [Searcher, Job, Path, dict[str, Any], dict[int, dataset.ChunkFile], dict[str, Any], RunProgress | None],
-    tuple[Any, int, int, int],
-]
-"""Runs a searcher's chunks (serial_chunks here; sweep.distributed's on Dask workers): (searcher, job,
-out, manifest, finished, session, progress) -> (final state, chunks asked, rows asked, chunks run)."""
-
-
-def serial_chunks(
-    searcher: Searcher,
-    job: Job,
-    out: Path,
-    manifest: dict[str, Any],
-    finished: dict[int, dataset.ChunkFile],
-    session: dict[str, Any],
-    progress: RunProgress | None,
-) -> tuple[Any, int, int, int]:
+def serial_chunks(run: ChunkRun) -> LoopEnd:
     """Ask, simulate (or replay a finished chunk), write and tell, one chunk at a time in this process."""
-    config_hash = manifest["config_hash"]
+    searcher, progress = run.searcher, run.progress
     state, index, start, ran = searcher.init(), 0, 0, 0
     while True:
         signals.checkpoint()  # a signal something swallowed (e.g. during a compile) stops here
         ask = searcher.ask(state)
         if ask is None:
             break
-        if index in finished:
-            rows = replay(finished[index], ask, config_hash, start)
+        if index in run.finished:
+            rows = replay(run.finished[index], ask, run.config_hash, start)
         else:
             if progress is not None and ran == 0:
-                progress.phase("compiling" if job.compiles else "simulating the first chunk")
-            record = functools.partial(record_chunk, out, manifest, session, index)
-            _, table_ = simulate_chunk(job, ask, index, start, out, config_hash, record)
+                progress.phase("compiling" if run.job.compiles else "simulating the first chunk")
+            record = functools.partial(record_chunk, run, index)
+            _, table_ = simulate_chunk(run.job, ask, index, start, run.out, run.config_hash, record)
             rows = table_.to_pandas()
             ran += 1
             if progress is not None:
                 progress.advance(ask.n_rows)
         state = searcher.tell(state, ask, rows)
         index, start = index + 1, start + ask.n_rows
-    return state, index, start, ran
+    return LoopEnd(state, index, start, ran)
 
 
 def drive(
@@ -292,25 +225,27 @@ def drive(
         says so, or that the manifest could not be updated.
     """
     for i, c in finished.items():  # written before a kill, after which the manifest could not record it
-        manifest["chunks"].setdefault(str(i), {"status": "done", "rows": c.rows, "note": "found on resume"})
+        found = {"status": ChunkStatus.DONE, "rows": c.rows, "note": "found on resume"}
+        manifest["chunks"].setdefault(str(i), found)
     session = {
-        "started_utc": _now(),
+        "started_utc": now_utc(),
         "finished_utc": None,
         "resumed": bool(finished),
-        "status": "running",
+        "status": RunStatus.RUNNING,
         "chunks_run": 0,
         "versions": versions(),
         "platform": platform_info(),
         **(session_info or {}),
     }
     manifest["sessions"].append(session)
-    manifest["status"] = "running"
+    manifest["status"] = RunStatus.RUNNING
     try:
         with signals.shielded():
             dataset.write_manifest(out, manifest)
         if progress is not None:
             progress.start(searcher.total_rows() or 0, sum(c.rows for c in finished.values()))
-        state, index, start, ran = chunks(searcher, job, out, manifest, finished, session, progress)
+        end = chunks(ChunkRun(searcher, job, out, manifest, finished, session, progress))
+        index = end.n_chunks
         extra = sorted(i for i in finished if i >= index)
         if extra:
             raise RunFolderError(
@@ -328,104 +263,29 @@ def drive(
     finally:
         if progress is not None:
             progress.stop()
-    manifest.update(n_chunks=index, n_variants=start)
-    session["status"] = manifest["status"] = "finished"
-    session["finished_utc"] = manifest["finished_utc"] = _now()
+    manifest.update(n_chunks=index, n_variants=end.n_rows)
+    session["status"] = manifest["status"] = RunStatus.FINISHED
+    session["finished_utc"] = manifest["finished_utc"] = now_utc()
     with signals.shielded():
         dataset.write_manifest(out, manifest)
-    return state, RunResult(out, ran, len(finished), manifest)
+    return end.state, RunResult(out, end.chunks_run, len(finished), manifest)
 
 
 def _record_failure(out: Path, manifest: dict, session: dict, e: BaseException, interrupted: bool) -> None:
     """Mark the manifest interrupted or failed; if it cannot be written, say so in a note on `e`."""
-    session["status"] = manifest["status"] = "interrupted" if interrupted else "failed"
+    session["status"] = manifest["status"] = RunStatus.INTERRUPTED if interrupted else RunStatus.FAILED
     if not interrupted:
         session["error"] = f"{type(e).__name__}: {e}"
-    session["finished_utc"] = _now()
+    session["finished_utc"] = now_utc()
     try:
         dataset.write_manifest(out, manifest)
     except OSError as w:
         e.add_note(
             f"{out / dataset.MANIFEST_NAME} could not be updated ({w.strerror or w}): it still says "
-            f"status 'running' (the chunk files, not the manifest, say what is done)"
+            f"status '{RunStatus.RUNNING}' (the chunk files, not the manifest, say what is done)"
         )
     else:
         e.add_note(f"{out / dataset.MANIFEST_NAME} says status '{manifest['status']}'")
-
-
-def replay(chunk: dataset.ChunkFile, ask: Ask, config_hash: str, start: int) -> pd.DataFrame | None:
-    """A finished chunk in place of its simulation: its provenance checked, read only if needed."""
-    problem = chunk.problem(config_hash)
-    if problem is None and (chunk.meta["start"], chunk.rows) != (start, ask.n_rows):
-        problem = (
-            f"{chunk.path} is not this run's chunk: it holds rows {chunk.meta['start']} to "
-            f"{chunk.meta['stop'] - 1}, this run's chunk {chunk.index} is rows {start} to "
-            f"{start + ask.n_rows - 1}"
-        )
-    if problem:
-        raise RunFolderError(f"{problem}; delete it, or --overwrite to start again")
-    if not ask.needs_rows:
-        return None
-    try:
-        return pd.read_parquet(chunk.path)
-    except (OSError, ValueError, pa.ArrowException) as e:
-        raise RunFolderError(f"{chunk.path} cannot be read as parquet ({e}): delete it and resume") from None
-
-
-def simulate_chunk(
-    job: Job,
-    ask: Ask,
-    index: int,
-    start: int,
-    out: Path,
-    config_hash: str,
-    record: Callable[[dict[str, Any]], None] | None = None,
-) -> tuple[dict[str, Any], pa.Table]:
-    """Simulate one chunk and write its file atomically (here or on a Dask worker); return its manifest
-    entry and its rows. `record(entry)` runs in the same signal-shielded block as the write."""
-    started, t0 = _now(), time.perf_counter()
-    rows, per_scenario, engine_timings = job.rows(ask, index, start)
-    t1 = time.perf_counter()
-    for name, values in ask.tags.items():
-        rows = rows.append_column(name, pa.array(values))
-    with signals.shielded():  # the chunk and the manifest entry that records it, unbroken by a ^C
-        if per_scenario is not None:  # first: a finished chunk always has its scenario rows
-            scenario_files.write(out, index, per_scenario, config_hash, start, job.scenarios.n)
-        path = dataset.write_chunk(out, index, rows, config_hash, start)
-        t2 = time.perf_counter()
-        entry = {
-            "status": "done",
-            "rows": ask.n_rows,
-            "padded_to": len(ask.designs),
-            "start": start,
-            "stop": start + ask.n_rows,
-            "file": str(path.relative_to(out)),
-            "started_utc": started,
-            "engine_s": t1 - t0,
-            "table_and_write_s": t2 - t1,
-            "wall_s": t2 - t0,
-            "engine_timings_s": dict(engine_timings),
-            "timesteps_s": _step_counts(rows),
-        }
-        if record is not None:
-            record(entry)
-    return entry, rows
-
-
-def record_chunk(out: Path, manifest: dict, session: dict, index: int, entry: dict[str, Any]) -> None:
-    """Enter a written chunk in the manifest and rewrite it."""
-    manifest["chunks"][str(index)] = entry
-    session["chunks_run"] += 1
-    dataset.write_manifest(out, manifest)
-
-
-def _step_counts(rows: pa.Table) -> dict[str, int]:
-    """The chunk's rows per timestep (its timestep_s column), as {"<step in s>": rows}: one entry unless
-    timestep_s is auto (issue 12)."""
-    counts: dict[str, int] = {}
-    for dt in rows.column("timestep_s").to_pylist():
-        counts[f"{dt:.6g}"] = counts.get(f"{dt:.6g}", 0) + 1
-    return counts
 
 
 def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str, Any]:
@@ -438,7 +298,7 @@ def _lock_notes(held: lock.FolderLock, progress: RunProgress | None) -> dict[str
 
 
 def run(
-    cfg: SweepConfig,
+    plan: RunPlan | SweepConfig,
     *,
     output: str | Path | None = None,
     resume: bool = False,
@@ -448,14 +308,14 @@ def run(
     command: str | None = None,
     cluster: ClusterPlan | None = None,
 ) -> RunResult:
-    """Simulate every variant of `cfg` not yet written and write it, chunk by chunk (the grid searcher).
+    """Simulate every variant of a plan not yet written and write it, chunk by chunk (the grid searcher).
 
     Args:
-      cfg: a validated config.
-      output: the run folder (default cfg.output_dir()).
+      plan: the run's plan (sweep.plan.build), or a validated config to build it from.
+      output: the run folder (default the plan's output).
       resume: skip chunks already written (the folder must hold a run of the same config).
       overwrite: delete the folder's run first.
-      engine: the engine to call (default get_engine(cfg.engine)); tests pass a fake one here.
+      engine: the engine to call (default get_engine(plan.engine)); tests pass a fake one here.
       progress: where to report progress (None: silent).
       command: what to show a process refused the folder while this run holds it (default: argv).
       cluster: where the chunks run (None or a plan that is not distributed: this process; else Dask
@@ -465,36 +325,37 @@ def run(
       RunResult.
 
     Raises:
-      ConfigError: a design of the space is not physical (naming its key and line).
+      ConfigError: (given a config) a design of the space is not physical (naming its key and line).
       RunFolderError: the folder holds another run (or this one, without --resume), another process
         holds it (lock.FolderInUse), or a chunk in it is not this run's.
       ClusterError: the cluster cannot be reached or started, or lost a chunk's workers too often.
       KeyboardInterrupt: re-raised after the manifest is marked interrupted; no partial chunk is left.
       OSError: e.g. a full disk, after the manifest is marked failed (see drive).
     """
-    out = Path(output) if output is not None else cfg.output_dir()
-    sp = assemble.design_space(cfg)
+    plan = plan if isinstance(plan, RunPlan) else build_plan(plan)
+    out = Path(output) if output is not None else plan.output
+    sp, provenance = plan.space, plan.provenance
     job = Job(
-        engine=engine if engine is not None else get_engine(cfg.engine),
-        controller=cfg.controller.build(),
-        options=cfg.engine_options(),
-        constraints=cfg.constraint_list(),
-        compiles=engine is None and cfg.engine != "native",
-        scenarios=assemble.scenarios(cfg),
-        max_batch=cfg.chunk_size,
+        engine=engine if engine is not None else get_engine(plan.engine),
+        controller=plan.controller,
+        options=plan.options,
+        constraints=list(plan.constraints),
+        compiles=engine is None and plan.engine != "native",
+        scenarios=plan.scenarios,
+        max_batch=plan.chunk_size,
     )
-    config_hash = cfg.config_hash()
     with lock.acquire(out, command) as held:
-        manifest, finished = _prepare(out, cfg.as_dict(), config_hash, resume, overwrite, False)
+        manifest, finished = _prepare(out, provenance, resume, overwrite)
         for c in finished.values():  # every file checked before any is trusted (extra ones included)
-            problem = c.problem(config_hash, sp.n_chunks)
+            problem = c.problem(provenance.config_hash, sp.n_chunks)
             if problem:
                 raise RunFolderError(f"{problem}; delete it, or --overwrite to start again")
         if manifest is None:
-            manifest = new_manifest(cfg, config_hash, job.options, job.controller)
+            manifest = new_manifest(provenance, plan.engine, job.options, job.controller)
         # On resume the hash matched, so the rows are the same; the sections outside the hash (optimise,
         # report) are recorded as this session ran them.
-        manifest.update(config=cfg.as_dict(), config_yaml=cfg.text, config_source=cfg.source)
+        p = provenance
+        manifest.update(config=p.config, config_yaml=p.text, config_source=p.source)
         manifest.update(n_variants=sp.n_variants, chunk_size=sp.chunk_size, n_chunks=sp.n_chunks)
         info = _lock_notes(held, progress)
         with _chunk_loop(cluster) as chunks:
@@ -515,7 +376,7 @@ def _chunk_loop(cluster: ClusterPlan | None) -> Iterator[ChunkLoop]:
 
 
 def optimise(
-    cfg: SweepConfig,
+    plan: OptimisePlan | SweepConfig,
     *,
     output: str | Path | None = None,
     resume: bool = False,
@@ -524,15 +385,16 @@ def optimise(
     evaluator: opt.Evaluator | None = None,
     command: str | None = None,
 ) -> opt.Outcome:
-    """Search the config's `optimise:` parameters, re-check the answers, and write `<output>/_optimise/`.
+    """Search the plan's `optimise:` parameters, re-check the answers, and write `<output>/_optimise/`.
 
     The search's own run folder is `<output>/_optimise/` (manifest and one chunk per batch); without
     `resume` a search already there is replaced (as an optimise always did), with it the search continues
     from its finished chunks to the answer an uninterrupted search gives.
 
     Args:
-      cfg: a validated config with an `optimise:` section.
-      output: the output folder (default cfg.output_dir()).
+      plan: the search's plan (sweep.plan.build_optimise), or a validated config with an `optimise:`
+        section to build it from.
+      output: the output folder (default the plan's output).
       resume: continue the search already in the folder (it must be of the same config).
       engine: the forward engine for the re-check (default the config's); tests pass a fake one.
       progress: where to report progress (None: silent).
@@ -543,29 +405,29 @@ def optimise(
       Outcome.
 
     Raises:
-      ConfigError: no `optimise:` section, or one the search engine cannot serve.
+      ConfigError: (given a config) no `optimise:` section, or one the search engine cannot serve.
       RunFolderError: `--resume` on a search of another config, or another process holds the folder.
     """
-    problem = assemble.optimise_problem(cfg)
-    out = Path(output) if output is not None else cfg.output_dir()
+    plan = plan if isinstance(plan, OptimisePlan) else build_optimise_plan(plan)
+    problem, provenance = plan.problem, plan.provenance
+    out = Path(output) if output is not None else plan.output
     folder = out / opt.FOLDER
-    config_hash = cfg.config_hash(include_optimise=True)
     job = Job(
-        engine=engine if engine is not None else get_engine(cfg.engine),
+        engine=engine if engine is not None else get_engine(plan.check_engine),
         controller=problem.controller,
         options=problem.options,
         constraints=list(problem.constraints),
         compiles=True,  # the search engine (the thesis model) is jitted
-        scenarios=assemble.scenarios(cfg, cfg.objective_list() or [problem.objective]),
-        max_batch=cfg.chunk_size,
+        scenarios=plan.scenarios,
+        max_batch=plan.chunk_size,
     )
     lock.make_folder(out)
     with lock.acquire(folder, command) as held:
-        manifest, finished = _prepare(folder, cfg.as_dict(), config_hash, resume, not resume, True)
+        manifest, finished = _prepare(folder, provenance, resume, not resume)
         if manifest is None:
-            manifest = new_manifest(cfg, config_hash, job.options, job.controller)
-            manifest.update(search_engine=problem.engine, method=cfg.optimise.method)
-        searcher = methods.searcher(problem, cfg.optimise, cfg.seed, evaluator)
+            manifest = new_manifest(provenance, plan.check_engine, job.options, job.controller)
+            manifest.update(search_engine=problem.engine, method=plan.spec.method)
+        searcher = methods.searcher(problem, plan.spec, plan.seed, evaluator)
         info = _lock_notes(held, progress)
         state, _ = drive(searcher, job, folder, manifest, finished, progress, info)
         chunks = [manifest["chunks"][str(i)] for i in range(manifest["n_chunks"])]
@@ -575,35 +437,34 @@ def optimise(
             "search_s": sum(c.get("wall_s", 0.0) for c in chunks[:-1]),
             "recheck_s": chunks[-1].get("wall_s", 0.0),
         }
-        objectives = cfg.objective_list() or [problem.objective]
         outcome = opt.Outcome(
             history=pd.concat(state.records, ignore_index=True),
             designs=checked,
-            summary=cons.summarise(checked, list(problem.constraints), objectives),
+            summary=cons.summarise(checked, list(problem.constraints), list(problem.objectives)),
             n_search_variants=n_search,
             n_check_variants=len(checked),
             timings_s=timings,
             output=out,
             search_engine=problem.engine,
-            method=cfg.optimise.method,
+            method=plan.spec.method,
         )
-        _write_outcome(outcome, folder, cfg)
+        _write_outcome(outcome, folder, plan)
     return outcome
 
 
-def _write_outcome(outcome: opt.Outcome, folder: Path, cfg: SweepConfig) -> None:
+def _write_outcome(outcome: opt.Outcome, folder: Path, plan: OptimisePlan) -> None:
     """history.parquet, designs.parquet and optimise.json in the search's folder, each atomically."""
     for name, df in (("history", outcome.history), ("designs", outcome.designs)):
-        dataset.write_table(folder / f"{name}.parquet", pa.Table.from_pandas(df, preserve_index=False))
+        dataset.write_table(folder / layout.table_name(name), pa.Table.from_pandas(df, preserve_index=False))
     dataset.write_json(
-        folder / "optimise.json",
+        folder / layout.OPTIMISE_JSON,
         {
-            "name": cfg.name,
-            "config": cfg.as_dict(),
-            "config_hash": cfg.config_hash(include_optimise=True),
+            "name": plan.provenance.name,
+            "config": plan.provenance.config,
+            "config_hash": plan.provenance.config_hash,
             "search_engine": outcome.search_engine,
             "method": outcome.method,
-            "check_engine": cfg.engine,
+            "check_engine": plan.check_engine,
             "n_search_variants": outcome.n_search_variants,
             "n_check_variants": outcome.n_check_variants,
             "timings_s": outcome.timings_s,

@@ -7,8 +7,8 @@ import dataclasses
 
 import numpy as np
 
+from design.search import keyvalue
 from design.search.space import DesignSpace
-from mjx_model import catalogue
 from mjx_model.params import Design
 
 
@@ -17,40 +17,16 @@ class ChoiceError(ValueError):
 
 
 def parse_design(text: str) -> dict[str, float | str]:
-    """Parse one --design argument.
-
-    Args:
-      text: `FIELD=VALUE[,FIELD=VALUE...]`.
-
-    Returns:
-      {field: float, or actuator: catalogue name}.
+    """Parse one --design argument (`FIELD=VALUE[,FIELD=VALUE...]`, design.search.keyvalue) into
+    {field: float, or actuator: catalogue name}.
 
     Raises:
       ChoiceError: naming the bad item and what is allowed.
     """
-    out: dict[str, float | str] = {}
-    fields = Design.field_names()
-    for item in (t.strip() for t in text.split(",") if t.strip()):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep:
-            raise ChoiceError(f"--design {item!r} is not FIELD=VALUE")
-        if key == "actuator":
-            if value.strip() not in catalogue.CATALOGUE:
-                raise ChoiceError(
-                    f"--design actuator={value.strip()!r} is not allowed: one of "
-                    f"{', '.join(catalogue.CATALOGUE)}"
-                )
-            out[key] = value.strip()
-            continue
-        if key not in fields:
-            raise ChoiceError(
-                f"--design {key!r} is not a design field; allowed: actuator, {', '.join(fields)}"
-            )
-        try:
-            out[key] = float(value)
-        except ValueError:
-            raise ChoiceError(f"--design {key}={value!r} is not allowed: a number") from None
+    try:
+        out = keyvalue.design_values([text], "--design")
+    except keyvalue.KeyValueError as e:
+        raise ChoiceError(str(e)) from None
     if not out:
         raise ChoiceError(f"--design {text!r} sets no field: give FIELD=VALUE[,FIELD=VALUE...]")
     return out
