@@ -41,7 +41,7 @@ def test_a_varied_field_must_be_given(space):
     ("designs", "rows", "message"),
     [
         ([], [3], r"--row 3 is not allowed: 0 <= N < 3"),
-        (["spring_k_n_per_m"], [], r"is not FIELD=VALUE"),
+        (["spring_k_n_per_m"], [], r"is not KEY=VALUE; allowed: KEY=VALUE"),
         (["spring_k=1"], [], r"'spring_k' is not a design field; allowed: actuator, body_mass_kg"),
         (["spring_k_n_per_m=soft"], [], r"is not allowed: a number"),
         (["actuator=nope"], [], r"actuator='nope' is not allowed: one of CARE33"),
