@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_model import hopstate, params
+from mjx_model import hopstate, params, thermal
 from mjx_model.params import Design
 from mjx_model.travel import METRIC_NAMES_3D
 
@@ -30,7 +30,8 @@ METRIC_NAMES_MOTOR: tuple[str, ...] = (
 """The DC motor's books (actuator_model dc_motor; NaN under the ideal servo): battery energy in per hop,
 its copper and transmission losses, the largest |electrical - (work + copper + transmission)| of a hop,
 peak and rms current of one actuator, mechanical work over electrical energy, and the energy margin as
-battery energy (energy_margin_j / motor_efficiency)."""
+battery energy (energy_margin_j / motor_efficiency). The heat columns (thermal.METRIC_NAMES_HEAT) follow
+from the same rms current."""
 METRIC_NAMES: tuple[str, ...] = (
     "status",
     "n_hops",
@@ -55,6 +56,7 @@ METRIC_NAMES: tuple[str, ...] = (
     "end_time_s",
     *METRIC_NAMES_3D,
     *METRIC_NAMES_MOTOR,
+    *thermal.METRIC_NAMES_HEAT,
 )
 """Every metric an engine returns, one value per variant (`status` as 0 ok, 1 diverged, 2 fell;
 `end_time_s` when it diverged or fell, NaN if it ran to the end). The 3D ones (`travel.METRIC_NAMES_3D`)
@@ -96,8 +98,9 @@ def _last_finite(xp, x):
     return xp.where(xp.any(ok, axis=-1), last, xp.nan)
 
 
-def _motor(xp, s: hopstate.HopState, hops: dict, out: dict) -> dict[str, Any]:
-    """The METRIC_NAMES_MOTOR columns: steady-hop means of the motor's books (NaN under the ideal servo)."""
+def _motor(xp, s: hopstate.HopState, designs: Design, hops: dict, out: dict) -> dict[str, Any]:
+    """The METRIC_NAMES_MOTOR and heat columns: steady-hop means of the motor's books (NaN under the ideal
+    servo)."""
     electrical = _steady_mean(xp, hops["electrical_j"])
     motor_residual = hops["electrical_j"] - (hops["work_j"] + hops["copper_j"] + hops["transmission_j"])
     hop_s = out["stance_time_s"] + out["flight_time_s"]
@@ -112,6 +115,7 @@ def _motor(xp, s: hopstate.HopState, hops: dict, out: dict) -> dict[str, Any]:
         "rms_motor_current_a": xp.sqrt(xp.maximum(current_sq, 0.0)),
         "motor_efficiency": efficiency,
         "electrical_margin_j": out["energy_margin_j"] / efficiency,
+        **thermal.columns(designs, current_sq, xp),
     }
 
 
@@ -182,6 +186,6 @@ def summarise(s: hopstate.HopState, designs: Design, extra: dict[str, Any] | Non
         out["apex_ratio"] = out["apex_last_m"] / out["apex_first_m"]
     nan = xp.full(xp.shape(out["stance_time_s"]), xp.nan)
     out.update({k: nan for k in METRIC_NAMES_3D})
-    out.update(_motor(xp, s, hops, out))
+    out.update(_motor(xp, s, designs, hops, out))
     out.update({k: as_float(v) for k, v in (extra or {}).items()})
     return {k: out[k] for k in METRIC_NAMES}

@@ -22,6 +22,8 @@ CONTROLLER_FIELDS: tuple[str, ...] = (
 compiled function serves a whole gain sweep) and written under `controller:` in a config."""
 N_ACTUATORS = 3
 """Linear actuators around the base ring, at 120 degrees (thesis chapter 6)."""
+AMBIENT_TEMPERATURE_C = 25.0
+"""The default ambient: a room (figure 6.5 allows -10 to +50 C; a scenario can sweep it)."""
 _CARE33H = catalogue.CATALOGUE["CARE33H"]
 """The default design's actuator."""
 
@@ -80,6 +82,28 @@ class Design:
     motor_current_limit_a: float = _p(
         catalogue.RATED_CURRENT_A, 0.0, doc="dc_motor: the drive's current limit"
     )
+    # ---- the motor's heat (mjx_model.thermal), defaults the CARE33H's (mjx_model.catalogue) ----
+    motor_rated_current_a: float = _p(
+        catalogue.RATED_CURRENT_A, 0.0, doc="heat: the catalogue's rated current, the duty cycle's reference"
+    )
+    motor_duty_cycle_share: float = _p(
+        _CARE33H.duty_cycle,
+        0.0,
+        high=1.0,
+        doc="heat: the catalogue's duty cycle, share of time at rated current",
+    )
+    motor_thermal_resistance_k_per_w: float = _p(
+        _CARE33H.thermal_resistance_k_per_w, 0.0, doc="heat: winding to ambient thermal resistance R_th"
+    )
+    motor_thermal_time_constant_s: float = _p(
+        _CARE33H.thermal_time_constant_s, 0.0, doc="heat: the winding's thermal time constant R_th C"
+    )
+    motor_winding_limit_c: float = _p(
+        catalogue.WINDING_LIMIT_C, -273.15, doc="heat: the winding's insulation limit (class B: 130 C)"
+    )
+    ambient_temperature_c: float = _p(
+        AMBIENT_TEMPERATURE_C, -273.15, doc="heat: ambient temperature (a scenario condition)"
+    )
     actuator_stroke_m: float = _p(0.05, 0.0, doc="stroke the controller may use per stance")
     actuator_max_stroke_m: float = _p(0.5, 0.0, doc="the actuator's own stroke (catalogue)")
     base_radius_m: float = _p(0.10, 0.0, doc="radius of the base ring carrying the actuators")
@@ -119,8 +143,8 @@ class Design:
 
     @classmethod
     def from_catalogue(cls, name: str, **overrides: float) -> Design:
-        """A design with catalogue actuator `name` (lead, torque, push load, stroke, mass, DC motor), then
-        overrides."""
+        """A design with catalogue actuator `name` (lead, torque, push load, stroke, mass, DC motor and its
+        heat), then overrides."""
         try:
             act = catalogue.lookup(name)
         except KeyError as e:
@@ -137,6 +161,11 @@ class Design:
             push_load_n=act.push_load_n,
             actuator_max_stroke_m=act.max_stroke_m,
             actuator_mass_kg=act.mass_kg,
+            motor_rated_current_a=catalogue.RATED_CURRENT_A,
+            motor_duty_cycle_share=act.duty_cycle,
+            motor_thermal_resistance_k_per_w=act.thermal_resistance_k_per_w,
+            motor_thermal_time_constant_s=act.thermal_time_constant_s,
+            motor_winding_limit_c=catalogue.WINDING_LIMIT_C,
         )
         values.update(overrides)
         return cls(**values).validated()

@@ -32,6 +32,7 @@ UNIT_SUFFIXES: dict[str, str] = {
     "_m_per_m": "m/m",
     "_n_per_m": "N/m",
     "_n_per_a": "N/A",
+    "_k_per_w": "K/W",
     "_kg_m2": "kg·m²",
     "_n_m": "N·m",
     "_ohm": "Ω",
@@ -41,6 +42,8 @@ UNIT_SUFFIXES: dict[str, str] = {
     "_n": "N",
     "_v": "V",
     "_a": "A",
+    "_w": "W",
+    "_c": "°C",
     "_s": "s",
     "_j": "J",
     "_ratio": "1",
@@ -160,8 +163,21 @@ _METRICS: dict[str, str] = {
     "motor_efficiency": "dc_motor: actuator_work_per_stance_j / electrical_energy_per_hop_j",
     "electrical_margin_j": "dc_motor: the energy margin as battery energy, "
     "energy_margin_j / motor_efficiency",
+    "duty_cycle_used": "dc_motor heat: (rms_motor_current_a / motor_rated_current_a)², the share of time at "
+    "the rated current that heats the copper as much (`{max: rated}`: motor_duty_cycle_share, the "
+    "catalogue's duty cycle); NaN under the ideal servo, which draws no current (mjx_model.thermal)",
+    "motor_copper_loss_w": "dc_motor heat: one motor's mean copper loss R I_rms² over the hops after the "
+    "first; NaN under the ideal servo",
+    "winding_temperature_c": "dc_motor heat: the winding's steady-state temperature when hopping goes on, "
+    "ambient_temperature_c + motor_copper_loss_w × motor_thermal_resistance_k_per_w (`{max: rated}`: "
+    "motor_winding_limit_c); NaN under the ideal servo",
+    "winding_temperature_10min_c": "dc_motor heat: the winding's temperature after 10 minutes of hopping "
+    "from ambient, ambient + loss × R_th × (1 - exp(-600 s / motor_thermal_time_constant_s)) "
+    "(`{max: rated}`: motor_winding_limit_c); NaN under the ideal servo",
 }
 _METRIC_DTYPES = {"status": "string", "n_hops": "int64"}
+_METRIC_UNITS = {"n_hops": "count", "duty_cycle_used": "1"}
+"""Metrics whose name states no unit suffix."""
 
 _DERIVED: dict[str, Callable] = {
     "actuator_speed_m_per_s": params.actuator_speed_m_per_s,
@@ -328,7 +344,7 @@ def schema() -> tuple[Column, ...]:
     for f in dataclasses.fields(Design):
         out.append(_column(f.name, "float64", "design", f.metadata["doc"]))
     for name in METRIC_NAMES:
-        unit = "count" if name == "n_hops" else None
+        unit = _METRIC_UNITS.get(name)
         out.append(
             _column(name, _METRIC_DTYPES.get(name, "float64"), "metric", _defined(_METRICS, name), unit)
         )

@@ -18,8 +18,12 @@ RATED: dict[str, str] = {
     "peak_actuator_force_n": "actuator_force_n",
     "peak_actuator_speed_m_per_s": "actuator_speed_m_per_s",
     "stroke_used_m": "actuator_stroke_m",
+    "duty_cycle_used": "motor_duty_cycle_share",
+    "winding_temperature_c": "motor_winding_limit_c",
+    "winding_temperature_10min_c": "motor_winding_limit_c",
 }
-"""`rated` in a constraint on a measured peak means this column: the design's own actuator limit."""
+"""`rated` in a constraint on a measured peak means this column: the design's own actuator limit (for the
+heat columns the catalogue's duty cycle and the winding's insulation limit)."""
 
 Bound = float | Literal["rated"] | None
 

@@ -41,8 +41,13 @@ MOTOR_FIELDS = (
     "motor_resistance_ohm",
     "motor_torque_constant_n_m_per_a",
     "motor_current_limit_a",
+    "motor_rated_current_a",
+    "motor_duty_cycle_share",
+    "motor_thermal_resistance_k_per_w",
+    "motor_thermal_time_constant_s",
+    "motor_winding_limit_c",
 )
-"""The DC motor's fields a catalogue actuator sets (its efficiency, R and K_t are each model's own)."""
+"""The DC motor's fields a catalogue actuator sets (its efficiency, R, K_t and heat are each model's own)."""
 SCREW_FIELDS = ("lead_m", "motor_torque_n_m", "push_load_n", "actuator_max_stroke_m", *MOTOR_FIELDS)
 """What a catalogue swap always replaces."""
 ACTUATOR_FIELDS = (

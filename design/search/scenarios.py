@@ -52,9 +52,10 @@ CONDITION_FIELDS: tuple[str, ...] = (
     "ground_damping_n_s_per_m",
     "initial_tilt_deg",
     "foot_friction",
+    "ambient_temperature_c",
 )
 """Design fields that are operating conditions: a scenario sets them outright (the design does not
-choose the drop, the ground or the tilt it meets)."""
+choose the drop, the ground, the tilt or the air temperature it meets)."""
 SCENARIO_STREAM = 2
 """The draws come from numpy's default_rng([seed, SCENARIO_STREAM]): a stream of their own, so they are
 not the design space's draws (default_rng(seed)) nor the optimiser's ([seed, 1, step])."""
