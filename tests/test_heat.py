@@ -15,8 +15,9 @@ from mjx_model import catalogue, hopstate, metrics, native, params, thermal
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.params import Design
-from results import columns
+from results import columns, dataset, scenario_files
 from results.constraints import RATED, Constraint
+from sweep import config, runner
 
 HEAT = thermal.METRIC_NAMES_HEAT
 RTOL = 1e-12
@@ -170,3 +171,24 @@ def test_a_vertical_run_carries_the_heat_columns(vertical_run):
     assert (ideal["status"] == 0).all()
     for k in HEAT:
         assert np.isnan(ideal[k]).all(), k
+
+
+def test_ambient_temperature_is_a_scenario_condition(tmp_path):
+    """`scenarios: ambient_temperature_c` sets the air each scenario meets: the same hops, every winding
+    temperature shifted by the ambient's difference, and the hottest scenario the critical one of
+    `winding_temperature_c: {max: rated}`."""
+    cfg = config.parse(
+        "name: hot\nengine: native\nduration_s: 1.5\ntimestep_s: 0.0005\n"
+        "design: {actuator: CARE33H, lead_m: 0.02}\n"
+        "constraints: {winding_temperature_c: {max: rated}, duty_cycle_used: {max: rated}}\n"
+        "scenarios:\n  ambient_temperature_c: {values: [10.0, 50.0]}\n"
+    )
+    out = runner.run(cfg, output=tmp_path / "run").output
+    (index,) = dataset.chunk_files(out)
+    rows = pd.read_parquet(scenario_files.scenario_path(out, index)).set_index("scenario")
+    assert rows["ambient_temperature_c"].tolist() == [25.0, 10.0, 50.0]  # scenario 0: the design's own
+    temps = rows["winding_temperature_c"] - rows["ambient_temperature_c"]
+    np.testing.assert_allclose(temps, temps.iloc[0], rtol=1e-9)  # the rise: a property of the hops alone
+    robust = dataset.read_chunk(out, index)  # the design's robust row: its worst scenario's values
+    assert robust["robust_scenario"].tolist() == [2]
+    assert robust["winding_temperature_c"].iloc[0] == pytest.approx(rows.loc[2, "winding_temperature_c"])
