@@ -29,7 +29,8 @@ from mjx_model.params import CATALOGUE_FIELDS, Design
 from results import constraints as cons
 
 SEARCH_ENGINE = "thesis"
-"""The engine the optimiser evaluates: differentiable, and ~100x cheaper per variant than MJX here."""
+"""The engine the optimiser evaluates: differentiable, and about 20x cheaper per variant than MJX (the docs"'
+performance page has the measurement)."""
 BUFFER = 0.01
 """Penalties start 1% of each constraint's scale inside the bound, so the optimum of the penalised
 objective (which a quadratic penalty places slightly outside the bound) is met, not missed by a hair."""
@@ -41,8 +42,13 @@ MOTOR_FIELDS = (
     "motor_resistance_ohm",
     "motor_torque_constant_n_m_per_a",
     "motor_current_limit_a",
+    "motor_rated_current_a",
+    "motor_duty_cycle_share",
+    "motor_thermal_resistance_k_per_w",
+    "motor_thermal_time_constant_s",
+    "motor_winding_limit_c",
 )
-"""The DC motor's fields a catalogue actuator sets (its efficiency, R and K_t are each model's own)."""
+"""The DC motor's fields a catalogue actuator sets (its efficiency, R, K_t and heat are each model's own)."""
 SCREW_FIELDS = ("lead_m", "motor_torque_n_m", "push_load_n", "actuator_max_stroke_m", *MOTOR_FIELDS)
 """What a catalogue swap always replaces."""
 
