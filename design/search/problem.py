@@ -29,8 +29,8 @@ from mjx_model.params import CATALOGUE_FIELDS, Design
 from results import constraints as cons
 
 SEARCH_ENGINE = "thesis"
-"""The engine the optimiser evaluates: differentiable, and about 20x cheaper per variant than MJX (the docs"'
-performance page has the measurement)."""
+"""The engine the optimiser evaluates: differentiable, and about 20x cheaper per variant than MJX (measured
+on the docs' performance page)."""
 BUFFER = 0.01
 """Penalties start 1% of each constraint's scale inside the bound, so the optimum of the penalised
 objective (which a quadratic penalty places slightly outside the bound) is met, not missed by a hair."""
