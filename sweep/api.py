@@ -18,7 +18,10 @@ from results.dataset import RunFolderError
 from sweep.config import ConfigError, SweepConfig
 
 if TYPE_CHECKING:
+    import optuna
+
     from design.search.optimise import Outcome
+    from results.sensitivity import Sensitivity
     from sweep.runner import RunResult
 
 __all__ = [
@@ -32,6 +35,8 @@ __all__ = [
     "analyse",
     "optimise",
     "report",
+    "sensitivity",
+    "export_optuna",
 ]
 
 
@@ -189,3 +194,32 @@ def report(run_dir: str | Path, output: str | Path | None = None) -> dict[str, P
         assemble.stored_config(run.manifest, Path(run_dir)), sensitivity.of_sampled_run(run)
     )
     return rep.build(run, settings, output)
+
+
+def sensitivity(run: Run | str | Path, method: str = "sobol") -> Sensitivity:
+    """Sobol (a run with `sampling: saltelli`) or Morris (`sampling: morris`) indices of every objective,
+    constrained column and of failure itself, as `hopsweep analyse --sensitivity` (sweep.sensitivity).
+
+    Returns:
+      The Sensitivity: `.outputs[column][parameter]` holds S1, S1_conf, ST, ST_conf (Morris: mu_star,
+      mu_star_conf, sigma); `.table()` is the same as one DataFrame.
+
+    Raises:
+      SensitivityError: the run was not sampled for the method, or is not finished.
+    """
+    from sweep import sensitivity as sens
+
+    return sens.analyse(run if isinstance(run, Run) else load_run(run), method)
+
+
+def export_optuna(run: Run | str | Path, storage: str, study: str | None = None) -> optuna.Study:
+    """Write a run into an Optuna storage (a database URL or a journal file path), one trial per row, as
+    `hopsweep export --optuna` (sweep.export); `study` defaults to the config's name.
+
+    Raises:
+      ExportError: the study exists already in the storage, or the run varies nothing.
+    """
+    from sweep import export
+
+    loaded = run if isinstance(run, Run) else load_run(run)
+    return export.to_optuna(loaded, storage, study or loaded.config.get("name") or loaded.path.name)
