@@ -165,6 +165,8 @@ def run(
 
     runtime.configure(quiet=True)
     the_plan = plan.build(cfg)
+    for warning in config.no_effect_warnings(cfg):
+        typer.echo(warning, err=True)
     warning = stepscan.warning(stepscan.scan(the_plan.space, the_plan.options))
     if warning:
         typer.echo(warning, err=True)
@@ -361,6 +363,8 @@ def check(config_path: ConfigArg) -> None:
         f"ADDRESS to change)",
     ]
     typer.echo("\n".join(lines))
+    for warning in config.no_effect_warnings(cfg):
+        typer.echo(warning, err=True)
     warning = stepscan.warning(scan)
     if warning:
         typer.echo(warning, err=True)

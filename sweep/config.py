@@ -771,6 +771,26 @@ def _no_effect_problems(cfg: SweepConfig) -> list[str]:
     ]
 
 
+def no_effect_warnings(cfg: SweepConfig) -> list[str]:
+    """A fixed value set where it changes nothing (a 3D-only field in vertical mode, a raibert gain under
+    another controller): kept, since a design file may serve both, but said, one `warning:` line each."""
+    inert = (
+        {f: f"acts in mode 3d only (mode is {cfg.mode})" for f in THREE_D_FIELDS}
+        if cfg.mode == "vertical"
+        else {}
+    )
+    if cfg.controller.kind != "raibert":
+        inert |= {f: f"is a gain of kind raibert (kind is {cfg.controller.kind})" for f in CONTROLLER_FIELDS}
+    spec = cfg.design_spec()
+    origin = {f: ("controller", f) for f in CONTROLLER_FIELDS if f in cfg.controller.model_fields_set}
+    return [
+        f"warning: {cfg.where(origin.get(f, ('design', f)))}: {f} = {getattr(spec, f):g} {why}: it changes "
+        "nothing in this run"
+        for f, why in inert.items()
+        if isinstance(getattr(spec, f), float) and f in cfg.design.model_fields_set | set(origin)
+    ]
+
+
 def _cluster_problems(cfg: SweepConfig) -> list[str]:
     """`cluster:` keys that do not fit together, each at its own line."""
     if cfg.cluster is None:

@@ -287,3 +287,21 @@ def test_config_as_run_round_trips():
     again = config.SweepConfig.model_validate(cfg.as_dict())
     assert again.as_dict() == cfg.as_dict() and again.config_hash() == cfg.config_hash()
     assert math.isclose(again.design.base_radius_m.uniform[1], 0.20)
+
+
+def test_a_fixed_value_with_no_effect_is_warned_not_refused():
+    text = (
+        "name: w\nduration_s: 1.0\ndesign:\n  initial_tilt_deg: 5.0\n"
+        "controller:\n  kind: ramp\n  attitude_kp_n_m_per_rad: 30\n"
+    )
+    warned = config.no_effect_warnings(config.parse(text, "w.yaml"))
+    assert warned == [
+        "warning: w.yaml:4: design.initial_tilt_deg: initial_tilt_deg = 5 acts in mode 3d only (mode is "
+        "vertical): it changes nothing in this run",
+        "warning: w.yaml:7: controller.attitude_kp_n_m_per_rad: attitude_kp_n_m_per_rad = 30 is a gain of "
+        "kind raibert (kind is ramp): it changes nothing in this run",
+    ]
+    assert (
+        config.no_effect_warnings(config.parse(text.replace("kind: ramp", "kind: raibert") + "mode: 3d\n"))
+        == []
+    )
