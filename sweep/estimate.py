@@ -9,7 +9,7 @@ Measured on the 2-core development machine (2 XLA host devices, shared with othe
 robot designs, ramp control (raibert in 3D), float64, MJX at 2 iterations / 1 line-search step, 0.5 ms.
 Other machines, solver settings, precisions and dry friction (the thesis engine's friction step is 5x
 dearer) differ: the estimate is for planning, not a promise. benchmarks/bench_estimate.py compares it
-with measured runs of the shipped configs (README, "Performance").
+with measured runs of the shipped configs (docs/performance.md).
 """
 
 from __future__ import annotations

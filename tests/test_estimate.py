@@ -58,7 +58,7 @@ def test_time_per_variant_step_falls_with_the_batch(engine):
 
 
 def test_mjx_per_variant_step_cost_falls_with_the_batch():
-    c = estimate.ENGINES["mjx"]  # a call's per-step fixed cost is shared by its batch (README table)
+    c = estimate.ENGINES["mjx"]  # a call's per-step fixed cost is shared by its batch (docs/performance.md)
     assert c.s_per_step(16) > c.s_per_step(1024)
 
 

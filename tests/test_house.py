@@ -21,7 +21,7 @@ MJCF_TEMPLATE = ("mjx_model/mjcf.py", "build_xml")
 """(module, function) exempt from MAX_FUNCTION_LINES."""
 WINGS = ("design.search", "design.report")
 """design's two sub-packages: each may import design.settings, neither the other."""
-TAGGED = ("mjx_model", "results", "design")
+TAGGED = ("mjx_model", "results", "design", "sweep")
 """Packages whose comments and docstrings name no issue (sweep's are being reworked on another branch)."""
 ISSUE_TAG = re.compile(r"\b[Ii]ssues? [0-9]+")
 
