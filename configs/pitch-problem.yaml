@@ -28,7 +28,7 @@
 # Size: issue 3's example (2000 base-radius draws x 15 k values = 30,000 variants x 3 s) takes about
 # 35 min on this 2-core machine. In the vertical model the base radius acts only through the actuators'
 # angle (actuator_cosine), so 3 radii resolve it; a grid over the four searched parameters,
-# 4 x 6 x 5 x 3 = 360 variants, takes about a minute, and contains the thesis design exactly
+# 4 x 6 x 5 x 3 = 360 variants, takes about 20 s on 2 cores (3 s once compiled), and contains the thesis design exactly
 # (body_mass_kg 5.1066, k 3500, lead 0.005, radius 0.10).
 name: pitch-problem
 mode: vertical              # vertical | 3d
