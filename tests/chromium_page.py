@@ -1,4 +1,4 @@
-"""Open a local HTML file in headless Chromium over DevTools: errors, requests, images, a screenshot.
+"""Open a local HTML file in headless Chromium over DevTools: errors, requests, images, plots, a screenshot.
 
 A minimal CDP client (stdlib + websockets' sync client); Chromium is Debian's `chromium` package.
 """
@@ -35,6 +35,23 @@ LOAD_TIMEOUT_S = 60.0
 IMAGES_JS = """JSON.stringify(Array.from(document.images).map(i => ({
   figure: i.closest('figure') ? i.closest('figure').id : null,
   complete: i.complete, width: i.naturalWidth, height: i.naturalHeight, src: i.src.slice(0, 30)})))"""
+PLOTS_JS = """JSON.stringify(Array.from(document.querySelectorAll('.js-plotly-plot')).map(gd => ({
+  figure: gd.closest('figure') ? gd.closest('figure').id : null,
+  traces: (gd.data || []).map(t => t.type || 'scatter'),
+  svg: gd.querySelectorAll('svg.main-svg').length,
+  points: gd.querySelectorAll('.scatterlayer .point, .textpoint').length,
+  bars: gd.querySelectorAll('.barlayer .point').length,
+  heatmap: gd.querySelectorAll('.heatmaplayer image').length,
+  parcoords: gd.querySelectorAll('.parcoords .y-axis').length,
+  gl_pixels: Array.from(gd.querySelectorAll('canvas')).reduce((n, c) => {
+    if (!c.width || !c.height) return n;
+    const t = document.createElement('canvas'); t.width = c.width; t.height = c.height;
+    const x = t.getContext('2d'); x.drawImage(c, 0, 0);
+    const d = x.getImageData(0, 0, c.width, c.height).data;
+    let k = 0; for (let i = 3; i < d.length; i += 4) if (d[i]) k++;
+    return n + k; }, 0)})))"""
+"""Per plotly figure: its traces' types and what it drew (SVG points, bars, heatmap images, parallel
+axes, and the non-transparent pixels of its WebGL canvases)."""
 
 
 def find_chromium() -> str | None:
@@ -50,6 +67,8 @@ class PageReport:
     requests: list[str] = field(default_factory=list)  # every URL the page asked for
     failed_requests: list[str] = field(default_factory=list)
     images: list[dict] = field(default_factory=list)
+    plots: list[dict] = field(default_factory=list)
+    evaluated: dict[str, object] = field(default_factory=dict)  # what each `evaluate` expression gave
     title: str = ""
 
 
@@ -93,7 +112,10 @@ def _collect(events: list[dict]) -> PageReport:
                 " ".join(str(a.get("value", a.get("description"))) for a in p.get("args", []))
             )
         elif method == "Runtime.exceptionThrown":
-            report.console_errors.append(p["exceptionDetails"].get("text", "exception"))
+            d = p["exceptionDetails"]
+            report.console_errors.append(
+                " ".join(x for x in (d.get("text"), d.get("exception", {}).get("description")) if x)
+            )
         elif method == "Log.entryAdded" and p["entry"].get("level") == "error":
             report.console_errors.append(p["entry"].get("text", "error"))
         elif method == "Network.requestWillBeSent":
@@ -122,13 +144,17 @@ def _start(executable: str, user_dir: str) -> tuple[subprocess.Popen, str]:
     raise RuntimeError("chromium did not start its DevTools endpoint")
 
 
-def inspect(html: Path, screenshot: Path, width_px: int = 1200) -> PageReport:
-    """Load `html` (file://), collect console errors, requests and image states, save a full-page PNG.
+def inspect(
+    html: Path, screenshot: Path, width_px: int = 1200, evaluate: dict[str, str] | None = None
+) -> PageReport:
+    """Load `html` (file://), collect console errors, requests, image and plot states, save a full-page PNG.
 
     Args:
       html: the page.
       screenshot: where to write the screenshot.
       width_px: viewport width.
+      evaluate: name -> JavaScript expression (a promise is awaited) run after the load, in order; its
+        value (JSON-able) lands in `evaluated[name]`.
 
     Returns:
       PageReport.
@@ -136,7 +162,7 @@ def inspect(html: Path, screenshot: Path, width_px: int = 1200) -> PageReport:
     executable = find_chromium()
     if executable is None:
         raise FileNotFoundError("chromium is not installed (apt-get install -y chromium)")
-    with tempfile.TemporaryDirectory(prefix="hopsweep-chromium-") as user_dir:
+    with tempfile.TemporaryDirectory(prefix="hopsweep-chromium-", ignore_cleanup_errors=True) as user_dir:
         proc, browser_url = _start(executable, user_dir)
         try:
             port = re.search(r":(\d+)/", browser_url).group(1)
@@ -156,9 +182,18 @@ def inspect(html: Path, screenshot: Path, width_px: int = 1200) -> PageReport:
                 s.call("Page.navigate", url=html.resolve().as_uri())
                 s.wait_for("Page.loadEventFired")
                 images = s.call("Runtime.evaluate", expression=IMAGES_JS, returnByValue=True)
+                plots = s.call("Runtime.evaluate", expression=PLOTS_JS, returnByValue=True)
                 title = s.call("Runtime.evaluate", expression="document.title", returnByValue=True)
+                evaluated = {}
+                for name, expression in (evaluate or {}).items():
+                    got = s.call(
+                        "Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True
+                    )
+                    evaluated[name] = got["result"].get("value", got.get("exceptionDetails"))
                 report = _collect(s.events)  # every event so far
                 report.images = json.loads(images["result"]["value"])
+                report.plots = json.loads(plots["result"]["value"])
+                report.evaluated = evaluated
                 report.title = title["result"]["value"]
                 size = s.call("Page.getLayoutMetrics")["cssContentSize"]
                 shot = s.call(

@@ -15,10 +15,12 @@ import chromium_page
 import matplotlib.image
 import numpy as np
 import pandas as pd
+import plotly.offline
 import pytest
 import tiny_run
 
-from design.report import figures, report
+from design.report import document, figures, interactive, report
+from design.report.document import fmt
 from mjx_model import trajectory
 from mjx_model.metrics import METRIC_NAMES
 from results import analyse, dataset
@@ -75,13 +77,30 @@ def test_report_writes_html_markdown_and_figures_that_decode(report_dir):
         assert f"](figures/{p.name})" in markdown
 
 
+INTERACTIVE = {"feasible_region", "parallel", "pareto", "sensitivity"}
+"""The report fixture's interactive figures (plotly): parallel coordinates only on the page."""
+HOVER_JS = """(async () => {
+  const gd = document.getElementById('plot-pareto');
+  const i = gd.data.findIndex(t => t.name === 'feasible');
+  Plotly.Fx.hover(gd, [{curveNumber: i, pointNumber: 0}]);
+  await new Promise(r => setTimeout(r, 200));
+  return Array.from(gd.querySelectorAll('.hoverlayer .hovertext tspan.line')).map(t => t.textContent);
+})()"""
+"""Hover over the first feasible design of the Pareto plot through plotly's own API; the label's lines."""
+
+
 def test_html_embeds_exactly_the_figures_and_fetches_nothing(report_dir):
     html = (report_dir / "report.html").read_text()
     embedded = re.findall(r'<img [^>]*src="data:image/png;base64,([^"]+)"', html)
     assert sorted(base64.b64decode(e) for e in embedded) == sorted(p.read_bytes() for p in _pngs(report_dir))
-    sources = re.findall(r'\b(?:src|href)="([^"]*)"', html)
+    assert html.count(plotly.offline.get_plotlyjs()) == 1  # plotly's script, inlined once
+    page = re.sub(r"<script>.*?</script>", "", html, flags=re.S)  # the page outside its scripts
+    sources = re.findall(r'\b(?:src|href)="([^"]*)"', page)
     assert all(s.startswith(("data:", "#")) for s in sources), [s[:40] for s in sources]
-    assert "<script" not in html and "<link" not in html and "@import" not in html
+    assert "<script" not in page and "<link" not in page and "@import" not in page
+    assert set(re.findall(r'<div id="plot-([^"]+)"', html)) == INTERACTIVE
+    markdown = (report_dir / "report.md").read_text()
+    assert "(an interactive figure: see report.html)" in markdown  # the parallel coordinates
 
 
 def test_report_states_the_question_and_provenance(report_dir, run_dir):
@@ -115,17 +134,69 @@ def test_report_loads_in_headless_chromium(report_dir):
             pytest.fail("chromium is not installed (apt-get install -y chromium)")
         pytest.skip("chromium is not installed (apt-get install -y chromium)")
     shot = ARTIFACTS / "report.png"
-    page = chromium_page.inspect(report_dir / "report.html", shot)
+    page = chromium_page.inspect(report_dir / "report.html", shot, evaluate={"hover": HOVER_JS})
     assert page.console_errors == []
     assert page.failed_requests == []
-    assert all(u.startswith(("file:", "data:")) for u in page.requests), page.requests
+    assert page.requests and all(u.startswith(("file:", "data:")) for u in page.requests), page.requests
     assert page.title == "hopsweep report: tiny"
-    expected = {f"fig-{p.stem}" for p in _pngs(report_dir)}
+    expected = {f"fig-{p.stem}" for p in _pngs(report_dir)} - {f"fig-{n}" for n in INTERACTIVE}
     assert {i["figure"] for i in page.images} == expected and len(page.images) == len(expected)
     for image in page.images:
         assert image["complete"] and image["width"] > 0 and image["height"] > 0, image
+    plots = {p["figure"]: p for p in page.plots}
+    assert set(plots) == {f"fig-{n}" for n in INTERACTIVE}
+    assert all(p["svg"] > 0 for p in plots.values())
+    assert plots["fig-feasible_region"]["points"] == 8 + 1  # two parameters: one map, and the reference
+    assert plots["fig-parallel"]["parcoords"] >= 3 and plots["fig-parallel"]["gl_pixels"] > 1000
+    assert plots["fig-pareto"]["points"] > 0 and plots["fig-sensitivity"]["heatmap"] == 1
     png = matplotlib.image.imread(shot)
     assert png.shape[1] == 1200 and png.shape[0] > 2000  # the whole page, not the first screen
+
+
+@pytest.mark.parametrize("n_params", [1, 3, 4])
+def test_feasible_region_of_one_to_four_parameters_draws_in_chromium(n_params, tmp_path):
+    # one parameter: a strip (SVG); three or more: the lower half of a scatter-plot matrix (WebGL)
+    if chromium_page.find_chromium() is None:
+        pytest.skip("chromium is not installed (apt-get install -y chromium)")
+    rng = np.random.default_rng(1)
+    params = ["body_mass_kg", "spring_k_n_per_m", "lead_m", "base_radius_m"][:n_params]
+    rows = pd.DataFrame({p: rng.choice([1.0, 2.0, 4.0, 8.0], 40) for p in params})
+    rows = rows.assign(
+        variant=range(40), status="ok", feasible=rng.random(40) < 0.5, margin_x=rng.normal(size=40)
+    )
+    labels = pd.Series(np.where(rows["feasible"], "feasible", "x"), index=rows.index)
+    doc = document.Document("maps")
+    doc.figure(
+        "map",
+        None,
+        "a map",
+        interactive.feasible_region(rows, labels, params, ["margin_x"], {}, {"lead_m"}, rows.iloc[0]),
+    )
+    page = chromium_page.inspect(doc.write(tmp_path)["html"], tmp_path / "map.png")
+    assert page.console_errors == []
+    (plot,) = page.plots
+    if n_params == 1:
+        assert plot["points"] == 40 + 1
+    else:
+        assert plot["traces"] == ["splom"] * 3 and plot["gl_pixels"] > 1000
+
+
+def test_hovering_a_point_shows_its_design_and_margins(report_dir, run_dir):
+    if chromium_page.find_chromium() is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed (apt-get install -y chromium)")
+        pytest.skip("chromium is not installed (apt-get install -y chromium)")
+    page = chromium_page.inspect(
+        report_dir / "report.html", ARTIFACTS / "report-hover.png", evaluate={"hover": HOVER_JS}
+    )
+    lines = page.evaluated["hover"]
+    assert lines and re.fullmatch(r"variant \d+", lines[0]), lines
+    rows = analyse.load_run(run_dir).rows.set_index("variant")
+    row = rows.loc[int(lines[0].split()[1])]
+    assert row["feasible"]  # a point of the trace of feasible designs
+    shown = dict(line.split(" = ", 1) for line in lines[1:] if " = " in line)
+    for column in ("spring_k_n_per_m", "body_mass_kg", "margin_stance_time_s", "margin_energy_margin_j"):
+        assert shown[column] == fmt(row[column]), (column, shown[column], row[column])
 
 
 @pytest.mark.parametrize("case", sorted(tiny_run.BROKEN))
@@ -357,7 +428,8 @@ def test_report_of_a_run_where_every_design_fell_says_what_happened(fell_run, tm
         pytest.skip("chromium is not installed (apt-get install -y chromium)")
     page = chromium_page.inspect(out / "report.html", ARTIFACTS / "report-all-fell.png")
     assert page.console_errors == [] and page.failed_requests == []
-    assert {i["figure"] for i in page.images} == {f"fig-{n}" for n in names}
+    assert {i["figure"] for i in page.images} == {f"fig-{n}" for n in names - {"sensitivity"}}
+    assert {p["figure"] for p in page.plots} == {"fig-sensitivity"}  # its interactive version
     assert all(i["complete"] and i["width"] > 0 for i in page.images)
 
 

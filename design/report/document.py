@@ -1,7 +1,8 @@
 """A small document model (headings, text, tables, figures) written as self-contained HTML and Markdown.
 
-HTML embeds every figure as a base64 PNG and its own CSS, so the page fetches nothing; Markdown links
-the same PNGs, written beside it in `figures/`.
+HTML embeds its own CSS, plotly's script once, every interactive figure as plotly JSON (its PNG kept in a
+<noscript> fallback) and every other figure as a base64 PNG, so the page fetches nothing; Markdown links
+the PNGs, written beside it in `figures/`.
 """
 
 from __future__ import annotations
@@ -9,11 +10,14 @@ from __future__ import annotations
 import base64
 import html
 import io
+import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
+import plotly.graph_objects as go
+import plotly.offline
 from matplotlib.figure import Figure
 
 from results.constraints import format_value
@@ -40,7 +44,10 @@ pre { background: #f6f8fa; padding: .8em; overflow-x: auto; font-size: .85em; }
 .lead { font-size: 1.05em; background: #f3f9f3; border-left: 4px solid #2ca02c; padding: .6em 1em; }
 nav ul { columns: 2; }
 .scroll { overflow-x: auto; max-width: 100%; }
+.plot { width: 100%; border: 1px solid #eee; }
 """
+PLOT_CONFIG = {"displaylogo": False, "responsive": True, "toImageButtonOptions": {"format": "png"}}
+"""plotly's options for every interactive figure: no link out, resized with the page."""
 
 
 @dataclass
@@ -52,11 +59,14 @@ class Table:
 
 @dataclass
 class Image:
-    """A matplotlib figure (rendered to PNG once) with a file stem and a caption."""
+    """A figure with a file stem and a caption: a matplotlib figure rendered to PNG once, and, where
+    there is one, its interactive version as plotly JSON (what report.html shows). Without a PNG the
+    figure is report.html's alone."""
 
     name: str
-    png: bytes
+    png: bytes | None
     caption: str
+    plot: str | None = None
 
 
 @dataclass
@@ -82,16 +92,20 @@ class Document:
         """A table."""
         self.blocks.append(Table(frame))
 
-    def figure(self, name: str, fig: Figure, caption: str) -> None:
-        """A figure, rendered to PNG now."""
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=FIGURE_DPI)
-        self.blocks.append(Image(name, buf.getvalue(), caption))
+    def figure(self, name: str, fig: Figure | None, caption: str, plot: go.Figure | None = None) -> None:
+        """A figure, rendered to PNG now; `plot`, its interactive version for the HTML (then `fig` may be
+        None: an interactive figure only, which the Markdown names but cannot show)."""
+        png = None
+        if fig is not None:
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=FIGURE_DPI)
+            png = buf.getvalue()
+        self.blocks.append(Image(name, png, caption, None if plot is None else plot.to_json()))
 
     @property
     def images(self) -> list[Image]:
-        """Every figure, in order."""
-        return [b for b in self.blocks if isinstance(b, Image)]
+        """Every figure with a PNG, in order."""
+        return [b for b in self.blocks if isinstance(b, Image) and b.png is not None]
 
     def html(self) -> str:
         """The whole page as one self-contained HTML string."""
@@ -105,12 +119,7 @@ class Document:
             if isinstance(b, Table):
                 body.append(_html_table(b.frame))
             elif isinstance(b, Image):
-                data = base64.b64encode(b.png).decode()
-                body.append(
-                    f'<figure id="fig-{b.name}"><img alt="{html.escape(b.caption)}" '
-                    f'src="data:image/png;base64,{data}"><figcaption>{_inline(b.caption)}'
-                    f"</figcaption></figure>"
-                )
+                body.append(_html_figure(b))
             else:
                 kind, text = b
                 if kind == "h2":
@@ -120,10 +129,12 @@ class Document:
                 else:
                     cls = ' class="lead"' if kind == "lead" else ""
                     body.append(f"<p{cls}>{_inline(text)}</p>")
+        interactive = any(isinstance(b, Image) and b.plot for b in self.blocks)
+        script = f"<script>{plotly.offline.get_plotlyjs()}</script>" if interactive else ""
         return (
             f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             f'<meta name="viewport" content="width=device-width, initial-scale=1">'
-            f"<title>{html.escape(self.title)}</title><style>{CSS}</style></head><body>"
+            f"<title>{html.escape(self.title)}</title><style>{CSS}</style>{script}</head><body>"
             f"<h1>{html.escape(self.title)}</h1><nav><ul>{toc}</ul></nav>"
             + "\n".join(body)
             + "</body></html>\n"
@@ -135,6 +146,8 @@ class Document:
         for b in self.blocks:
             if isinstance(b, Table):
                 out += [_md_table(b.frame), ""]
+            elif isinstance(b, Image) and b.png is None:
+                out += [f"*{b.caption}* (an interactive figure: see report.html)", ""]
             elif isinstance(b, Image):
                 out += [f"![{b.caption}]({figure_dir}/{b.name}.png)", "", f"*{b.caption}*", ""]
             else:
@@ -173,6 +186,27 @@ def _inline(text: str) -> str:
     t = html.escape(text)
     t = re.sub(r"`([^`]+)`", r"<code>\1</code>", t)
     return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", t)
+
+
+def _img(b: Image) -> str:
+    data = base64.b64encode(b.png).decode()
+    return f'<img alt="{html.escape(b.caption)}" src="data:image/png;base64,{data}">'
+
+
+def _html_figure(b: Image) -> str:
+    """A figure: its plotly div and script (the PNG in <noscript>), else its PNG."""
+    caption = f"<figcaption>{_inline(b.caption)}</figcaption>"
+    if b.plot is None:
+        return f'<figure id="fig-{b.name}">{_img(b)}{caption}</figure>'
+    spec = json.loads(b.plot)
+    height = spec.get("layout", {}).get("height", 450)
+    data = b.plot.replace("</", "<\\/")  # no "</script>" inside the script
+    fallback = f"<noscript>{_img(b)}</noscript>" if b.png is not None else ""
+    return (
+        f'<figure id="fig-{b.name}"><div id="plot-{b.name}" class="plot" style="height:{height}px"></div>'
+        f"{fallback}{caption}</figure><script>(function() {{ const f = {data}; "
+        f'Plotly.newPlot("plot-{b.name}", f.data, f.layout, {json.dumps(PLOT_CONFIG)}); }})();</script>'
+    )
 
 
 def _html_table(frame: pd.DataFrame) -> str:

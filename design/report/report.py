@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from design.report import figures, figures3d, report_scenarios, video
+from design.report import figures, figures3d, interactive, report_scenarios, video
 from design.report.document import Document, fmt
 from design.settings import ReportSpec
 from mjx_model import params as mparams
@@ -312,6 +312,11 @@ def _summary(r: _Report) -> cons.Summary:
     return cons.summarise(r.rows.reset_index(drop=True), r.run.constraint_list(), r.run.objective_list())
 
 
+def _margins(r: _Report) -> list[str]:
+    """The run's margin columns, in the config's order of its constraints."""
+    return [c for c in (cons.margin_name(k) for k in r.run.constraints) if c in r.rows.columns]
+
+
 def _failed_constraints(r: _Report, row: pd.Series) -> list[str]:
     return [c.describe() for c in r.run.constraint_list() if not row[cons.margin_name(c.key)] >= 0.0]
 
@@ -476,16 +481,32 @@ def _feasible_region(r: _Report) -> None:
     shown = [p for p in params if p in _sensitivity_order(r.a, params)[:MAX_MAP_PARAMETERS]]
     names = {k: f"fails {_describe(k, v)}" for k, v in run.constraints.items()}
     names.update({s: f"status {s}" for s in figures.STATUS_COLOURS})
+    labels = analyse.binding_labels(run, rows)
+    margins = _margins(r)
     doc.figure(
         "feasible_region",
-        figures.feasible_region(
-            rows, analyse.binding_labels(run, rows), shown, names, r.log_params, r.reference
-        ),
+        figures.feasible_region(rows, labels, shown, names, r.log_params, r.reference),
         f"Feasibility over pairs of the varied parameters ({r.n_feasible} of {len(rows)} designs "
         "feasible). The green part of a cell, from its bottom, is the share of the cell's designs that "
         "are feasible (the number); the rest takes the colour of what rules most of the others out: the "
         "constraint that excludes the most designs overall, where several do, or a status. White cells "
-        "hold no design." + (" The star is the reference design." if r.reference is not None else ""),
+        "hold no design."
+        + (" The star is the reference design." if r.reference is not None else "")
+        + " On the page, each dot is a design (spread within its grid cell), coloured by what rules it "
+        "out; hover for its design and margins, click a legend entry to hide it.",
+        interactive.feasible_region(
+            rows, labels, shown, margins, {"feasible": "feasible", **names}, r.log_params, r.reference
+        ),
+    )
+    doc.figure(
+        "parallel",
+        None,
+        "Every design as a line from its varied parameters to its constraint margins (feasible where "
+        "every margin is at least 0), coloured by what rules it out (the last axis: the constraint it "
+        "fails first, or its status); drag along an axis to keep only the lines in that range, drag an "
+        "axis's title to reorder. A margin never computed (the design did not run ok) sits at the foot "
+        f"of its axis, '{interactive.NOT_RUN}'.",
+        interactive.parallel(rows, labels, r.params, margins, r.log_params),
     )
 
 
@@ -502,7 +523,11 @@ def _pareto_and_top(r: _Report) -> None:
             f"The objectives of every design that ran; {int(front.sum())} feasible designs are on "
             "the Pareto front (none of the others is at least as good in every objective). Labels are "
             "ranks in the table below; ranks whose points coincide share a label."
-            + (" The star is the reference design." if r.reference is not None else ""),
+            + (" The star is the reference design." if r.reference is not None else "")
+            + (" Hover over a point for its design and margins." if len(run.objectives) > 1 else ""),
+            interactive.pareto(rows, run.objectives, front, top, r.params, _margins(r), r.reference)
+            if len(run.objectives) > 1
+            else None,
         )
     elif not r.n_feasible and r.n_ok:
         doc.text("No design is feasible: the table lists those that ran and miss the constraints by least.")
@@ -720,6 +745,7 @@ def _what_matters(r: _Report) -> None:
         ("First-order (S1) and total (ST) Sobol indices" if s.method == "sobol" else "Morris mu* and sigma")
         + " per output, failure first; bars are 95% bootstrap intervals. ST well above S1 means the "
         "parameter acts through interactions.",
+        interactive.global_sensitivity(s),
     )
     if s.notes:
         r.doc.text("No indices for " + "; ".join(f"{name} ({why})" for name, why in s.notes.items()) + ".")
@@ -736,6 +762,7 @@ def _sensitivities(r: _Report) -> None:
         "ruggedness of hop metrics), with the standardised regression coefficient of a linear fit on all "
         "varied parameters in brackets; over the designs with status ok, and for the time to fall and "
         "the tilt over every design (a design that ran to the end counts as lasting the whole run).",
+        interactive.sensitivity(r.a.sensitivity),
     )
 
 
