@@ -179,19 +179,25 @@ def simulate_command(
     try:
         cfg = load(config)
         out = output if output is not None else Path("runs") / f"{cfg.name}-simulate"
-        chosen = choice.choose(assemble.design_space(cfg), design or [], row or [])
+        space = assemble.design_space(cfg)
+        chosen = choice.choose(space, design or [], row or [])
         options = cfg.engine_options()
         paths = simulate.run(chosen, cfg.controller.build(), options, cfg.name, out, every, video)
     except (ConfigError, DesignError, choice.ChoiceError, simulate.SimulateError, GLUnavailable) as e:
         raise _fail(str(e)) from None
     metrics = next((p for p in paths if p.name == "metrics.parquet"), None)
     if metrics is not None:
-        typer.echo(_metrics_text(metrics))
+        named = [kv.split("=", 1)[0].strip() for d in design or [] for kv in d.split(",") if "=" in kv]
+        named += [f for f, _ in space.axes] + list(space.distributions) if row else []  # a row: what varies
+        own = [*cfg.constraints, *(o.column for o in cfg.objectives)]
+        typer.echo(_metrics_text(metrics, named, own, bool(design or row)))
     typer.echo(f"wrote {len(paths)} files in {out}/: " + ", ".join(p.name for p in paths))
 
 
-def _metrics_text(path: Path) -> str:
-    """Each simulated design's varied fields and metrics, one block per design."""
+def _metrics_text(path: Path, named: list[str], own: list[str], chosen: bool) -> str:
+    """Each simulated design's fields and metrics, one block per design: the fields that differ between
+    the designs and those named with --design; SIMULATE_METRICS, then the config's own constrained and
+    objective columns (`own`). `chosen`: the designs came from --design or --row (not the config's)."""
     import pandas as pd
 
     from mjx_model.params import Design
@@ -199,14 +205,17 @@ def _metrics_text(path: Path) -> str:
     df = pd.read_parquet(path)
     fields = ["actuator", *Design.field_names()] if "actuator" in df else list(Design.field_names())
     varied = [c for c in fields if c in df and df[c].nunique(dropna=False) > 1]
+    shown = list(dict.fromkeys([*varied, *(c for c in named if c in df)]))
+    metrics = list(dict.fromkeys(m for m in (*SIMULATE_METRICS, *own) if m in df))
     lines = [
         f"{len(df)} design{'s' if len(df) != 1 else ''} simulated"
         + (f" (differing in {', '.join(varied)})" if varied else "")
     ]
     for _, r in df.iterrows():
-        title = ", ".join(f"{c} = {_num(r[c])}" for c in varied) or "the config's design"
+        title = ", ".join(f"{c} = {_num(r[c])}" for c in shown)
+        title = title or ("the chosen design" if chosen else "the config's design")
         lines.append(f"design {int(r['design'])}: {title}")
-        lines += [f"  {m}: {_num(r[m])}" for m in SIMULATE_METRICS if m in df]
+        lines += [f"  {m}: {_num(r[m])}" for m in metrics]
     return "\n".join(lines)
 
 

@@ -118,6 +118,16 @@ def test_report_states_the_question_and_provenance(report_dir, run_dir):
         assert text in html
 
 
+def test_fixed_parameters_leave_out_what_does_nothing_in_the_run(report_dir):
+    # a vertical run with the DC motor and the ramp controller: no 3D or raibert fields
+    markdown = (report_dir / "report.md").read_text()
+    fixed = markdown.split("Fixed parameters", 1)[1].split("Engine **", 1)[0]
+    for name in ("initial_tilt_deg", "foot_friction", "foot_placement_gain_s", "attitude_kp_n_m_per_rad"):
+        assert f"| {name} |" not in fixed and name in fixed.split("\n", 1)[0], name
+    for name in ("planariser_friction_n", "leg_damping_n_s_per_m", "motor_resistance_ohm"):
+        assert f"| {name} |" in fixed, name
+
+
 def test_default_report_sits_in_the_run_folder_without_the_bode_plot(run_dir, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(run_dir, run)
@@ -310,6 +320,8 @@ def test_simulate_writes_series_and_plots(run_dir, tmp_path):
         out,
     )
     assert result.exit_code == 0, result.stderr
+    assert "design 0: body_mass_kg = 5.1, spring_k_n_per_m = 3500" in result.stdout
+    assert "  peak_actuator_force_n:" in result.stdout  # a constrained column of the config
     series = pd.read_parquet(out / "series.parquet")
     metrics = pd.read_parquet(out / "metrics.parquet")
     assert sorted(series["design"].unique()) == [0, 1]
@@ -319,6 +331,22 @@ def test_simulate_writes_series_and_plots(run_dir, tmp_path):
     assert set(trajectory.SERIES_COLUMNS) <= set(series.columns)
     for name in ("trajectories", "actuation-0", "actuation-1"):
         assert matplotlib.image.imread(out / f"{name}.png").shape[0] > 100
+
+
+def test_simulate_names_a_single_design_and_prints_the_configs_own_columns(tmp_path):
+    # a 3D raibert config bounding tilt and drift: one --design prints its fields and those columns
+    config = tmp_path / "c3d.yaml"
+    config.write_text(
+        "name: c3d\nmode: 3d\nengine: native\nduration_s: 0.3\ntimestep_s: 0.001\n"
+        "design:\n  spring_k_n_per_m: {values: [3500, 5000]}\ncontroller:\n  kind: raibert\n"
+        "constraints:\n  max_tilt_deg: {max: 10}\n  drift_m: {max: 0.2}\n"
+    )
+    result = tiny_run.invoke(
+        "simulate", config, "--design", "spring_k_n_per_m=3500", "--output", tmp_path / "s"
+    )
+    assert result.exit_code == 0, result.stderr
+    assert "design 0: spring_k_n_per_m = 3500\n" in result.stdout
+    assert "  max_tilt_deg:" in result.stdout and "  drift_m:" in result.stdout
 
 
 @pytest.mark.parametrize(
@@ -342,6 +370,10 @@ def test_simulate_a_row_of_the_space(run_dir, tmp_path):
     assert result.exit_code == 0, result.stderr
     metrics = pd.read_parquet(tmp_path / "metrics.parquet")
     row = analyse.load_run(run_dir).rows.set_index("variant").loc[5]
+    # one design: named by what the config varies, not as "the config's design"
+    line = next(x for x in result.stdout.splitlines() if x.startswith("design 0: "))
+    assert f"spring_k_n_per_m = {row['spring_k_n_per_m']:.4g}" in line and "body_mass_kg = " in line
+    assert "the config's design" not in result.stdout
     assert metrics["spring_k_n_per_m"].iloc[0] == row["spring_k_n_per_m"]
     assert metrics["stance_time_s"].iloc[0] == pytest.approx(row["stance_time_s"], rel=1e-9)
 

@@ -82,6 +82,12 @@ def test_3d_report_has_the_section_map_and_paths(report_3d):
     assert "4 of 6 designs hopped to the end" in markdown
     assert "0.01: 2 fell at" in markdown and "0.15: 2 ok (" in markdown and "max tilt" in markdown
     assert "gains are not among the run" in markdown  # no gain columns yet: spring on the other axis
+    # a raibert run balances: no claim that it cannot; fields of the vertical model are left out
+    assert "does not balance a 3D hopper" not in html and "no balance control" not in html
+    fixed = markdown.split("Fixed parameters", 1)[1].split("Engine **", 1)[0]
+    assert "left out, as they do nothing in a `3d` run" in fixed and "planariser_friction_n" in fixed
+    assert "| planariser_friction_n |" not in fixed and "| foot_placement_gain_s |" in fixed
+    assert "| motor_resistance_ohm |" not in fixed  # 3D runs the ideal servo: the DC motor's fields idle
     if _gl_works():
         assert "filmstrip" in names and "last whole hop" in markdown
     else:
@@ -97,7 +103,9 @@ def test_3d_report_loads_in_headless_chromium(report_3d):
     page = chromium_page.inspect(out / "report.html", ARTIFACTS / "report-3d.png")
     assert page.console_errors == [] and page.failed_requests == []
     names = {p.stem for p in (out / "figures").glob("*.png")}
-    assert {i["figure"] for i in page.images} == {f"fig-{n}" for n in names}
+    plots = {p["figure"] for p in page.plots}  # interactive: their PNGs sit in <noscript>
+    assert plots == {"fig-feasible_region", "fig-parallel", "fig-sensitivity"}
+    assert {i["figure"] for i in page.images} == {f"fig-{n}" for n in names} - plots
     assert all(i["complete"] and i["width"] > 0 and i["height"] > 0 for i in page.images)
 
 

@@ -25,7 +25,7 @@ from results.constraints import format_value
 FIGURE_DPI = 110
 CSS = """
 body { font-family: -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; color: #222;
-       max-width: 1120px; margin: 2em auto; padding: 0 1.2em; line-height: 1.45; }
+       max-width: 1320px; margin: 2em auto; padding: 0 1.2em; line-height: 1.45; }
 h1 { border-bottom: 3px solid #2ca02c; padding-bottom: .3em; }
 h2 { border-bottom: 1px solid #ddd; padding-bottom: .2em; margin-top: 2em; }
 figure { margin: 1.2em 0; text-align: center; }

@@ -46,6 +46,8 @@ MAX_PAIRS = 9
 """At most this many parameter pairs get a feasible-region map (the most sensitive parameters first)."""
 MAX_BINS = 12
 """A sampled (not gridded) parameter is binned into this many intervals on a map."""
+REFERENCE_CELL_TEXT_AT = 0.84
+"""Height (share of the cell) of the feasible share in the reference's cell: above its star."""
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize, layout: str | None = "constrained", **kw):
@@ -242,11 +244,13 @@ def _feasible_map(
     )
     _feasible_shares(ax, ex, ey, share, logy)
     crowded = grid.shape[0] > 12 or grid.shape[1] > 12
-    if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
-        _share_numbers(ax, ex, ey, share, logx, logy)
+    ref_cell = None
     if reference is not None:
-        ry = 0.5 if py is None else float(reference[py])
-        _mark_reference(ax, float(reference[px]), ry, label=False)
+        rx, ry = float(reference[px]), 0.5 if py is None else float(reference[py])
+        ref_cell = (int(np.searchsorted(ey, ry) - 1), int(np.searchsorted(ex, rx) - 1))
+        _mark_reference(ax, rx, ry, label=False)
+    if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
+        _share_numbers(ax, ex, ey, share, logx, logy, ref_cell)
     if logx:
         _log_scale(ax, "x")
     ax.set_xlim(ex[0], ex[-1])
@@ -298,11 +302,21 @@ def _feasible_shares(ax, ex: np.ndarray, ey: np.ndarray, share: np.ndarray, logy
         )
 
 
-def _share_numbers(ax, ex: np.ndarray, ey: np.ndarray, share: np.ndarray, logx: bool, logy: bool) -> None:
-    """Each non-empty cell's feasible share as a percentage at its centre."""
+def _share_numbers(
+    ax,
+    ex: np.ndarray,
+    ey: np.ndarray,
+    share: np.ndarray,
+    logx: bool,
+    logy: bool,
+    ref_cell: tuple[int, int] | None = None,
+) -> None:
+    """Each non-empty cell's feasible share as a percentage at its centre; in the reference's cell
+    (row, column) near its top, clear of the star."""
     for cy, cx in zip(*np.nonzero(np.isfinite(share)), strict=True):
         xc = math.sqrt(ex[cx] * ex[cx + 1]) if logx else (ex[cx] + ex[cx + 1]) / 2
-        yc = math.sqrt(ey[cy] * ey[cy + 1]) if logy else (ey[cy] + ey[cy + 1]) / 2
+        f = REFERENCE_CELL_TEXT_AT if (cy, cx) == ref_cell else 0.5
+        yc = ey[cy] * (ey[cy + 1] / ey[cy]) ** f if logy else ey[cy] + f * (ey[cy + 1] - ey[cy])
         ax.text(
             xc,
             yc,
@@ -626,6 +640,9 @@ def energy_budget(hops: pd.DataFrame, estimate_j: float | None, title: str) -> F
     if estimate_j is not None and np.isfinite(estimate_j):
         ax.axhline(estimate_j, color="#1f77b4", ls="--", lw=1, label="thesis estimate ½ k x² (6.2)")
     ax.axhline(0, color="black", lw=0.6)
+    # each bar's foot is a sticky edge: the empty friction bar at a stack's foot would pin the axis there
+    ax.use_sticky_edges = False
+    ax.margins(y=0.06)
     ax.set_xlabel("hop (touchdown to touchdown)")
     ax.set_ylabel("energy per hop (J)")
     ax.set_xticks(x)

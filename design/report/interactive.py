@@ -45,14 +45,17 @@ def hover_text(rows: pd.DataFrame, params: list[str], margins: list[str]) -> lis
 
 
 def _layout(fig: go.Figure, title: str, height: int) -> go.Figure:
+    """The shared look: `title` as the figure's name for screen readers and exports (the page's
+    caption says what it shows), the legend above the plot, plotly's plain white template."""
     fig.update_layout(
-        title=dict(text=title, x=0.5, font=dict(size=15)),
+        meta=dict(title=title),
         height=height,
         font=FONT,
         template="plotly_white",
         hovermode="closest",
-        margin=dict(l=60, r=20, t=70, b=60),
-        legend=dict(orientation="h", yanchor="top", y=-0.08, xanchor="center", x=0.5),
+        margin=dict(l=60, r=50, t=40, b=60),
+        legend=dict(orientation="h", yanchor="bottom", y=1.01, xanchor="center", x=0.5),
+        modebar=dict(orientation="v"),  # down the right edge, clear of the legend above the plot
     )
     return fig
 
@@ -248,17 +251,17 @@ def pareto(
             hovertemplate="%{text}<extra></extra>",
         )
     )
-    if len(top):
-        ranks = [f"#{i}" for i in range(1, len(top) + 1)]
+    if len(top):  # ranks whose points coincide share a label, as on the static figure
+        groups = figures._rank_groups(rows.loc[ok, [cx, cy]], top, cx, cy)
         fig.add_trace(
             go.Scatter(
-                x=top[cx],
-                y=top[cy],
+                x=[g[1] for g in groups],
+                y=[g[2] for g in groups],
                 mode="text",
-                text=ranks,
-                textposition="bottom right",
+                text=["  " + ", ".join(g[0]) for g in groups],
+                textposition="middle right",
                 textfont=dict(color="#d62728", size=11),
-                name="top designs (rank)",
+                showlegend=False,
                 hoverinfo="skip",
             )
         )

@@ -345,16 +345,36 @@ def _lead(r: _Report) -> None:
         r.doc.text(f"Note: {note}.")
 
 
+def _acts_in_run(name: str, settings: Settings) -> bool:
+    """Whether a Design field does anything in this run, by the scope its doc names: "(3D)" or
+    "(vertical)" for one mode, "dc_motor:" for the DC motor's, "raibert:" for that controller's gains."""
+    doc = Design.__dataclass_fields__[name].metadata.get("doc", "")
+    mode = settings.options.mode
+    return not (
+        (doc.endswith("(3D)") and mode != "3d")
+        or (doc.endswith("(vertical)") and mode != "vertical")
+        or (doc.startswith("dc_motor:") and settings.options.actuator_model != "dc_motor")
+        or (doc.startswith("raibert:") and settings.controller.kind != "raibert")
+    )
+
+
 def _question(r: _Report) -> None:
     run, rows, doc, opts = r.run, r.rows, r.doc, r.settings.options
     cfg, params = run.config, r.params
     doc.heading("The question")
     spec = cfg.get("design") or {}
+    ctl_spec = cfg.get("controller") or {}
     space = pd.DataFrame(
         [
             {
                 "parameter": p,
-                "specification": json.dumps(spec[p]) if p in spec else "(from the actuator)",
+                "specification": json.dumps(spec[p])
+                if p in spec
+                else (
+                    f"controller: {json.dumps(ctl_spec[p])}"
+                    if p in ctl_spec
+                    else ("(the controller's)" if p in mparams.CONTROLLER_FIELDS else "(from the actuator)")
+                ),
                 "min": rows[p].min(),
                 "max": rows[p].max(),
                 "values": rows[p].nunique(),
@@ -372,8 +392,18 @@ def _question(r: _Report) -> None:
     if params:
         doc.table(space)
     fixed = analyse.fixed_parameters(rows)
-    doc.text("Fixed parameters:")
-    items = [(k, fmt(v)) for k, v in fixed.items()]
+    idle = [k for k in fixed if not _acts_in_run(k, r.settings)]
+    doc.text(
+        "Fixed parameters"
+        + (
+            f" (left out, as they do nothing in a `{opts.mode}` run with the `{opts.actuator_model}` "
+            f"actuator model and the `{r.settings.controller.kind}` controller: " + ", ".join(idle) + ")"
+            if idle
+            else ""
+        )
+        + ":"
+    )
+    items = [(k, fmt(v)) for k, v in fixed.items() if k not in idle]
     half = (len(items) + 2) // 3
     cols = [items[i * half : (i + 1) * half] for i in range(3)]
     doc.table(
@@ -457,8 +487,11 @@ def _failures(r: _Report) -> None:
             f" The time to fall moves most with `{strongest['parameter']}` (Spearman rho "
             f"{strongest['spearman_rho']:+.2f} over all {int(strongest['n'])} designs)."
         )
-    if r.settings.options.mode == "3d":
-        text += " 3D hoppers have no balance control here: a tilted hopper falls."
+    if r.settings.options.mode == "3d" and r.settings.controller.kind != "raibert":
+        text += (
+            f" The `{r.settings.controller.kind}` controller does not balance a 3D hopper: a tilted one "
+            "falls (the `raibert` controller places the foot and holds the body's attitude)."
+        )
     doc.text(text)
     if r.params:
         doc.figure(
@@ -536,6 +569,7 @@ def _pareto_and_top(r: _Report) -> None:
     cols = ["variant"] if "variant" in rows.columns else []
     cols += [c for c in ("actuator", *r.params) if c in rows.columns]
     cols += [c for c, _ in run.objectives if c not in cols]
+    cols += [c for c in run.constraints if c not in cols and c in rows.columns]  # what the config bounds
     cols += [c for c in TOP_COLUMNS if c not in cols and c in rows.columns]
     cols += [c for c in ("end_time_s",) if not r.n_ok and c not in cols]
     table = top[cols].copy()
