@@ -21,9 +21,11 @@ import tiny_run
 
 from design.report import document, figures, interactive, report
 from design.report.document import fmt
+from design.search import sampling
 from mjx_model import trajectory
 from mjx_model.metrics import METRIC_NAMES
 from results import analyse, dataset
+from results import sensitivity as sens
 from sweep import config, runner
 
 ARTIFACTS = Path(os.environ.get("HOPSWEEP_TEST_ARTIFACTS") or tempfile.gettempdir()) / "hopsweep-artifacts"
@@ -189,6 +191,25 @@ def test_feasible_region_of_one_to_four_parameters_draws_in_chromium(n_params, t
         assert plot["points"] == 40 + 1
     else:
         assert plot["traces"] == ["splom"] * 3 and plot["gl_pixels"] > 1000
+
+
+def test_global_sensitivity_figure_is_interactive_in_chromium(tmp_path):
+    # Sobol indices of y = x0 (x1 does nothing; x0 > 0.8 fails): one bar pair per output and parameter
+    if chromium_page.find_chromium() is None:
+        pytest.skip("chromium is not installed (apt-get install -y chromium)")
+    params = [sens.Parameter("x0", 0.0, 1.0), sens.Parameter("x1", 0.0, 1.0)]
+    unit = sampling.unit_sample("saltelli", 64, 2, seed=0)
+    failed = unit[:, 0] > 0.8
+    rows = pd.DataFrame({"x0": unit[:, 0], "x1": unit[:, 1], "status": np.where(failed, "fell", "ok")})
+    rows = rows.assign(feasible=~failed, y=np.where(failed, np.nan, unit[:, 0]))
+    s = sens.analyse(rows, params, ["y"], "sobol", seed=0)
+    doc = document.Document("indices")
+    doc.figure("what-matters", figures.global_sensitivity(s), "indices", interactive.global_sensitivity(s))
+    page = chromium_page.inspect(doc.write(tmp_path)["html"], tmp_path / "indices.png")
+    assert page.console_errors == [] and page.images == []  # the PNG sits in <noscript>
+    (plot,) = page.plots
+    assert plot["traces"] == ["bar"] * 2 * len(s.outputs)  # S1 and ST per output
+    assert plot["bars"] == 2 * len(s.outputs) * len(params)
 
 
 def test_hovering_a_point_shows_its_design_and_margins(report_dir, run_dir):
