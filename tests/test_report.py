@@ -103,6 +103,9 @@ def test_html_embeds_exactly_the_figures_and_fetches_nothing(report_dir):
     assert set(re.findall(r'<div id="plot-([^"]+)"', html)) == INTERACTIVE
     markdown = (report_dir / "report.md").read_text()
     assert "(an interactive figure: see report.html)" in markdown  # the parallel coordinates
+    # each version under its own caption: the page's dots, the Markdown's cells
+    assert "Hover over a design for its parameters" in page and "Hover over a design" not in markdown
+    assert "The green part of a cell" in markdown
 
 
 def test_report_states_the_question_and_provenance(report_dir, run_dir):

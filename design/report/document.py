@@ -67,6 +67,8 @@ class Image:
     png: bytes | None
     caption: str
     plot: str | None = None
+    plot_caption: str | None = None
+    """The caption under the interactive version, where it reads differently from the PNG's."""
 
 
 @dataclass
@@ -92,15 +94,23 @@ class Document:
         """A table."""
         self.blocks.append(Table(frame))
 
-    def figure(self, name: str, fig: Figure | None, caption: str, plot: go.Figure | None = None) -> None:
+    def figure(
+        self,
+        name: str,
+        fig: Figure | None,
+        caption: str,
+        plot: go.Figure | None = None,
+        plot_caption: str | None = None,
+    ) -> None:
         """A figure, rendered to PNG now; `plot`, its interactive version for the HTML (then `fig` may be
-        None: an interactive figure only, which the Markdown names but cannot show)."""
+        None: an interactive figure only, which the Markdown names but cannot show), captioned
+        `plot_caption` where given."""
         png = None
         if fig is not None:
             buf = io.BytesIO()
             fig.savefig(buf, format="png", dpi=FIGURE_DPI)
             png = buf.getvalue()
-        self.blocks.append(Image(name, png, caption, None if plot is None else plot.to_json()))
+        self.blocks.append(Image(name, png, caption, None if plot is None else plot.to_json(), plot_caption))
 
     @property
     def images(self) -> list[Image]:
@@ -195,7 +205,9 @@ def _img(b: Image) -> str:
 
 def _html_figure(b: Image) -> str:
     """A figure: its plotly div and script (the PNG in <noscript>), else its PNG."""
-    caption = f"<figcaption>{_inline(b.caption)}</figcaption>"
+    caption = (
+        f"<figcaption>{_inline(b.plot_caption if b.plot and b.plot_caption else b.caption)}</figcaption>"
+    )
     if b.plot is None:
         return f'<figure id="fig-{b.name}">{_img(b)}{caption}</figure>'
     spec = json.loads(b.plot)

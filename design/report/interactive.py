@@ -21,6 +21,8 @@ MAX_POINTS = 3000
 JITTER = 0.3
 """On a gridded parameter, designs spread over this share of their cell either side of its centre, so
 the designs sharing a cell stay apart (the hover label gives the exact values)."""
+CROWDED = 20
+"""Designs per grid value from which they spread over the whole JITTER; fewer spread less."""
 FONT = dict(family="-apple-system, Segoe UI, Roboto, Helvetica Neue, Arial, sans-serif", size=12)
 REFERENCE_MARKER = dict(symbol="star", size=16, color=REFERENCE_COLOUR, line=dict(color="black", width=1))
 NOT_RUN = "not run"
@@ -72,7 +74,8 @@ def _jittered(values: pd.Series, log: bool, rng: np.random.Generator) -> np.ndar
     edges, idx, log = figures._axis_bins(values, log)
     t = np.log(edges) if log else edges
     lo, hi = t[idx], t[idx + 1]
-    u = 0.5 + rng.uniform(-JITTER, JITTER, len(v))
+    crowd = min(1.0, len(v) / values.nunique() / CROWDED)  # a few designs per value: kept near it
+    u = 0.5 + crowd * rng.uniform(-JITTER, JITTER, len(v))
     pos = lo + u * (hi - lo)
     return np.exp(pos) if log else pos
 

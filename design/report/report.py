@@ -523,13 +523,16 @@ def _feasible_region(r: _Report) -> None:
         "feasible). The green part of a cell, from its bottom, is the share of the cell's designs that "
         "are feasible (the number); the rest takes the colour of what rules most of the others out: the "
         "constraint that excludes the most designs overall, where several do, or a status. White cells "
-        "hold no design."
-        + (" The star is the reference design." if r.reference is not None else "")
-        + " On the page, each dot is a design (spread within its grid cell), coloured by what rules it "
-        "out; hover for its design and margins, click a legend entry to hide it.",
+        "hold no design." + (" The star is the reference design." if r.reference is not None else ""),
         interactive.feasible_region(
             rows, labels, shown, margins, {"feasible": "feasible", **names}, r.log_params, r.reference
         ),
+        f"Every design over pairs of the varied parameters ({r.n_feasible} of {len(rows)} feasible), "
+        "coloured by what rules it out: the constraint that excludes the most designs overall, where "
+        "several do, or its status; on a grid, the designs sharing a value spread a little about it. "
+        "Hover over a design for its parameters and margins; draw a box or lasso on one map to pick "
+        "designs on all of them; click a legend entry to hide it."
+        + (" The star is the reference design." if r.reference is not None else ""),
     )
     doc.figure(
         "parallel",
