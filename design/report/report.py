@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from design.report import figures, figures3d, report_scenarios, video
+from design.report import figures, figures3d, interactive, report_scenarios, video
 from design.report.document import Document, fmt
 from design.settings import ReportSpec
 from mjx_model import params as mparams
@@ -297,6 +297,11 @@ def _summary(r: _Report) -> cons.Summary:
     return cons.summarise(r.rows.reset_index(drop=True), r.run.constraint_list(), r.run.objective_list())
 
 
+def _margins(r: _Report) -> list[str]:
+    """The run's margin columns, in the config's order of its constraints."""
+    return [c for c in (cons.margin_name(k) for k in r.run.constraints) if c in r.rows.columns]
+
+
 def _failed_constraints(r: _Report, row: pd.Series) -> list[str]:
     return [c.describe() for c in r.run.constraint_list() if not row[cons.margin_name(c.key)] >= 0.0]
 
@@ -325,16 +330,36 @@ def _lead(r: _Report) -> None:
         r.doc.text(f"Note: {note}.")
 
 
+def _acts_in_run(name: str, settings: Settings) -> bool:
+    """Whether a Design field does anything in this run, by the scope its doc names: "(3D)" or
+    "(vertical)" for one mode, "dc_motor:" for the DC motor's, "raibert:" for that controller's gains."""
+    doc = Design.__dataclass_fields__[name].metadata.get("doc", "")
+    mode = settings.options.mode
+    return not (
+        (doc.endswith("(3D)") and mode != "3d")
+        or (doc.endswith("(vertical)") and mode != "vertical")
+        or (doc.startswith("dc_motor:") and settings.options.actuator_model != "dc_motor")
+        or (doc.startswith("raibert:") and settings.controller.kind != "raibert")
+    )
+
+
 def _question(r: _Report) -> None:
     run, rows, doc, opts = r.run, r.rows, r.doc, r.settings.options
     cfg, params = run.config, r.params
     doc.heading("The question")
     spec = cfg.get("design") or {}
+    ctl_spec = cfg.get("controller") or {}
     space = pd.DataFrame(
         [
             {
                 "parameter": p,
-                "specification": json.dumps(spec[p]) if p in spec else "(from the actuator)",
+                "specification": json.dumps(spec[p])
+                if p in spec
+                else (
+                    f"controller: {json.dumps(ctl_spec[p])}"
+                    if p in ctl_spec
+                    else ("(the controller's)" if p in mparams.CONTROLLER_FIELDS else "(from the actuator)")
+                ),
                 "min": rows[p].min(),
                 "max": rows[p].max(),
                 "values": rows[p].nunique(),
@@ -352,8 +377,18 @@ def _question(r: _Report) -> None:
     if params:
         doc.table(space)
     fixed = analyse.fixed_parameters(rows)
-    doc.text("Fixed parameters:")
-    items = [(k, fmt(v)) for k, v in fixed.items()]
+    idle = [k for k in fixed if not _acts_in_run(k, r.settings)]
+    doc.text(
+        "Fixed parameters"
+        + (
+            f" (left out, as they do nothing in a `{opts.mode}` run with the `{opts.actuator_model}` "
+            f"actuator model and the `{r.settings.controller.kind}` controller: " + ", ".join(idle) + ")"
+            if idle
+            else ""
+        )
+        + ":"
+    )
+    items = [(k, fmt(v)) for k, v in fixed.items() if k not in idle]
     half = (len(items) + 2) // 3
     cols = [items[i * half : (i + 1) * half] for i in range(3)]
     doc.table(
@@ -438,8 +473,11 @@ def _failures(r: _Report) -> None:
             f" The time to fall moves most with `{strongest['parameter']}` (Spearman rho "
             f"{strongest['spearman_rho']:+.2f} over all {int(strongest['n'])} designs)."
         )
-    if r.settings.options.mode == "3d":
-        text += " 3D hoppers have no balance control here: a tilted hopper falls."
+    if r.settings.options.mode == "3d" and r.settings.controller.kind != "raibert":
+        text += (
+            f" The `{r.settings.controller.kind}` controller does not balance a 3D hopper: a tilted one "
+            "falls (the `raibert` controller places the foot and holds the body's attitude)."
+        )
     doc.text(text)
     if r.params:
         doc.figure(
@@ -462,16 +500,35 @@ def _feasible_region(r: _Report) -> None:
     shown = [p for p in params if p in _sensitivity_order(r.a, params)[:MAX_MAP_PARAMETERS]]
     names = {k: f"fails {_describe(k, v)}" for k, v in run.constraints.items()}
     names.update({s: f"status {s}" for s in figures.STATUS_COLOURS})
+    labels = analyse.binding_labels(run, rows)
+    margins = _margins(r)
     doc.figure(
         "feasible_region",
-        figures.feasible_region(
-            rows, analyse.binding_labels(run, rows), shown, names, r.log_params, r.reference
-        ),
+        figures.feasible_region(rows, labels, shown, names, r.log_params, r.reference),
         f"Feasibility over pairs of the varied parameters ({r.n_feasible} of {len(rows)} designs "
         "feasible). The green part of a cell, from its bottom, is the share of the cell's designs that "
         "are feasible (the number); the rest takes the colour of what rules most of the others out: the "
         "constraint that excludes the most designs overall, where several do, or a status. White cells "
         "hold no design." + (" The star is the reference design." if r.reference is not None else ""),
+        interactive.feasible_region(
+            rows, labels, shown, margins, {"feasible": "feasible", **names}, r.log_params, r.reference
+        ),
+        f"Every design over pairs of the varied parameters ({r.n_feasible} of {len(rows)} feasible), "
+        "coloured by what rules it out: the constraint that excludes the most designs overall, where "
+        "several do, or its status; on a grid, the designs sharing a value spread a little about it. "
+        "Hover over a design for its parameters and margins; draw a box or lasso on one map to pick "
+        "designs on all of them; click a legend entry to hide it."
+        + (" The star is the reference design." if r.reference is not None else ""),
+    )
+    doc.figure(
+        "parallel",
+        None,
+        "Every design as a line from its varied parameters to its constraint margins (feasible where "
+        "every margin is at least 0), coloured by what rules it out (the last axis: the constraint it "
+        "fails first, or its status); drag along an axis to keep only the lines in that range, drag an "
+        "axis's title to reorder. A margin never computed (the design did not run ok) sits at the foot "
+        f"of its axis, '{interactive.NOT_RUN}'.",
+        interactive.parallel(rows, labels, r.params, margins, r.log_params),
     )
 
 
@@ -488,7 +545,11 @@ def _pareto_and_top(r: _Report) -> None:
             f"The objectives of every design that ran; {int(front.sum())} feasible designs are on "
             "the Pareto front (none of the others is at least as good in every objective). Labels are "
             "ranks in the table below; ranks whose points coincide share a label."
-            + (" The star is the reference design." if r.reference is not None else ""),
+            + (" The star is the reference design." if r.reference is not None else "")
+            + (" Hover over a point for its design and margins." if len(run.objectives) > 1 else ""),
+            interactive.pareto(rows, run.objectives, front, top, r.params, _margins(r), r.reference)
+            if len(run.objectives) > 1
+            else None,
         )
     elif not r.n_feasible and r.n_ok:
         doc.text("No design is feasible: the table lists those that ran and miss the constraints by least.")
@@ -497,6 +558,7 @@ def _pareto_and_top(r: _Report) -> None:
     cols = ["variant"] if "variant" in rows.columns else []
     cols += [c for c in ("actuator", *r.params) if c in rows.columns]
     cols += [c for c, _ in run.objectives if c not in cols]
+    cols += [c for c in run.constraints if c not in cols and c in rows.columns]  # what the config bounds
     cols += [c for c in TOP_COLUMNS if c not in cols and c in rows.columns]
     cols += [c for c in ("end_time_s",) if not r.n_ok and c not in cols]
     table = top[cols].copy()
@@ -706,6 +768,7 @@ def _what_matters(r: _Report) -> None:
         ("First-order (S1) and total (ST) Sobol indices" if s.method == "sobol" else "Morris mu* and sigma")
         + " per output, failure first; bars are 95% bootstrap intervals. ST well above S1 means the "
         "parameter acts through interactions.",
+        interactive.global_sensitivity(s),
     )
     if s.notes:
         r.doc.text("No indices for " + "; ".join(f"{name} ({why})" for name, why in s.notes.items()) + ".")
@@ -722,6 +785,7 @@ def _sensitivities(r: _Report) -> None:
         "ruggedness of hop metrics), with the standardised regression coefficient of a linear fit on all "
         "varied parameters in brackets; over the designs with status ok, and for the time to fall and "
         "the tilt over every design (a design that ran to the end counts as lasting the whole run).",
+        interactive.sensitivity(r.a.sensitivity),
     )
 
 
