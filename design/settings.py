@@ -85,3 +85,18 @@ class ReportSpec(Strict):
     reference: dict[str, Finite] = Field(default_factory=dict)
     """A design (Design fields over the run's designs) marked in every figure, with its own row in the
     top-designs table and its own energy budget (e.g. the thesis's robot); default optimise.reference."""
+
+
+class StepCheckSpec(Strict):
+    """`step_check:` how many designs `hopsweep run` re-simulates at half their step to see that their
+    verdicts hold (sweep.step_check): the reported ones and a seeded sample of the others. `step_check:
+    off` (or false) skips it."""
+
+    share: float = Field(0.05, ge=0, le=1, strict=True, allow_inf_nan=False)
+    """The share of the run's rows re-checked besides the reported designs (seeded by `seed`)."""
+    min_rows: Annotated[int, Field(ge=0, strict=True)] = 32
+    """At least this many besides the reported designs (a run this size or smaller is re-checked whole)."""
+    whole_up_to: Annotated[int, Field(ge=0, strict=True)] = 48
+    """A run of at most this many rows is re-checked whole."""
+    max_reported: Count = 64
+    """At most this many reported designs (best by each objective first, then the Pareto set)."""

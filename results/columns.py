@@ -295,6 +295,19 @@ _SEARCH = {
         "best.parquet: the objective column this row is the best feasible design by",
     ),
     "sense": ("string", NO_UNIT, "best.parquet: minimise or maximise"),
+    "recheck_timestep_s": (
+        "float64",
+        None,
+        "step_check.parquet: the step the row was re-simulated at, half its timestep_s (sweep.step_check); "
+        "the file's status, n_hops, feasible and metric columns are the re-check's",
+    ),
+    "step_converged": (
+        "bool",
+        NO_UNIT,
+        "step_check.parquet, best.parquet, pareto.parquet: at half its step the row kept its status, its "
+        "hop count within 1, its feasibility and each constrained or objective metric within the "
+        "tolerances of results.step_check; null where the row was not re-checked",
+    ),
 }
 _OTHERS = {
     "timestep": _TIMESTEP,

@@ -216,7 +216,6 @@ def _cluster_plan(cfg, workers: int | None, scheduler: str | None):
 
 def _print_summary(result, plan) -> None:
     """The end-of-run summary on stdout (sweep.summary, which also writes the run's _search/ files)."""
-    from results import constraints as cons
     from sweep import summary
 
     done = summary.summarise(result, plan)
@@ -224,7 +223,7 @@ def _print_summary(result, plan) -> None:
         f"{result.output}: {done.n_rows} rows ({result.chunks_run} chunks run, "
         f"{result.chunks_skipped} already written)"
     )
-    typer.echo(cons.format_summary(done.summary))
+    typer.echo(done.format())
     typer.echo(f"feasible set, Pareto front and best designs: {done.search_dir}/")
 
 

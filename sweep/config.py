@@ -34,7 +34,7 @@ from design.search.spec import (
     Positive,
     Values,
 )
-from design.settings import OptimiseSpec, ReportSpec, Strict
+from design.settings import OptimiseSpec, ReportSpec, StepCheckSpec, Strict
 from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
 from mjx_model.controller import KINDS, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
@@ -207,7 +207,10 @@ RunName = Annotated[str, AfterValidator(_check_name)]
 """A run's name: a plain folder name, so runs/<name> stays inside runs/."""
 
 
-HASH_EXCLUDES = {False: ("output", "optimise", "report", "cluster"), True: ("output", "report", "cluster")}
+HASH_EXCLUDES = {
+    False: ("output", "optimise", "report", "cluster", "step_check"),
+    True: ("output", "report", "cluster", "step_check"),
+}
 """Top-level keys config_hash leaves out: for a sweep's rows (False), for an optimise's (True)."""
 
 
@@ -264,6 +267,9 @@ class SweepConfig(Strict):
     """Operating conditions and part tolerances every design is judged under (robust rows)."""
     report: ReportSpec = Field(default_factory=ReportSpec)
     """What `hopsweep report` adds to the report."""
+    step_check: StepCheckSpec | Annotated[bool, Field(strict=True)] = Field(default_factory=StepCheckSpec)
+    """The end of `hopsweep run` re-simulates its reported designs and a sample of the others at half
+    their step and flags those whose verdict flips (`off` or false: skip it; true: the defaults)."""
     cluster: ClusterSpec | None = None
     """Where the chunks run (absent: this process)."""
     output: str | None = None
@@ -296,6 +302,12 @@ class SweepConfig(Strict):
             auto_timestep=self.timestep_s == "auto",
             actuator_model=self.actuator_model,
         )
+
+    def step_check_spec(self) -> StepCheckSpec | None:
+        """The step check's settings (None: `step_check: off`)."""
+        if self.step_check is True:
+            return StepCheckSpec()
+        return self.step_check or None
 
     @property
     def step_s(self) -> float:

@@ -15,7 +15,7 @@ from typing import Any
 from design.search import problem as prob
 from design.search import scenarios as scen
 from design.search.space import DesignSpace
-from design.settings import OptimiseSpec
+from design.settings import OptimiseSpec, StepCheckSpec
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from results import constraints as cons
@@ -63,6 +63,10 @@ class RunPlan:
     output: Path
     """The run folder the config names (a run's `output=` overrides it)."""
     provenance: Provenance
+    step_check: StepCheckSpec | None = None
+    """How many designs the end of the run re-simulates at half their step (None: none)."""
+    seed: int = 0
+    """The config's seed (the step check's sample)."""
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,8 @@ def build(cfg: SweepConfig) -> RunPlan:
         chunk_size=cfg.chunk_size,
         output=cfg.output_dir(),
         provenance=_provenance(cfg, include_optimise=False),
+        step_check=cfg.step_check_spec(),
+        seed=cfg.seed,
     )
 
 

@@ -1,5 +1,6 @@
-"""The end of a sweep: its rows summarised (feasible designs, best per objective) and its feasible set,
-Pareto front and best designs written under `<run>/_search/` (what `hopsweep run` prints and leaves).
+"""The end of a sweep: its rows summarised (feasible designs, best per objective), its reported designs and
+a sample of the others re-checked at half their step (sweep.step_check), and its feasible set, Pareto
+front, best designs and step check written under `<run>/_search/` (what `hopsweep run` prints and leaves).
 
 It reads every row (sweep.estimate counts that memory: END_READ_B_PER_ROW).
 """
@@ -9,8 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from mjx_model.contract import Engine
+from mjx_model.engines import get_engine
 from results import constraints as cons
 from results import dataset, search_files
+from sweep import signals, step_check
 from sweep.plan import RunPlan
 from sweep.runner import RunResult
 
@@ -23,12 +27,63 @@ class RunSummary:
     summary: cons.Summary
     search_dir: Path
     """The folder of feasible.parquet, pareto.parquet and best.parquet."""
+    step_check: step_check.StepCheck | None = None
+    """The step check (None: off, a run with scenarios, or no rows)."""
+    step_note: str | None = None
+    """The summary's step-check line."""
+
+    @property
+    def step_dependent(self) -> set[int]:
+        """The variants whose verdict flipped at half their step."""
+        if self.step_check is None:
+            return set()
+        return {int(v) for v in self.step_check.flipped["variant"]}
+
+    def format(self) -> str:
+        """The summary's lines, each best design whose verdict flipped marked, and the step-check line."""
+        text = cons.format_summary(self.summary, self.step_dependent)
+        return text + (f"\n{self.step_note}" if self.step_note else "")
 
 
-def summarise(result: RunResult, plan: RunPlan) -> RunSummary:
-    """Summarise the rows of a finished run by its plan's constraints and objectives; write `_search/`."""
+def summarise(result: RunResult, plan: RunPlan, engine: Engine | None = None) -> RunSummary:
+    """Summarise the rows of a finished run by its plan's constraints and objectives, re-check its reported
+    designs and a sample at half their step (unless the plan turns it off), write `_search/` and record the
+    check in the manifest.
+
+    Args:
+      result: the finished run.
+      plan: its plan.
+      engine: the engine to re-check with (default get_engine(plan.engine); tests pass a fake one).
+    """
     rows = dataset.read_run(result.output)
-    objectives = list(plan.objectives)
-    summary = cons.summarise(rows, list(plan.constraints), objectives)
-    written = search_files.write(result.output, rows, objectives, summary)
-    return RunSummary(len(rows), summary, written["best"].parent)
+    objectives, constraints = list(plan.objectives), list(plan.constraints)
+    summary = cons.summarise(rows, constraints, objectives)
+    check, note = None, None
+    if plan.step_check is None:
+        entry: dict = {"skipped": "step_check: off"}
+    elif plan.scenarios is not None:
+        entry = {"skipped": "a run with scenarios: its robust rows are not re-checked"}
+        note = "step check: not run (a run with scenarios is not re-checked at half its step)"
+    elif rows.empty:
+        entry = {"skipped": "no rows"}
+    else:
+        check = step_check.run(
+            rows,
+            search_files.reported_variants(rows, objectives, summary),
+            plan.step_check,
+            plan.seed,
+            engine if engine is not None else get_engine(plan.engine),
+            plan.controller,
+            plan.options,
+            constraints,
+            objectives,
+        )
+        entry, note = check.manifest_entry(len(rows)), check.line()
+    written = search_files.write(
+        result.output, rows, objectives, summary, None if check is None else check.table
+    )
+    manifest = dataset.read_manifest(result.output)
+    manifest["step_check"] = result.manifest["step_check"] = entry
+    with signals.shielded():
+        dataset.write_manifest(result.output, manifest)
+    return RunSummary(len(rows), summary, written["best"].parent, check, note)

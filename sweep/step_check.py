@@ -1,0 +1,144 @@
+"""The step check of a finished run: its reported designs and a seeded sample of the others simulated
+again at half their step, with the run's engine, controller and options, and compared
+(results.step_check) so that a verdict that depends on the step is flagged, not reported as settled.
+
+Rows are grouped by their step (under `timestep_s: auto` each row has its own); each group runs at a fixed
+half step (auto off), in batches padded to one size, so each step compiles once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from design.settings import StepCheckSpec
+from mjx_model import timestep
+from mjx_model.contract import Engine, EngineOptions
+from mjx_model.controller import Controller
+from mjx_model.params import Design
+from results import constraints as cons
+from results import step_check, table
+
+MAX_BATCH = 256
+"""The most rows per engine call: a bigger check runs as several calls of this size."""
+
+
+@dataclass(frozen=True)
+class StepCheck:
+    """A run's step check: the table (results.step_check.compare), what it took, and how it was drawn."""
+
+    table: pd.DataFrame
+    spec: StepCheckSpec
+    seed: int
+    wall_s: float
+    batch_rows: int
+    """The size every engine call was padded to."""
+
+    @property
+    def flipped(self) -> pd.DataFrame:
+        """The re-checked rows that did not converge."""
+        return self.table[~self.table["step_converged"]]
+
+    def manifest_entry(self, n_rows: int) -> dict:
+        """What the manifest records under `step_check`."""
+        flipped = self.flipped
+        return {
+            "rows": len(self.table),
+            "flipped": len(flipped),
+            "variants_flipped": [int(v) for v in flipped["variant"]],
+            "share": self.spec.share,
+            "min_rows": self.spec.min_rows,
+            "max_reported": self.spec.max_reported,
+            "whole_up_to": self.spec.whole_up_to,
+            "seed": self.seed,
+            "of_rows": n_rows,
+            "batch_rows": self.batch_rows,
+            "wall_s": self.wall_s,
+        }
+
+    def line(self) -> str:
+        """The summary's line: how many designs were re-simulated and which flipped, with the step to use."""
+        n, flipped = len(self.table), self.flipped
+        head = f"step check: {n} designs re-simulated at half their step: "
+        if flipped.empty:
+            return head + "0 verdicts flipped"
+        finest = float(flipped["recheck_timestep_s"].min())
+        shown = ", ".join(str(int(v)) for v in flipped["variant"][:10])
+        more = f" and {len(flipped) - 10} more" if len(flipped) > 10 else ""
+        return (
+            head + f"{len(flipped)} flipped (variant{'s' if len(flipped) > 1 else ''} {shown}{more}): their "
+            f"verdict depends on the step; rerun them at timestep_s {finest:g} or finer "
+            f"(_search/step_check.parquet)"
+        )
+
+
+def _designs(rows: pd.DataFrame, size: int) -> Design:
+    """The rows' designs as a batch padded to `size` by repeating the last."""
+    take = np.concatenate([np.arange(len(rows)), np.full(size - len(rows), len(rows) - 1)])
+    return Design(**{f: rows[f].to_numpy(np.float64)[take] for f in Design.field_names()})
+
+
+def simulate_at(
+    rows: pd.DataFrame,
+    engine: Engine,
+    controller: Controller,
+    options: EngineOptions,
+    constraints: list[cons.Constraint],
+    size: int,
+) -> pd.DataFrame:
+    """The rows (all of one step) simulated at half that step, auto off, in calls padded to `size`."""
+    fine = dataclasses.replace(
+        options, timestep_s=0.5 * float(rows["timestep_s"].iloc[0]), auto_timestep=False
+    )
+    parts = []
+    for lo in range(0, len(rows), size):
+        part = rows.iloc[lo : lo + size]
+        result = engine(_designs(part, size), controller, fine)
+        actuator = np.asarray(part["actuator"].to_numpy(object))
+        t = table.chunk_table(0, 0, _designs(part, size), actuator, result, constraints, fine.timestep_s)
+        parts.append(t.to_pandas())
+    return pd.concat(parts, ignore_index=True)
+
+
+def run(
+    rows: pd.DataFrame,
+    reported: list[int],
+    spec: StepCheckSpec,
+    seed: int,
+    engine: Engine,
+    controller: Controller,
+    options: EngineOptions,
+    constraints: list[cons.Constraint],
+    objectives: list[cons.Objective],
+) -> StepCheck:
+    """Re-check the reported variants (best first, then the Pareto set) and a seeded sample of the rest.
+
+    Args:
+      rows: every row of the run.
+      reported: the variants the run reports, in order (best by each objective, then the Pareto set).
+      spec: how many to re-check.
+      seed: the run's seed (the sample's).
+      engine, controller, options: the run's.
+      constraints, objectives: the run's (their columns are compared).
+    """
+    t0 = time.perf_counter()
+    chosen = step_check.select(
+        rows, reported, spec.share, spec.min_rows, spec.max_reported, seed, spec.whole_up_to
+    )
+    coarse = rows.set_index("variant", drop=False).loc[chosen].reset_index(drop=True)
+    steps = coarse["timestep_s"].to_numpy(np.float64)
+    groups = [np.flatnonzero(steps == dt) for dt in np.unique(steps)[::-1]]
+    size = min(MAX_BATCH, timestep.padded_size(max(len(g) for g in groups)))
+    fine = pd.concat(
+        [
+            simulate_at(coarse.iloc[g], engine, controller, options, constraints, size).set_axis(g)
+            for g in groups
+        ]
+    ).sort_index()
+    columns = step_check.compared_columns([c.key for c in constraints] + [o.column for o in objectives])
+    checked = step_check.compare(coarse, fine, columns)
+    return StepCheck(checked, spec, seed, time.perf_counter() - t0, size)
