@@ -301,12 +301,18 @@ _SEARCH = {
         "step_check.parquet: the step the row was re-simulated at, half its timestep_s (sweep.step_check); "
         "the file's status, n_hops, feasible and metric columns are the re-check's",
     ),
+    "verdict_flipped": (
+        "bool",
+        NO_UNIT,
+        "step_check.parquet: at half its step the row's status or feasibility changed, or its hop count by "
+        "more than 1: its verdict depends on the step",
+    ),
     "step_converged": (
         "bool",
         NO_UNIT,
         "step_check.parquet, best.parquet, pareto.parquet: at half its step the row kept its status, its "
-        "hop count within 1, its feasibility and each constrained or objective metric within the "
-        "tolerances of results.step_check; null where the row was not re-checked",
+        "hop count within 1, its feasibility and (if it hops at both steps) each constrained or "
+        "objective metric within the tolerances of results.step_check; null where the row was not re-checked",
     ),
 }
 _OTHERS = {

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from collections.abc import Collection, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any, Literal
@@ -362,9 +362,10 @@ def status_text(statuses: Mapping[str, int]) -> str:
     return ", ".join(f"{n} {STATUS_TEXT.get(s, s)}" for s, n in statuses.items())
 
 
-def format_summary(s: Summary, step_dependent: Collection[int] = ()) -> str:
-    """The summary as a few lines of text for the terminal; a best design among `step_dependent` (variants
-    whose verdict flipped at half their step, sweep.step_check) is marked so."""
+def format_summary(s: Summary, marks: Mapping[int, str] | None = None) -> str:
+    """The summary as a few lines of text for the terminal; a best design whose variant `marks` names gets
+    that note on its line (e.g. that its verdict flips at half its step, sweep.step_check)."""
+    marks = marks or {}
     n_ok = s.n_designs - s.n_not_ok
     lines = [
         f"{s.n_feasible} of {s.n_designs} designs feasible"
@@ -385,11 +386,11 @@ def format_summary(s: Summary, step_dependent: Collection[int] = ()) -> str:
             f"{c}={format_value(row[c])}" for c in s.shown_columns if c in row and not pd.isna(row[c])
         )
         variant = f"variant {int(row['variant'])}, " if "variant" in row else ""
-        flips = "variant" in row and int(row["variant"]) in step_dependent
+        mark = marks.get(int(row["variant"])) if "variant" in row else None
         lines.append(
             f"best by {obj.sense} {obj.column}: {variant}{obj.column} = {format_value(row[obj.column])}"
             + (f" ({design})" if design else "")
-            + (": NOT SETTLED, its verdict flips at half the step (step check)" if flips else "")
+            + (f": {mark}" if mark else "")
         )
     b = s.binding
     if b is not None:

@@ -1,9 +1,11 @@
 """The step check: which rows of a finished run are re-simulated at half their step, how a row's verdict
 at the finer step is compared with its verdict at the run's step, and `_search/step_check.parquet`.
 
-A row is `step_converged` when, at half its step, it keeps its status, its hop count within 1, its
-feasibility, and each compared column (every constrained or objective column the engine measures) within
-the tolerance of that column's kind (column_tolerance). The simulation itself is sweep.step_check's.
+A row's verdict flips when, at half its step, its status or its feasibility changes, or its hop count by
+more than 1. It is `step_converged` when its verdict holds and, if it hops (status ok) at both steps, each
+compared column (every constrained or objective column the engine measures) stays within the tolerance of
+that column's kind (column_tolerance); a row that does not hop is judged by its status alone, its metrics
+being no part of any verdict. The simulation itself is sweep.step_check's.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ import pyarrow as pa
 
 from mjx_model.metrics import METRIC_NAMES
 from results import dataset, layout
+from results.constraints import RowStatus
 
+OK = str(RowStatus.OK)
 TABLE = "step_check"
 """The table's name under `_search/` (step_check.parquet)."""
 G_M_PER_S2 = 9.81
@@ -88,7 +92,7 @@ def select(
 
 def compare(coarse: pd.DataFrame, fine: pd.DataFrame, columns: list[str]) -> pd.DataFrame:
     """The step check's table: per re-checked row its variant, timestep_s, recheck_timestep_s, the finer
-    step's status, n_hops, feasible and compared columns, and step_converged.
+    step's status, n_hops, feasible and compared columns, verdict_flipped and step_converged.
 
     Args:
       coarse: the run's rows of the re-checked variants.
@@ -98,16 +102,18 @@ def compare(coarse: pd.DataFrame, fine: pd.DataFrame, columns: list[str]) -> pd.
     coarse = coarse.reset_index(drop=True)
     fine = fine.reset_index(drop=True)
     fine_step = fine["timestep_s"].to_numpy(np.float64)
-    ok = (coarse["status"].to_numpy() == fine["status"].to_numpy()) & (
+    same = (coarse["status"].to_numpy() == fine["status"].to_numpy()) & (
         coarse["feasible"].to_numpy(bool) == fine["feasible"].to_numpy(bool)
     )
-    ok &= np.abs(coarse["n_hops"].to_numpy(np.int64) - fine["n_hops"].to_numpy(np.int64)) <= HOP_COUNT_SLACK
+    same &= np.abs(coarse["n_hops"].to_numpy(np.int64) - fine["n_hops"].to_numpy(np.int64)) <= HOP_COUNT_SLACK
+    hopping = (coarse["status"].to_numpy() == OK) & (fine["status"].to_numpy() == OK)
+    ok = same.copy()
     for c in columns:
         a, b = coarse[c].to_numpy(np.float64), fine[c].to_numpy(np.float64)
         both_nan = np.isnan(a) & np.isnan(b)
         with np.errstate(invalid="ignore"):
             close = np.abs(a - b) <= column_tolerance(c, coarse[c], coarse, fine_step)
-        ok &= both_nan | close
+        ok &= ~hopping | both_nan | close
     out = pd.DataFrame(
         {
             "variant": coarse["variant"].to_numpy(np.int64),
@@ -120,6 +126,7 @@ def compare(coarse: pd.DataFrame, fine: pd.DataFrame, columns: list[str]) -> pd.
     )
     for c in columns:
         out[c] = fine[c].to_numpy(np.float64)
+    out["verdict_flipped"] = ~same
     out["step_converged"] = ok
     return out
 

@@ -38,18 +38,39 @@ class StepCheck:
     batch_rows: int
     """The size every engine call was padded to."""
 
+    engine_timings_s: dict[str, float]
+    """The engine's build, compile and run seconds, summed over its calls."""
+
     @property
     def flipped(self) -> pd.DataFrame:
-        """The re-checked rows that did not converge."""
-        return self.table[~self.table["step_converged"]]
+        """The re-checked rows whose verdict (status, feasibility, hop count) flipped at half the step."""
+        return self.table[self.table["verdict_flipped"]]
+
+    @property
+    def moved(self) -> pd.DataFrame:
+        """The re-checked rows whose verdict held but a compared column moved past its tolerance."""
+        return self.table[~self.table["step_converged"] & ~self.table["verdict_flipped"]]
+
+    def marks(self) -> dict[int, str]:
+        """Variant -> the note on a best design's summary line, for each one the check did not settle."""
+        out = {
+            int(v): "its metrics move past tolerance at half the step (step check)"
+            for v in self.moved["variant"]
+        }
+        out |= {
+            int(v): f"NOT SETTLED: its verdict flips at half the step (rerun at timestep_s {dt:g} or finer)"
+            for v, dt in zip(self.flipped["variant"], self.flipped["recheck_timestep_s"], strict=True)
+        }
+        return out
 
     def manifest_entry(self, n_rows: int) -> dict:
         """What the manifest records under `step_check`."""
-        flipped = self.flipped
         return {
             "rows": len(self.table),
-            "flipped": len(flipped),
-            "variants_flipped": [int(v) for v in flipped["variant"]],
+            "flipped": len(self.flipped),
+            "variants_flipped": [int(v) for v in self.flipped["variant"]],
+            "not_converged": int((~self.table["step_converged"]).sum()),
+            "variants_moved": [int(v) for v in self.moved["variant"]],
             "share": self.spec.share,
             "min_rows": self.spec.min_rows,
             "max_reported": self.spec.max_reported,
@@ -58,22 +79,31 @@ class StepCheck:
             "of_rows": n_rows,
             "batch_rows": self.batch_rows,
             "wall_s": self.wall_s,
+            "engine_timings_s": self.engine_timings_s,
         }
 
     def line(self) -> str:
-        """The summary's line: how many designs were re-simulated and which flipped, with the step to use."""
-        n, flipped = len(self.table), self.flipped
+        """The summary's line: how many designs were re-simulated, which flipped (with the step to rerun
+        them at) and how many more moved a metric past its tolerance."""
+        n, flipped, moved = len(self.table), self.flipped, self.moved
         head = f"step check: {n} designs re-simulated at half their step: "
         if flipped.empty:
-            return head + "0 verdicts flipped"
-        finest = float(flipped["recheck_timestep_s"].min())
-        shown = ", ".join(str(int(v)) for v in flipped["variant"][:10])
-        more = f" and {len(flipped) - 10} more" if len(flipped) > 10 else ""
-        return (
-            head + f"{len(flipped)} flipped (variant{'s' if len(flipped) > 1 else ''} {shown}{more}): their "
-            f"verdict depends on the step; rerun them at timestep_s {finest:g} or finer "
-            f"(_search/step_check.parquet)"
-        )
+            text = head + "0 verdicts flipped"
+        else:
+            finest = float(flipped["recheck_timestep_s"].min())
+            shown = ", ".join(str(int(v)) for v in flipped["variant"][:10])
+            more = f" and {len(flipped) - 10} more" if len(flipped) > 10 else ""
+            text = (
+                head + f"{len(flipped)} verdict{'s' if len(flipped) > 1 else ''} flipped (variant"
+                f"{'s' if len(flipped) > 1 else ''} {shown}{more}): their verdict depends on the step; rerun "
+                f"them at timestep_s {finest:g} or finer"
+            )
+        if not moved.empty:
+            text += (
+                f"; {len(moved)} more kept their verdict but moved a metric past its tolerance "
+                "(step_converged false)"
+            )
+        return text + " (_search/step_check.parquet)"
 
 
 def _designs(rows: pd.DataFrame, size: int) -> Design:
@@ -89,8 +119,10 @@ def simulate_at(
     options: EngineOptions,
     constraints: list[cons.Constraint],
     size: int,
+    timings: dict[str, float],
 ) -> pd.DataFrame:
-    """The rows (all of one step) simulated at half that step, auto off, in calls padded to `size`."""
+    """The rows (all of one step) simulated at half that step, auto off, in calls padded to `size` (the
+    engine's timings added to `timings`)."""
     fine = dataclasses.replace(
         options, timestep_s=0.5 * float(rows["timestep_s"].iloc[0]), auto_timestep=False
     )
@@ -98,6 +130,8 @@ def simulate_at(
     for lo in range(0, len(rows), size):
         part = rows.iloc[lo : lo + size]
         result = engine(_designs(part, size), controller, fine)
+        for k, v in result.timings_s.items():
+            timings[k] = timings.get(k, 0.0) + float(v)
         actuator = np.asarray(part["actuator"].to_numpy(object))
         t = table.chunk_table(0, 0, _designs(part, size), actuator, result, constraints, fine.timestep_s)
         parts.append(t.to_pandas())
@@ -132,13 +166,14 @@ def run(
     coarse = rows.set_index("variant", drop=False).loc[chosen].reset_index(drop=True)
     steps = coarse["timestep_s"].to_numpy(np.float64)
     groups = [np.flatnonzero(steps == dt) for dt in np.unique(steps)[::-1]]
+    timings: dict[str, float] = {}
     size = min(MAX_BATCH, timestep.padded_size(max(len(g) for g in groups)))
     fine = pd.concat(
         [
-            simulate_at(coarse.iloc[g], engine, controller, options, constraints, size).set_axis(g)
+            simulate_at(coarse.iloc[g], engine, controller, options, constraints, size, timings).set_axis(g)
             for g in groups
         ]
     ).sort_index()
     columns = step_check.compared_columns([c.key for c in constraints] + [o.column for o in objectives])
     checked = step_check.compare(coarse, fine, columns)
-    return StepCheck(checked, spec, seed, time.perf_counter() - t0, size)
+    return StepCheck(checked, spec, seed, time.perf_counter() - t0, size, timings)

@@ -32,16 +32,10 @@ class RunSummary:
     step_note: str | None = None
     """The summary's step-check line."""
 
-    @property
-    def step_dependent(self) -> set[int]:
-        """The variants whose verdict flipped at half their step."""
-        if self.step_check is None:
-            return set()
-        return {int(v) for v in self.step_check.flipped["variant"]}
-
     def format(self) -> str:
-        """The summary's lines, each best design whose verdict flipped marked, and the step-check line."""
-        text = cons.format_summary(self.summary, self.step_dependent)
+        """The summary's lines (a best design the step check did not settle marked) and the step check's."""
+        marks = self.step_check.marks() if self.step_check is not None else {}
+        text = cons.format_summary(self.summary, marks)
         return text + (f"\n{self.step_note}" if self.step_note else "")
 
 

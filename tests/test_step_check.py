@@ -99,7 +99,8 @@ def test_a_step_dependent_verdict_is_flagged(tmp_path):
     m = _manifest(out)["step_check"]
     assert m["rows"] == len(checked) and m["flipped"] == len(want)
     assert m["variants_flipped"] == sorted(want) and m["seed"] == 0 and m["share"] == 0.05
-    assert f"{len(want)} flipped" in done.step_note and "depends on the step" in done.step_note
+    assert f"{len(want)} verdicts flipped" in done.step_note and "depends on the step" in done.step_note
+    assert flipped["verdict_flipped"].all() and checked["verdict_flipped"].sum() == len(want)
     assert "timestep_s 0.00025 or finer" in done.step_note
     text = done.format()
     line = next(x for x in text.splitlines() if x.startswith("best by minimise total_mass_kg"))
@@ -115,6 +116,7 @@ def test_a_step_independent_run_reports_none_flipped(tmp_path):
     checked = _table(out, "step_check")
     assert checked["step_converged"].all() and len(checked) >= 32
     want = f"step check: {len(checked)} designs re-simulated at half their step: 0 verdicts flipped"
+    want += " (_search/step_check.parquet)"
     assert done.step_note == want
     assert _manifest(out)["step_check"]["flipped"] == 0
     best = _table(out, "best")
