@@ -35,8 +35,8 @@ class StepCheck:
     spec: StepCheckSpec
     seed: int
     wall_s: float
-    batch_rows: int
-    """The size every engine call was padded to."""
+    batch_rows: int | None
+    """The size every engine call was padded to (None: not padded)."""
 
     engine_timings_s: dict[str, float]
     """The engine's build, compile and run seconds, summed over its calls."""
@@ -121,19 +121,20 @@ def simulate_at(
     size: int,
     timings: dict[str, float],
 ) -> pd.DataFrame:
-    """The rows (all of one step) simulated at half that step, auto off, in calls padded to `size` (the
-    engine's timings added to `timings`)."""
+    """The rows (all of one step) simulated at half that step, auto off, in calls of at most `size` rows,
+    each padded to `size` (the engine's timings added to `timings`)."""
     fine = dataclasses.replace(
         options, timestep_s=0.5 * float(rows["timestep_s"].iloc[0]), auto_timestep=False
     )
     parts = []
     for lo in range(0, len(rows), size):
         part = rows.iloc[lo : lo + size]
-        result = engine(_designs(part, size), controller, fine)
+        designs = _designs(part, size)
+        result = engine(designs, controller, fine)
         for k, v in result.timings_s.items():
             timings[k] = timings.get(k, 0.0) + float(v)
         actuator = np.asarray(part["actuator"].to_numpy(object))
-        t = table.chunk_table(0, 0, _designs(part, size), actuator, result, constraints, fine.timestep_s)
+        t = table.chunk_table(0, 0, designs, actuator, result, constraints, fine.timestep_s)
         parts.append(t.to_pandas())
     return pd.concat(parts, ignore_index=True)
 
@@ -148,6 +149,7 @@ def run(
     options: EngineOptions,
     constraints: list[cons.Constraint],
     objectives: list[cons.Objective],
+    pad: bool = True,
 ) -> StepCheck:
     """Re-check the reported variants (best first, then the Pareto set) and a seeded sample of the rest.
 
@@ -158,6 +160,8 @@ def run(
       seed: the run's seed (the sample's).
       engine, controller, options: the run's.
       constraints, objectives: the run's (their columns are compared).
+      pad: pad every call to one size (for a compiled engine; native MuJoCo compiles nothing, so a
+        padded row would only cost time).
     """
     t0 = time.perf_counter()
     chosen = step_check.select(
@@ -170,10 +174,18 @@ def run(
     size = min(MAX_BATCH, timestep.padded_size(max(len(g) for g in groups)))
     fine = pd.concat(
         [
-            simulate_at(coarse.iloc[g], engine, controller, options, constraints, size, timings).set_axis(g)
+            simulate_at(
+                coarse.iloc[g],
+                engine,
+                controller,
+                options,
+                constraints,
+                size if pad else min(MAX_BATCH, len(g)),
+                timings,
+            ).set_axis(g)
             for g in groups
         ]
     ).sort_index()
     columns = step_check.compared_columns([c.key for c in constraints] + [o.column for o in objectives])
     checked = step_check.compare(coarse, fine, columns)
-    return StepCheck(checked, spec, seed, time.perf_counter() - t0, size, timings)
+    return StepCheck(checked, spec, seed, time.perf_counter() - t0, size if pad else None, timings)

@@ -71,6 +71,7 @@ def summarise(result: RunResult, plan: RunPlan, engine: Engine | None = None) ->
             plan.options,
             constraints,
             objectives,
+            pad=plan.engine != "native",
         )
         entry, note = check.manifest_entry(len(rows)), check.line()
     written = search_files.write(

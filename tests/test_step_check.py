@@ -10,9 +10,10 @@ import pandas as pd
 import pytest
 from fake_engine import FakeEngine
 
+from design.settings import StepCheckSpec
 from results import layout
 from results import step_check as rsc
-from sweep import config, runner, summary
+from sweep import config, runner, step_check, summary
 from sweep import plan as plan_mod
 
 CONFIG = """\
@@ -156,3 +157,45 @@ def test_resume_of_a_finished_run_rechecks_the_same_rows(tmp_path):
     again = _table(out, "step_check")
     pd.testing.assert_frame_equal(first, again)
     assert done.step_check is not None
+
+
+def test_a_run_with_scenarios_says_it_is_not_rechecked(tmp_path):
+    engine = FakeEngine()
+    extra = "scenarios:\n  tolerance: {spring_k_n_per_m: 0.10}\n  count: 2\n"
+    done, out = _run(tmp_path, engine, extra=extra)
+    assert engine.calls == [] and done.step_check is None
+    assert "not run (a run with scenarios" in done.step_note and done.step_note in done.format()
+    assert "scenarios" in _manifest(out)["step_check"]["skipped"]
+
+
+class Steps(FakeEngine):
+    """The fake engine, recording the step of each call."""
+
+    def __init__(self):
+        super().__init__()
+        self.steps: list[float] = []
+
+    def __call__(self, designs, controller, options):
+        assert not options.auto_timestep
+        self.steps.append(options.timestep_s)
+        return super().__call__(designs, controller, options)
+
+
+def test_rows_of_each_step_run_at_half_their_own_step(tmp_path):
+    """Under `timestep_s: auto` rows carry their own step: each group runs at half of it, auto off, in
+    calls of one padded size (one compile per step)."""
+    p = tmp_path / "stepfake.yaml"
+    p.write_text(CONFIG.format(extra=""))
+    the_plan = plan_mod.build(config.load(p))
+    runner.run(the_plan, output=tmp_path / "run", engine=FakeEngine())
+    rows = pd.read_parquet(tmp_path / "run" / "data")
+    rows.loc[rows["variant"] % 3 == 0, "timestep_s"] = 0.000125  # a finer rung for a third of them
+    engine = Steps()
+    got = step_check.run(
+        rows, [1, 2], StepCheckSpec(), 0, engine, the_plan.controller, the_plan.options, [], []
+    )
+    assert engine.steps == [0.00025, 0.0000625]  # coarsest group first
+    assert len(set(engine.calls)) == 1  # one batch size
+    t = got.table.set_index("variant")
+    assert (t["recheck_timestep_s"] == 0.5 * rows.set_index("variant").loc[t.index, "timestep_s"]).all()
+    assert {1, 2} <= set(t.index)
