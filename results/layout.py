@@ -5,6 +5,7 @@
     <run>/data/chunk-00000.parquet       the rows, one file per chunk
     <run>/_scenarios/chunk-00000.parquet each design under every scenario (a run with `scenarios:`)
     <run>/_search/{feasible,pareto,best}.parquet   the end of `hopsweep run`
+    <run>/_search/step_check.parquet     its designs re-simulated at half their step (results.step_check)
     <run>/_optimise/                     `hopsweep optimise`: a run folder of its own, and
                                          history.parquet, designs.parquet, optimise.json
     <run>/_report/                       `hopsweep report`
