@@ -142,7 +142,7 @@ def _mjx_runner(designs: Design, ctl, opts, **settings):
     def run():
         with jax.enable_x64(True):
             out = jax.tree.map(np.asarray, jax.block_until_ready(fn(*args)))
-            return metrics.summarise(out[0], designs, engine._extra(ctl, out, opts.mode == "3d"))
+            return metrics.summarise(out[0], designs, engine._extra(ctl, out, designs, opts.mode == "3d"))
 
     return run
 

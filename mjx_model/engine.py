@@ -164,15 +164,10 @@ def _setup(st: ModelIndices, c: ctl.Controller, dc: bool, m, dz: Design):
     speed = motor.no_load_speed_m_per_s(dz) if dc else params.actuator_speed_m_per_s(dz)
     geo = None
     if c.kind == "raibert" and st.is_3d:
-        geo = raibert.geometry(
-            dz,
-            m.tendon_length0,
-            m.actuator_gainprm[0, 0],
-            -m.actuator_biasprm[0, 2],
-            speed,
-            params.actuator_force_n(dz),
-            jnp,
-        )
+        servo = (m.actuator_gainprm[0, 0], -m.actuator_biasprm[0, 2], params.actuator_force_n(dz))
+        if dc:  # the duty loop as a servo (its gain and the back-EMF), forced up to the current limit
+            servo = motor.servo_equivalent(dz, m.opt.timestep, jnp)
+        geo = raibert.geometry(dz, m.tendon_length0, *servo[:2], speed, servo[2], jnp)
         cs = raibert.init(c, geo, params.stance_time_gravity_s(dz), jnp)
     else:
         cs = ctl.init(_law(st, c), dz.actuator_stroke_m, jnp)
@@ -199,15 +194,17 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
     d_in, d = d, d.replace(ctrl=u if dc else length_cmd)
     d1 = _mjx_step(m, d)
     obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
+    el = None
     if dc:
-        obs, sense = _motor_obs(st, obs, dz, u, d, d1, dt)
+        obs, sense, el = _motor_obs(st, obs, dz, u, d, d1, dt)
     hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
     if st.is_3d:
         com = d1.subtree_com[st.base_body]
         base_pos = d1.xpos[st.base_body]
         live = hs.status == hopstate.STATUS_OK
         foot = d1.geom_xpos[st.foot_geom]
-        tr = travel.update(tr, live, d.time, com, base_pos, foot, half_time_s, jnp)
+        flows = travel.step_flows(obs.p_actuator_w, obs.p_electrical_w, el, touchdown, jnp)
+        tr = travel.update(tr, live, d.time, com, base_pos, foot, half_time_s, flows, dt, jnp)
     if three:
         ri = raibert.indices(template("3d", 0.0005))  # structural: any timestep
         rot = d1.xmat[st.base_body]
@@ -257,7 +254,7 @@ def _rollout(st: ModelIndices, c: ctl.Controller, n_steps: int, timestep_s: floa
 
 
 def _motor_obs(st: ModelIndices, obs: hopstate.Obs, dz: Design, u, d0, d1, dt):
-    """The step's observation under dc_motor, and the motor's measurement for the next step.
+    """The step's observation under dc_motor, the motor's measurement for the next step, and its electrics.
 
     implicitfast applies the actuator force and the leg damping at the step's end velocity v1, so the
     books take them there: F = G u - B J v1 per actuator (J the tendon Jacobian of state t), damping c v1.
@@ -278,16 +275,17 @@ def _motor_obs(st: ModelIndices, obs: hopstate.Obs, dz: Design, u, d0, d1, dt):
         current_sq_a2=n * el.current_sq_a2,
         motor_current_a=el.peak_current_a,
     )
-    return obs, (d1.ten_length + dt * v_end, v_end)
+    return obs, (d1.ten_length + dt * v_end, v_end), el
 
 
-def _extra(c: ctl.Controller, out, is_3d: bool):
+def _extra(c: ctl.Controller, out, designs: Design, is_3d: bool):
     """The 3D metrics from the rollout's travel carry and raibert state (numpy), or None in vertical mode."""
     _, tr, cs = out
     if not is_3d:
         return None
     target = c.target_velocity_m_per_s if c.kind == "raibert" else (0.0, 0.0)
-    return travel.summarise(tr, target, None if cs is None else cs._asdict(), np)
+    mass = params.total_mass_kg(designs)
+    return travel.summarise(tr, target, None if cs is None else cs._asdict(), mass, np)
 
 
 @functools.lru_cache(maxsize=16)
@@ -408,7 +406,7 @@ def simulate(designs: Design, controller: ctl.Controller, options: EngineOptions
     out = jax.tree.map(np.asarray, jax.block_until_ready(out))
     t2 = time.perf_counter()
     compile_s = counter.seconds - compiles_before
-    extra = _extra(controller, out, options.mode == "3d")
+    extra = _extra(controller, out, designs, options.mode == "3d")
     return SimResult(
         metrics=metrics.summarise(out[0], designs, extra),
         hops=metrics.hop_table(out[0]),

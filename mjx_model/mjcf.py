@@ -334,15 +334,10 @@ def friction_template(key: tuple[bool, bool]) -> Design:
 
 
 def check_actuator_model(actuator_model: str, mode: str) -> None:
-    """Raise ValueError naming `actuator_model` unless it is one this mode supports."""
+    """Raise ValueError naming `actuator_model` unless it is one of motor.ACTUATOR_MODELS (both modes)."""
     if actuator_model not in motor.ACTUATOR_MODELS:
         raise ValueError(
             f"actuator_model = {actuator_model!r} is not allowed: one of {', '.join(motor.ACTUATOR_MODELS)}"
-        )
-    if actuator_model == "dc_motor" and mode != "vertical":
-        raise ValueError(
-            "actuator_model = 'dc_motor' is not allowed in mode '3d' yet (raibert's attitude servo is "
-            "written for the ideal servo): use actuator_model: ideal"
         )
 
 

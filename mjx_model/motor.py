@@ -90,6 +90,15 @@ def duty(d, length_cmd_m, length_m, speed_m_per_s, dt: float, xp) -> Any:
     return xp.minimum(xp.maximum(k * (length_cmd_m - length_m), lo), hi)
 
 
+def servo_equivalent(d, dt: float, xp) -> tuple[Any, Any, Any]:
+    """The duty loop seen as a position servo per actuator, for raibert's attitude law in 3D: stiffness
+    G x the loop gain (N/m of length error, while the duty is not saturated), damping B (the back-EMF), and
+    the force limit at the current limit. raibert turns a hip torque into length offsets through these as
+    it does through the ideal servo's kp, kv and force range."""
+    loop = LOOP_RATE_DT / (no_load_speed_m_per_s(d) * dt)
+    return gain_n(d) * loop, back_emf_damping_n_s_per_m(d), force_limit_n(d, xp)
+
+
 class Electrics(NamedTuple):
     """One step's motor quantities, summed over the actuators (powers, W) or their largest (current, A)."""
 
@@ -99,6 +108,8 @@ class Electrics(NamedTuple):
     p_transmission_w: Any  # (1 - eta) K_t I omega at the step's mean speed
     current_sq_a2: Any  # sum over actuators of I^2 (for the rms current)
     peak_current_a: Any  # max |I|
+    each_w: Any  # (..., 4, n) per actuator: electrical, mechanical F v (mean speed), copper, transmission
+    current_sq_each_a2: Any  # (..., n) per actuator I^2
 
 
 def electrics(d, u, speed_end_m_per_s, speed_mean_m_per_s, xp) -> Electrics:
@@ -112,13 +123,18 @@ def electrics(d, u, speed_end_m_per_s, speed_mean_m_per_s, xp) -> Electrics:
     current = (d.supply_voltage_v * u - kt * omega1) / d.motor_resistance_ohm
     force = force_constant_n_per_a(d) * current
     omega_m = rad_per_m(d) * speed_mean_m_per_s
+    electrical = d.supply_voltage_v * u * current
+    copper = d.motor_resistance_ohm * current**2
+    transmission = (1.0 - d.screw_efficiency) * kt * current * omega_m
     return Electrics(
         force_n=force,
-        p_electrical_w=xp.sum(d.supply_voltage_v * u * current, axis=-1),
-        p_copper_w=xp.sum(d.motor_resistance_ohm * current**2, axis=-1),
-        p_transmission_w=xp.sum((1.0 - d.screw_efficiency) * kt * current * omega_m, axis=-1),
+        p_electrical_w=xp.sum(electrical, axis=-1),
+        p_copper_w=xp.sum(copper, axis=-1),
+        p_transmission_w=xp.sum(transmission, axis=-1),
         current_sq_a2=xp.sum(current**2, axis=-1),
         peak_current_a=xp.max(xp.abs(current), axis=-1),
+        each_w=xp.stack([electrical, force * speed_mean_m_per_s, copper, transmission], axis=-2),
+        current_sq_each_a2=current**2,
     )
 
 

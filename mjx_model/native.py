@@ -176,7 +176,7 @@ def simulate(
     cs, hs = (None if three else ctl.init(law, stroke, np)), hopstate.init(np, (n,), release)
     tr = travel.init(np, (n,)) if st.is_3d else None
     if three:
-        ri, geo, rs = _raibert_setup(designs, controller, models, length0, speed)
+        ri, geo, rs = _raibert_setup(designs, controller, models, length0, speed, dc)
     t1 = time.perf_counter()
 
     with np.errstate(invalid="ignore", over="ignore"):
@@ -195,8 +195,9 @@ def simulate(
             sims.step(None if live.all() else np.flatnonzero(live))
             qfrc_fr = _friction_qfrc(sims, datas, np.flatnonzero(live)) if friction else None
             obs = _observe(st, f, v0, t, root, radius, damping, length0, qfrc_fr)
+            el = None
             if dc:
-                obs, sense = _motor_obs(st, obs, f, models[0], per_actuator, u, v0, damping, dt)
+                obs, sense, el = _motor_obs(st, obs, f, models[0], per_actuator, u, v0, damping, dt)
             hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
             hs = hopstate.flush(hs, np)
             if on_step is not None:
@@ -206,7 +207,9 @@ def simulate(
                 base_pos = f["xpos"][:, st.base_body].copy()
                 live_now = hs.status == hopstate.STATUS_OK
                 foot = f["geom_xpos"][:, st.foot_geom]
-                tr = travel.update(tr, live_now, t, com, base_pos, foot, 0.5 * options.duration_s, np)
+                flows = travel.step_flows(obs.p_actuator_w, obs.p_electrical_w, el, touchdown, np)
+                half = 0.5 * options.duration_s
+                tr = travel.update(tr, live_now, t, com, base_pos, foot, half, flows, dt, np)
             if three:
                 ro = _raibert_obs(st, ri, f, q0, v0, base_pos, com)
                 rs = raibert.command(controller, rs, ro, geo, on_ground, touchdown, hs, dt, np)
@@ -235,20 +238,18 @@ def _batch(
 
 
 def _raibert_setup(
-    designs: Design, controller: ctl.Controller, models: list[mujoco.MjModel], length0, speed
+    designs: Design, controller: ctl.Controller, models: list[mujoco.MjModel], length0, speed, dc: bool
 ) -> tuple[raibert.Indices, raibert.Geometry, raibert.State]:
-    """The raibert controller's addresses in the model, its geometry with the models' servo gains, and
-    its initial state."""
+    """The raibert controller's addresses in the model, its geometry with the models' servo gains (`dc`:
+    the duty loop's, motor.servo_equivalent), and its initial state."""
     ri = raibert.indices(models[0])
-    geo = raibert.geometry(
-        designs,
-        length0,
-        np.stack([m.actuator_gainprm[:, 0] for m in models])[:, 0],
-        -np.stack([m.actuator_biasprm[:, 2] for m in models])[:, 0],
-        speed,
-        np.asarray(params.actuator_force_n(designs), dtype=np.float64),
-        np,
-    )
+    kp = np.stack([m.actuator_gainprm[:, 0] for m in models])[:, 0]
+    kv = -np.stack([m.actuator_biasprm[:, 2] for m in models])[:, 0]
+    force = params.actuator_force_n(designs)
+    if dc:
+        kp, kv, force = motor.servo_equivalent(designs, models[0].opt.timestep, np)
+    f64 = lambda x: np.asarray(x, dtype=np.float64)  # noqa: E731
+    geo = raibert.geometry(designs, length0, f64(kp), f64(kv), speed, f64(force), np)
     return ri, geo, raibert.init(controller, geo, params.stance_time_gravity_s(designs), np)
 
 
@@ -272,7 +273,8 @@ def _result(designs: Design, controller: ctl.Controller, hs, tr, rs, timings_s: 
     extra = None
     if tr is not None:
         target = controller.target_velocity_m_per_s if controller.kind == "raibert" else (0.0, 0.0)
-        extra = travel.summarise(tr, target, rs._asdict() if rs is not None else None, np)
+        limits = rs._asdict() if rs is not None else None
+        extra = travel.summarise(tr, target, limits, params.total_mass_kg(designs), np)
     return SimResult(
         metrics=metrics.summarise(hs, designs, extra), hops=metrics.hop_table(hs), timings_s=timings_s
     )
@@ -284,7 +286,8 @@ def _col(d: Design) -> Design:
 
 
 def _motor_obs(st, obs: hopstate.Obs, f, m: mujoco.MjModel, per_actuator: Design, u, v0, damping, dt):
-    """engine._motor_obs in numpy: the books at the implicit step's end velocity, and the next measurement."""
+    """engine._motor_obs in numpy: the books at the implicit step's end velocity, the next measurement and
+    the electrics."""
     rows = np.repeat(np.arange(m.ntendon), m.ten_J_rownnz)
     cols = m.ten_J_colind[: len(rows)]
     v1 = f["qvel"]
@@ -303,7 +306,7 @@ def _motor_obs(st, obs: hopstate.Obs, f, m: mujoco.MjModel, per_actuator: Design
         current_sq_a2=el.current_sq_a2,
         motor_current_a=el.peak_current_a,
     )
-    return obs, (f["ten_length"] + dt * v_end, v_end)
+    return obs, (f["ten_length"] + dt * v_end, v_end), el
 
 
 def _observe(st, f, v0, t, root, radius, damping, length0, qfrc_friction=None) -> hopstate.Obs:

@@ -48,6 +48,7 @@ UNIT_SUFFIXES: dict[str, str] = {
     "_efficiency": "1",
     "_cosine": "1",
     "_friction": "1",
+    "_of_transport": "1",
 }
 """Name suffix -> unit (the longest matching suffix wins; `1`: dimensionless)."""
 
@@ -150,6 +151,17 @@ _METRICS: dict[str, str] = {
     "limit bound",
     "stroke_limited_share": "3D raibert: share of live steps on which the actuator stroke limit bound",
     "pump_starved_share": "3D raibert: share of live steps on which the attitude left the pumping no speed",
+    "distance_m": "3D: the base's ground distance (net horizontal displacement) over the second half of the "
+    "run (or of the part before a fall)",
+    "cost_of_transport": "3D dc_motor: battery energy over that window / (total mass x g x distance_m); NaN "
+    "when the base covers less than 0.02 m/s x the window (it does not travel) or under the ideal servo",
+    "mechanical_cost_of_transport": "3D: the actuators' net work over that window / (total mass x g x "
+    "distance_m); NaN when the robot does not travel",
+    "max_motor_electrical_energy_per_hop_j": "3D dc_motor: the most loaded of the three motors' battery "
+    "energy per hop over that window",
+    "max_motor_rms_current_a": "3D dc_motor: the most loaded motor's rms current over that window",
+    "motor_electrical_residual_j": "3D dc_motor: largest per-motor |electrical - (work + copper + "
+    "transmission)| per hop over that window",
     "electrical_energy_per_hop_j": "dc_motor: battery energy in per hop (mean over the hops after the "
     "first); NaN under the ideal servo",
     "copper_loss_per_hop_j": "dc_motor: of which lost in the windings (I² R)",

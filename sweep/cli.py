@@ -606,8 +606,8 @@ def mjcf(
     if timestep_s is None:  # the step the design runs at (under auto, its own step of the ladder)
         timestep_s = float(timestep.timesteps_s(Design.stack([design]), options)[0])
     mode = mode or "vertical"
-    # Without a config, the configs' default: the DC motor in vertical mode, the ideal servo in 3D.
-    actuator_model = actuator_model or ("dc_motor" if mode == "vertical" else "ideal")
+    # Without a config, the configs' default: the DC motor.
+    actuator_model = actuator_model or "dc_motor"
     if mode not in MODES:
         raise ConfigError([f"--mode {mode}: allowed {', '.join(MODES)}"])
     if not 0 < timestep_s <= 0.005:

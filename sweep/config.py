@@ -208,9 +208,9 @@ class SweepConfig(Strict):
     """MJX line-search iterations per solver iteration."""
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
     """The engine's floating-point precision (float32 is faster, and gains energy step by step)."""
-    actuator_model: Literal[ACTUATOR_MODELS] = "dc_motor"  # 3d: ideal unless set (_actuator_model_by_mode)
-    """ideal: the constant-speed position servo; dc_motor: the voltage-driven DC motor (vertical mode; the
-    default there, ideal in 3d)."""
+    actuator_model: Literal[ACTUATOR_MODELS] = "dc_motor"
+    """ideal: the constant-speed position servo; dc_motor: the voltage-driven DC motor (the default, in both
+    modes; in 3D one per tripod screw)."""
     seed: int = Field(0, ge=0, strict=True)
     """Seeds every random draw of the run (distributions, scenarios, the optimiser)."""
     samples: Count | None = None
@@ -250,15 +250,6 @@ class SweepConfig(Strict):
     _source: str = "<config>"
     _lines: dict = {}
     _text: str = ""
-
-    @model_validator(mode="before")
-    @classmethod
-    def _actuator_model_by_mode(cls, data: Any) -> Any:
-        """actuator_model defaults to dc_motor, and to ideal in 3D (the motor is vertical-only for now); a
-        dumped config keeps the model it ran with, so a resume under another default is refused."""
-        if isinstance(data, dict) and "actuator_model" not in data and data.get("mode") == "3d":
-            data = {**data, "actuator_model": "ideal"}
-        return data
 
     # ---- what the rest of the package uses ----------------------------------------------------
     def engine_options(self) -> EngineOptions:
@@ -452,7 +443,6 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
     return [
         *_timing_problems(cfg),
         *_planariser_problems(cfg),
-        *_actuator_model_problems(cfg),
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
@@ -486,16 +476,6 @@ def _planariser_problems(cfg: SweepConfig) -> list[str]:
         for key, spec in specs
         if spec is not None and spec != 0
     ]
-
-
-def _actuator_model_problems(cfg: SweepConfig) -> list[str]:
-    """The DC motor runs in vertical mode only (raibert's 3D attitude servo is written for the ideal one)."""
-    if cfg.actuator_model == "dc_motor" and cfg.mode == "3d":
-        return [
-            f"{cfg.where(('actuator_model',))}: actuator_model = dc_motor is not supported with mode: 3d "
-            "yet; allowed: ideal (the default in 3D)"
-        ]
-    return []
 
 
 def _space_problems(cfg: SweepConfig) -> list[str]:

@@ -65,9 +65,7 @@ def test_mjx_per_variant_step_cost_falls_with_the_batch():
 def test_modes_and_actuators_scale_the_simulation():
     base = estimate.ENGINES["mjx"]
     vertical = _estimate("mjx", "vertical")
-    flat = config.parse(
-        GRID.format(engine="mjx", mode="3d", chunk=64, n=256).replace("actuator_model: ideal\n", "")
-    )
+    flat = config.parse(GRID.format(engine="mjx", mode="3d", chunk=64, n=256))
     three_d = estimate.for_config(flat)[1]
     step, comp = base.mode_factors["3d"]
     build = 4 * (base.build_s[0] + 64 * base.build_s[1])

@@ -194,16 +194,16 @@ def test_electrical_energy_books_close(dc_runs):
 
 
 def test_actuator_model_key():
-    """`actuator_model` defaults to dc_motor (to ideal in 3D), is kept in the dumped config (so a resume
-    under another default is refused), and dc_motor in 3D is refused naming the key and its line."""
+    """`actuator_model` defaults to dc_motor in both modes (ideal stays selectable), is kept in the dumped
+    config (so a resume under another default is refused), and a bad value is refused naming its line."""
     from sweep import config
 
     assert config.parse("name: x\n").engine_options().actuator_model == "dc_motor"
-    assert config.parse("name: x\nmode: 3d\n").engine_options().actuator_model == "ideal"
+    assert config.parse("name: x\nmode: 3d\n").engine_options().actuator_model == "dc_motor"
+    ideal_3d = config.parse("name: x\nmode: 3d\nactuator_model: ideal\n")
+    assert ideal_3d.engine_options().actuator_model == "ideal"
     assert config.parse("name: x\nactuator_model: ideal\n").as_dict()["actuator_model"] == "ideal"
     assert config.parse("name: x\n").as_dict()["actuator_model"] == "dc_motor"
-    with pytest.raises(config.ConfigError, match=r"c.yaml:3: actuator_model: .*allowed: ideal"):
-        config.parse("name: x\nmode: 3d\nactuator_model: dc_motor\n", "c.yaml")
     with pytest.raises(config.ConfigError, match=r"c.yaml:2: actuator_model: .*'ideal' or 'dc_motor'"):
         config.parse("name: x\nactuator_model: servo\n", "c.yaml")
 
