@@ -42,8 +42,8 @@ class EngineOptions:
     """Run each design at the largest step of the ladder timestep_s / 2^k that resolves its fastest mode
     (mjx_model.timestep); timestep_s is then the top of the ladder."""
     actuator_model: str = "ideal"
-    """`ideal` (the constant-speed servo) or `dc_motor` (mjx_model.motor; vertical mode). The library keeps
-    the old servo as its default; configs default to dc_motor (sweep.config)."""
+    """`ideal` (the constant-speed servo) or `dc_motor` (mjx_model.motor; in 3D one per screw). The library
+    keeps the old servo as its default; configs default to dc_motor (sweep.config)."""
 
     def __post_init__(self):
         check_actuator_model(self.actuator_model, self.mode)

@@ -9,7 +9,9 @@ the speed-load line v = v_0 (1 - F / G), v_0 = V lead / (2 pi K_e), emerges. The
 stiff (B over the reflected rotor mass is a 30 us time constant for a CARE33H), so the model steps it
 implicitly (MuJoCo's implicitfast; the thesis engine the same linearly implicit step). The position loop
 (duty from the length error, P-only) and the current limit (which bounds u each step from the measured
-speed) run in the controller's step, here, so the MJX, native and thesis engines share them.
+speed) run in the controller's step, here, so the MJX, native and thesis engines share them. In 3D each of
+the three screws has its own motor, and raibert's attitude law sees the duty loop as a position servo
+(`servo_equivalent`).
 
 Energy per step and actuator: electrical V u I = copper R I^2 + mechanical F v + transmission
 (1 - eta) K_t I omega (the screw and gear friction that the overall efficiency eta stands for; it counts
@@ -91,12 +93,15 @@ def duty(d, length_cmd_m, length_m, speed_m_per_s, dt: float, xp) -> Any:
 
 
 def servo_equivalent(d, dt: float, xp) -> tuple[Any, Any, Any]:
-    """The duty loop seen as a position servo per actuator, for raibert's attitude law in 3D: stiffness
-    G x the loop gain (N/m of length error, while the duty is not saturated), damping B (the back-EMF), and
-    the force limit at the current limit. raibert turns a hip torque into length offsets through these as
-    it does through the ideal servo's kp, kv and force range."""
+    """The duty loop seen as a position servo per actuator, for raibert's attitude law in 3D: (stiffness,
+    damping, force limit), through which raibert turns a hip torque into length offsets as it does through
+    the ideal servo's kp, kv and force range.
+
+    Stiffness G x the loop gain (N per metre of length error while the duty is not saturated). Damping:
+    the back-EMF B, plus the loop's own G x gain x dt, since `duty` measures the length one step ahead
+    (l + dt v): B (1 + LOOP_RATE_DT). Force limit: the force at the current limit."""
     loop = LOOP_RATE_DT / (no_load_speed_m_per_s(d) * dt)
-    return gain_n(d) * loop, back_emf_damping_n_s_per_m(d), force_limit_n(d, xp)
+    return gain_n(d) * loop, back_emf_damping_n_s_per_m(d) * (1.0 + LOOP_RATE_DT), force_limit_n(d, xp)
 
 
 class Electrics(NamedTuple):
