@@ -97,11 +97,12 @@ def servo_equivalent(d, dt: float, xp) -> tuple[Any, Any, Any]:
     damping, force limit), through which raibert turns a hip torque into length offsets as it does through
     the ideal servo's kp, kv and force range.
 
-    Stiffness G x the loop gain (N per metre of length error while the duty is not saturated). Damping:
-    the back-EMF B, plus the loop's own G x gain x dt, since `duty` measures the length one step ahead
-    (l + dt v): B (1 + LOOP_RATE_DT). Force limit: the force at the current limit."""
+    Stiffness G x the loop gain (N per metre of length error while the duty is not saturated), damping the
+    back-EMF B, force limit the force at the current limit. (The loop measures the length one step ahead,
+    l + dt v, which adds G x gain x dt = LOOP_RATE_DT B to the damping; feeding that forward too makes the
+    first stance chatter: its books' residual reaches 60 % of the hop's electrical energy.)"""
     loop = LOOP_RATE_DT / (no_load_speed_m_per_s(d) * dt)
-    return gain_n(d) * loop, back_emf_damping_n_s_per_m(d) * (1.0 + LOOP_RATE_DT), force_limit_n(d, xp)
+    return gain_n(d) * loop, back_emf_damping_n_s_per_m(d), force_limit_n(d, xp)
 
 
 class Electrics(NamedTuple):

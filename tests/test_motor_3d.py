@@ -29,16 +29,16 @@ def _rows(res, i):
     return {k: float(v[i]) for k, v in res.metrics.items()}
 
 
-ELECTRICAL_RESIDUAL_SHARE_3D = 0.035
+ELECTRICAL_RESIDUAL_SHARE_3D = 0.03
 """|electrical - (work + copper + transmission)| per hop in 3D, as a share of the hop's electrical energy,
 over the hops after the first (the release hop draws 0.04 J, and its residual of 2 mJ is 4-7 %). The
 term is test_motor's: the step takes the back-EMF at the end speed and the work at the mean speed, and
 the motor's 30 us mechanical time constant moves the screw's speed within one step whenever the load
 changes. In 3D the load changes more often (lift-off, the swing's start, the attitude servo), and it is
 not a step error: measured 1.3-2.7 % per hop in place at 0.5 ms and 1.3-2.9 % at 0.25 ms (thesis robot,
-CARE33H and 20 mm lead, 2 s from 1 degree), 1.2-3.4 % running at 0.1 m/s (20 mm lead, 10 s, 0.5 ms); the
-largest steps are the first ones of each flight. Set at 3.5 % from those measurements (vertical mode's
-2 % is test_motor's ELECTRICAL_RESIDUAL_SHARE)."""
+CARE33H and 20 mm lead, 2 s from 1 degree), at most 2.3 % running at 0.1 m/s (20 mm lead, 10 s, 0.5 ms);
+the largest steps are the first ones of each flight. Vertical mode's 2 % is test_motor's
+ELECTRICAL_RESIDUAL_SHARE."""
 
 
 def _assert_books(res) -> None:
@@ -141,8 +141,8 @@ RUN_RTOL = 0.15
 within 15 % of the command (the ideal servo's test holds 10 %)."""
 RUN_PLACEMENT_GAIN_S = 0.1
 """The foot-placement gain k_x the run floor is met with: twice the default 0.05 s. On the motor at the
-default the robot holds 0.079 m/s (measured, 10 s; the ideal servo 0.093): the speed-load line and the
-back-EMF leave a steady speed error that the larger k_x halves."""
+default the robot holds 0.079 m/s (measured, 10 s; the ideal servo 0.093), at 0.1 s 0.088: the
+speed-load line and the back-EMF leave a steady speed error that the larger k_x narrows."""
 
 
 @pytest.mark.slow
@@ -168,8 +168,9 @@ def test_twenty_mm_lead_on_the_motor_runs_at_a_tenth_of_a_metre_per_second():
 def test_mjx_and_native_agree_in_3d_on_the_motor():
     """test_raibert's 3D cross-check on the motor: same hops, stance and apex to its float64 tolerances,
     and the motor's books per hop to test_native's WORK_RTOL_F64 plus the energy of the apex tolerance,
-    m g APEX_TOL_F64_M = 5.3e-6 J (measured: 4.5e-6 J, 1.2e-5 relative, on one 0.39 J hop of 96: the 3D
-    stance's round-off, which test_raibert allows in the apex, reaches the energies too)."""
+    m g APEX_TOL_F64_M = 5.3e-6 J (the 3D stance's round-off, which test_raibert allows in the apex, reaches
+    the energies too: measured 4.5e-6 J, 1.2e-5 relative, on one 0.39 J hop of 96 with a variant of the
+    attitude servo's damping; with this one all within 1e-5)."""
     designs = Design.stack([thesis(initial_tilt_deg=1.0), thesis(initial_tilt_deg=3.0, lead_m=0.02)])
     c = Controller("raibert", target_apex_m=0.05, target_velocity_m_per_s=(0.05, 0.02))
     a, b = (get_engine(name)(designs, c, _dc(1.5)) for name in ("mjx", "native"))
