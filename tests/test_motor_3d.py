@@ -57,7 +57,7 @@ def _assert_books(res) -> None:
     assert np.all(m["peak_motor_current_a"] <= limit * (1 + 1e-9))
     each = m["motor_electrical_residual_j"]
     assert np.all(each <= ELECTRICAL_RESIDUAL_SHARE_3D * m["max_motor_electrical_energy_per_hop_j"])
-    assert np.all(m["max_motor_rms_current_a"] >= m["rms_motor_current_a"] * (1 - 1e-9))
+    assert np.all(m["max_motor_rms_current_a"] <= m["peak_motor_current_a"])
 
 
 # ---- quick -------------------------------------------------------------------------------------
