@@ -9,7 +9,9 @@ the speed-load line v = v_0 (1 - F / G), v_0 = V lead / (2 pi K_e), emerges. The
 stiff (B over the reflected rotor mass is a 30 us time constant for a CARE33H), so the model steps it
 implicitly (MuJoCo's implicitfast; the thesis engine the same linearly implicit step). The position loop
 (duty from the length error, P-only) and the current limit (which bounds u each step from the measured
-speed) run in the controller's step, here, so the MJX, native and thesis engines share them.
+speed) run in the controller's step, here, so the MJX, native and thesis engines share them. In 3D each of
+the three screws has its own motor, and raibert's attitude law sees the duty loop as a position servo
+(`servo_equivalent`).
 
 Energy per step and actuator: electrical V u I = copper R I^2 + mechanical F v + transmission
 (1 - eta) K_t I omega (the screw and gear friction that the overall efficiency eta stands for; it counts
@@ -24,9 +26,9 @@ from typing import Any, NamedTuple
 ACTUATOR_MODELS: tuple[str, ...] = ("ideal", "dc_motor")
 """`ideal`: the constant-speed position servo (rated speed lead x motor speed, force-limited);
 `dc_motor`: the voltage-driven DC motor of this module."""
-DEFAULT_ACTUATOR_MODEL: dict[str, str] = {"vertical": "dc_motor", "3d": "ideal"}
+DEFAULT_ACTUATOR_MODEL: dict[str, str] = {"vertical": "dc_motor", "3d": "dc_motor"}
 """Mode -> the actuator model a config (or `hopsweep mjcf` without one) uses when it names none: the DC
-motor, and in 3D the ideal servo (raibert's attitude servo is written for it)."""
+motor in both (in 3D one per tripod screw)."""
 LOOP_RATE_DT = 0.25
 """Position loop gain as no-load speed x gain x timestep: the length error closes by this share per step
 when the duty is not saturated (a P loop with a one-sample delay is well damped below about 0.25)."""
@@ -93,6 +95,19 @@ def duty(d, length_cmd_m, length_m, speed_m_per_s, dt: float, xp) -> Any:
     return xp.minimum(xp.maximum(k * (length_cmd_m - length_m), lo), hi)
 
 
+def servo_equivalent(d, dt: float, xp) -> tuple[Any, Any, Any]:
+    """The duty loop seen as a position servo per actuator, for raibert's attitude law in 3D: (stiffness,
+    damping, force limit), through which raibert turns a hip torque into length offsets as it does through
+    the ideal servo's kp, kv and force range.
+
+    Stiffness G x the loop gain (N per metre of length error while the duty is not saturated), damping the
+    back-EMF B, force limit the force at the current limit. (The loop measures the length one step ahead,
+    l + dt v, which adds G x gain x dt = LOOP_RATE_DT B to the damping; feeding that forward too makes the
+    first stance chatter: its books' residual reaches 60 % of the hop's electrical energy.)"""
+    loop = LOOP_RATE_DT / (no_load_speed_m_per_s(d) * dt)
+    return gain_n(d) * loop, back_emf_damping_n_s_per_m(d), force_limit_n(d, xp)
+
+
 class Electrics(NamedTuple):
     """One step's motor quantities, summed over the actuators (powers, W) or their largest (current, A)."""
 
@@ -102,6 +117,8 @@ class Electrics(NamedTuple):
     p_transmission_w: Any  # (1 - eta) K_t I omega at the step's mean speed
     current_sq_a2: Any  # sum over actuators of I^2 (for the rms current)
     peak_current_a: Any  # max |I|
+    each_w: Any  # (..., 4, n) per actuator: electrical, mechanical F v (mean speed), copper, transmission
+    current_sq_each_a2: Any  # (..., n) per actuator I^2
 
 
 def electrics(d, u, speed_end_m_per_s, speed_mean_m_per_s, xp) -> Electrics:
@@ -115,13 +132,18 @@ def electrics(d, u, speed_end_m_per_s, speed_mean_m_per_s, xp) -> Electrics:
     current = (d.supply_voltage_v * u - kt * omega1) / d.motor_resistance_ohm
     force = force_constant_n_per_a(d) * current
     omega_m = rad_per_m(d) * speed_mean_m_per_s
+    electrical = d.supply_voltage_v * u * current
+    copper = d.motor_resistance_ohm * current**2
+    transmission = (1.0 - d.screw_efficiency) * kt * current * omega_m
     return Electrics(
         force_n=force,
-        p_electrical_w=xp.sum(d.supply_voltage_v * u * current, axis=-1),
-        p_copper_w=xp.sum(d.motor_resistance_ohm * current**2, axis=-1),
-        p_transmission_w=xp.sum((1.0 - d.screw_efficiency) * kt * current * omega_m, axis=-1),
+        p_electrical_w=xp.sum(electrical, axis=-1),
+        p_copper_w=xp.sum(copper, axis=-1),
+        p_transmission_w=xp.sum(transmission, axis=-1),
         current_sq_a2=xp.sum(current**2, axis=-1),
         peak_current_a=xp.max(xp.abs(current), axis=-1),
+        each_w=xp.stack([electrical, force * speed_mean_m_per_s, copper, transmission], axis=-2),
+        current_sq_each_a2=current**2,
     )
 
 
