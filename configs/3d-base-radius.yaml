@@ -7,6 +7,7 @@
 # explain the ends of the radius range.
 name: 3d-base-radius
 mode: 3d
+actuator_model: ideal       # the documented answer (docs/findings/3d-hopping.md) is the ideal servo's; the DC motor is the default
 engine: mjx
 duration_s: 4.0
 timestep_s: 0.0005

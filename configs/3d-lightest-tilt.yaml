@@ -7,6 +7,7 @@
 # the worst of them.
 name: 3d-lightest-tilt
 mode: 3d
+actuator_model: ideal       # the documented answer (docs/findings/3d-hopping.md) is the ideal servo's; the DC motor is the default
 engine: mjx
 duration_s: 3.0
 timestep_s: 0.00025          # 0.5 ms does not resolve the lightest designs (docs/model/timestep.md: ratio 0.83)

@@ -5,6 +5,7 @@
 # the bounds below. velocity_error_m_per_s is over the second half of the run (the last 3 s).
 name: 3d-run-0.3
 mode: 3d
+actuator_model: ideal       # the documented answer (docs/findings/3d-hopping.md) is the ideal servo's; the DC motor is the default
 engine: mjx
 duration_s: 6.0
 timestep_s: 0.0005
