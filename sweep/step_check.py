@@ -133,7 +133,8 @@ def simulate_at(
         result = engine(designs, controller, fine)
         for k, v in result.timings_s.items():
             timings[k] = timings.get(k, 0.0) + float(v)
-        actuator = np.asarray(part["actuator"].to_numpy(object))
+        # a row with no catalogue actuator reads back as NaN or None: chunk_table takes None
+        actuator = np.array([a if isinstance(a, str) else None for a in part["actuator"]], dtype=object)
         t = table.chunk_table(0, 0, designs, actuator, result, constraints, fine.timestep_s)
         parts.append(t.to_pandas())
     return pd.concat(parts, ignore_index=True)

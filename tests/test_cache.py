@@ -149,7 +149,8 @@ def test_a_corrupted_engine_entry_gives_the_same_rows_and_one_warning_line(tmp_p
     after that warns no more."""
     config_path = tmp_path / "tiny.yaml"
     config_path.write_text(
-        "name: tiny\nduration_s: 0.05\nchunk_size: 2\ndesign:\n  body_mass_kg: {values: [4.0, 5.0]}\n"
+        "name: tiny\nduration_s: 0.05\nchunk_size: 2\nstep_check: false\n"  # one compiled function
+        "design:\n  body_mass_kg: {values: [4.0, 5.0]}\n"
     )
     root = str(Path(__file__).resolve().parent.parent)
     env = {**os.environ, runtime.CACHE_DIR_ENV: str(tmp_path / "cache")}

@@ -27,6 +27,7 @@ name: fake
 engine: native
 duration_s: 0.3
 chunk_size: 1
+step_check: false  # the reference's _search/ files are written without one (tests/test_step_check.py)
 design:
   actuator: CARE33H
   body_mass_kg: {values: [4.0, 5.5]}

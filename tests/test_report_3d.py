@@ -87,7 +87,7 @@ def test_3d_report_has_the_section_map_and_paths(report_3d):
     fixed = markdown.split("Fixed parameters", 1)[1].split("Engine **", 1)[0]
     assert "left out, as they do nothing in a `3d` run" in fixed and "planariser_friction_n" in fixed
     assert "| planariser_friction_n |" not in fixed and "| foot_placement_gain_s |" in fixed
-    assert "| motor_resistance_ohm |" not in fixed  # 3D runs the ideal servo: the DC motor's fields idle
+    assert "| motor_resistance_ohm |" in fixed  # 3D runs the DC motor by default: its fields act
     if _gl_works():
         assert "filmstrip" in names and "last whole hop" in markdown
     else:
