@@ -61,6 +61,27 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize, layout: str | None = "c
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
+def frame_cells(
+    ax, ex, ey, px: str, py: str | None, logx: bool, logy: bool, xticks=None, yticks=None
+) -> None:
+    """Limits, scales and labels of a map of cells with edges ex (x) and ey (y); a strip when py is None."""
+    if logx:
+        _log_scale(ax, "x")
+    ax.set_xlim(ex[0], ex[-1])
+    if xticks is not None:
+        ax.set_xticks(np.arange(len(xticks)), xticks)
+    ax.set_xlabel(label(px))
+    if py is None:
+        ax.set_yticks([])
+        return
+    if logy:
+        _log_scale(ax, "y")
+    ax.set_ylim(ey[0], ey[-1])
+    if yticks is not None:
+        ax.set_yticks(np.arange(len(yticks)), yticks)
+    ax.set_ylabel(label(py))
+
+
 def label(column: str) -> str:
     """Axis label from a column name: words, then the unit in parentheses (`spring k (N/m)`)."""
     for suffix, unit in UNITS:
@@ -256,17 +277,7 @@ def _feasible_map(
         _mark_reference(ax, rx, ry, label=False)
     if frame.groupby(["x", "y"]).size().max() > 1 and not crowded:
         _share_numbers(ax, ex, ey, share, logx, logy, ref_cell)
-    if logx:
-        _log_scale(ax, "x")
-    ax.set_xlim(ex[0], ex[-1])
-    ax.set_xlabel(label(px))
-    if py is None:
-        ax.set_yticks([])
-    else:
-        if logy:
-            _log_scale(ax, "y")
-        ax.set_ylim(ey[0], ey[-1])
-        ax.set_ylabel(label(py))
+    frame_cells(ax, ex, ey, px, py, logx, logy)
     return shown
 
 

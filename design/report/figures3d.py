@@ -20,8 +20,8 @@ from design.report.figures import (
     MAX_BINS,
     STATUS_COLOURS,
     _axis_bins,
-    _log_scale,
     category_colours,
+    frame_cells,
     label,
     subplots,
 )
@@ -284,21 +284,7 @@ def status_map(
             fontsize=7 if small else 9,
             color="white" if top in DARK_LABELS else "black",
         )
-    if logx:
-        _log_scale(ax, "x")
-    ax.set_xlim(ex[0], ex[-1])
-    if xticks is not None:
-        ax.set_xticks(np.arange(len(xticks)), xticks)
-    ax.set_xlabel(label(px))
-    if py is None:
-        ax.set_yticks([])
-    else:
-        if logy:
-            _log_scale(ax, "y")
-        ax.set_ylim(ey[0], ey[-1])
-        if yticks is not None:
-            ax.set_yticks(np.arange(len(yticks)), yticks)
-        ax.set_ylabel(label(py))
+    frame_cells(ax, ex, ey, px, py, logx, logy, xticks, yticks)
     names = names or {}
     present = [c for c in categories if code[c] in set(np.unique(grid[np.isfinite(grid)]).astype(int))]
     handles = [Patch(color=colours[c], label=names.get(c, c)) for c in present]
