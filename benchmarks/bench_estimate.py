@@ -97,10 +97,7 @@ def _run(cfg_path: Path, cache: str, overwrite: bool) -> float:
 def row(path: Path, engine: str, max_variants: int, tmp: Path) -> dict | None:
     """One config x engine: estimate and measured walls (None when the engine does not run its mode)."""
     raw = shrink({**yaml.safe_load(path.read_text()), "engine": engine}, max_variants)
-    if (
-        engine not in config.ENGINE_NAMES
-        or raw.get("mode", "vertical") not in estimate.ENGINES[engine].mode_factors
-    ):
+    if engine not in config.ENGINE_NAMES or not estimate.ENGINES[engine].runs(raw.get("mode", "vertical")):
         return None
     raw["output"] = str(tmp / f"{path.stem}-{engine}")
     cfg_path = tmp / f"{path.stem}-{engine}.yaml"
@@ -109,7 +106,11 @@ def row(path: Path, engine: str, max_variants: int, tmp: Path) -> dict | None:
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as cache:
         cold = _run(cfg_path, cache, overwrite=False)
-        warm = _run(cfg_path, cache, overwrite=True) if estimate.ENGINES[engine].compile_s else None
+        warm = (
+            _run(cfg_path, cache, overwrite=True)
+            if max(estimate.ENGINES[engine].compile_s.values())
+            else None
+        )
     out = {
         "config": path.stem,
         "engine": engine,

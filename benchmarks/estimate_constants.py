@@ -1,21 +1,18 @@
 """Measure the constants of `hopsweep check`'s rough estimates, per engine, and print them ready to paste.
 
-    python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (~10 min)
+    python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (~30 min)
     python benchmarks/estimate_constants.py --engine thesis --steps 2000   # one engine, shorter calls
 
 Per engine, each case in its own process (a fresh XLA process) with an empty compile cache (a temporary
 HOPSWEEP_CACHE_DIR): the thesis robot (CARE33H) with body mass 3-8 kg, spring 2000-6000 N/m and lead
 5-20 mm mixed over the batch (a step's cost depends on the hopping: the solver iterates on contacts and
-stops), ramp control, 0.5 ms. Measured: the time per
-variant-step of the fastest compiled call (--calls per case) at each batch of --batches, fitted as
-a + b / batch (least squares in relative error); the compile (first call minus the fastest later one)
-with the cache empty and, in a second process on the same cache, with it full; model building per
-call; the DC motor's and the 3D mode's cost (3D under raibert at batch --batch-3d, the shipped 3D
-configs' chunk) against the vertical ideal servo (the step in one process with the calls interleaved,
-the compile as that process's first against the vertical ones); and the
-start-up and end-of-run overhead of a `hopsweep run` (its wall minus the chunks' wall, from the
-manifest) of a 2-variant config. The output is the `ENGINES` entries of sweep/estimate.py, with the
-date, the batches and the load average: paste them over the old ones.
+stops), ramp control (raibert in 3D, from 1 degree), 0.5 ms. Per case (mode x actuator model), each batch
+of --batches in its own process: the time per variant-step of the fastest compiled call (--calls per
+case), fitted as a + b / batch (least squares in relative error), and the compile (first call minus the
+fastest later one) with the cache empty; in a second process on the same cache, the compile with it full;
+model building per call; and the start-up and end-of-run overhead of a `hopsweep run` (its wall minus the
+chunks' wall, from the manifest) of a 2-variant config. The output is the `ENGINES` entries of
+sweep/estimate.py, with the date, the batches and the load average: paste them over the old ones.
 """
 
 from __future__ import annotations
@@ -41,6 +38,10 @@ HOPSWEEP = [sys.executable, "-c", "from sweep.cli import main; main()"]
 """The CLI in a child process (as the `hopsweep` script runs it)."""
 MODES = {"mjx": ("vertical", "3d"), "native": ("vertical", "3d"), "thesis": ("vertical",)}
 """The modes each engine runs (the thesis engine's models are vertical only)."""
+CASES = {e: [f"{mode}:{a}" for mode in modes for a in ("ideal", "dc_motor")] for e, modes in MODES.items()}
+"""Each engine's cases, mode:actuator_model."""
+STEPS_3D = 2000
+"""3D steps per call by default: 1 s from a 1-degree release, about 40 s per call at batch 4096."""
 COMPILES = ("mjx", "thesis")
 """The engines that compile (native is MuJoCo C: its first call's extra second is not cached, not counted)."""
 STEPS = {"mjx": 3000, "native": 2000, "thesis": 6000}
@@ -136,42 +137,29 @@ def fit(x: list[float], y: list[float], inverse: bool) -> tuple[float, float]:
     return max(float(a), 0.0), max(float(b), 0.0)
 
 
-def measure(engine: str, batches: list[int], steps: int, batch_3d: int, calls: int) -> dict:
-    """Every constant of one engine (see the module docstring)."""
+def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int) -> dict:
+    """Every constant of one engine (see the module docstring): each case at each batch in its own process."""
     mid = batches[len(batches) // 2]
-    rows, builds = [], []
-    with tempfile.TemporaryDirectory() as cache:
-        for b in batches:
-            (r,) = _child(cache, engine, b, steps, calls, "vertical:ideal")
-            rows.append(r)
-            builds.append(r["second"]["build_s"])
-        (warm,) = _child(cache, engine, mid, steps, calls, "vertical:ideal")  # on the cache just filled
-    s_per_vs = [r["second"]["run_s"] / (b * steps) for r, b in zip(rows, batches, strict=True)]
-    a, b = fit(batches, s_per_vs, inverse=True)
-    builds_fit = fit(batches, builds, inverse=False) if max(builds) > 1e-3 else (0.0, 0.0)
-    compile_cold = [r["first_s"] - r["second_s"] for r in rows]
-    out = {
-        "batches": batches,
-        "s_per_variant_step": s_per_vs,
-        "a": a,
-        "b": b,
-        "compile_s": float(np.median(compile_cold)),
-        "compile_cold_each_s": compile_cold,
-        "compile_warm_s": warm["first_s"] - warm["second_s"],
-        "build_s": builds,
-        "build_fit": builds_fit,
-    }
-    factors = [("dc_motor", mid, "vertical:dc_motor")]
-    factors += [("3d", batch_3d, "3d:ideal")] if "3d" in MODES[engine] else []
-    for name, batch, case in factors:
-        # the step against vertical:ideal in the same process, interleaved; the compile, the process's
-        # first (a later one is cheaper: JAX and XLA are warm), against the base cases' compiles
-        with tempfile.TemporaryDirectory() as cache:
-            other, ref = _child(cache, engine, batch, steps, calls, case, "vertical:ideal")
-        out[name] = (
-            other["second"]["run_s"] / ref["second"]["run_s"],
-            _ratio(other["first_s"] - other["second_s"], out["compile_s"]),
-        )
+    out: dict = {"batches": batches, "cases": {}}
+    with tempfile.TemporaryDirectory() as cache:  # every (case, batch) is its own compiled shape: cold
+        for case in CASES[engine]:
+            n = steps[case.split(":")[0]]
+            rows = [_child(cache, engine, b, n, calls, case)[0] for b in batches]
+            s_per_vs = [r["second"]["run_s"] / (b * n) for r, b in zip(rows, batches, strict=True)]
+            compile_cold = [r["first_s"] - r["second_s"] for r in rows]
+            out["cases"][case] = {
+                "steps": n,
+                "s_per_variant_step": s_per_vs,
+                "fit": fit(batches, s_per_vs, inverse=True),
+                "compile_s": float(np.median(compile_cold)) if engine in COMPILES else 0.0,
+                "compile_cold_each_s": compile_cold,
+            }
+            if case == "vertical:ideal":
+                builds = [r["second"]["build_s"] for r in rows]
+                out["build_s"] = builds
+                out["build_fit"] = fit(batches, builds, inverse=False) if max(builds) > 1e-3 else (0.0, 0.0)
+        (warm,) = _child(cache, engine, mid, steps["vertical"], calls, "vertical:ideal")  # the cache filled
+    out["compile_warm_s"] = warm["first_s"] - warm["second_s"]
     with tempfile.TemporaryDirectory() as cache:
         _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone
         out["overhead_s"] = _overhead(engine, cache)
@@ -188,33 +176,30 @@ def _g(x: float) -> str:
     return repr(float(f"{x:.3g}"))
 
 
-def paste(engine: str, m: dict, steps: int, batch_3d: int) -> str:
+def paste(engine: str, m: dict) -> str:
     """The EngineConstants entry of sweep/estimate.py for one engine."""
     load = os.getloadavg()[0]
-    pts = ", ".join(
-        f"{s:.2g} at batch {b}" for b, s in zip(m["batches"], m["s_per_variant_step"], strict=True)
-    )
     compiles = engine in COMPILES
-    if not compiles:  # the compile factors are ratios of noise around zero
-        m = {**m, **{k: (m[k][0], 1.0) for k in ("dc_motor", "3d") if k in m}}
     lines = [
-        f"    # {datetime.date.today()}, load {load:.1f}, {steps} steps at 0.5 ms, per variant-step:",
-        f"    # {pts} s;",
-        "    # compile (first minus fastest later call) "
-        f"{', '.join(f'{c:.1f}' for c in m['compile_cold_each_s'])} s",
-        f"    # at those batches, {m['compile_warm_s']:.1f} s from a full cache; build "
-        f"{', '.join(f'{c:.2f}' for c in m['build_s'])} s",
+        f"    # {datetime.date.today()}, load {load:.1f}, at 0.5 ms, per variant-step (s) and compile (s):"
+    ]
+    for case, c in m["cases"].items():
+        pts = ", ".join(f"{x:.2g} at {b}" for b, x in zip(m["batches"], c["s_per_variant_step"], strict=True))
+        comp = ", ".join(f"{x:.1f}" for x in c["compile_cold_each_s"])
+        lines.append(f"    # {case} ({c['steps']} steps): {pts}; compile {comp}")
+    lines.append(
+        f"    # {m['compile_warm_s']:.1f} s from a full cache; build "
+        f"{', '.join(f'{c:.2f}' for c in m['build_s'])} s"
+    )
+    rates = ", ".join(f'"{k}": ({_g(c["fit"][0])}, {_g(c["fit"][1])})' for k, c in m["cases"].items())
+    comps = ", ".join(f'"{k}": {c["compile_s"]:.1f}' for k, c in m["cases"].items())
+    lines += [
         f'    "{engine}": EngineConstants(',
-        f"        s_per_variant_step=({_g(m['a'])}, {_g(m['b'])}),",
-        f"        compile_s={m['compile_s'] if compiles else 0.0:.1f},",
+        f"        s_per_variant_step={{{rates}}},",
+        f"        compile_s={{{comps}}},",
         f"        compile_warm_s={max(m['compile_warm_s'], 0.0) if compiles else 0.0:.1f},",
         f"        build_s=({_g(m['build_fit'][0])}, {_g(m['build_fit'][1])}),",
         f"        overhead_s={m['overhead_s']:.1f},",
-        '        mode_factors={"vertical": (1.0, 1.0)'
-        + (f', "3d": ({_g(m["3d"][0])}, {_g(m["3d"][1])})}},' if "3d" in m else "},")
-        + (f"  # 3d at batch {batch_3d}" if "3d" in m else ""),
-        f'        actuator_factors={{"ideal": (1.0, 1.0), "dc_motor": ({_g(m["dc_motor"][0])}, '
-        f"{_g(m['dc_motor'][1])})}},",
         "    ),",
     ]
     return "\n".join(lines)
@@ -223,18 +208,20 @@ def paste(engine: str, m: dict, steps: int, batch_3d: int) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--engine", nargs="+", default=["mjx", "native", "thesis"], choices=list(MODES))
-    ap.add_argument("--batches", nargs="+", type=int, default=[16, 128, 1024])
-    ap.add_argument("--batch-3d", type=int, default=64)
-    ap.add_argument("--steps", type=int, help="steps per call at 0.5 ms (default: STEPS, per engine)")
+    ap.add_argument("--batches", nargs="+", type=int, default=[16, 128, 1024, 4096])
+    ap.add_argument(
+        "--steps", type=int, help="vertical steps per call at 0.5 ms (default: STEPS, per engine)"
+    )
+    ap.add_argument("--steps-3d", type=int, default=STEPS_3D, help="3D steps per call at 0.5 ms")
     ap.add_argument("--calls", type=int, default=3, help="calls per case: the fastest after the first")
     args = ap.parse_args()
     for engine in args.engine:
         t0, load0 = time.perf_counter(), os.getloadavg()[0]
-        steps = args.steps or STEPS[engine]
-        m = measure(engine, args.batches, steps, args.batch_3d, args.calls)
+        steps = {"vertical": args.steps or STEPS[engine], "3d": args.steps_3d}
+        m = measure(engine, args.batches, steps, args.calls)
         print(f"# {engine}: {time.perf_counter() - t0:.0f} s, load {load0:.1f} -> {os.getloadavg()[0]:.1f}")
         print(f"# raw: {json.dumps(m)}")
-        print(paste(engine, m, steps, args.batch_3d), flush=True)
+        print(paste(engine, m), flush=True)
 
 
 if __name__ == "__main__":

@@ -1,53 +1,63 @@
 """Rough run-time, memory and disk estimates for `hopsweep check`, per engine, from constants measured once.
 
 The run-time constants (`ENGINES`) come from `python benchmarks/estimate_constants.py --engine mjx native
-thesis`, which prints the entries below ready to paste: per engine the time per variant-step of a call
-against its batch (a + b / batch: a call's fixed per-step cost is shared by its batch), the compile per
-compiled shape from an empty and from a full compile cache, model building, the start-up and end-of-run
-overhead of `hopsweep run`, and the DC motor's and the 3D mode's cost against the vertical ideal servo.
-Measured on the 2-core development machine (2 XLA host devices, shared with other jobs: +-30%), thesis
-robot designs, ramp control (raibert in 3D), float64, MJX at 2 iterations / 1 line-search step, 0.5 ms.
-Other machines, solver settings, precisions and dry friction (the thesis engine's friction step is 5x
-dearer) differ: the estimate is for planning, not a promise. benchmarks/bench_estimate.py compares it
-with measured runs of the shipped configs (docs/performance.md).
+thesis`, which prints the entries below ready to paste: per engine and per case (mode x actuator model, each
+its own: the DC motor and the 3D mode do not cost the same share at every batch) the time per variant-step
+of a call against its batch (a + b / batch: a call's fixed per-step cost is shared by its batch) and the
+compile per compiled shape from an empty compile cache; the compile from a full cache, model building,
+and the start-up and end-of-run overhead of `hopsweep run`. The end-of-run step check (sweep.step_check)
+is counted as the calls it makes. Measured on the 2-core development machine (2 XLA host devices),
+thesis robot designs, ramp control (raibert in 3D), float64, MJX at 2 iterations / 1 line-search step,
+0.5 ms. Other machines, solver settings, precisions and dry friction (the thesis engine's friction step is
+5x dearer) differ: the estimate is for planning, not a promise. benchmarks/bench_estimate.py compares it
+with measured runs (docs/performance.md).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from design.search.space import DesignSpace
+from design.settings import StepCheckSpec
 from mjx_model import params, timestep
 from mjx_model.contract import EngineOptions
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
 from sweep import plan
+from sweep import step_check as check_run
 from sweep.config import ConfigError, SweepConfig
+
+
+def case(mode: str, actuator_model: str) -> str:
+    """The key of a (mode, actuator model) case in EngineConstants' tables: "mode:actuator_model"."""
+    return f"{mode}:{actuator_model}"
 
 
 @dataclass(frozen=True)
 class EngineConstants:
-    """One engine's run-time constants (vertical mode, ideal servo, unless a factor says otherwise)."""
+    """One engine's run-time constants, per case (`case(mode, actuator_model)`): each case costs its own."""
 
-    s_per_variant_step: tuple[float, float]
-    """(a, b): seconds per variant-step of a compiled call of `batch` variants = a + b / batch."""
-    compile_s: float
-    """Compile per distinct (timestep, batch) shape with an empty compile cache (0: the engine has none)."""
+    s_per_variant_step: dict[str, tuple[float, float]]
+    """Case -> (a, b): seconds per variant-step of a compiled call of `batch` variants = a + b / batch; a
+    case missing here is not run by the engine."""
+    compile_s: dict[str, float]
+    """Case -> compile per distinct (timestep, batch) shape with an empty compile cache (0: none)."""
     compile_warm_s: float
     """The same when the cache holds the function (a second run): loading it."""
     build_s: tuple[float, float]
     """(fixed, per variant): model building per call of `batch` variants = fixed + per variant x batch."""
     overhead_s: float
     """`hopsweep run`'s wall beyond its chunks: start-up, imports, config, manifest, end-of-run summary."""
-    mode_factors: dict[str, tuple[float, float]]
-    """Mode -> (time per variant-step, compile) against vertical; a mode missing here is not run."""
-    actuator_factors: dict[str, tuple[float, float]]
-    """Actuator model -> (time per variant-step, compile) against the ideal servo."""
 
-    def s_per_step(self, batch: int) -> float:
-        """Seconds per variant-step of a call of `batch` variants (vertical, ideal servo)."""
-        a, b = self.s_per_variant_step
+    def s_per_step(self, batch: int, mode: str = "vertical", actuator_model: str = "ideal") -> float:
+        """Seconds per variant-step of a call of `batch` variants of one case."""
+        a, b = self.s_per_variant_step[case(mode, actuator_model)]
         return a + b / max(batch, 1)
+
+    def runs(self, mode: str, actuator_model: str = "ideal") -> bool:
+        """Whether the engine runs this case (and has constants for it)."""
+        return case(mode, actuator_model) in self.s_per_variant_step
 
 
 ENGINES: dict[str, EngineConstants] = {
@@ -56,48 +66,59 @@ ENGINES: dict[str, EngineConstants] = {
     # compile (first minus fastest later call) 8.4, 8.3, 8.2 s
     # at those batches, 0.5 s from a full cache; build 0.01, 0.02, 0.09 s
     "mjx": EngineConstants(
-        s_per_variant_step=(6.98e-07, 1.95e-05),
-        compile_s=8.3,
+        s_per_variant_step={
+            "vertical:ideal": (6.98e-07, 1.95e-05),
+            "vertical:dc_motor": (6.98e-07, 1.95e-05),
+            "3d:ideal": (5.08e-06, 1.42e-04),
+            "3d:dc_motor": (5.08e-06, 1.42e-04),
+        },
+        compile_s={"vertical:ideal": 8.3, "vertical:dc_motor": 8.3, "3d:ideal": 12.3, "3d:dc_motor": 12.3},
         compile_warm_s=0.5,
         build_s=(0.0122, 7.77e-05),
         overhead_s=2.5,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (7.28, 1.48)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.0, 0.998)},
     ),
     # 2026-12-16, load 1.2, 2000 steps at 0.5 ms, per variant-step:
     # 2.6e-05 at batch 16, 6.5e-06 at batch 128, 3.1e-06 at batch 1024 s;
     # compile (first minus fastest later call) 0.2, 0.3, 1.0 s
     # at those batches, 0.1 s from a full cache; build 0.01, 0.05, 0.33 s
     "native": EngineConstants(
-        s_per_variant_step=(2.85e-06, 0.000388),
-        compile_s=0.0,
+        s_per_variant_step={
+            "vertical:ideal": (2.85e-06, 0.000388),
+            "vertical:dc_motor": (3.33e-06, 0.000454),
+            "3d:ideal": (7.81e-06, 0.00106),
+            "3d:dc_motor": (9.14e-06, 0.00124),
+        },
+        compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         compile_warm_s=0.0,
         build_s=(0.00371, 0.000336),
         overhead_s=3.7,
-        mode_factors={"vertical": (1.0, 1.0), "3d": (2.74, 1.0)},  # 3d at batch 64
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.17, 1.0)},
     ),
     # 2026-12-16, load 1.3, 6000 steps at 0.5 ms, per variant-step:
     # 2.7e-07 at batch 16, 7.1e-08 at batch 128, 4.5e-08 at batch 1024 s;
     # compile (first minus fastest later call) 1.5, 2.0, 1.8 s
     # at those batches, 0.3 s from a full cache; build 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
-        s_per_variant_step=(4.15e-08, 3.63e-06),
-        compile_s=1.8,
+        s_per_variant_step={
+            "vertical:ideal": (4.15e-08, 3.63e-06),
+            "vertical:dc_motor": (4.77e-08, 4.17e-06),
+        },
+        compile_s={"vertical:ideal": 1.8, "vertical:dc_motor": 2.25},
         compile_warm_s=0.3,
         build_s=(0.0, 0.0),
         overhead_s=2.5,
-        mode_factors={"vertical": (1.0, 1.0)},
-        actuator_factors={"ideal": (1.0, 1.0), "dc_motor": (1.15, 1.25)},
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
 BASE_RSS_B = 0.516e9
 """Peak resident memory of a process that imported and compiled the MJX engine at batch 16
 (estimate_constants.py; about 0.9e9 before XLA's direct emitters)."""
-RSS_PER_VARIANT_B = 3.1e4
-"""Extra peak memory per variant of a chunk: (0.547 GB - 0.516 GB) / (1024 - 16) variants
-(bench_memory.py: 23-24 kB from 256 to 4096 variants)."""
+RSS_PER_VARIANT_B: dict[str, float] = {
+    "vertical:ideal": 3.1e4,
+    "vertical:dc_motor": 3.1e4,
+    "3d:ideal": 3.1e4,
+    "3d:dc_motor": 3.1e4,
+}
+"""Case -> extra peak memory per variant of a chunk (bench_memory.py's slope)."""
 END_READ_B_PER_ROW = 2.2e3
 """Peak memory per row of the end-of-run summary, which reads every row (results.dataset.read_run) and
 copies the feasible ones: 1.2 kB measured at 50,000 rows with 67% feasible (66 columns, 530 B of them the
@@ -126,6 +147,7 @@ def estimate(
     scenarios: int = 1,
     engine: str = "mjx",
     max_batch: int | None = None,
+    check: StepCheckSpec | None = None,
 ) -> Estimate:
     """Estimate a run of `sp` on `engine` without simulating.
 
@@ -137,13 +159,14 @@ def estimate(
         and its per-scenario row is written beside the robust one.
       engine: the run's engine, a key of ENGINES.
       max_batch: with scenarios, the most variants per engine call (the config's chunk_size).
+      check: the run's step check (None: off), whose re-simulations at half the step are counted.
 
     Returns:
       Estimate: the engine's overhead_s, plus per distinct compiled (step, batch) shape its compile_s
       (compile_warm_s for run_cached_s), plus per engine call (design.search.scenarios' batches, the timestep
-      ladder's calls under auto_timestep, mjx_model.timestep.plan) its model building and its variants x
-      steps x s_per_step(batch) x the mode's and actuator's factors; BASE_RSS_B plus the larger of one
-      chunk's variants x RSS_PER_VARIANT_B and the end-of-run summary's read of every row
+      ladder's calls under auto_timestep, mjx_model.timestep.plan, the step check's calls) its model building
+      and its variants x steps x s_per_step(batch) of the run's case; BASE_RSS_B plus the larger of one
+      chunk's variants x RSS_PER_VARIANT_B of the case and the end-of-run summary's read of every row
       (END_READ_B_PER_ROW); parquet at 8 bytes per value before compression.
 
     Raises:
@@ -152,36 +175,41 @@ def estimate(
     if engine not in ENGINES:
         raise ValueError(f"engine = {engine!r} is not allowed: one of {', '.join(ENGINES)}")
     c = ENGINES[engine]
-    if options.mode not in c.mode_factors:
+    if not c.runs(options.mode, options.actuator_model):
+        modes = sorted({k.split(":")[0] for k in c.s_per_variant_step})
         raise ValueError(
-            f"mode = {options.mode!r} is not allowed for engine {engine!r}: only {', '.join(c.mode_factors)}"
+            f"mode = {options.mode!r} is not allowed for engine {engine!r}: only {', '.join(modes)}"
         )
-    mode_step, mode_compile = c.mode_factors[options.mode]
-    motor_step, motor_compile = c.actuator_factors[options.actuator_model]
-    step_factor, compile_factor = mode_step * motor_step, mode_compile * motor_compile
-    calls = engine_calls(sp, options, scenarios, max_batch)
-    shapes = len({(dt, n) for dt, n, _ in calls})
+    key = case(options.mode, options.actuator_model)
+    ladder = _ladder(sp, options)
+    calls = engine_calls(sp, options, scenarios, max_batch, ladder)
+    checked = step_check_calls(sp, options, check, scenarios, pad=c.compile_s[key] > 0, ladder=ladder)
+    every = calls + checked
+    shapes = len({(dt, n) for dt, n, _ in every})
     sim_s = sum(
         count
         * (
-            n * round(options.duration_s / dt) * c.s_per_step(n) * step_factor
+            n * round(options.duration_s / dt) * c.s_per_step(n, options.mode, options.actuator_model)
             + c.build_s[0]
             + c.build_s[1] * n
         )
-        for dt, n, count in calls
+        for dt, n, count in every
     )
-    compile_s, compile_warm_s = (shapes * compile_factor * x for x in (c.compile_s, c.compile_warm_s))
+    compile_s, compile_warm_s = shapes * c.compile_s[key], shapes * c.compile_warm_s * (c.compile_s[key] > 0)
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
-    engine_b, summary_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B, sp.n_variants * END_READ_B_PER_ROW
+    engine_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B[key]
+    summary_b = sp.n_variants * END_READ_B_PER_ROW
     batches = sorted({n for _, n, _ in calls})
-    rates = ", ".join(_us(c.s_per_step(n) * step_factor) for n in batches)
+    rates = ", ".join(_us(c.s_per_step(n, options.mode, options.actuator_model)) for n in batches)
     compiled = (
         f"{compile_s:.0f} s compile ({compile_warm_s:.0f} s from the cache) for {shapes} compiled "
         f"shape{'s' if shapes > 1 else ''}"
-        if c.compile_s
+        if c.compile_s[key]
         else "no compile"
     )
+    rechecked = sum(n * count for _, n, count in checked)
+    check_part = f", the step check's {rechecked} rows at half the step included" if checked else ""
     return Estimate(
         run_s=c.overhead_s + compile_s + sim_s,
         run_cached_s=c.overhead_s + compile_warm_s + sim_s,
@@ -189,7 +217,7 @@ def estimate(
         memory_basis="the engine's chunk" if engine_b >= summary_b else "the summary reads every row",
         disk_bytes=sp.n_variants * n_columns * 8.0 * (1 if scenarios == 1 else scenarios + 2),
         basis=f"rough: {c.overhead_s:.0f} s start-up + {compiled} + {sim_s:.0f} s simulating at "
-        f"{rates} us per variant-step (batch {', '.join(map(str, batches))}), measured for the "
+        f"{rates} us per variant-step (batch {', '.join(map(str, batches))}){check_part}, measured for the "
         f"{engine} engine, {options.mode} mode ({options.actuator_model}) on a 2-core CPU; "
         "see sweep/estimate.py",
     )
@@ -210,14 +238,20 @@ def for_config(cfg: SweepConfig) -> tuple[DesignSpace, Estimate]:
     p = plan.build(cfg)
     n_scenarios = p.scenarios.n if p.scenarios is not None else 1
     try:
-        est = estimate(p.space, p.options, len(p.constraints), n_scenarios, p.engine, p.chunk_size)
+        est = estimate(
+            p.space, p.options, len(p.constraints), n_scenarios, p.engine, p.chunk_size, p.step_check
+        )
     except ValueError as e:
         raise ConfigError([f"{cfg.where(('engine',))}: {e}"]) from None
     return p.space, est
 
 
 def engine_calls(
-    sp: DesignSpace, options: EngineOptions, scenarios: int = 1, max_batch: int | None = None
+    sp: DesignSpace,
+    options: EngineOptions,
+    scenarios: int = 1,
+    max_batch: int | None = None,
+    ladder: list[list[tuple[float, int]]] | None = None,
 ) -> list[tuple[float, int, int]]:
     """(timestep, batch, how many such calls) of every engine call of the run, chunks padded.
 
@@ -225,7 +259,7 @@ def engine_calls(
     batches of max_batch each (design.search.scenarios pads them to one shape). Under auto_timestep each batch
     takes the ladder's calls (mjx_model.timestep.plan of the chunk's designs, the scenarios' own changes
     to a design's step not counted): a step's share of the batch, padded to a power of two when the
-    batch takes several steps, as the engines pad them.
+    batch takes several steps, as the engines pad them. `ladder`: _ladder(sp, options), if already known.
     """
     total = sp.chunk_size * scenarios
     k = -(-total // max_batch) if scenarios > 1 and max_batch is not None and total > max_batch else 1
@@ -233,9 +267,53 @@ def engine_calls(
     if not options.auto_timestep:
         return [(options.timestep_s, batch, sp.n_chunks * k)]
     counts: dict[tuple[float, int], int] = {}
-    for i in range(sp.n_chunks):
-        plan = timestep.plan(sp.chunk(i).designs, options)
-        for dt, rows in plan:
-            n = batch if len(plan) == 1 else timestep.padded_size(-(-len(rows) * scenarios // k))
+    for steps in ladder if ladder is not None else _ladder(sp, options):
+        for dt, rows in steps:
+            n = batch if len(steps) == 1 else timestep.padded_size(-(-rows * scenarios // k))
             counts[(dt, n)] = counts.get((dt, n), 0) + k
     return [(dt, n, count) for (dt, n), count in counts.items()]
+
+
+def _ladder(sp: DesignSpace, options: EngineOptions) -> list[list[tuple[float, int]]]:
+    """Per chunk, (timestep, rows at it) of its designs under auto_timestep ([] when auto is off)."""
+    if not options.auto_timestep:
+        return []
+    return [
+        [(dt, len(rows)) for dt, rows in timestep.plan(sp.chunk(i).designs, options)]
+        for i in range(sp.n_chunks)
+    ]
+
+
+def step_check_calls(
+    sp: DesignSpace,
+    options: EngineOptions,
+    check: StepCheckSpec | None,
+    scenarios: int = 1,
+    pad: bool = True,
+    ladder: list[list[tuple[float, int]]] | None = None,
+) -> list[tuple[float, int, int]]:
+    """(timestep, batch, calls) of the step check (sweep.step_check): its rows at half their step.
+
+    The rows: the whole run up to check.whole_up_to, else the reported designs (at most max_reported: their
+    number is known only after the run, so the most is counted) and share x the run (at least min_rows).
+    Under auto_timestep they are spread over the steps as the run's rows are. A run with scenarios is not
+    re-checked. `pad`: calls padded to one size (sweep.step_check.run pads for a compiled engine)."""
+    n = sp.n_variants
+    if check is None or scenarios > 1 or n == 0:
+        return []
+    rows = (
+        n
+        if n <= check.whole_up_to
+        else min(n, check.max_reported + max(check.min_rows, math.ceil(check.share * n)))
+    )
+    per_step: dict[float, int] = {}
+    for steps in (ladder if ladder is not None else _ladder(sp, options)) or [[(options.timestep_s, n)]]:
+        for dt, k in steps:
+            per_step[dt] = per_step.get(dt, 0) + k
+    groups = {dt: max(1, round(rows * k / n)) for dt, k in per_step.items()}
+    size = min(check_run.MAX_BATCH, timestep.padded_size(max(groups.values())))
+    out = []
+    for dt, k in groups.items():
+        batch = size if pad else min(check_run.MAX_BATCH, k)
+        out.append((0.5 * dt, batch, -(-k // batch)))
+    return out

@@ -7,6 +7,7 @@ batch the way its docstring says, whatever the measured numbers are.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -15,7 +16,7 @@ from sweep.cli import app
 
 GRID = (
     "name: e\nengine: {engine}\nmode: {mode}\nduration_s: 1.0\nchunk_size: {chunk}\nactuator_model: ideal\n"
-    "design:\n  spring_k_n_per_m: {{linspace: [2000, 5000, {n}]}}\n"
+    "step_check: off\ndesign:\n  spring_k_n_per_m: {{linspace: [2000, 5000, {n}]}}\n"
 )
 
 
@@ -31,27 +32,31 @@ def test_estimate_is_the_engines_own_constants(engine):
     sim = 4 * (
         64 * 2000 * c.s_per_step(64) + c.build_s[0] + 64 * c.build_s[1]
     )  # 4 chunks of 64, 1 s at 0.5 ms
-    assert est.run_s == pytest.approx(c.overhead_s + c.compile_s + sim, rel=1e-12)
-    assert est.run_cached_s == pytest.approx(c.overhead_s + c.compile_warm_s + sim, rel=1e-12)
+    compile_s = c.compile_s["vertical:ideal"]
+    warm_s = c.compile_warm_s if compile_s else 0.0
+    assert est.run_s == pytest.approx(c.overhead_s + compile_s + sim, rel=1e-12)
+    assert est.run_cached_s == pytest.approx(c.overhead_s + warm_s + sim, rel=1e-12)
     assert f"the {engine} engine" in est.basis
 
 
 def test_engines_differ_and_native_has_no_compile():
     runs = {e: _estimate(e) for e in estimate.ENGINES}
     assert len({r.run_s for r in runs.values()}) == len(runs)  # not one engine's constants for all
-    assert estimate.ENGINES["native"].compile_s == 0.0
+    assert set(estimate.ENGINES["native"].compile_s.values()) == {0.0}
     assert runs["native"].run_s == runs["native"].run_cached_s and "no compile" in runs["native"].basis
     for e in ("mjx", "thesis"):  # these compile, and a full cache saves some of it
-        assert 0 < estimate.ENGINES[e].compile_warm_s < estimate.ENGINES[e].compile_s
+        assert 0 < estimate.ENGINES[e].compile_warm_s < min(estimate.ENGINES[e].compile_s.values())
         assert runs[e].run_cached_s < runs[e].run_s
 
 
 @pytest.mark.parametrize("engine", list(estimate.ENGINES))
 def test_time_per_variant_step_falls_with_the_batch(engine):
     c = estimate.ENGINES[engine]
-    rates = [c.s_per_step(b) for b in (1, 16, 128, 1024, 8192)]
-    assert all(x >= y for x, y in zip(rates, rates[1:], strict=False))  # never dearer in a bigger batch
-    assert rates[-1] > 0 and min(c.s_per_variant_step) >= 0
+    for key, ab in c.s_per_variant_step.items():
+        mode, actuator = key.split(":")
+        rates = [c.s_per_step(b, mode, actuator) for b in (1, 16, 128, 1024, 8192)]
+        assert all(x >= y for x, y in zip(rates, rates[1:], strict=False))  # never dearer in a bigger batch
+        assert rates[-1] > 0 and min(ab) >= 0
     # the same 1024 variants in bigger chunks: no more simulation, one compiled shape either way
     small, big = (_estimate(engine, chunk=ch, n=1024) for ch in (16, 1024))
     assert big.run_cached_s <= small.run_cached_s
@@ -62,29 +67,38 @@ def test_mjx_per_variant_step_cost_falls_with_the_batch():
     assert c.s_per_step(16) > c.s_per_step(1024)
 
 
-def test_modes_and_actuators_scale_the_simulation():
-    base = estimate.ENGINES["mjx"]
-    vertical = _estimate("mjx", "vertical")
-    flat = config.parse(GRID.format(engine="mjx", mode="3d", chunk=64, n=256))
-    three_d = estimate.for_config(flat)[1]
-    step, comp = base.mode_factors["3d"]
-    build = 4 * (base.build_s[0] + 64 * base.build_s[1])
-    sim = 4 * 64 * 2000 * base.s_per_step(64)
-    assert three_d.run_s == pytest.approx(
-        base.overhead_s + comp * base.compile_s + step * sim + build, rel=1e-12
+@pytest.mark.parametrize("mode", ["vertical", "3d"])
+@pytest.mark.parametrize("actuator", ["ideal", "dc_motor"])
+def test_each_mode_and_actuator_takes_its_own_constants(mode, actuator):
+    c = estimate.ENGINES["mjx"]
+    cfg = config.parse(GRID.format(engine="mjx", mode=mode, chunk=64, n=256).replace("ideal", actuator))
+    est = estimate.for_config(cfg)[1]
+    build = 4 * (c.build_s[0] + 64 * c.build_s[1])
+    sim = 4 * 64 * 2000 * c.s_per_step(64, mode, actuator)
+    key = estimate.case(mode, actuator)
+    assert est.run_s == pytest.approx(c.overhead_s + c.compile_s[key] + sim + build, rel=1e-12)
+    assert est.memory_bytes == pytest.approx(estimate.BASE_RSS_B + 64 * estimate.RSS_PER_VARIANT_B[key])
+    assert f"{mode} mode ({actuator})" in est.basis
+
+
+def test_the_step_check_is_counted_at_half_the_step():
+    on = config.parse(
+        GRID.format(engine="mjx", mode="vertical", chunk=64, n=1024).replace("step_check: off\n", "")
     )
-    assert three_d.run_s != vertical.run_s
-    motor = estimate.for_config(
-        config.parse(
-            GRID.format(engine="mjx", mode="vertical", chunk=64, n=256).replace(
-                "actuator_model: ideal", "actuator_model: dc_motor"
-            )
-        )
-    )[1]
-    m_step, m_comp = base.actuator_factors["dc_motor"]
-    assert motor.run_s == pytest.approx(
-        base.overhead_s + m_comp * base.compile_s + m_step * sim + build, rel=1e-12
-    )
+    sp, est = estimate.for_config(on)
+    spec = on.step_check_spec()
+    rows = spec.max_reported + max(spec.min_rows, int(np.ceil(spec.share * 1024)))  # 64 + 52 of 1024
+    calls = estimate.step_check_calls(sp, on.engine_options(), spec)
+    assert calls == [(0.00025, 128, 1)] and rows == 116  # one call padded to 128 rows, at 0.25 ms
+    off = estimate.for_config(config.parse(GRID.format(engine="mjx", mode="vertical", chunk=64, n=1024)))[1]
+    c = estimate.ENGINES["mjx"]
+    extra = 128 * 4000 * c.s_per_step(128) + c.build_s[0] + 128 * c.build_s[1] + c.compile_s["vertical:ideal"]
+    assert est.run_s - off.run_s == pytest.approx(extra, rel=1e-12)  # its steps and its own compiled shape
+    assert "the step check's 128 rows at half the step included" in est.basis
+    small = estimate.step_check_calls(sp, on.engine_options(), spec.model_copy(update={"whole_up_to": 2000}))
+    assert small == [(0.00025, 256, 4)]  # a run of at most whole_up_to rows is re-checked whole
+    assert estimate.step_check_calls(sp, on.engine_options(), None) == []
+    assert estimate.step_check_calls(sp, on.engine_options(), spec, scenarios=3) == []
 
 
 def test_thesis_engine_in_3d_is_refused_naming_engine_and_mode(tmp_path):
@@ -111,7 +125,10 @@ def test_scenario_batches_and_the_timestep_ladder_count_calls_and_shapes():
     sp, est = estimate.for_config(light)
     calls = estimate.engine_calls(sp, light.engine_options())
     assert len(calls) == 2 and {n for _, n, _ in calls} == {2, 4}  # the light foot alone, the rest padded
-    assert "2 compiled shapes" in est.basis
+    # the step check re-checks the 4 rows whole, each step's group at half of it, padded to one size
+    checked = estimate.step_check_calls(sp, light.engine_options(), light.step_check_spec())
+    assert sorted(checked) == sorted((0.5 * dt, 4, 1) for dt, _, _ in calls)
+    assert "4 compiled shapes" in est.basis
 
 
 def test_check_prints_both_caches_and_where_the_cache_is(tmp_path, monkeypatch):
