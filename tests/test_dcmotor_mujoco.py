@@ -32,12 +32,13 @@ DT_S = 0.0005
 """hopsweep's default step."""
 FINE_DT_S = 1e-5
 """A step at which MuJoCo's clipped (explicit) current limit is stable on this screw: a clipped step moves
-the speed by F_lim dt / m (0.31 m/s per ms on 2.58 kg), which must stay inside the unclipped band of
-2 I_max R / (K gear) = 26 mm/s; at 0.5 ms it jumps 0.16 m/s and the current flips between +-I_max."""
+the speed by F_lim dt / m (1867 N on 2.58 kg: 0.72 m/s per ms), which must land inside the unclipped band
+of 2 I_max R / (K gear) = 26 mm/s; at 0.5 ms it jumps 0.36 m/s and the current flips between +-I_max
+(measured: flips at 0.1 ms, settles at 0.05 ms and below)."""
 NUT_KG = 1.0
 LINE_S = 0.05
-"""Steady state: the screw's mechanical time constant (m + J gear^2) / B is 26 us (eta folded) or 11 us
-(eta = 1), so the implicit step settles to round-off in a few of its 100 steps."""
+"""Steady state: the mechanical time constant (m + J gear^2) / B is 42 us (eta folded) or 18 us (eta = 1)
+with the 1 kg nut, so the implicit step settles to round-off in a few of its 100 steps."""
 PUSH_S = 0.15
 PUSH_K_N_PER_M = 1e5
 """A spring the screw compresses from rest at full voltage: 6 mm and 600 N in 0.15 s, short of the
@@ -48,8 +49,9 @@ LIMIT_SHARES = (0.0, 0.5, 0.98)
 """Loads as shares of the force at the current limit, the motor as sold (800 N for a CARE33H)."""
 EXACT_RTOL = 1e-9
 """The same equations in float64 by two code paths (dcmotor's (K/R)(V - K omega) gear against the affine
-G u - B v; the implicit step on both): round-off is 1e-13 per step; 1e-9 leaves room for 300 steps of it
-and still fails any difference in the law (a 1e-6 change of one motor constant)."""
+G u - B v; the implicit step on both): measured 4e-16 (speeds, currents, energies, travel); 1e-9 leaves
+room for other CPUs' round-off over 300 steps and still fails any difference in the law (a 1e-6 change of
+the motor constant fails 11 of the 12 tests; at half the stall force the speed does not depend on K)."""
 LIMIT_RTOL = 1e-3
 """hopsweep against MuJoCo at FINE_DT_S on the push with the current limit: energies as a share of the
 push's battery energy, and the travel. They differ only in the start's current-limited kick (0.1 ms),
