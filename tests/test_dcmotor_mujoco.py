@@ -12,6 +12,8 @@ It has no transmission efficiency. So the design maps onto it two ways:
   hopsweep's, so the same motion, with MuJoCo's current eta times hopsweep's (the screw's loss is not a
   current in MuJoCo, so its battery and copper energy are eta times hopsweep's too).
 
+Last, hopsweep's own tripod MJCF with a dcmotor on each screw's tendon moves as its affine actuators do.
+
 `python tests/test_dcmotor_mujoco.py` prints the table of docs/model/dc-motor.md ("Checked against MuJoCo's
 dcmotor").
 """
@@ -19,6 +21,7 @@ dcmotor").
 from __future__ import annotations
 
 import math
+import re
 from typing import NamedTuple
 
 import mujoco
@@ -307,6 +310,80 @@ def test_spring_push_with_current_limit():
     assert coarse["hopsweep"].current_a[0] == pytest.approx(3.5 * mass / (mass + b_dt), rel=1e-9)
 
 
+TRIPOD_STEPS = 1000
+"""0.5 s at DT_S: the drop, the touchdown and a stance and more of pumping, the three screws apart in 3D."""
+
+
+def tripod_models(d: Design, mode: str) -> tuple[mujoco.MjModel, mujoco.MjModel]:
+    """hopsweep's own MJCF (mjcf.build_xml, dc_motor), and the same with each screw's affine actuator
+    replaced by a `<dcmotor>` on its tendon (eta folded into R; the rotor J as the actuator's armature, in
+    place of the tendon's J gear^2)."""
+    xml = mjcf.build_xml(d, mode, DT_S, "dc_motor")
+    a = dcmotor_attributes(d, fold_efficiency=True)
+    volts = d.supply_voltage_v
+
+    def dcmotor(match: re.Match) -> str:
+        i = match.group(1)
+        return (
+            f'<dcmotor name="actuator{i}" tendon="actuator{i}" gear="{a["gear"]:.17g}" '
+            f'motorconst="{a["motorconst"]:.17g}" resistance="{a["resistance"]:.17g}" '
+            f'armature="{a["armature"]:.17g}" ctrllimited="true" ctrlrange="{-volts:.17g} {volts:.17g}"/>'
+        )
+
+    swapped = re.sub(r'<general name="actuator(\d)" tendon="actuator\d"[^/]*/>', dcmotor, xml)
+    swapped = re.sub(r'(<spatial name="actuator\d") armature="[^"]*"', r"\1", swapped)
+    assert swapped.count("<dcmotor") == 3 and swapped.count("armature=") == 3
+    return mujoco.MjModel.from_xml_string(xml), mujoco.MjModel.from_xml_string(swapped)
+
+
+def drive_tripod(m: mujoco.MjModel, d: Design, dcmotor: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Drop the tripod and pump its three screws (each its own sine about 3 mm out) through motor.duty;
+    per step the state and hopsweep's current: motor.electrics on the affine model, MuJoCo's torque over
+    K eta on the dcmotor one (both at the step's end state)."""
+    data = mujoco.MjData(m)
+    mujoco.mj_forward(m, data)
+    home = data.ten_length.copy()
+    phase = np.array([0.0, 2.1, 4.2])
+    qpos, current = np.zeros((TRIPOD_STEPS, m.nq)), np.zeros((TRIPOD_STEPS, 3))
+    for i in range(TRIPOD_STEPS):
+        cmd = home + 0.003 + 0.004 * np.sin(2.0 * math.pi * 3.0 * data.time + phase)
+        u = motor.duty(d, cmd, data.ten_length, data.ten_velocity, DT_S, np)
+        data.ctrl[:] = d.supply_voltage_v * u if dcmotor else u
+        mujoco.mj_step(m, data)
+        mujoco.mj_forward(m, data)  # the end state's tendon speeds and (dcmotor) torque
+        qpos[i] = data.qpos
+        if dcmotor:
+            current[i] = data.actuator_force / (d.motor_torque_constant_n_m_per_a * d.screw_efficiency)
+        else:
+            v = data.ten_velocity
+            current[i] = motor.electrics(d, u, v, v, np).force_n / motor.force_constant_n_per_a(d)
+    return qpos, current
+
+
+@pytest.mark.parametrize("mode", ["vertical", "3d"])
+def test_tripod_screws_are_dcmotors(mode):
+    """In hopsweep's own tripod model, MuJoCo's dcmotor on each screw's tendon gives the inertia, the
+    motion and the currents of hopsweep's affine actuator, under the same duty loop: the motor law is
+    MuJoCo's on the real transmission (spatial tendons, contact, the three screws apart in 3D)."""
+    d = as_sold()
+    models = tripod_models(d, mode)
+    inertia = []
+    for m in models:
+        data = mujoco.MjData(m)
+        mujoco.mj_forward(m, data)
+        full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, data, full)
+        inertia.append(full)
+    np.testing.assert_allclose(inertia[1], inertia[0], rtol=1e-12, atol=1e-12)
+    q_hop, i_hop = drive_tripod(models[0], d, dcmotor=False)
+    q_mj, i_mj = drive_tripod(models[1], d, dcmotor=True)
+    travel = np.ptp(q_hop, axis=0).max()
+    assert travel > 0.05  # it dropped and moved
+    np.testing.assert_allclose(q_mj, q_hop, rtol=0, atol=EXACT_RTOL * travel)
+    assert np.abs(i_hop).max() > 0.5  # the screws worked
+    np.testing.assert_allclose(i_mj, i_hop, rtol=0, atol=EXACT_RTOL * 3.5)
+
+
 # ---- the table of docs/model/dc-motor.md --------------------------------------------------------------
 
 
@@ -362,6 +439,15 @@ def _table() -> None:
         print(
             f"| {label} | {dt * 1e3:g} ms | {r.x_m[-1] * 1e3:.4f} | {np.abs(r.current_a).max():.3f} | "
             f"{r.electrical_j:.4f} | {r.copper_j:.4f} | {r.transmission_j:.4f} | {r.mechanical_j:.4f} |"
+        )
+    print()
+    for mode in ("vertical", "3d"):
+        models = tripod_models(d, mode)
+        (q0, i0), (q1, i1) = drive_tripod(models[0], d, False), drive_tripod(models[1], d, True)
+        print(
+            f"tripod {mode}: dcmotor - hopsweep, max |q| {np.abs(q1 - q0).max():.1e} (travel "
+            f"{np.ptp(q0, axis=0).max():.3f}), max |I| {np.abs(i1 - i0).max():.1e} A "
+            f"(peak {np.abs(i0).max():.2f} A)"
         )
     print(
         f"\neta = {eta:.4f}, v_0 = {v0 * 1e3:.1f} mm/s, G = {float(motor.gain_n(d)):.1f} N, "
