@@ -387,6 +387,25 @@ def test_tripod_screws_are_dcmotors(mode):
 # ---- the table of docs/model/dc-motor.md --------------------------------------------------------------
 
 
+def ramp_start_peak_a(d: Design, dt: float, load_n: float = 100.0, duration_s: float = 0.02) -> float:
+    """hopsweep's peak current as a ramp command (at v_0, from rest) starts the nut against load_n: the
+    position loop's gain, 0.25 / (v_0 dt), sets how fast the screw comes up to speed."""
+    m = mujoco.MjModel.from_xml_string(model_xml(d, "hopsweep", dt, 0.0, limited=True))
+    data = mujoco.MjData(m)
+    data.qfrc_applied[0] = -load_n
+    v0, sense, peak = float(motor.no_load_speed_m_per_s(d)), (0.0, 0.0), 0.0
+    for _ in range(int(round(duration_s / dt))):
+        u = motor.duty(d, v0 * data.time, sense[0], sense[1], dt, np)
+        data.ctrl[0] = u
+        x0 = float(data.qpos[0])
+        mujoco.mj_step(m, data)
+        v1 = float(data.qvel[0])
+        el = motor.electrics(d, np.array([u]), np.array([v1]), np.array([v1]), np)
+        peak = max(peak, float(el.force_n[0] / motor.force_constant_n_per_a(d)))
+        sense = (x0 + dt * v1, v1)
+    return peak
+
+
 def _table() -> None:
     """Print the page's numbers: the speed-load line both ways, currents, and the pushes' energies."""
     d = as_sold()
@@ -441,6 +460,10 @@ def _table() -> None:
             f"{r.electrical_j:.4f} | {r.copper_j:.4f} | {r.transmission_j:.4f} | {r.mechanical_j:.4f} |"
         )
     print()
+    steps = (5e-4, 2.5e-4, 1.25e-4, 6.25e-5, 1e-5)
+    peaks = " / ".join(f"{ramp_start_peak_a(d, dt):.2f}" for dt in steps)
+    at = " / ".join(f"{dt * 1e3:g}" for dt in steps)
+    print(f"ramp start against 100 N, peak current (A) at {at} ms: {peaks}")
     for mode in ("vertical", "3d"):
         models = tripod_models(d, mode)
         (q0, i0), (q1, i1) = drive_tripod(models[0], d, False), drive_tripod(models[1], d, True)
