@@ -109,20 +109,26 @@ ENGINES: dict[str, EngineConstants] = {
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
-BASE_RSS_B = 0.516e9
-"""Peak resident memory of a process that imported and compiled the MJX engine at batch 16
-(estimate_constants.py; about 0.9e9 before XLA's direct emitters)."""
+BASE_RSS_B: dict[str, float] = {"vertical": 0.62e9, "3d": 0.75e9}
+"""Mode -> peak resident memory of a `hopsweep run` of 16 variants from an empty compile cache: the CLI's
+imports (pandas and pyarrow alone 0.11e9), JAX, and one compile (0.07e9 of it: 0.55e9 from a full cache).
+The 3D model compiles to more (bench_memory.py: 0.128 GiB more than vertical at 256 variants)."""
 RSS_PER_VARIANT_B: dict[str, float] = {
-    "vertical:ideal": 3.1e4,
-    "vertical:dc_motor": 3.1e4,
-    "3d:ideal": 3.1e4,
-    "3d:dc_motor": 3.1e4,
+    "vertical:ideal": 2.36e4,
+    "vertical:dc_motor": 2.49e4,
+    "3d:ideal": 6.11e4,
+    "3d:dc_motor": 5.99e4,
 }
-"""Case -> extra peak memory per variant of a chunk (bench_memory.py's slope)."""
-END_READ_B_PER_ROW = 2.2e3
-"""Peak memory per row of the end-of-run summary, which reads every row (results.dataset.read_run) and
-copies the feasible ones: 1.2 kB measured at 50,000 rows with 67% feasible (66 columns, 530 B of them the
-frame itself); 2.2 kB was measured at 1M rows (2.2 GB), kept as the bound."""
+"""Case -> extra peak memory per variant of a chunk: bench_memory.py's slope from 256 to 4096 variants."""
+END_READ_B_PER_VALUE = 19.4
+"""Peak memory per value (row x column) of the end-of-run summary's read of every row (results.dataset.
+read_run): 0.240e9 for 100,000 rows x 124 columns; the frame itself is 8 of the 19.4 bytes."""
+FEASIBLE_COPY_SHARE = 0.5
+"""The summary copies the feasible rows (results.constraints.summarise): their share is unknown before the
+run, so half is counted (0 to 100 % feasible is then -11 % to +12 % of a 100,000-row run's peak)."""
+CHECK_COMPILE_B = 0.064e9
+"""What the step check's compile of its own shape (half the step, 256 rows) adds to the peak after the
+chunks, when the summary's rows are in memory."""
 
 
 @dataclass(frozen=True)
@@ -165,9 +171,10 @@ def estimate(
       Estimate: the engine's overhead_s, plus per distinct compiled (step, batch) shape its compile_s
       (compile_warm_s for run_cached_s), plus per engine call (design.search.scenarios' batches, the timestep
       ladder's calls under auto_timestep, mjx_model.timestep.plan, the step check's calls) its model building
-      and its variants x steps x s_per_step(batch) of the run's case; BASE_RSS_B plus the larger of one
-      chunk's variants x RSS_PER_VARIANT_B of the case and the end-of-run summary's read of every row
-      (END_READ_B_PER_ROW); parquet at 8 bytes per value before compression.
+      and its variants x steps x s_per_step(batch) of the run's case; the mode's BASE_RSS_B plus the larger of
+      one chunk's variants x RSS_PER_VARIANT_B of the case and the end-of-run summary (its read of every
+      row and copy of the feasible ones, END_READ_B_PER_VALUE and FEASIBLE_COPY_SHARE, and the step check's
+      compile, CHECK_COMPILE_B); parquet at 8 bytes per value before compression.
 
     Raises:
       ValueError: the engine does not run options.mode (the thesis engine is vertical only).
@@ -199,7 +206,8 @@ def estimate(
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     engine_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B[key]
-    summary_b = sp.n_variants * END_READ_B_PER_ROW
+    summary_b = sp.n_variants * n_columns * END_READ_B_PER_VALUE * (1 + FEASIBLE_COPY_SHARE)
+    summary_b += CHECK_COMPILE_B if checked else 0.0
     batches = sorted({n for _, n, _ in calls})
     rates = ", ".join(_us(c.s_per_step(n, options.mode, options.actuator_model)) for n in batches)
     compiled = (
@@ -213,7 +221,7 @@ def estimate(
     return Estimate(
         run_s=c.overhead_s + compile_s + sim_s,
         run_cached_s=c.overhead_s + compile_warm_s + sim_s,
-        memory_bytes=BASE_RSS_B + max(engine_b, summary_b),
+        memory_bytes=BASE_RSS_B[options.mode] + max(engine_b, summary_b),
         memory_basis="the engine's chunk" if engine_b >= summary_b else "the summary reads every row",
         disk_bytes=sp.n_variants * n_columns * 8.0 * (1 if scenarios == 1 else scenarios + 2),
         basis=f"rough: {c.overhead_s:.0f} s start-up + {compiled} + {sim_s:.0f} s simulating at "

@@ -2,7 +2,7 @@
 a sample of the others re-checked at half their step (sweep.step_check), and its feasible set, Pareto
 front, best designs and step check written under `<run>/_search/` (what `hopsweep run` prints and leaves).
 
-It reads every row (sweep.estimate counts that memory: END_READ_B_PER_ROW).
+It reads every row (sweep.estimate counts that memory: END_READ_B_PER_VALUE).
 """
 
 from __future__ import annotations

@@ -11,6 +11,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from mjx_model import params
+from mjx_model.metrics import METRIC_NAMES
+from mjx_model.params import Design
 from sweep import config, estimate
 from sweep.cli import app
 
@@ -73,11 +76,14 @@ def test_each_mode_and_actuator_takes_its_own_constants(mode, actuator):
     c = estimate.ENGINES["mjx"]
     cfg = config.parse(GRID.format(engine="mjx", mode=mode, chunk=64, n=256).replace("ideal", actuator))
     est = estimate.for_config(cfg)[1]
+    n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design())) + 1
     build = 4 * (c.build_s[0] + 64 * c.build_s[1])
     sim = 4 * 64 * 2000 * c.s_per_step(64, mode, actuator)
     key = estimate.case(mode, actuator)
     assert est.run_s == pytest.approx(c.overhead_s + c.compile_s[key] + sim + build, rel=1e-12)
-    assert est.memory_bytes == pytest.approx(estimate.BASE_RSS_B + 64 * estimate.RSS_PER_VARIANT_B[key])
+    engine_b = 64 * estimate.RSS_PER_VARIANT_B[key]
+    summary_b = 256 * n_columns * estimate.END_READ_B_PER_VALUE * (1 + estimate.FEASIBLE_COPY_SHARE)
+    assert est.memory_bytes == pytest.approx(estimate.BASE_RSS_B[mode] + max(engine_b, summary_b), rel=1e-12)
     assert f"{mode} mode ({actuator})" in est.basis
 
 
