@@ -1,4 +1,5 @@
-"""Height control (thesis 7.5): a speed-limited ramp of actuator extension in stance, retraction in flight.
+"""Height control (thesis 7.5): a speed-limited ramp of actuator extension in stance, retraction in flight;
+or the thesis's minimum-energy stance profile (chapter 4.1, `mjx_model.stance_profile`) played the same way.
 
 Written over an array namespace `xp` (numpy or jax.numpy) so that the MJX engine (per variant, under
 vmap) and the native engine (whole batch, numpy) run the very same control law.
@@ -10,8 +11,12 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal, NamedTuple
 
-Kind = Literal["none", "ramp", "energy", "raibert"]
-KINDS: tuple[str, ...] = ("none", "ramp", "energy", "raibert")
+from mjx_model import stance_profile
+
+Kind = Literal["none", "ramp", "energy", "raibert", "min_energy"]
+KINDS: tuple[str, ...] = ("none", "ramp", "energy", "raibert", "min_energy")
+VERTICAL_ONLY: tuple[str, ...] = ("min_energy",)
+"""Kinds that only vertical mode runs (the thesis's stance model is the vertical two-mass model)."""
 PUMPS: tuple[str, ...] = ("ramp", "energy")
 INTEGRAL_SHARE = 0.3
 """Energy law: integral gain per hop as a share of the proportional gain."""
@@ -26,12 +31,16 @@ class Controller:
     speed, so a short flight may not retract them fully; `energy` does the same with a per-stance
     stroke that PI feedback on the apex error sets once per hop (from zero), aiming the apex at
     `target_apex_m`; `raibert` (3D, `mjx_model.raibert`) runs the `pump` height law on the three
-    actuators together, places the foot in flight and servos the body's attitude in stance.
+    actuators together, places the foot in flight and servos the body's attitude in stance;
+    `min_energy` (vertical) plays each stance the thesis's minimum-energy profile (chapter 4.1) from the
+    touchdown that fell from the last apex to a lift-off for `target_apex_m`, clipped to the usable stroke
+    and limited to the rated speed, and retracts in flight as the ramp does.
     """
 
     kind: Kind = "ramp"
     target_apex_m: float | None = None
-    """Energy law's apex target; None: RAIBERT_APEX_M for `raibert`, ENERGY_APEX_M for the others."""
+    """Energy law's and min_energy's apex target; None: RAIBERT_APEX_M for `raibert`, ENERGY_APEX_M for the
+    others."""
     gain_m_per_m: float = 0.25
     """Energy law: proportional gain, per-stance stroke (m) per metre of apex error."""
     # ---- raibert (mjx_model.raibert) ----
@@ -69,24 +78,58 @@ RAIBERT_APEX_M = 0.05
 about 0.35 s) gives the thesis robot about 29 hops in 10 s; 0.10 m gives only 22 (a 0.43 s cycle)."""
 
 
+def check_mode(c: Controller, mode: str) -> None:
+    """Refuse a kind that `mode` cannot run (VERTICAL_ONLY in 3D)."""
+    if c.kind in VERTICAL_ONLY and mode != "vertical":
+        raise ValueError(
+            f"controller kind = {c.kind!r} is not allowed in mode {mode!r}: it runs in mode 'vertical' only "
+            "(the thesis's minimum-energy stance model is vertical); in 3D one of "
+            + ", ".join(k for k in KINDS if k not in VERTICAL_ONLY)
+        )
+
+
 def default_apex_m(kind: str) -> float:
     """The apex target a controller of `kind` aims at when none is given."""
     return RAIBERT_APEX_M if kind == "raibert" else ENERGY_APEX_M
 
 
 class ControlState(NamedTuple):
-    """Per-variant controller memory."""
+    """Per-variant controller memory (the min_energy fields are None under the other kinds)."""
 
     extension_m: Any  # commanded extension of each actuator beyond home
     stroke_cmd_m: Any  # extension the current stance aims for
     stroke_integral_m: Any  # energy law: integral part of the stroke command
+    # ---- min_energy ----
+    profile: stance_profile.Profile | None = None  # the design's profile (constant)
+    alpha: Any = None  # this stance's profile coefficients, set at touchdown from the last apex
+    since_touchdown_s: Any = None  # profile time of the next command
+    wanted_m: Any = None  # the profile's extension before the stroke clip and the speed limit
+    stance_s: Any = None  # time in stance under the profile, cumulative
+    clipped_s: Any = None  # ... of it with the profile outside [0, stroke]
+    speed_limited_s: Any = None  # ... of it with the (clipped) profile moving faster than the rated speed
 
 
-def init(c: Controller, stroke_m: Any, xp: Any) -> ControlState:
-    """Start retracted; the ramp aims for the whole usable stroke, the energy law starts from none."""
+def init(c: Controller, stroke_m: Any, xp: Any, design: Any = None) -> ControlState:
+    """Start retracted; the ramp aims for the whole usable stroke, the energy law starts from none;
+    min_energy computes each design's profile (`design`: the designs the stroke is of)."""
     zero = xp.zeros_like(stroke_m)
-    return ControlState(
+    s = ControlState(
         extension_m=zero, stroke_cmd_m=zero if c.kind == "energy" else stroke_m, stroke_integral_m=zero
+    )
+    if c.kind != "min_energy":
+        return s
+    if design is None:
+        raise ValueError("controller kind min_energy needs the designs to compute its profiles")
+    p = stance_profile.profile(design, c.target_apex_m, zero, xp)
+    a = xp.zeros_like(p.alpha_still)
+    return s._replace(
+        profile=p,
+        alpha=a,
+        since_touchdown_s=zero,
+        wanted_m=zero,
+        stance_s=zero,
+        clipped_s=zero,
+        speed_limited_s=zero,
     )
 
 
@@ -118,6 +161,8 @@ def command(
         return s
     if c.kind == "raibert":
         raise ValueError("controller kind raibert commands three lengths: use mjx_model.raibert.command")
+    if c.kind == "min_energy":
+        return _min_energy(s, in_stance, touchdown, last_apex_m, speed_m_per_s, stroke_m, dt, xp)
     stroke_cmd, integral = s.stroke_cmd_m, s.stroke_integral_m
     if c.kind == "energy":
         # PI on the apex error, evaluated once per hop at touchdown; the integral alone (no P) rings.
@@ -129,4 +174,30 @@ def command(
     step = speed_m_per_s * dt
     target = xp.where(in_stance, stroke_cmd, 0.0)
     ext = s.extension_m + xp.clip(target - s.extension_m, -step, step)
-    return ControlState(extension_m=ext, stroke_cmd_m=stroke_cmd, stroke_integral_m=integral)
+    return s._replace(extension_m=ext, stroke_cmd_m=stroke_cmd, stroke_integral_m=integral)
+
+
+def _min_energy(s: ControlState, in_stance, touchdown, last_apex_m, speed_m_per_s, stroke_m, dt, xp):
+    """The profile's extension at the next step's time since touchdown, clipped to [0, stroke] and moved
+    towards at most the rated speed; in flight back home as the ramp retracts. The coefficients are set
+    at touchdown from the apex the hop fell from; the stance and limit times are counted for the books."""
+    p = s.profile
+    alpha = xp.where(touchdown[..., None], stance_profile.alpha(p, last_apex_m, xp), s.alpha)
+    since = xp.where(touchdown, dt, s.since_touchdown_s + dt)
+    u = stance_profile.displacement_m(p, alpha, since, xp)
+    wanted = xp.where(in_stance, stance_profile.extension_m(p, u, xp), 0.0)
+    target = xp.clip(wanted, 0.0, stroke_m)
+    step = speed_m_per_s * dt
+    ext = s.extension_m + xp.clip(target - s.extension_m, -step, step)
+    stance_dt = xp.where(in_stance, dt, 0.0)
+    clipped = (wanted < 0.0) | (wanted > stroke_m)
+    limited = xp.abs(target - s.extension_m) > step
+    return s._replace(
+        extension_m=ext,
+        alpha=alpha,
+        since_touchdown_s=since,
+        wanted_m=wanted,
+        stance_s=s.stance_s + stance_dt,
+        clipped_s=s.clipped_s + xp.where(clipped, stance_dt, 0.0),
+        speed_limited_s=s.speed_limited_s + xp.where(limited, stance_dt, 0.0),
+    )

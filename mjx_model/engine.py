@@ -170,7 +170,7 @@ def _setup(st: ModelIndices, c: ctl.Controller, dc: bool, m, dz: Design):
         geo = raibert.geometry(dz, m.tendon_length0, *servo[:2], speed, servo[2], jnp)
         cs = raibert.init(c, geo, params.stance_time_gravity_s(dz), jnp)
     else:
-        cs = ctl.init(_law(st, c), dz.actuator_stroke_m, jnp)
+        cs = ctl.init(_law(st, c), dz.actuator_stroke_m, jnp, dz)
     tr = travel.init(jnp) if st.is_3d else None
     # The motor's measurement of each actuator's length and speed at the state it acts from.
     sense0 = (m.tendon_length0, jnp.zeros_like(m.tendon_length0)) if dc else None
@@ -338,6 +338,7 @@ def _cast(tree, precision: str):
 
 def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, dz: Design | None):
     """The compiled batch function and its arguments; `dz` replaces the (sharded) designs when given."""
+    ctl.check_mode(controller, options.mode)
     st = model_indices(options.mode, options.timestep_s, friction_key(designs), reduced(options.mode))
     mx, in_axes = batch_model(
         designs,

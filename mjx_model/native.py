@@ -149,6 +149,7 @@ def simulate(
       timings_s splits model building (build_s) from simulation (run_s).
     """
     designs = designs.validated()
+    ctl.check_mode(controller, options.mode)
     if timestep.split_needed(designs, options):  # one call per step and friction structure
         if on_step is not None or trace is not None:
             raise ValueError("on_step and trace need a fixed timestep_s (auto_timestep=False)")
@@ -173,7 +174,7 @@ def simulate(
     release = np.asarray(designs.drop_height_m, dtype=np.float64)  # the release counts as an apex
     three = controller.kind == "raibert" and st.is_3d  # three lengths; in vertical mode its height law
     law = raibert.pump_law(controller) if controller.kind == "raibert" and not st.is_3d else controller
-    cs, hs = (None if three else ctl.init(law, stroke, np)), hopstate.init(np, (n,), release)
+    cs, hs = (None if three else ctl.init(law, stroke, np, designs)), hopstate.init(np, (n,), release)
     tr = travel.init(np, (n,)) if st.is_3d else None
     if three:
         ri, geo, rs = _raibert_setup(designs, controller, models, length0, speed, dc)

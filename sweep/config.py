@@ -36,7 +36,7 @@ from design.search.spec import (
 )
 from design.settings import OptimiseSpec, ReportSpec, StepCheckSpec, Strict
 from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
-from mjx_model.controller import KINDS, Controller, default_apex_m
+from mjx_model.controller import KINDS, VERTICAL_ONLY, Controller, default_apex_m
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
 from mjx_model.motor import ACTUATOR_MODELS, DEFAULT_ACTUATOR_MODEL
@@ -115,9 +115,11 @@ class ControllerSpec(Strict):
     kind: Literal[KINDS] = "ramp"
     """The control law: none (actuators held at home, a passive drop), ramp (full stroke at rated speed each
     stance), energy (a per-stance stroke set by PI feedback on the apex error), raibert (3D: height law, foot
-    placement and attitude servo)."""
+    placement and attitude servo), min_energy (vertical only: the thesis's minimum-energy stance profile,
+    chapter 4.1, from the last apex to target_apex_m, clipped to the stroke and the rated speed)."""
     target_apex_m: Positive = Field(
-        default_apex_m("ramp"), description="energy law's apex; default 0.10 m, or 0.05 m for raibert"
+        default_apex_m("ramp"),
+        description="the apex the energy law and min_energy aim at; default 0.10 m, or 0.05 m for raibert",
     )
     gain_m_per_m: Finite = Field(Controller().gain_m_per_m, ge=0)
     """energy law: proportional gain, per-stance stroke (m) per metre of apex error."""
@@ -482,6 +484,7 @@ def _semantic_problems(cfg: SweepConfig) -> list[str]:
     return [
         *_timing_problems(cfg),
         *_planariser_problems(cfg),
+        *_controller_problems(cfg),
         *_space_problems(cfg),
         *_column_problems(cfg),
         *(_optimise_problems(cfg) if cfg.optimise is not None else []),
@@ -517,6 +520,18 @@ def _planariser_problems(cfg: SweepConfig) -> list[str]:
         "the vertical mode's slide; the 3D base is free)"
         for key, spec in specs
         if spec is not None and spec != 0
+    ]
+
+
+def _controller_problems(cfg: SweepConfig) -> list[str]:
+    """A controller kind that runs in vertical mode only (controller.VERTICAL_ONLY) under mode 3d."""
+    if cfg.mode != "3d" or cfg.controller.kind not in VERTICAL_ONLY:
+        return []
+    allowed = ", ".join(k for k in KINDS if k not in VERTICAL_ONLY)
+    return [
+        f"{cfg.where(('controller', 'kind'))}: {cfg.controller.kind} is not allowed in mode 3d; "
+        f"allowed: one of {allowed} (the thesis's minimum-energy stance model is vertical: run it with mode: "
+        "vertical)"
     ]
 
 

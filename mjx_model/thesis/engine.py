@@ -161,7 +161,7 @@ def _rollout(
     stroke = d.actuator_stroke_m
     q0, v0 = initial_state(d)
     hs0 = hopstate.init(jnp, (), d.drop_height_m)  # the release height counts as the last apex
-    carry0 = (jnp.zeros_like(q0[0]), q0, v0, ctl.init(c, stroke, jnp), hs0)
+    carry0 = (jnp.zeros_like(q0[0]), q0, v0, ctl.init(c, stroke, jnp, d), hs0)
 
     def body(carry, _):
         t, q, v, cs, hs = carry
