@@ -103,7 +103,6 @@ class ControlState(NamedTuple):
     profile: stance_profile.Profile | None = None  # the design's profile (constant)
     alpha: Any = None  # this stance's profile coefficients, set at touchdown from the last apex
     since_touchdown_s: Any = None  # profile time of the next command
-    wanted_m: Any = None  # the profile's extension before the stroke clip and the speed limit
     stance_s: Any = None  # time in stance under the profile, cumulative
     clipped_s: Any = None  # ... of it with the profile outside [0, stroke]
     speed_limited_s: Any = None  # ... of it with the (clipped) profile moving faster than the rated speed
@@ -126,7 +125,6 @@ def init(c: Controller, stroke_m: Any, xp: Any, design: Any = None) -> ControlSt
         profile=p,
         alpha=a,
         since_touchdown_s=zero,
-        wanted_m=zero,
         stance_s=zero,
         clipped_s=zero,
         speed_limited_s=zero,
@@ -196,7 +194,6 @@ def _min_energy(s: ControlState, in_stance, touchdown, last_apex_m, speed_m_per_
         extension_m=ext,
         alpha=alpha,
         since_touchdown_s=since,
-        wanted_m=wanted,
         stance_s=s.stance_s + stance_dt,
         clipped_s=s.clipped_s + xp.where(clipped, stance_dt, 0.0),
         speed_limited_s=s.speed_limited_s + xp.where(limited, stance_dt, 0.0),

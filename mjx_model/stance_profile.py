@@ -14,7 +14,6 @@ The profile is u, the displacement the thesis puts in series with the spring (th
 
 from __future__ import annotations
 
-import functools
 from typing import Any, NamedTuple
 
 import jax
@@ -65,9 +64,9 @@ def _one(d: Design, target_apex_m: Any) -> Profile:
     )
 
 
-@functools.partial(jax.jit, static_argnums=1)
-def _batch(d: Design, target_apex_m: float) -> Profile:
-    """`_one` over a batch, compiled once per target (the native engine's; op by op it takes seconds)."""
+@jax.jit
+def _batch(d: Design, target_apex_m: jax.Array) -> Profile:
+    """`_one` over a batch, compiled once per batch size (the native engine's; op by op it takes seconds)."""
     return jax.vmap(lambda one: _one(one, target_apex_m))(d)
 
 
@@ -84,7 +83,7 @@ def profile(d: Design, target_apex_m: float, like: Any, xp: Any) -> Profile:
     with jax.enable_x64(True):
         if xp is np:
             batch = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), d)
-            p = jax.tree.map(np.asarray, _batch(batch, float(target_apex_m)))
+            p = jax.tree.map(np.asarray, _batch(batch, jnp.asarray(target_apex_m, jnp.float64)))
         else:
             p = _one(d, target_apex_m)
     real = xp.asarray(like).dtype

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from design.report import figures, figures3d, interactive, report_scenarios, video
+from design.report import controllers, figures, figures3d, interactive, report_scenarios, video
 from design.report.document import Document, fmt
 from design.settings import ReportSpec
 from mjx_model import params as mparams
@@ -285,6 +285,7 @@ def build(run_dir: str | Path | Run, settings: Settings, out_dir: str | Path | N
         _reference_section,
         _trajectories,
         _best_budget,
+        _height_laws,
         _pitch_problem,
         _bode,
         _provenance,
@@ -894,6 +895,29 @@ def _best_budget(r: _Report) -> None:
     )
     if not _budget_figure(r, "energy_budget", 0, best, r.titles[0] + ": energy per hop"):
         doc.text("The top design completed no whole hop in the re-simulation: no energy budget.")
+
+
+def _height_laws(r: _Report) -> None:
+    """A min_energy run's top design under the ramp, the energy law and min_energy: battery energy per hop
+    at the same apex (design.report.controllers)."""
+    c, opts = r.settings.controller, r.settings.options
+    if c.kind != "min_energy" or opts.mode != "vertical" or r.ran.empty:
+        return
+    table = controllers.compare(designs_of(r.ran.iloc[:1]), opts)
+    doc = r.doc
+    doc.heading("Three height laws on the top design")
+    doc.text(
+        "The top design re-simulated in native MuJoCo for the run's duration under the ramp (the whole "
+        "stroke at rated speed each stance), the energy law and min_energy (the thesis's minimum-energy "
+        "stance profile, chapter 4.1), the last two aimed at the apex the ramp reaches (the ramp has no "
+        "target). Battery energy per hop is the run's steady mean and, at the common apex (the middle of "
+        "the apexes all three runs' hops pass through), interpolated along each run's own hops; a run "
+        "that climbs faster also banks more energy per hop (energy_margin_j). The min_energy profile's "
+        "shares of stance time outside the stroke and faster than the rated speed say how much of the "
+        "thesis's profile the screws could play. The common apex is empty where the runs' hops share no "
+        "apex (a law that cannot reach the ramp's apex)."
+    )
+    doc.table(table.drop(columns=["design"]))
 
 
 def _pitch_problem(r: _Report) -> None:
