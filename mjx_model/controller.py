@@ -180,7 +180,8 @@ def _min_energy(s: ControlState, in_stance, touchdown, last_apex_m, speed_m_per_
     towards at most the rated speed; in flight back home as the ramp retracts. The coefficients are set
     at touchdown from the apex the hop fell from; the stance and limit times are counted for the books."""
     p = s.profile
-    alpha = xp.where(touchdown[..., None], stance_profile.alpha(p, last_apex_m, xp), s.alpha)
+    fresh = stance_profile.alpha(p, last_apex_m, xp).astype(s.alpha.dtype)  # the carry's (float32 runs)
+    alpha = xp.where(touchdown[..., None], fresh, s.alpha)
     since = xp.where(touchdown, dt, s.since_touchdown_s + dt)
     u = stance_profile.displacement_m(p, alpha, since, xp)
     wanted = xp.where(in_stance, stance_profile.extension_m(p, u, xp), 0.0)

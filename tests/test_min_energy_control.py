@@ -24,7 +24,16 @@ from sweep.config import ConfigError, parse
 from tests import tiny_run
 from tests.conftest import THESIS_CASE
 from tests.test_motor import ELECTRICAL_RESIDUAL_SHARE
-from tests.test_native import APEX_TOL_F64_M, STANCE_TOL_F64_S, WORK_RTOL_F64, _assert_agree
+from tests.test_native import (
+    APEX_TOL_F32_M,
+    APEX_TOL_F64_M,
+    STANCE_TOL_F32_S,
+    STANCE_TOL_F64_S,
+    WORK_ATOL_F32_J,
+    WORK_RTOL_F32,
+    WORK_RTOL_F64,
+    _assert_agree,
+)
 
 TARGET_M = 0.10
 MIN_ENERGY = Controller("min_energy", target_apex_m=TARGET_M)
@@ -160,6 +169,24 @@ def test_mjx_and_native_agree_on_min_energy(min_energy_runs):
     _assert_agree(mjx_res, nat, STANCE_TOL_F64_S, APEX_TOL_F64_M, WORK_RTOL_F64)
     for key in ("electrical_j", "copper_j", "transmission_j"):
         np.testing.assert_allclose(mjx_res.hops[key], nat.hops[key], rtol=WORK_RTOL_F64, err_msg=key)
+
+
+@pytest.mark.slow
+def test_float32_profile_suffices():
+    """MJX's float32 option (the profile computed in float64, then cast) against float64 native MuJoCo, at
+    test_native's float32 tolerances. On the ideal servo: MJX float32 with dc_motor fails to trace for every
+    controller (the motor's sensed length comes back float64), which is not this law's to fix."""
+    designs = random_designs(2, 9, AROUND_THESIS)
+    opts = EngineOptions("vertical", 1.5, 0.0005)
+    f32 = get_engine("mjx")(designs, MIN_ENERGY, EngineOptions("vertical", 1.5, 0.0005, precision="float32"))
+    _assert_agree(
+        f32,
+        native.simulate(designs, MIN_ENERGY, opts),
+        STANCE_TOL_F32_S,
+        APEX_TOL_F32_M,
+        WORK_RTOL_F32,
+        WORK_ATOL_F32_J,
+    )
 
 
 @pytest.mark.slow
