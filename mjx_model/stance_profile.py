@@ -52,7 +52,9 @@ def _one(d: Design, target_apex_m: Any) -> Profile:
     moving = min_energy.stance_model(d, 1.0 / (2.0 * G), target_apex_m, t)  # v_td = 1 m/s
     nu0 = min_energy.min_energy_input(still).nu
     nu1 = min_energy.min_energy_input(moving).nu - nu0
-    lam, v = jnp.linalg.eig(still.a)
+    # The profile does not depend on the eigenvectors' scaling (alpha_i scales with V's column i, beta_i
+    # inversely), so their derivatives are valid for distinct eigenvalues: forward-mode gradients work.
+    lam, v = jax.lax.linalg.eig(still.a, compute_left_eigenvectors=False, enable_eigvec_derivs=True)
     beta = jnp.linalg.solve(v, still.b.astype(v.dtype))
     return Profile(
         rate_per_s=lam,

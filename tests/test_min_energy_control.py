@@ -7,8 +7,11 @@ tolerances, and the thesis robot on the DC motor for a whole 3 s run beside the 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -123,6 +126,28 @@ def test_touchdown_speed_enters_linearly(profiles):
         got = stance_profile.displacement_m(p, alpha, np.full(len(batch), mid), np)[i]
         assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
     assert math.sqrt(2 * GRAVITY_M_PER_S2 * h) > 1.0  # outside the fit's two points
+
+
+def test_profile_has_forward_derivatives():
+    """jax.jvp through the profile (as `optimise`'s gradients take it) matches a central difference in k:
+    the eigenvector derivatives it rests on are valid because u does not depend on their scaling. 1e-6:
+    the difference's truncation (h / k)^2 ~ 2e-8 and its round-off 1e-16 |u| / (h du/dk) ~ 1e-10."""
+
+    def u_mid(k):
+        with jax.enable_x64(True):
+            d = dataclasses.replace(
+                jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), THESIS_CASE), spring_k_n_per_m=k
+            )
+            p = stance_profile.profile(d, TARGET_M, jnp.zeros(()), jnp)
+            return stance_profile.displacement_m(
+                p, stance_profile.alpha(p, jnp.asarray(0.05), jnp), jnp.asarray(0.07), jnp
+            )
+
+    with jax.enable_x64(True):
+        _, du_dk = jax.jvp(u_mid, (jnp.asarray(3500.0),), (jnp.asarray(1.0),))
+        central = (u_mid(jnp.asarray(3500.5)) - u_mid(jnp.asarray(3499.5))) / 1.0
+    assert abs(float(du_dk)) > 1e-7
+    np.testing.assert_allclose(float(du_dk), float(central), rtol=1e-6)
 
 
 # ---- flights: the thesis robot for 3 s, the books, MJX = native ----------------------------------------
