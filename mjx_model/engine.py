@@ -190,13 +190,15 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
     dt = m.opt.timestep
     three = geo is not None  # three lengths; in vertical mode its height law alone
     length_cmd = cs.ctrl_m if three else m.tendon_length0 + cs.extension_m
-    u = motor.duty(dz, length_cmd, sense[0], sense[1], dt, jnp) if dc else None
+    # the duty in the data's precision (a float64 design must not promote a float32 step)
+    u = motor.duty(dz, length_cmd, sense[0], sense[1], dt, jnp).astype(d.ctrl.dtype) if dc else None
     d_in, d = d, d.replace(ctrl=u if dc else length_cmd)
     d1 = _mjx_step(m, d)
     obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
     el = None
     if dc:
-        obs, sense, el = _motor_obs(st, obs, dz, u, d, d1, dt)
+        obs, measured, el = _motor_obs(st, obs, dz, u, d, d1, dt)
+        sense = tuple(x.astype(s.dtype) for x, s in zip(measured, sense, strict=True))
     hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
     if st.is_3d:
         com = d1.subtree_com[st.base_body]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -66,6 +68,15 @@ def vertical_pair_f32():
 
 
 @pytest.fixture(scope="session")
+def vertical_pair_f32_motor():
+    designs = _random_designs(7, 5)
+    options = EngineOptions("vertical", DURATION_S, DT_S, precision="float32", actuator_model="dc_motor")
+    mjx_res = get_engine("mjx")(designs, RAMP, options)
+    nat_res = get_engine("native")(designs, RAMP, dataclasses.replace(options, precision="float64"))
+    return designs, mjx_res, nat_res
+
+
+@pytest.fixture(scope="session")
 def tilted_pair():
     designs = _random_designs(11, 5, tilt_deg=TILT_DEG)
     return (designs, *_run_both(designs, EngineOptions("3d", DURATION_S, DT_S)))
@@ -103,6 +114,19 @@ def test_mjx_float32_and_native_agree_vertical(vertical_pair_f32):
     """MJX's float32 option against float64 MuJoCo C, within float32 round-off."""
     _, mjx_res, nat_res = vertical_pair_f32
     _assert_agree(mjx_res, nat_res, STANCE_TOL_F32_S, APEX_TOL_F32_M, WORK_RTOL_F32, WORK_ATOL_F32_J)
+
+
+def test_mjx_float32_on_the_dc_motor_and_native_agree_vertical(vertical_pair_f32_motor):
+    """float32 with the DC motor (the configs' default actuator) against float64 MuJoCo C: the duty and the
+    motor's measurement stay in the data's precision, within the same float32 round-off."""
+    _, mjx_res, nat_res = vertical_pair_f32_motor
+    _assert_agree(mjx_res, nat_res, STANCE_TOL_F32_S, APEX_TOL_F32_M, WORK_RTOL_F32, WORK_ATOL_F32_J)
+    np.testing.assert_allclose(
+        mjx_res.metrics["electrical_energy_per_hop_j"],
+        nat_res.metrics["electrical_energy_per_hop_j"],
+        rtol=WORK_RTOL_F32,
+        atol=WORK_ATOL_F32_J,
+    )
 
 
 def test_mjx_and_native_agree_3d(tilted_pair):
