@@ -790,12 +790,32 @@ def no_effect_warnings(cfg: SweepConfig) -> list[str]:
         inert |= {f: f"is a gain of kind raibert (kind is {cfg.controller.kind})" for f in CONTROLLER_FIELDS}
     spec = cfg.design_spec()
     origin = {f: ("controller", f) for f in CONTROLLER_FIELDS if f in cfg.controller.model_fields_set}
-    return [
+    out = [
         f"warning: {cfg.where(origin.get(f, ('design', f)))}: {f} = {getattr(spec, f):g} {why}: it changes "
         "nothing in this run"
         for f, why in inert.items()
         if isinstance(getattr(spec, f), float) and f in cfg.design.model_fields_set | set(origin)
     ]
+    return out + [
+        f"warning: {cfg.where(('controller', f))}: {f} {why} (kind is {cfg.controller.kind}): it changes "
+        "nothing in this run"
+        for f, why in _inert_settings(cfg.controller).items()
+        if f in cfg.controller.model_fields_set
+    ]
+
+
+def _inert_settings(c: ControllerSpec) -> dict[str, str]:
+    """The control law's own settings (not the raibert gains) that the chosen kind does not read, with why
+    (target_apex_m is left out: its default is filled in by kind, so a config always holds it)."""
+    energy_law = c.kind == "energy" or (c.kind == "raibert" and c.pump == "energy")
+    out = (
+        {}
+        if energy_law
+        else {"gain_m_per_m": "is the energy law's gain (kind energy, or raibert's pump energy)"}
+    )
+    if c.kind != "raibert":
+        out |= {f: "is a setting of kind raibert" for f in ("pump", "target_velocity_m_per_s")}
+    return out
 
 
 def _cluster_problems(cfg: SweepConfig) -> list[str]:

@@ -305,3 +305,38 @@ def test_a_fixed_value_with_no_effect_is_warned_not_refused():
         config.no_effect_warnings(config.parse(text.replace("kind: ramp", "kind: raibert") + "mode: 3d\n"))
         == []
     )
+
+
+@pytest.mark.parametrize(
+    ("kind", "setting", "warned"),
+    [
+        ("min_energy", "gain_m_per_m: 0.5", True),
+        ("ramp", "gain_m_per_m: 0.5", True),
+        ("energy", "gain_m_per_m: 0.5", False),
+        ("ramp", "pump: ramp", True),
+        ("ramp", "target_velocity_m_per_s: [0.1, 0.0]", True),
+    ],
+)
+def test_a_control_setting_the_kind_does_not_read_is_warned(kind, setting, warned):
+    text = f"name: w\nduration_s: 1.0\ncontroller:\n  kind: {kind}\n  {setting}\n"
+    got = config.no_effect_warnings(config.parse(text, "w.yaml"))
+    key = setting.split(":")[0]
+    assert len(got) == int(warned)
+    for w in got:
+        assert w.startswith(f"warning: w.yaml:5: controller.{key}: {key} ")
+        assert w.endswith(f"(kind is {kind}): it changes nothing in this run")
+
+
+def test_raibert_reads_the_energy_gain_only_with_its_energy_pump():
+    text = (
+        "name: w\nmode: 3d\nduration_s: 1.0\ncontroller:\n  kind: raibert\n  pump: {pump}\n"
+        "  gain_m_per_m: 0.5\n"
+    )
+    assert config.no_effect_warnings(config.parse(text.format(pump="energy"), "w.yaml")) == []
+    (w,) = config.no_effect_warnings(config.parse(text.format(pump="ramp"), "w.yaml"))
+    assert w.startswith("warning: w.yaml:7: controller.gain_m_per_m: gain_m_per_m is the energy law's gain")
+
+
+def test_no_shipped_config_is_warned():
+    for path in sorted(CONFIGS.glob("*.yaml")):
+        assert config.no_effect_warnings(config.load(path)) == [], path.name
