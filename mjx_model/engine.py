@@ -274,6 +274,7 @@ def _motor_obs(st: ModelIndices, obs: hopstate.Obs, dz: Design, u, d0, d1, dt):
         p_transmission_w=n * el.p_transmission_w,
         current_sq_a2=n * el.current_sq_a2,
         motor_current_a=el.peak_current_a,
+        current_sq_each_a2=el.current_sq_each_a2 if n == 1 else None,  # 3D: each screw its own motor
     )
     return obs, (d1.ten_length + dt * v_end, v_end), el
 

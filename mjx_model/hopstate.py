@@ -45,6 +45,11 @@ MAX_TILT_DEG = 45.0
 """A 3D hopper whose base tilts past this, or whose base ring touches the ground, has fallen."""
 SPEED_LIMIT_M_PER_S = 100.0
 """A variant whose state is non-finite or moves faster than this has diverged."""
+N_MOTORS = 3
+"""The tripod's screws, each on its own motor: their squared currents are booked one by one, so that the
+heat columns can follow the most loaded of them (mjx_model.metrics)."""
+MOTOR_CURRENT_FIELDS = tuple(f"motor{k}_current_sq_a2_s" for k in range(N_MOTORS))
+"""The hop-record fields of each motor's cumulative squared current (A^2 s) at each touchdown."""
 
 EVENT_FIELDS = {
     "touchdown": (
@@ -59,13 +64,15 @@ EVENT_FIELDS = {
         "copper_j",
         "transmission_j",
         "current_sq_a2_s",
+        *MOTOR_CURRENT_FIELDS,
     ),
     "flight": ("flight_s",),  # closed at the next touchdown
     "liftoff": ("stance_s", "peak_force_n", "stroke_m"),
     "apex": ("apex_m",),
 }
 """The hop-record fields, by the event that writes them, each event all of its fields at one hop index
-(electrical_j to current_sq_a2_s are the DC motor's books, mjx_model.motor; NaN under the ideal servo)."""
+(electrical_j to the motors' current_sq fields are the DC motor's books, mjx_model.motor; NaN under the
+ideal servo)."""
 HOP_FIELDS = tuple(k for keys in EVENT_FIELDS.values() for k in keys)
 MAX_BLOCK_STEPS = 32
 """`scan`'s largest block between flushes (at 0.5 ms: 16 ms, inside the 20 ms debounce)."""
@@ -96,6 +103,9 @@ class Obs(NamedTuple):
     p_transmission_w: Any = float("nan")
     current_sq_a2: Any = float("nan")
     motor_current_a: Any = float("nan")
+    current_sq_each_a2: Any = None
+    """(..., N_MOTORS) each motor's I^2; None where the three motors move alike (vertical mode), each
+    then a third of current_sq_a2."""
 
 
 class HopState(NamedTuple):
@@ -127,6 +137,7 @@ class HopState(NamedTuple):
     copper_j: Any
     transmission_j: Any
     current_sq_a2_s: Any
+    current_sq_each_a2_s: Any  # (..., N_MOTORS)
     peak_current_a: Any
     friction_j: Any = 0.0  # cumulative dry-friction loss
     pending: dict | None = None
@@ -170,6 +181,7 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
         copper_j=z,
         transmission_j=z,
         current_sq_a2_s=z,
+        current_sq_each_a2_s=xp.zeros(shape + (N_MOTORS,)),
         peak_current_a=z,
         pending=pending,
     )
@@ -266,6 +278,9 @@ def _status(s: HopState, o: Obs, is_3d: bool, xp: Any) -> tuple[Any, Any, Any]:
 
 def _books(s: HopState, o: Obs, live: Any, dt: float, xp: Any) -> dict[str, Any]:
     """The cumulative energy books (HopState fields) after this step, frozen once a variant is not live."""
+    each = o.current_sq_each_a2
+    if each is None:  # the motors move alike
+        each = xp.asarray(o.current_sq_a2 / N_MOTORS)[..., None] + xp.zeros(N_MOTORS)
     return {
         "work_j": s.work_j + xp.where(live, o.p_actuator_w * dt, 0.0),
         "damping_j": s.damping_j + xp.where(live, o.p_damping_w * dt, 0.0),
@@ -276,6 +291,7 @@ def _books(s: HopState, o: Obs, live: Any, dt: float, xp: Any) -> dict[str, Any]
         "copper_j": s.copper_j + xp.where(live, o.p_copper_w * dt, 0.0),
         "transmission_j": s.transmission_j + xp.where(live, o.p_transmission_w * dt, 0.0),
         "current_sq_a2_s": s.current_sq_a2_s + xp.where(live, o.current_sq_a2 * dt, 0.0),
+        "current_sq_each_a2_s": s.current_sq_each_a2_s + xp.where(live[..., None], each * dt, 0.0),
     }
 
 
@@ -296,6 +312,7 @@ def _event_values(s: HopState, o: Obs, books: dict[str, Any], dt: float) -> dict
         "copper_j": books["copper_j"],
         "transmission_j": books["transmission_j"],
         "current_sq_a2_s": books["current_sq_a2_s"],
+        **{key: books["current_sq_each_a2_s"][..., k] for k, key in enumerate(MOTOR_CURRENT_FIELDS)},
         # Lift-off i: stance i ends at the last contact.
         "stance_s": s.t_last_contact - s.t_touchdown,
         "peak_force_n": s.stance_peak_force_n,

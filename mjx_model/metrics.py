@@ -7,6 +7,7 @@ the optimiser inside jit in jax.numpy. NaN marks what a hop did not reach; every
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import jax
@@ -29,9 +30,10 @@ METRIC_NAMES_MOTOR: tuple[str, ...] = (
 )
 """The DC motor's books (actuator_model dc_motor; NaN under the ideal servo): battery energy in per hop,
 its copper and transmission losses, the largest |electrical - (work + copper + transmission)| of a hop,
-peak and rms current of one actuator, mechanical work over electrical energy, and the energy margin as
-battery energy (energy_margin_j / motor_efficiency). The heat columns (thermal.METRIC_NAMES_HEAT) follow
-from the same rms current."""
+peak current of one actuator and the three's rms current together, mechanical work over electrical energy,
+and the energy margin as battery energy (energy_margin_j / motor_efficiency). The heat columns
+(thermal.METRIC_NAMES_HEAT) follow from the most loaded motor's rms current over the same hops (the three
+alike in vertical mode)."""
 METRIC_NAMES: tuple[str, ...] = (
     "status",
     "n_hops",
@@ -105,6 +107,10 @@ def _motor(xp, s: hopstate.HopState, designs: Design, hops: dict, out: dict) -> 
     motor_residual = hops["electrical_j"] - (hops["work_j"] + hops["copper_j"] + hops["transmission_j"])
     hop_s = out["stance_time_s"] + out["flight_time_s"]
     current_sq = _steady_mean(xp, hops["current_sq_a2_s"]) / (params.N_ACTUATORS * hop_s)
+    # The heat follows the most loaded motor: in 3D the screws share the load unequally, and the hottest
+    # motor is the one that overheats.
+    each_sq = [_steady_mean(xp, hops[key]) / hop_s for key in hopstate.MOTOR_CURRENT_FIELDS]
+    hottest_sq = functools.reduce(xp.maximum, each_sq)
     efficiency = out["actuator_work_per_stance_j"] / electrical
     return {
         "electrical_energy_per_hop_j": electrical,
@@ -115,7 +121,7 @@ def _motor(xp, s: hopstate.HopState, designs: Design, hops: dict, out: dict) -> 
         "rms_motor_current_a": xp.sqrt(xp.maximum(current_sq, 0.0)),
         "motor_efficiency": efficiency,
         "electrical_margin_j": out["energy_margin_j"] / efficiency,
-        **thermal.columns(designs, current_sq, xp),
+        **thermal.columns(designs, hottest_sq, xp),
     }
 
 
@@ -126,7 +132,8 @@ def hop_table(s: hopstate.HopState) -> dict[str, Any]:
     out = {k: h[k] for k in ("stance_s", "flight_s", "apex_m", "peak_force_n", "stroke_m")}
     for key in ("work_j", "damping_j", "contact_j", "stop_j", "friction_j"):
         out[key] = _diff(xp, h[key])
-    for key in ("electrical_j", "copper_j", "transmission_j", "current_sq_a2_s"):  # the DC motor's books
+    motor_books = ("electrical_j", "copper_j", "transmission_j", "current_sq_a2_s")  # the DC motor's books
+    for key in (*motor_books, *hopstate.MOTOR_CURRENT_FIELDS):
         out[key] = _diff(xp, h[key])
     out["delta_energy_j"] = _diff(xp, h["energy_td_j"])
     out["loss_j"] = out["damping_j"] + out["contact_j"] + out["stop_j"] + out["friction_j"]

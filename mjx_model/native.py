@@ -305,6 +305,7 @@ def _motor_obs(st, obs: hopstate.Obs, f, m: mujoco.MjModel, per_actuator: Design
         p_transmission_w=el.p_transmission_w,
         current_sq_a2=el.current_sq_a2,
         motor_current_a=el.peak_current_a,
+        current_sq_each_a2=el.current_sq_each_a2 if st.copies == 1 else None,  # 3D: each screw its own motor
     )
     return obs, (f["ten_length"] + dt * v_end, v_end), el
 

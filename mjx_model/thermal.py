@@ -7,14 +7,17 @@ Copper heating goes with I^2, so a motor carrying an rms current I_rms heats as 
 of the time at its rated current: the figure to hold against the catalogue's duty cycle. The winding is
 one thermal node (heat capacity C, resistance R_th to the ambient, time constant tau = R_th C):
 
-    C dT/dt = P - (T - T_amb) / R_th,   P = R I_rms^2  (one motor's mean copper loss),
+    C dT/dt = P - (T - T_amb) / R_th,   P = R I_rms^2  (the most loaded motor's mean copper loss),
     steady state T_ss = T_amb + P R_th,   from ambient  T(t) = T_amb + P R_th (1 - exp(-t / tau)),
 
 the form of MuJoCo's thermal sensor plugin. P is the judged hops' mean (the hops after the first, as
 every metric), so T(t) is continuous hopping at that mean: the within-hop ripple, far shorter than tau,
-is averaged out. R is the design's constant winding resistance (copper's rise with temperature is not
-modelled; the CARE33 defaults are fitted with the same constant R, see mjx_model.catalogue). Under the
-ideal servo there is no current, so every column here is NaN.
+is averaged out. Each of the tripod's three screws has its own motor, and in 3D they share the load
+unequally (running, one does nearly all the work): the columns are the most loaded motor's, the one with
+the highest I_rms^2 over the judged hops, since it is the one that overheats. R is the design's constant
+winding resistance (copper's rise with temperature is not modelled; the CARE33 defaults are fitted with the
+same constant R, see mjx_model.catalogue). Under the ideal servo there is no current, so every column here
+is NaN.
 """
 
 from __future__ import annotations
@@ -29,8 +32,8 @@ METRIC_NAMES_HEAT: tuple[str, ...] = (
     "winding_temperature_c",
     "winding_temperature_10min_c",
 )
-"""The heat columns (mjx_model.metrics): duty cycle used, one motor's mean copper loss, the winding's
-steady-state temperature and its temperature after HEAT_AFTER_S of hopping from ambient."""
+"""The heat columns (mjx_model.metrics), all the most loaded motor's: duty cycle used, mean copper loss, the
+winding's steady-state temperature and its temperature after HEAT_AFTER_S of hopping from ambient."""
 
 
 def duty_cycle_used(d, mean_sq_current_a2) -> Any:
@@ -56,9 +59,9 @@ def temperature_after_c(d, loss_w, time_s, xp) -> Any:
 
 
 def columns(d, mean_sq_current_a2, xp) -> dict[str, Any]:
-    """METRIC_NAMES_HEAT from one motor's mean squared current I_rms^2 over the judged hops (A^2; NaN
-    where it is NaN, as under the ideal servo). Taken as I_rms^2, not I_rms, so no square root stands
-    between the current and the optimiser's gradients."""
+    """METRIC_NAMES_HEAT from one motor's (the most loaded one's) mean squared current I_rms^2 over the
+    judged hops (A^2; NaN where it is NaN, as under the ideal servo). Taken as I_rms^2, not I_rms, so no
+    square root stands between the current and the optimiser's gradients."""
     loss = copper_loss_w(d, mean_sq_current_a2)
     return {
         "duty_cycle_used": duty_cycle_used(d, mean_sq_current_a2),

@@ -171,19 +171,24 @@ _METRICS: dict[str, str] = {
     "transmission_loss_per_hop_j": "dc_motor: of which lost in the screw (efficiency < 1)",
     "electrical_residual_j": "dc_motor: largest |electrical - (work + copper + transmission)| of a hop",
     "peak_motor_current_a": "dc_motor: largest current of one actuator",
-    "rms_motor_current_a": "dc_motor: rms current of one actuator over the hops after the first",
+    "rms_motor_current_a": "dc_motor: rms current of the three actuators together (their mean square) over "
+    "the hops after the first",
     "motor_efficiency": "dc_motor: actuator_work_per_stance_j / electrical_energy_per_hop_j",
     "electrical_margin_j": "dc_motor: the energy margin as battery energy, "
     "energy_margin_j / motor_efficiency",
-    "duty_cycle_used": "dc_motor heat: (rms_motor_current_a / motor_rated_current_a)², the share of time at "
-    "the rated current that heats the copper as much (`{max: rated}`: motor_duty_cycle_share, the "
-    "catalogue's duty cycle); NaN under the ideal servo, which draws no current (mjx_model.thermal)",
-    "motor_copper_loss_w": "dc_motor heat: one motor's mean copper loss R I_rms² over the hops after the "
-    "first; NaN under the ideal servo",
-    "winding_temperature_c": "dc_motor heat: the winding's steady-state temperature when hopping goes on, "
+    "duty_cycle_used": "dc_motor heat: (I_rms / motor_rated_current_a)² of the most loaded motor (the one "
+    "with the highest rms current over the hops after the first; in vertical mode the three move alike and "
+    "I_rms is rms_motor_current_a), the share of time at the rated current that heats the copper as much "
+    "(`{max: rated}`: motor_duty_cycle_share, the catalogue's duty cycle); NaN under the ideal servo, which "
+    "draws no current (mjx_model.thermal)",
+    "motor_copper_loss_w": "dc_motor heat: the most loaded motor's mean copper loss R I_rms² over the hops "
+    "after the first; NaN under the ideal servo",
+    "winding_temperature_c": "dc_motor heat: the most loaded motor's winding's steady-state temperature "
+    "when hopping goes on, "
     "ambient_temperature_c + motor_copper_loss_w × motor_thermal_resistance_k_per_w (`{max: rated}`: "
     "motor_winding_limit_c); NaN under the ideal servo",
-    "winding_temperature_10min_c": "dc_motor heat: the winding's temperature after 10 minutes of hopping "
+    "winding_temperature_10min_c": "dc_motor heat: the most loaded motor's winding's temperature after 10 "
+    "minutes of hopping "
     "from ambient, ambient + loss × R_th × (1 - exp(-600 s / motor_thermal_time_constant_s)) "
     "(`{max: rated}`: motor_winding_limit_c); NaN under the ideal servo",
 }

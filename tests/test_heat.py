@@ -24,21 +24,24 @@ RTOL = 1e-12
 """Closed forms against the same closed forms reached another way: float64 rounding only."""
 
 
-def _carry(current_a: float, n_hops: int = 6, stance_s: float = 0.15, flight_s: float = 0.25):
-    """A hop carry of a motor drawing a constant current_a in each of the three actuators: every hop's
-    books (cumulative at each touchdown) hold 3 I^2 t of squared current and 3 R I^2 t of copper loss."""
+def _carry(current_a, n_hops: int = 6, stance_s: float = 0.15, flight_s: float = 0.25):
+    """A hop carry of motors drawing constant currents (current_a: one for all three actuators, or one
+    each): every hop's books (cumulative at each touchdown) hold each motor's I^2 t of squared current, and
+    their sums of squared current and of copper loss R I^2 t."""
     s = hopstate.init(np, (1,))
     period = stance_s + flight_s
     t_td = np.arange(n_hops) * period
     hops = dict(s.hops)
     full = np.full((1, hopstate.MAX_HOPS), np.nan)
     r = Design().motor_resistance_ohm
+    each_a = np.broadcast_to(np.asarray(current_a, dtype=float), (params.N_ACTUATORS,))
     for key, value in {
         "stance_s": np.full(n_hops, stance_s),
         "flight_s": np.full(n_hops, flight_s),
         "apex_m": np.full(n_hops, 0.05),
-        "current_sq_a2_s": params.N_ACTUATORS * current_a**2 * t_td,
-        "copper_j": params.N_ACTUATORS * r * current_a**2 * t_td,
+        "current_sq_a2_s": np.sum(each_a**2) * t_td,
+        "copper_j": r * np.sum(each_a**2) * t_td,
+        **{key: i_a**2 * t_td for key, i_a in zip(hopstate.MOTOR_CURRENT_FIELDS, each_a, strict=True)},
     }.items():
         rec = full.copy()
         rec[0, :n_hops] = value
@@ -60,6 +63,19 @@ def test_duty_cycle_of_a_constant_current(current_a):
     assert m["rms_motor_current_a"][0] == pytest.approx(current_a, rel=RTOL)
     loss_w = Design().motor_resistance_ohm * current_a**2
     assert m["motor_copper_loss_w"][0] == pytest.approx(loss_w, rel=RTOL)
+
+
+def test_the_heat_is_the_most_loaded_motors():
+    """Three motors at 1, 2 and 3 A: the heat columns are the 3 A motor's, (3 / 3.5)^2 and R 9 A^2, while
+    the rms current is the three's together, sqrt(14 / 3) A."""
+    d = Design.stack([Design()])
+    m = metrics.summarise(_carry([1.0, 2.0, 3.0]), d)
+    assert m["duty_cycle_used"][0] == pytest.approx((3.0 / 3.5) ** 2, rel=RTOL)
+    assert m["motor_copper_loss_w"][0] == pytest.approx(Design().motor_resistance_ohm * 9.0, rel=RTOL)
+    assert m["rms_motor_current_a"][0] == pytest.approx(math.sqrt(14.0 / 3.0), rel=RTOL)
+    hot = thermal.columns(Design(), 9.0, np)
+    for k in HEAT:
+        assert m[k][0] == pytest.approx(hot[k], rel=RTOL), k
 
 
 def test_steady_state_and_rise_are_the_first_order_closed_form():

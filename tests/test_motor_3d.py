@@ -10,9 +10,16 @@ import pytest
 import test_motor
 from test_motor import DYNO_WINDOW_S, LINE_RTOL
 from test_native import WORK_RTOL_F64
-from test_raibert import APEX_TOL_F64_M, DT_S, STANCE_TOL_F64_S, thesis
+from test_raibert import (
+    APEX_TOL_F64_M,
+    DT_S,
+    STANCE_TOL_F64_S,
+    ReleaseFlight,
+    assert_release_flight_finding,
+    thesis,
+)
 
-from mjx_model import motor, native, params, travel
+from mjx_model import hopstate, motor, native, params, thermal, travel
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
@@ -60,6 +67,36 @@ def _assert_books(res) -> None:
     assert np.all(m["max_motor_rms_current_a"] <= m["peak_motor_current_a"])
 
 
+def _per_motor_mean_sq(res) -> np.ndarray:
+    """Each motor's I_rms^2 over the hops after the first (n, 3), from the per-motor hop records, as the
+    heat columns judge it: the hops' mean squared-current integral over the mean hop duration."""
+    hop_s = res.metrics["stance_time_s"] + res.metrics["flight_time_s"]
+    each = [np.nanmean(res.hops[key][:, 1:], axis=1) for key in hopstate.MOTOR_CURRENT_FIELDS]
+    return np.stack(each, axis=1) / hop_s[:, None]
+
+
+HEAT_RTOL = 1e-9
+"""The heat columns against the same hop records averaged here: float64 summation order only."""
+
+
+def _assert_heat_is_the_most_loaded_motors(res) -> np.ndarray:
+    """The per-motor records add up to the three's total, and the heat columns are the most loaded motor's
+    (the highest I_rms^2), not the three's mean; returns each motor's I_rms^2."""
+    h, m = res.hops, res.metrics
+    total = sum(h[key] for key in hopstate.MOTOR_CURRENT_FIELDS)
+    np.testing.assert_allclose(total, h["current_sq_a2_s"], rtol=HEAT_RTOL, atol=1e-12)
+    each = _per_motor_mean_sq(res)
+    hottest = each.max(axis=1)
+    d = Design.stack([thesis()])
+    np.testing.assert_allclose(m["duty_cycle_used"], hottest / d.motor_rated_current_a**2, rtol=HEAT_RTOL)
+    loss = d.motor_resistance_ohm * hottest
+    np.testing.assert_allclose(m["motor_copper_loss_w"], loss, rtol=HEAT_RTOL)
+    rise = loss * d.motor_thermal_resistance_k_per_w
+    np.testing.assert_allclose(m["winding_temperature_c"], d.ambient_temperature_c + rise, rtol=HEAT_RTOL)
+    np.testing.assert_allclose(m["rms_motor_current_a"] ** 2, each.mean(axis=1), rtol=HEAT_RTOL)
+    return each
+
+
 # ---- quick -------------------------------------------------------------------------------------
 
 
@@ -76,6 +113,7 @@ def test_thesis_robot_on_the_motor_hops_in_place_short():
                 assert np.isfinite(m[key]), key
         assert np.isnan(m["cost_of_transport"])  # in place: it does not travel
     _assert_books(res)
+    _assert_heat_is_the_most_loaded_motors(res)
     ideal = native.simulate(Design.stack([thesis()]), IN_PLACE, EngineOptions("3d", 0.3, DT_S))
     assert np.isnan(ideal.metrics["electrical_energy_per_hop_j"]).all()
     assert np.isnan(ideal.metrics["max_motor_rms_current_a"]).all()
@@ -125,15 +163,40 @@ def test_speed_load_line_per_screw_matches_vertical_mode(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def in_place_10s():
-    return native.simulate(Design.stack([thesis(initial_tilt_deg=1.0)]), IN_PLACE, _dc(10.0))
+def in_place_10s_traced():
+    """The thesis robot from 1 degree and the 20 mm lead from 5, 10 s on the motor, release flights traced."""
+    designs = Design.stack([thesis(initial_tilt_deg=1.0), thesis(initial_tilt_deg=5.0, lead_m=0.02)])
+    release = ReleaseFlight()
+    return native.simulate(designs, IN_PLACE, _dc(10.0), on_step=release), release
 
 
 @pytest.mark.slow
-def test_thesis_robot_on_the_motor_hops_in_place_for_10_s(in_place_10s):
-    m = _rows(in_place_10s, 0)
+def test_thesis_robot_on_the_motor_hops_in_place_for_10_s(in_place_10s_traced):
+    res, _ = in_place_10s_traced
+    m = _rows(res, 0)
     assert m["status"] == 0 and m["n_hops"] >= 25 and m["drift_m"] < 0.2, m
-    _assert_books(in_place_10s)
+    _assert_books(res)
+    _assert_heat_is_the_most_loaded_motors(res)
+
+
+MOTOR_RELEASE_PEAK_DEG = (22.0, 30.0)
+"""The 20 mm lead's peak tilt from 5 deg on the motor, 10 s: 26.0 deg measured (native, 0.5 ms), in the
+second and third stances (18.9 and 25.8 deg in the first two hops after the release flight's 11.0); the
+band is a regression alarm around it, the fall limit (45 deg) far above."""
+
+
+@pytest.mark.slow
+def test_twenty_mm_lead_on_the_motor_recovers_from_five_degrees(in_place_10s_traced):
+    """On the motor the release flight is the same physics as on the ideal servo (the base turns 2.42 x the
+    leg's swing the other way, to the 11-degree budget), and the robot recovers; but the peak tilt is no
+    longer the release flight's: raibert's attitude servo, tuned on the ideal servo, treats the hip as a
+    torque source, and the voltage-driven motor lets the next stances tilt the base to 26 deg."""
+    res, release = in_place_10s_traced
+    m = _rows(res, 1)
+    assert m["status"] == 0 and m["n_hops"] >= 25 and m["drift_m"] < 0.2, m
+    assert_release_flight_finding(release, 1, thesis(initial_tilt_deg=5.0, lead_m=0.02), 5.0)
+    assert m["max_tilt_deg"] > release.peak[1] + 5.0  # after the release flight
+    assert MOTOR_RELEASE_PEAK_DEG[0] < m["max_tilt_deg"] < MOTOR_RELEASE_PEAK_DEG[1], m["max_tilt_deg"]
 
 
 RUN_RTOL = 0.15
@@ -163,6 +226,11 @@ def test_twenty_mm_lead_on_the_motor_runs_at_a_tenth_of_a_metre_per_second():
 
 # ---- MJX against native MuJoCo -------------------------------------------------------------------
 
+HEAT_UNEQUAL = 1.02
+"""The least ratio of the most loaded motor's I_rms^2 to the three's mean that shows the loads unequal in the
+cross-check's run (measured 1.068 and 1.040, native, 1.5 s): far above the 1e-9 the heat is checked to, so
+the heat taken from the mean would fail the check."""
+
 
 @pytest.mark.slow  # MJX compiles the 3D motor model for about 30 s
 def test_mjx_and_native_agree_in_3d_on_the_motor():
@@ -182,6 +250,11 @@ def test_mjx_and_native_agree_in_3d_on_the_motor():
     atol = APEX_TOL_F64_M * float(params.total_mass_kg(thesis())) * params.GRAVITY_M_PER_S2
     for key in ("work_j", "electrical_j", "copper_j", "transmission_j"):
         np.testing.assert_allclose(a.hops[key], b.hops[key], rtol=WORK_RTOL_F64, atol=atol, err_msg=key)
+    # Running sideways loads the three screws unequally (measured: the most loaded motor's I_rms^2 1.04-1.07
+    # times the three's mean): the heat columns follow the most loaded one, in both engines alike.
+    each = _assert_heat_is_the_most_loaded_motors(b)
+    np.testing.assert_allclose(_assert_heat_is_the_most_loaded_motors(a), each, rtol=WORK_RTOL_F64)
+    assert (each.max(axis=1) > HEAT_UNEQUAL * each.mean(axis=1)).all(), each
     for key in (
         "electrical_energy_per_hop_j",
         "peak_motor_current_a",
@@ -190,5 +263,6 @@ def test_mjx_and_native_agree_in_3d_on_the_motor():
         "max_motor_rms_current_a",
         "distance_m",
         "drift_m",
+        *thermal.METRIC_NAMES_HEAT,
     ):
         np.testing.assert_allclose(a.metrics[key], b.metrics[key], rtol=WORK_RTOL_F64, err_msg=key)
