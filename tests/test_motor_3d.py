@@ -112,6 +112,8 @@ def test_thesis_robot_on_the_motor_hops_in_place_short():
             if key not in ("cost_of_transport", "mechanical_cost_of_transport"):
                 assert np.isfinite(m[key]), key
         assert np.isnan(m["cost_of_transport"])  # in place: it does not travel
+        for key in thermal.METRIC_NAMES_HEAT:
+            assert np.isfinite(m[key]), key
     _assert_books(res)
     _assert_heat_is_the_most_loaded_motors(res)
     ideal = native.simulate(Design.stack([thesis()]), IN_PLACE, EngineOptions("3d", 0.3, DT_S))
@@ -181,8 +183,8 @@ def test_thesis_robot_on_the_motor_hops_in_place_for_10_s(in_place_10s_traced):
 
 MOTOR_RELEASE_PEAK_DEG = (22.0, 30.0)
 """The 20 mm lead's peak tilt from 5 deg on the motor, 10 s: 26.0 deg measured (native, 0.5 ms), in the
-second and third stances (18.9 and 25.8 deg in the first two hops after the release flight's 11.0); the
-band is a regression alarm around it, the fall limit (45 deg) far above."""
+third hop (18.9, 25.8 and 26.0 deg over the first three hops after the release flight's 11.0); the band
+is a regression alarm around it, the fall limit (45 deg) far above."""
 
 
 @pytest.mark.slow
@@ -219,6 +221,8 @@ def test_twenty_mm_lead_on_the_motor_runs_at_a_tenth_of_a_metre_per_second():
     velocity = np.array([m["mean_velocity_x_m_per_s"], m["mean_velocity_y_m_per_s"]])
     assert np.linalg.norm(velocity - target) < RUN_RTOL * 0.1, velocity
     _assert_books(res)
+    each = _assert_heat_is_the_most_loaded_motors(res)  # running, one screw does most of the work
+    assert (each.max(axis=1) > HEAT_UNEQUAL * each.mean(axis=1)).all(), each
     # It travels: the cost of transport is the window's battery energy over m g d.
     assert m["distance_m"] > 0.5 * 0.1 * 5.0
     assert m["cost_of_transport"] > m["mechanical_cost_of_transport"] > 0
