@@ -132,9 +132,9 @@ def compare(coarse: pd.DataFrame, fine: pd.DataFrame, columns: list[str]) -> pd.
 
 
 def converged_column(table: pd.DataFrame, variants: pd.Series) -> pd.Series:
-    """step_converged for each of `variants` (nullable: <NA> where the variant was not re-checked)."""
-    keys, flags = table["variant"].to_numpy(np.int64), table["step_converged"].to_numpy(bool)
-    by_variant = dict(zip(keys, flags, strict=True))
+    """step_converged for each of `variants` (nullable: <NA> where the variant was not re-checked); a design
+    re-checked under several scenarios is converged when every one of its rows is."""
+    by_variant = table.groupby("variant")["step_converged"].all().to_dict()
     return pd.array([by_variant.get(int(v), pd.NA) for v in variants], dtype="boolean")
 
 

@@ -304,16 +304,18 @@ def step_check_calls(
 
     The rows: the whole run up to check.whole_up_to, else the reported designs (at most max_reported: their
     number is known only after the run, so the most is counted) and share x the run (at least min_rows).
-    Under auto_timestep they are spread over the steps as the run's rows are. A run with scenarios is not
-    re-checked. `pad`: calls padded to one size (sweep.step_check.run pads for a compiled engine)."""
+    Under auto_timestep they are spread over the steps as the run's rows are. A run with scenarios
+    re-checks each chosen design under every one of its scenarios. `pad`: calls padded to one size
+    (sweep.step_check.run pads for a compiled engine)."""
     n = sp.n_variants
-    if check is None or scenarios > 1 or n == 0:
+    if check is None or n == 0:
         return []
-    rows = (
+    designs = (
         n
         if n <= check.whole_up_to
         else min(n, check.max_reported + max(check.min_rows, math.ceil(check.share * n)))
     )
+    rows = designs * scenarios
     per_step: dict[float, int] = {}
     for steps in (ladder if ladder is not None else _ladder(sp, options)) or [[(options.timestep_s, n)]]:
         for dt, k in steps:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,12 +66,16 @@ class StepCheck:
 
     def manifest_entry(self, n_rows: int) -> dict:
         """What the manifest records under `step_check`."""
+        flipped = sorted({int(v) for v in self.flipped["variant"]})
+        moved = sorted({int(v) for v in self.moved["variant"]} - set(flipped))
         return {
             "rows": len(self.table),
-            "flipped": len(self.flipped),
-            "variants_flipped": [int(v) for v in self.flipped["variant"]],
-            "not_converged": int((~self.table["step_converged"]).sum()),
-            "variants_moved": [int(v) for v in self.moved["variant"]],
+            "designs": int(self.table["variant"].nunique()),
+            "by_scenario": self.by_scenario,
+            "flipped": len(flipped),
+            "variants_flipped": flipped,
+            "not_converged": int(self.table.loc[~self.table["step_converged"], "variant"].nunique()),
+            "variants_moved": moved,
             "share": self.spec.share,
             "min_rows": self.spec.min_rows,
             "max_reported": self.spec.max_reported,
@@ -82,11 +87,19 @@ class StepCheck:
             "engine_timings_s": self.engine_timings_s,
         }
 
+    @property
+    def by_scenario(self) -> bool:
+        """Whether the designs were re-checked under each of their scenarios (a run with scenarios)."""
+        return "scenario" in self.table.columns
+
     def line(self) -> str:
         """The summary's line: how many designs were re-simulated, which flipped (with the step to rerun
-        them at) and how many more moved a metric past its tolerance."""
-        n, flipped, moved = len(self.table), self.flipped, self.moved
-        head = f"step check: {n} designs re-simulated at half their step: "
+        them at) and how many more moved a metric past its tolerance (designs, not scenario rows)."""
+        flipped = self.flipped.drop_duplicates("variant")
+        moved = self.moved[~self.moved["variant"].isin(flipped["variant"])].drop_duplicates("variant")
+        n = self.table["variant"].nunique()
+        under = f" under each of their scenarios ({len(self.table)} rows)" if self.by_scenario else ""
+        head = f"step check: {n} designs re-simulated at half their step{under}: "
         if flipped.empty:
             text = head + "0 verdicts flipped"
         else:
@@ -151,6 +164,7 @@ def run(
     constraints: list[cons.Constraint],
     objectives: list[cons.Objective],
     pad: bool = True,
+    scenario_rows: Callable[[set[int]], pd.DataFrame] | None = None,
 ) -> StepCheck:
     """Re-check the reported variants (best first, then the Pareto set) and a seeded sample of the rest.
 
@@ -163,12 +177,19 @@ def run(
       constraints, objectives: the run's (their columns are compared).
       pad: pad every call to one size (for a compiled engine; native MuJoCo compiles nothing, so a
         padded row would only cost time).
+      scenario_rows: for a run with scenarios, the per-scenario rows of the given variants: the designs are
+        chosen from the robust `rows` and each is re-checked under every one of its scenarios (the table
+        then has a `scenario` column, a row per design and scenario).
     """
     t0 = time.perf_counter()
     chosen = step_check.select(
         rows, reported, spec.share, spec.min_rows, spec.max_reported, seed, spec.whole_up_to
     )
-    coarse = rows.set_index("variant", drop=False).loc[chosen].reset_index(drop=True)
+    if scenario_rows is None:
+        coarse = rows.set_index("variant", drop=False).loc[chosen].reset_index(drop=True)
+    else:
+        coarse = scenario_rows({int(v) for v in chosen}).sort_values(["variant", "scenario"], kind="stable")
+        coarse = coarse.reset_index(drop=True)
     steps = coarse["timestep_s"].to_numpy(np.float64)
     groups = [np.flatnonzero(steps == dt) for dt in np.unique(steps)[::-1]]
     timings: dict[str, float] = {}
@@ -189,4 +210,6 @@ def run(
     ).sort_index()
     columns = step_check.compared_columns([c.key for c in constraints] + [o.column for o in objectives])
     checked = step_check.compare(coarse, fine, columns)
+    if scenario_rows is not None:
+        checked.insert(1, "scenario", coarse["scenario"].to_numpy())
     return StepCheck(checked, spec, seed, time.perf_counter() - t0, size if pad else None, timings)

@@ -1,5 +1,6 @@
 """The end of a sweep: its rows summarised (feasible designs, best per objective), its reported designs and
-a sample of the others re-checked at half their step (sweep.step_check), and its feasible set, Pareto
+a sample of the others re-checked at half their step (sweep.step_check; under each of their scenarios in a
+run with scenarios), and its feasible set, Pareto
 front, best designs and step check written under `<run>/_search/` (what `hopsweep run` prints and leaves).
 
 It reads every row (sweep.estimate counts that memory: END_READ_B_PER_VALUE).
@@ -7,13 +8,16 @@ It reads every row (sweep.estimate counts that memory: END_READ_B_PER_VALUE).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+
+import pandas as pd
 
 from mjx_model.contract import Engine
 from mjx_model.engines import get_engine
 from results import constraints as cons
-from results import dataset, search_files
+from results import dataset, scenario_files, search_files
 from sweep import signals, step_check
 from sweep.plan import RunPlan
 from sweep.runner import RunResult
@@ -39,6 +43,12 @@ class RunSummary:
         return text + (f"\n{self.step_note}" if self.step_note else "")
 
 
+def _scenario_rows(folder) -> Callable[[set[int]], pd.DataFrame]:
+    """The per-scenario rows of the given designs of a run with scenarios (read when the check asks)."""
+    manifest = dataset.read_manifest(folder)
+    return lambda variants: scenario_files.read(folder, manifest, variants)
+
+
 def summarise(result: RunResult, plan: RunPlan, engine: Engine | None = None) -> RunSummary:
     """Summarise the rows of a finished run by its plan's constraints and objectives, re-check its reported
     designs and a sample at half their step (unless the plan turns it off), write `_search/` and record the
@@ -55,9 +65,6 @@ def summarise(result: RunResult, plan: RunPlan, engine: Engine | None = None) ->
     check, note = None, None
     if plan.step_check is None:
         entry: dict = {"skipped": "step_check: off"}
-    elif plan.scenarios is not None:
-        entry = {"skipped": "a run with scenarios: its robust rows are not re-checked"}
-        note = "step check: not run (a run with scenarios is not re-checked at half its step)"
     elif rows.empty:
         entry = {"skipped": "no rows"}
     else:
@@ -72,6 +79,7 @@ def summarise(result: RunResult, plan: RunPlan, engine: Engine | None = None) ->
             constraints,
             objectives,
             pad=plan.engine != "native",
+            scenario_rows=None if plan.scenarios is None else _scenario_rows(result.output),
         )
         entry, note = check.manifest_entry(len(rows)), check.line()
     written = search_files.write(

@@ -104,7 +104,8 @@ def test_the_step_check_is_counted_at_half_the_step():
     small = estimate.step_check_calls(sp, on.engine_options(), spec.model_copy(update={"whole_up_to": 2000}))
     assert small == [(0.00025, 256, 4)]  # a run of at most whole_up_to rows is re-checked whole
     assert estimate.step_check_calls(sp, on.engine_options(), None) == []
-    assert estimate.step_check_calls(sp, on.engine_options(), spec, scenarios=3) == []
+    # with 3 scenarios each chosen design is re-checked under all three: 348 rows in calls of 256
+    assert estimate.step_check_calls(sp, on.engine_options(), spec, scenarios=3) == [(0.00025, 256, 2)]
 
 
 def test_thesis_engine_in_3d_is_refused_naming_engine_and_mode(tmp_path):

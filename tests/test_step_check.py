@@ -159,13 +159,28 @@ def test_resume_of_a_finished_run_rechecks_the_same_rows(tmp_path):
     assert done.step_check is not None
 
 
-def test_a_run_with_scenarios_says_it_is_not_rechecked(tmp_path):
-    engine = FakeEngine()
+def test_a_run_with_scenarios_is_rechecked_under_each_of_its_scenarios(tmp_path):
     extra = "scenarios:\n  tolerance: {spring_k_n_per_m: 0.10}\n  count: 2\n"
-    done, out = _run(tmp_path, engine, extra=extra)
-    assert engine.calls == [] and done.step_check is None
-    assert "not run (a run with scenarios" in done.step_note and done.step_note in done.format()
-    assert "scenarios" in _manifest(out)["step_check"]["skipped"]
+    done, out = _run(tmp_path, StepDependent(), extra=extra)
+    checked = _table(out, "step_check")
+    scen = pd.read_parquet(out / layout.SCENARIO_DIR)
+    n_scenarios = scen["scenario"].nunique()
+    assert n_scenarios > 1 and (checked.groupby("variant")["scenario"].nunique() == n_scenarios).all()
+    reported = set(_table(out, "best")["variant"]) | set(_table(out, "pareto")["variant"])
+    assert reported <= set(checked["variant"]) and checked["variant"].nunique() == len(reported) + 32
+    # a design flips where one of its scenarios was feasible at the run's step and is not at half of it:
+    # the fake engine takes the 5.5 kg designs' margin away at the finer step, in every scenario
+    coarse = scen[scen["variant"].isin(checked["variant"])]
+    want = sorted(coarse.loc[(coarse["body_mass_kg"] == 5.5) & coarse["feasible"], "variant"].unique())
+    assert want and sorted(checked.loc[checked["verdict_flipped"], "variant"].unique()) == want
+    m = _manifest(out)["step_check"]
+    assert m["by_scenario"] and m["rows"] == len(checked) == checked["variant"].nunique() * n_scenarios
+    assert m["designs"] == checked["variant"].nunique() and m["variants_flipped"] == [int(v) for v in want]
+    assert f"under each of their scenarios ({len(checked)} rows)" in done.step_note
+    assert f"{len(want)} verdicts flipped" in done.step_note
+    best = _table(out, "best").set_index("variant")
+    for v in best.index:  # a design is settled only if every one of its scenarios is
+        assert best.loc[v, "step_converged"] == checked.loc[checked["variant"] == v, "step_converged"].all()
 
 
 class Steps(FakeEngine):
