@@ -25,6 +25,7 @@ from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import FOOT_RADIUS_M, Mode, friction_key, friction_template
 from mjx_model.params import Design
 from mjx_model.runtime import compile_counter, float64
+from mjx_model.tripod import matvec
 from mjx_model.variants import batch_model, template
 
 with contextlib.redirect_stdout(io.StringIO()):
@@ -178,6 +179,20 @@ def _setup(st: ModelIndices, c: ctl.Controller, dc: bool, m, dz: Design):
     return (speed, geo, release), (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
 
 
+@functools.cache
+def _raibert_indices() -> raibert.Indices:
+    """The 3D model's raibert.Indices (structural: any timestep)."""
+    return raibert.indices(template("3d", 0.0005))
+
+
+def _take(x, index: tuple[int, ...]):
+    """x[index] for a tuple of static indices: a slice where they are consecutive (an XLA gather
+    otherwise, a kernel of its own in every step)."""
+    if index == tuple(range(index[0], index[0] + len(index))):
+        return x[index[0] : index[-1] + 1]
+    return x[jnp.array(index)]
+
+
 def _law(st: ModelIndices, c: ctl.Controller) -> ctl.Controller:
     """The vertical law the controller runs: raibert's height law alone in vertical mode."""
     return raibert.pump_law(c) if c.kind == "raibert" and not st.is_3d else c
@@ -206,15 +221,15 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
         flows = travel.step_flows(obs.p_actuator_w, obs.p_electrical_w, el, touchdown, jnp)
         tr = travel.update(tr, live, d.time, com, base_pos, foot, half_time_s, flows, dt, jnp)
     if three:
-        ri = raibert.indices(template("3d", 0.0005))  # structural: any timestep
+        ri = _raibert_indices()
         rot = d1.xmat[st.base_body]
         ro = raibert.Obs(
             base_xmat=rot,
-            base_omega=rot @ d.qvel[jnp.array(ri.omega_dof)],
+            base_omega=matvec(rot, _take(d.qvel, ri.omega_dof)),
             hip_pos=base_pos,
             com=com,
-            hip_q=d.qpos[jnp.array(ri.hip_qpos)],
-            hip_qd=d.qvel[jnp.array(ri.hip_dof)],
+            hip_q=_take(d.qpos, ri.hip_qpos),
+            hip_qd=_take(d.qvel, ri.hip_dof),
             axial_m=d.qpos[ri.axial_qpos],
         )
         cs = raibert.command(c, cs, ro, geo, in_stance, touchdown, hs, dt, jnp)

@@ -44,6 +44,7 @@ from typing import Any, NamedTuple
 
 from mjx_model import controller as ctl
 from mjx_model import hopstate, tripod
+from mjx_model.tripod import matvec, max_last, rmatvec, sum_last
 
 MAX_LEG_ANGLE_DEG = 30.0
 """Foot placement asks for at most this leg angle from the vertical."""
@@ -197,10 +198,10 @@ def init(c: ctl.Controller, g: Geometry, stance_s: Any, xp: Any) -> State:
 def _solve3(a: Any, b: Any, xp: Any) -> Any:
     """x with a x = b for (..., 3, 3) a and (..., 3) b, by Cramer's rule (no batched LAPACK needed)."""
     c0, c1, c2 = a[..., :, 0], a[..., :, 1], a[..., :, 2]
-    det = xp.sum(c0 * xp.cross(c1, c2), axis=-1)
-    x0 = xp.sum(b * xp.cross(c1, c2), axis=-1)
-    x1 = xp.sum(c0 * xp.cross(b, c2), axis=-1)
-    x2 = xp.sum(c0 * xp.cross(c1, b), axis=-1)
+    det = sum_last(c0 * xp.cross(c1, c2))
+    x0 = sum_last(b * xp.cross(c1, c2))
+    x1 = sum_last(c0 * xp.cross(b, c2))
+    x2 = sum_last(c0 * xp.cross(c1, b))
     return xp.stack([x0, x1, x2], axis=-1) / det[..., None]
 
 
@@ -302,9 +303,9 @@ def _placement_direction(
     offset = o.com[..., :2] + x_s - o.hip_pos[..., :2]
     leg_len = g.leg_length_m + s.axial_m
     reach = leg_len * math.sin(math.radians(MAX_LEG_ANGLE_DEG))
-    norm = xp.sqrt(xp.sum(offset**2, axis=-1))
+    norm = xp.sqrt(sum_last(offset**2))
     offset = offset * xp.minimum(1.0, reach / xp.maximum(norm, 1e-12))[..., None]
-    down = -xp.sqrt(xp.maximum(leg_len**2 - xp.sum(offset**2, axis=-1), 0.0))
+    down = -xp.sqrt(xp.maximum(leg_len**2 - sum_last(offset**2), 0.0))
     direction = xp.concatenate([offset, down[..., None]], axis=-1) / leg_len[..., None]
     return target_v, leg_len, direction
 
@@ -312,12 +313,8 @@ def _placement_direction(
 def _leg_in_world(o: Obs, rot: Any, qx: Any, qy: Any, xp: Any) -> tuple[Any, Any, Any, Any]:
     """The hips' axes in the world, and the leg now: its axis (hip to foot) and its angular velocity."""
     axis_x = rot[..., :, 0]
-    axis_y = xp.einsum("...ij,...j->...i", rot, xp.stack([xp.zeros_like(qx), xp.cos(qx), xp.sin(qx)], -1))
-    leg_now = xp.einsum(
-        "...ij,...j->...i",
-        rot,
-        xp.stack([-xp.sin(qy), xp.sin(qx) * xp.cos(qy), -xp.cos(qx) * xp.cos(qy)], axis=-1),
-    )
+    axis_y = matvec(rot, xp.stack([xp.zeros_like(qx), xp.cos(qx), xp.sin(qx)], -1))
+    leg_now = matvec(rot, xp.stack([-xp.sin(qy), xp.sin(qx) * xp.cos(qy), -xp.cos(qx) * xp.cos(qy)], axis=-1))
     leg_omega = o.base_omega + axis_x * o.hip_qd[..., :1] + axis_y * o.hip_qd[..., 1:]
     return axis_x, axis_y, leg_now, leg_omega
 
@@ -334,8 +331,8 @@ def _swing_target(
     wx = xp.clip(wx, lx + (tx - budget) / ratio, lx + (tx + budget) / ratio)
     wy = xp.clip(wy, ly + (ty - budget) / ratio, ly + (ty + budget) / ratio)
     up = xp.stack([xp.tan(wy), -xp.tan(wx), xp.ones_like(wx)], axis=-1)
-    direction = -up / xp.sqrt(xp.sum(up**2, axis=-1))[..., None]
-    dir_base = xp.einsum("...ji,...j->...i", rot, direction)  # R^T d
+    direction = -up / xp.sqrt(sum_last(up**2))[..., None]
+    dir_base = rmatvec(rot, direction)  # R^T d
     fqx, fqy = tripod.hip_angles(dir_base, xp)
     return wx, wy, tripod.lengths(g.base_sites, g.leg_sites, fqx, fqy, s.axial_m, xp)
 
@@ -410,12 +407,12 @@ def _attitude_target(
     actuator force, over the servo stiffness, plus the servo damping's feed-forward), and whether the
     cap bound."""
     # A hinge's torque Q turns the leg by +Q and the base by -Q about its axis.
-    q_hip = xp.stack([-xp.sum(axis_x * tau, -1), -xp.sum(axis_y * tau, -1), xp.zeros_like(tx)], axis=-1)
+    q_hip = xp.stack([-sum_last(axis_x * tau), -sum_last(axis_y * tau), xp.zeros_like(tx)], axis=-1)
     force = _solve3(xp.swapaxes(jac, -1, -2), q_hip, xp)  # J^T F = (Q_x, Q_y, 0)
-    peak = xp.max(xp.abs(force), axis=-1)
+    peak = max_last(xp.abs(force), xp)
     capped = peak > g.force_n
     force = force * xp.minimum(1.0, g.force_n / xp.maximum(peak, 1e-12))[..., None]
-    feed = (g.servo_kv / g.servo_kp)[..., None] * xp.einsum("...ij,...j->...i", jac[..., :, :2], o.hip_qd)
+    feed = (g.servo_kv / g.servo_kp)[..., None] * matvec(jac[..., :, :2], o.hip_qd)
     return length_now + force / g.servo_kp[..., None] + feed, capped
 
 
@@ -429,13 +426,13 @@ def _allocate(
       (lengths, axial travel, the speed scale, the travel given, the travel wanted, whether clipped).
     """
     delta = target - s.ctrl_m
-    biggest = xp.max(xp.abs(delta), axis=-1)
+    biggest = max_last(xp.abs(delta), xp)
     scale = xp.minimum(1.0, step / xp.maximum(biggest, 1e-15))
     moved = delta * scale[..., None]
     want = axial_want - s.axial_m
     sign = xp.where(want >= 0.0, 1.0, -1.0)
     arm = xp.maximum(jac[..., :, 2], 1e-6)  # dl/ds > 0 for every actuator below the base
-    room = xp.min((step[..., None] - sign[..., None] * moved) / arm, axis=-1)
+    room = -max_last(-(step[..., None] - sign[..., None] * moved) / arm, xp)
     travel = xp.clip(room, 0.0, xp.abs(want))
     axial = s.axial_m + sign * travel
     ctrl = s.ctrl_m + moved + jac[..., :, 2] * (sign * travel)[..., None]
@@ -473,7 +470,7 @@ def _leg_tilt_and_rate(p: Any, v: Any, leg_len: Any, apex_m: float, xp: Any) -> 
     """The leg's tilt about world x and y (as `_leg_tilt`) and their rates at lift-off, from the CoM's
     offset p from the foot and velocity v there (the CoM rising at the target apex's speed)."""
     vz = math.sqrt(2.0 * G * apex_m)
-    den = leg_len**2 + xp.sum(p**2, axis=-1)
+    den = leg_len**2 + sum_last(p**2)
     return (
         xp.arctan2(-p[..., 1], leg_len),
         xp.arctan2(p[..., 0], leg_len),

@@ -39,6 +39,47 @@ def sites(d: Design, xp: Any = None) -> tuple[Any, Any]:
     return base, leg
 
 
+def sum_last(x: Any) -> Any:
+    """x summed over its short last axis term by term, in order: elementwise arithmetic, which XLA fuses
+    with what is around it, where a reduction or a small dot is a kernel of its own at every step."""
+    out = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        out = out + x[..., i]
+    return out
+
+
+def max_last(x: Any, xp: Any) -> Any:
+    """x's largest entry over its short last axis, as `sum_last` adds."""
+    out = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        out = xp.maximum(out, x[..., i])
+    return out
+
+
+def matvec(a: Any, v: Any) -> Any:
+    """a v for (..., m, n) a and (..., n) v, written out as `sum_last` adds."""
+    out = a[..., :, 0] * v[..., None, 0]
+    for j in range(1, a.shape[-1]):
+        out = out + a[..., :, j] * v[..., None, j]
+    return out
+
+
+def rmatvec(a: Any, v: Any) -> Any:
+    """a^T v for (..., n, m) a and (..., n) v, written out as `sum_last` adds."""
+    out = a[..., 0, :] * v[..., 0, None]
+    for j in range(1, a.shape[-2]):
+        out = out + a[..., j, :] * v[..., j, None]
+    return out
+
+
+def _rotate(r: Any, p: Any) -> Any:
+    """Points p (..., k, 3) rotated by r (..., 3, 3): (..., k, 3), each r p_k written out."""
+    out = r[..., None, :, 0] * p[..., :, 0, None]
+    for j in range(1, 3):
+        out = out + r[..., None, :, j] * p[..., :, j, None]
+    return out
+
+
 def _rot(qx: Any, qy: Any, xp: Any) -> tuple[Any, Any, Any]:
     """Rx(qx) Ry(qy) and its derivatives by qx and by qy, each (..., 3, 3)."""
     cx, sx, cy, sy = xp.cos(qx), xp.sin(qx), xp.cos(qy), xp.sin(qy)
@@ -64,14 +105,14 @@ def kinematics(base: Any, leg: Any, qx: Any, qy: Any, s: Any, xp: Any) -> tuple[
     r, r_qx, r_qy = _rot(qx, qy, xp)
     e_z = xp.asarray([0.0, 0.0, 1.0])
     p = leg - xp.asarray(s)[..., None, None] * e_z  # leg sites with the axial travel, leg frame
-    world = xp.einsum("...ij,...kj->...ki", r, p)  # leg sites in the base frame
+    world = _rotate(r, p)  # leg sites in the base frame
     diff = base - world
-    length = xp.sqrt(xp.sum(diff**2, axis=-1))
+    length = xp.sqrt(sum_last(diff**2))
     u = diff / length[..., None]  # unit vectors from leg site to base site
     # dl = -u . d(world): by qx, by qy (rotating the sites) and by s (world moves by -R e_z per unit s).
-    d_qx = -xp.sum(u * xp.einsum("...ij,...kj->...ki", r_qx, p), axis=-1)
-    d_qy = -xp.sum(u * xp.einsum("...ij,...kj->...ki", r_qy, p), axis=-1)
-    d_s = xp.sum(u * r[..., None, :, 2], axis=-1)
+    d_qx = -sum_last(u * _rotate(r_qx, p))
+    d_qy = -sum_last(u * _rotate(r_qy, p))
+    d_s = sum_last(u * r[..., None, :, 2])
     return length, xp.stack([d_qx, d_qy, d_s], axis=-1)
 
 
