@@ -1,5 +1,6 @@
 """Per-design timesteps: the largest step of a power-of-two ladder that resolves a design's
-fastest mode, and a batch run as one engine call per step (and per dry-friction structure).
+fastest mode (in 3D also no coarser than MAX_STEP_3D_S), and a batch run as one engine call per step (and
+per dry-friction structure).
 
 A design's step depends on the design alone (never on the others in its chunk), so its metrics do too.
 The ladder keeps the number of distinct steps, and so of compiled functions, small: the top step is the
@@ -22,15 +23,28 @@ measured on a passive 5 cm drop, a 0.1 kg foot at ratio 1.0 keeps 84.5% of its a
 90.5% at ratio 0.5 or finer (0.05% apart), and above 2 it diverges."""
 LADDER_RUNGS = 10
 """Rungs below the top step: 0.5 ms / 2^10 = 0.49 us resolves a 0.5 g foot on the default ground."""
+MAX_STEP_3D_S = 0.00025
+"""The coarsest step auto takes in 3D, whatever the stiffest mode allows: a 3D verdict (fall or hop, the
+tilt) turns on the attitude and foot-placement loop, and on a seeded sample of raibert designs the share
+whose verdict flips against a 16 times finer step is measured per step (docs/model/timestep.md)."""
 
 
-def ladder_timesteps_s(designs: Design, top_s: float) -> np.ndarray:
+def top_step_s(top_s: float, mode: str) -> float:
+    """The coarsest rung auto may take in `mode`: top_s, in 3D no coarser than MAX_STEP_3D_S."""
+    return top_s if mode == "vertical" else min(top_s, MAX_STEP_3D_S)
+
+
+def ladder_timesteps_s(designs: Design, top_s: float, mode: str = "vertical") -> np.ndarray:
     """Each design's step: the largest top_s / 2^k (0 <= k <= LADDER_RUNGS) with timestep_ratio at most
-    MAX_RATE_DT, or the finest rung where none is (its row then says the step is too coarse)."""
+    MAX_RATE_DT and, in 3D, at most MAX_STEP_3D_S, or the finest rung where none is (its row then says
+    the step is too coarse)."""
     steps = np.full(len(designs), top_s * 0.5**LADDER_RUNGS)
     found = np.zeros(len(designs), dtype=bool)
+    cap = top_step_s(top_s, mode)
     for k in range(LADDER_RUNGS + 1):
         dt = top_s * 0.5**k
+        if dt > cap:
+            continue
         fits = ~found & (np.atleast_1d(mjcf.timestep_ratio(designs, dt)) <= MAX_RATE_DT)
         steps[fits] = dt
         found |= fits
@@ -46,9 +60,10 @@ def resolving_timestep_s(designs: Design, timestep_s: float) -> np.ndarray:
 
 
 def timesteps_s(designs: Design, options: EngineOptions) -> np.ndarray:
-    """The step every design runs at under `options`: its ladder step when auto, else timestep_s."""
+    """The step every design runs at under `options`: its ladder step in options.mode when auto, else
+    timestep_s."""
     if options.auto_timestep:
-        return ladder_timesteps_s(designs, options.timestep_s)
+        return ladder_timesteps_s(designs, options.timestep_s, options.mode)
     return np.full(len(designs), options.timestep_s)
 
 

@@ -428,6 +428,8 @@ def mjcf(
     ] = None,
 ) -> None:
     """Write the MJCF of one design (a config's variant and/or --set values) for `python -m mujoco.viewer`."""
+    import dataclasses
+
     from design.search import keyvalue
     from mjx_model import timestep
     from mjx_model.contract import MAX_TIMESTEP_S, EngineOptions
@@ -453,11 +455,12 @@ def mjcf(
         design = Design.from_catalogue(actuator, **fields) if actuator else Design(**fields).validated()
         options = EngineOptions(auto_timestep=True)
         actuator_model = None
-    if timestep_s is None:  # the step the design runs at (under auto, its own step of the ladder)
-        timestep_s = float(timestep.timesteps_s(Design.stack([design]), options)[0])
     mode = mode or EngineOptions().mode
     if mode not in MODES:
         raise UsageError(f"--mode {mode}: allowed {', '.join(MODES)}")
+    if timestep_s is None:  # the step the design runs at (under auto, its own step of the mode's ladder)
+        options = dataclasses.replace(options, mode=mode)
+        timestep_s = float(timestep.timesteps_s(Design.stack([design]), options)[0])
     actuator_model = actuator_model or DEFAULT_ACTUATOR_MODEL[mode]  # without a config, the configs' default
     if not 0 < timestep_s <= MAX_TIMESTEP_S:
         raise UsageError(f"--timestep-s {timestep_s}: allowed 0 < timestep_s <= {MAX_TIMESTEP_S:g}")

@@ -227,7 +227,8 @@ class SweepConfig(Strict):
     duration_s: Positive = Field(_ENGINE_DEFAULTS.duration_s, le=MAX_DURATION_S)
     """Simulated time per design."""
     timestep_s: Timestep = "auto"
-    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it."""
+    """`auto`: each design at the largest step of the ladder 0.5 ms / 2^k that resolves it (in 3D at most
+    0.25 ms: docs/model/timestep.md)."""
     iterations: Count = _ENGINE_DEFAULTS.iterations
     """MJX solver iterations per step (the default agrees with native MuJoCo on this model)."""
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations

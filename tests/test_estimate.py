@@ -10,6 +10,7 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
+from mjx_model import timestep
 from sweep import config, estimate
 from sweep.cli import app
 
@@ -70,8 +71,10 @@ def test_modes_and_actuators_scale_the_simulation():
     step, comp = base.mode_factors["3d"]
     build = 4 * (base.build_s[0] + 64 * base.build_s[1])
     sim = 4 * 64 * 2000 * base.s_per_step(64)
+    # timestep_s: auto takes 0.5 ms for these designs in vertical mode, and at most MAX_STEP_3D_S in 3D
+    sim_3d = 4 * 64 * round(1.0 / timestep.MAX_STEP_3D_S) * base.s_per_step(64)
     assert three_d.run_s == pytest.approx(
-        base.overhead_s + comp * base.compile_s + step * sim + build, rel=1e-12
+        base.overhead_s + comp * base.compile_s + step * sim_3d + build, rel=1e-12
     )
     assert three_d.run_s != vertical.run_s
     motor = estimate.for_config(

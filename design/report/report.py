@@ -23,7 +23,7 @@ from design.report import figures, figures3d, interactive, report_scenarios, vid
 from design.report.document import Document, fmt
 from design.settings import ReportSpec
 from mjx_model import params as mparams
-from mjx_model import trajectory
+from mjx_model import timestep, trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.params import CATALOGUE_FIELDS, Design, DesignError
@@ -405,7 +405,13 @@ def _question(r: _Report) -> None:
         f"Engine **{run.manifest.get('engine', cfg.get('engine', '?'))}**, mode `{opts.mode}`, "
         f"{opts.duration_s:g} s simulated at "
         + (
-            f"each design's step of the ladder {opts.timestep_s * 1e3:g} ms / 2^k (column timestep_s) "
+            f"each design's step of the ladder {opts.timestep_s * 1e3:g} ms / 2^k"
+            + (
+                f" (in 3D at most {timestep.top_step_s(opts.timestep_s, opts.mode) * 1e3:g} ms)"
+                if opts.mode == "3d"
+                else ""
+            )
+            + " (column timestep_s) "
             if opts.auto_timestep
             else f"a {opts.timestep_s * 1e3:g} ms timestep "
         )
