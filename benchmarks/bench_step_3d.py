@@ -10,8 +10,9 @@ with the tolerance the step check gives a row run at that step). The issue's ste
 thesis robot on a 20 mm lead, 5 N s/m of leg damping, released at 5 degrees) runs beside the sample and
 is reported apart, never counted in the sample's rates.
 
-Run: `python benchmarks/bench_step_3d.py --designs 63 --duration-s 8` (MJX: about 30 minutes per actuator
-model on 2 busy cores; each step's run is cached under --cache, so an interrupted measurement resumes,
+Run: `python benchmarks/bench_step_3d.py` (63 designs, 8 s, MJX, steps 1, 0.5 and 0.25 ms against
+0.125 ms, both actuator models: about 45 minutes per actuator model on 2 busy cores, of which four
+compiles of 2-5 minutes; each step's run is cached under --cache, so an interrupted measurement resumes,
 and a second call with other --steps or --reference reuses the runs it shares).
 """
 
@@ -142,8 +143,8 @@ def main() -> None:
     p.add_argument("--engine", choices=["mjx", "native"], default="mjx")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration-s", type=float, default=8.0)
-    p.add_argument("--steps", type=float, nargs="+", default=[0.001, 0.0005, 0.00025, 0.000125])
-    p.add_argument("--reference", type=float, default=0.0000625)
+    p.add_argument("--steps", type=float, nargs="+", default=[0.001, 0.0005, 0.00025])
+    p.add_argument("--reference", type=float, default=0.000125)
     p.add_argument("--actuator-model", nargs="+", default=["dc_motor", "ideal"])
     p.add_argument("--cache", type=Path, default=Path("/tmp/bench_step_3d"))
     p.add_argument("--verbose", action="store_true", help="also list every design that moved a metric")

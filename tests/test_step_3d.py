@@ -22,8 +22,9 @@ from sweep import plan as plan_mod
 
 ISSUE_DESIGN = dict(lead_m=0.02, leg_damping_n_s_per_m=5.0, initial_tilt_deg=5.0)
 DURATION_S = 3.0
-"""Long enough to see the coarse step's fall (after 4 hops, at 1.44 s at 0.5 ms) and 8 hops at auto's step;
-the 10 s answer (30 hops at 0.25, 0.125 and 0.0625 ms) is the benchmark's."""
+"""Long enough to see the coarse step's fall (after 4-5 hops, about 1.5 s, at 0.5 ms) and 8 hops at auto's
+step; the 8 s answer (24 hops at 0.25 and 0.125 ms on both actuators) is benchmarks/bench_step_3d.py's.
+Measured here under a load average of 10-20: 33 minutes for both actuators (native, one core's share)."""
 CONFIG = """\
 name: issue-step
 mode: 3d
