@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mjx_model import params
+from mjx_model import params, timestep
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
 from sweep import config, estimate
@@ -78,7 +78,9 @@ def test_each_mode_and_actuator_takes_its_own_constants(mode, actuator):
     est = estimate.for_config(cfg)[1]
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design())) + 1
     build = 4 * (c.build_s[0] + 64 * c.build_s[1])
-    sim = 4 * 64 * 2000 * c.s_per_step(64, mode, actuator)
+    # timestep_s: auto takes 0.5 ms for these designs in vertical mode, and at most MAX_STEP_3D_S in 3D
+    steps = round(1.0 / (timestep.MAX_STEP_3D_S if mode == "3d" else 0.0005))
+    sim = 4 * 64 * steps * c.s_per_step(64, mode, actuator)
     key = estimate.case(mode, actuator)
     assert est.run_s == pytest.approx(c.overhead_s + c.compile_s[key] + sim + build, rel=1e-12)
     engine_b = 64 * estimate.RSS_PER_VARIANT_B[key]
