@@ -107,6 +107,9 @@ class LoopEnd:
     chunks_run: int
 
 
+RowsOf = Callable[[Job, Ask, int, int], tuple[pa.Table, pa.Table | None, dict]]
+"""(job, ask, chunk index, first row) -> Job.rows' answer: Job.rows itself, or sweep.distributed.DaskRows
+(the ask's parts on Dask workers)."""
 ChunkLoop = Callable[[ChunkRun], LoopEnd]
 """Runs a searcher's chunks: sweep.runner.serial_chunks in this process, sweep.distributed's on Dask
 workers."""
@@ -139,11 +142,13 @@ def simulate_chunk(
     out: Path,
     config_hash: str,
     record: Callable[[dict[str, Any]], None] | None = None,
+    rows_of: RowsOf | None = None,
 ) -> tuple[dict[str, Any], pa.Table]:
     """Simulate one chunk and write its file atomically (here or on a Dask worker); return its manifest
-    entry and its rows. `record(entry)` runs in the same signal-shielded block as the write."""
+    entry and its rows. `record(entry)` runs in the same signal-shielded block as the write; `rows_of`
+    computes the rows (default job.rows, in this process)."""
     started, t0 = now_utc(), time.perf_counter()
-    rows, per_scenario, engine_timings = job.rows(ask, index, start)
+    rows, per_scenario, engine_timings = (rows_of or Job.rows)(job, ask, index, start)
     t1 = time.perf_counter()
     for name, values in ask.tags.items():
         rows = rows.append_column(name, pa.array(values))

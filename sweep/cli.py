@@ -66,6 +66,24 @@ def interruptible(fn):
     return wrapper
 
 
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--workers",
+        min=1,
+        metavar="N",
+        help="Run the chunks on a local Dask cluster of N worker processes (overrides cluster:).",
+    ),
+]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Run the chunks on the Dask cluster of this scheduler, e.g. tcp://head:8786 (overrides "
+        "cluster:).",
+    ),
+]
 ConfigArg = Annotated[
     Path, typer.Argument(metavar="CONFIG", help="The sweep config (YAML).", show_default=False)
 ]
@@ -131,24 +149,8 @@ def run(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace a run already in the folder.")
     ] = False,
-    workers: Annotated[
-        int | None,
-        typer.Option(
-            "--workers",
-            min=1,
-            metavar="N",
-            help="Run the chunks on a local Dask cluster of N worker processes (overrides cluster:).",
-        ),
-    ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            "--scheduler",
-            metavar="ADDRESS",
-            help="Run the chunks on the Dask cluster of this scheduler, e.g. tcp://head:8786 (overrides "
-            "cluster:).",
-        ),
-    ] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
 ) -> None:
     """Simulate every variant of CONFIG into a parquet run folder, then print a short summary.
 
@@ -249,15 +251,22 @@ def optimise(
     steps: Annotated[
         int | None, typer.Option("--steps", min=1, metavar="N", help="Override optimise.steps.")
     ] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
 ) -> None:
     """Search CONFIG's `optimise.parameters` (optimise.method on optimise.engine); re-check the answers
-    with the config's engine."""
+    with the config's engine.
+
+    On a cluster (--workers, --scheduler or cluster:) every batch of the search is split over the
+    workers, with the answer of one process.
+    """
     from sweep import config
 
     cfg = config.load(config_path)
+    where = _cluster_plan(cfg, workers, scheduler)
     from design.search import optimise as opt
     from mjx_model import runtime
-    from sweep import plan, progress, runner
+    from sweep import cluster, plan, progress, runner
     from sweep.stepscan import coarse_answer_warning
 
     if cfg.optimise is not None and (starts or steps):
@@ -276,11 +285,14 @@ def optimise(
             resume=resume,
             progress=progress.for_stream(sys.stderr),
             command=_command("optimise", config_path, *flags),
+            cluster=where,
         )
     except KeyboardInterrupt:
         raise _interrupted(out / opt.FOLDER, again) from None
     except OSError as e:
         raise _os_failure(e, out / opt.FOLDER, again) from None
+    except cluster.ClusterLost as e:
+        raise _cluster_lost(e, out / opt.FOLDER, again) from None
     typer.echo(f"{outcome.output / opt.FOLDER}: history and re-checked designs")
     typer.echo(opt.format_outcome(outcome))
     warning = coarse_answer_warning(outcome.designs)

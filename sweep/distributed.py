@@ -22,6 +22,7 @@ Who does what:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import os
 import shutil
@@ -33,7 +34,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import pyarrow as pa
+
 from design.search.searchers import Ask
+from mjx_model import timestep
+from mjx_model.contract import Engine, EngineOptions, SimResult, gather
+from mjx_model.controller import Controller
+from mjx_model.params import Design
 from results import dataset
 from sweep import signals
 from sweep.chunk import ChunkRun, Job, LoopEnd, replay, simulate_chunk
@@ -55,6 +63,8 @@ class ChunkTask:
     out: str
     config_hash: str
     cache_dir: str | None
+    cores: int | None = None
+    """A LocalCluster worker's share of the cores (_pin); None elsewhere."""
 
 
 # ---- on the worker ------------------------------------------------------------------------------
@@ -63,28 +73,43 @@ _one_chunk_at_a_time = threading.Lock()
 _worker_runtime: Any = None
 
 
-def _configure_worker(cache_dir: str | None) -> Any:
+def _configure_worker(cache_dir: str | None, cores: int | None = None) -> Any:
     """runtime.configure once per worker process, with the worker's Dask threads as XLA host devices
-    (HOPSWEEP_HOST_DEVICES overrides) and the run's compilation cache."""
+    (HOPSWEEP_HOST_DEVICES overrides) and the run's compilation cache; `cores`: a LocalCluster worker
+    first pins itself to its own share of this machine's cores (_pin)."""
     global _worker_runtime
     if _worker_runtime is None:
+        from distributed import get_worker
+
         from mjx_model import runtime
 
+        if cores is not None:
+            _pin(int(get_worker().name), cores)
         if cache_dir is not None and not os.environ.get(runtime.CACHE_DIR_ENV):
             os.environ[runtime.CACHE_DIR_ENV] = cache_dir
         devices = None
         if not os.environ.get(runtime.HOST_DEVICES_ENV):
-            from distributed import get_worker
-
             devices = get_worker().state.nthreads
         _worker_runtime = runtime.configure(devices, quiet=True)
     return _worker_runtime
 
 
+def _pin(index: int, cores: int) -> None:
+    """Pin every thread of this process to cores index x cores ... (index + 1) x cores - 1 of those it may
+    use, before JAX starts XLA's thread pools (they size themselves to the cores they see): the local
+    workers then split the cores as one process's host devices do, instead of each running XLA's
+    threads on every core."""
+    allowed = sorted(os.sched_getaffinity(0))
+    mine = {allowed[(index * cores + j) % len(allowed)] for j in range(cores)}
+    for tid in os.listdir("/proc/self/task"):
+        with contextlib.suppress(OSError):  # a thread that ended meanwhile
+            os.sched_setaffinity(int(tid), mine)
+
+
 def run_task(job: Job, task: ChunkTask) -> dict[str, Any]:
     """Simulate and write one chunk on a Dask worker; its manifest entry (with the worker that ran it)."""
     with _one_chunk_at_a_time:  # one batch uses all the worker's devices
-        rt = _configure_worker(task.cache_dir)
+        rt = _configure_worker(task.cache_dir, task.cores)
         entry, _ = simulate_chunk(job, task.ask, task.index, task.start, Path(task.out), task.config_hash)
     from distributed import get_worker
 
@@ -93,10 +118,52 @@ def run_task(job: Job, task: ChunkTask) -> dict[str, Any]:
         "worker": get_worker().address,
         "worker_pid": os.getpid(),
         "host_devices": rt.host_devices,
+        "worker_cores": sorted(os.sched_getaffinity(0)),
     }
 
 
+@dataclass(frozen=True)
+class EngineTask:
+    """One engine call for a worker: a part of a search's batch (sweep.distributed.DaskEngine)."""
+
+    engine: Engine
+    designs: Design
+    controller: Controller
+    options: EngineOptions
+    cache_dir: str | None
+    cores: int | None = None
+    """A LocalCluster worker's share of the cores (_pin); None elsewhere."""
+
+
+def engine_task(task: EngineTask) -> tuple[SimResult, int]:
+    """Run one part of a batch through the engine on a Dask worker: its result and the worker's devices."""
+    with _one_chunk_at_a_time:
+        rt = _configure_worker(task.cache_dir, task.cores)
+        return task.engine(task.designs, task.controller, task.options), rt.host_devices
+
+
 # ---- on the client ------------------------------------------------------------------------------
+
+
+def batch_parts(n: int, devices: int, per_part: int) -> list[np.ndarray]:
+    """A batch of n variants as the rows of each part, for workers of `per_part` XLA devices each and
+    `devices` in all.
+
+    One process with `devices` host devices gives each device ceil(n / devices) consecutive variants
+    (mjx_model.sharded: the batch padded with copies of its last variant); each part here is `per_part`
+    such slices, padded the same way, so every worker's device steps the very variants, in the same
+    shape, that one process's device would (a program for another device count may still round a few
+    last bits otherwise: docs/guide/cluster.md). Parts of padding only are left out."""
+    size = -(-n // max(1, devices)) * max(1, per_part)
+    return [np.minimum(np.arange(first, first + size), n - 1) for first in range(0, n, size)]
+
+
+def local_cores(plan: ClusterPlan) -> int | None:
+    """Each worker's share of the cores for a LocalCluster the plan starts (its workers pin themselves to
+    it, _pin); None for a cluster started elsewhere."""
+    if plan.kind == "local" and plan.workers is not None and plan.scheduler is None:
+        return _local_threads(plan.workers)
+    return None
 
 
 def _local_threads(workers: int) -> int:
@@ -207,6 +274,94 @@ def _silent_if_lost(client: Any) -> Iterator[None]:
         log.setLevel(level)
 
 
+@contextlib.contextmanager
+def connect_rows(plan: ClusterPlan) -> Iterator[DaskRows]:
+    """A search's batches simulated on the plan's cluster (DaskRows); a cluster started here closes after."""
+    with connect(plan) as chunks:
+        yield DaskRows(chunks.client, plan)
+
+
+class DaskRows:
+    """Job.rows with its engine calls on Dask (sweep.chunk.RowsOf), for a search, whose every batch needs
+    the rows of the last: the client builds the rows and writes the chunk (so the run folder, manifest
+    and resume are one process's), each engine call of the batch is split over the workers (DaskEngine)."""
+
+    def __init__(self, client: Any, plan: ClusterPlan):
+        from mjx_model import runtime
+
+        self.client = client
+        self.plan = plan
+        self.cache = plan.cache_dir or (str(runtime.cache_dir()) if runtime.cache_dir() else None)
+
+    def session_info(self) -> dict[str, Any]:
+        """What the manifest's session records of the cluster."""
+        workers = len(self.client.scheduler_info()["workers"])
+        return {"cluster": self.plan.describe(), "workers_at_start": workers}
+
+    def __call__(self, job: Job, ask: Ask, index: int, start: int) -> tuple[pa.Table, pa.Table | None, dict]:
+        on_dask = dataclasses.replace(job, engine=DaskEngine(self, job.engine_for(ask), index))
+        return on_dask.rows(dataclasses.replace(ask, engine=None), index, start)
+
+
+@dataclass(frozen=True)
+class DaskEngine:
+    """An engine (mjx_model.contract.Engine) whose every call is split over the workers (batch_parts)
+    and joined in order, after the split the engine itself makes (mjx_model.timestep: one call per step
+    and friction structure), so each part is a batch one process's device would run whole."""
+
+    rows: DaskRows
+    engine: Engine
+    index: int
+    """The chunk it simulates (the tasks' keys, and the message if the cluster is lost)."""
+
+    def __call__(self, designs: Design, controller: Controller, options: EngineOptions) -> SimResult:
+        from distributed.comm import CommClosedError
+        from distributed.scheduler import KilledWorker
+
+        designs = designs.validated()
+        if timestep.split_needed(designs, options):
+            return timestep.simulate_split(self, designs, controller, options)
+        client = self.rows.client
+        threads = [w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()]
+        if not threads:
+            client.wait_for_workers(1)
+            return self(designs, controller, options)
+        parts = batch_parts(len(designs), sum(threads), min(threads))
+        columns = designs.columns()
+        token = uuid.uuid4().hex[:8]
+        futures = [
+            client.submit(
+                engine_task,
+                EngineTask(
+                    self.engine,
+                    Design(**{k: v[take] for k, v in columns.items()}),
+                    controller,
+                    options,
+                    self.rows.cache,
+                    local_cores(self.rows.plan),
+                ),
+                key=f"hopsweep-batch-{self.index:05d}-{i:04d}-{token}",
+                pure=False,
+            )
+            for i, take in enumerate(parts)
+        ]
+        try:
+            results = client.gather(futures)
+        except KilledWorker as e:
+            raise ClusterLost(f"batch {self.index} was lost with its worker too often ({e})") from None
+        except (CancelledError, CommClosedError):
+            raise ClusterLost(
+                f"the cluster's scheduler went away mid-search ({self.rows.plan.describe()}): batch "
+                f"{self.index} was not finished"
+            ) from None
+        finally:
+            if client.status == "running":
+                with signals.shielded():
+                    client.cancel([f for f in futures if not f.done()])
+        rows = [np.unique(take) for take in parts]
+        return gather(len(designs), [(r, res) for r, (res, _) in zip(rows, results, strict=True)])
+
+
 class DaskChunks:
     """sweep.chunk.ChunkLoop on Dask: every chunk a task, submitted ahead while the searcher needs no rows."""
 
@@ -252,7 +407,7 @@ class DaskChunks:
                 if index in finished:
                     replay(finished[index], ask, config_hash, start)
                 else:
-                    task = ChunkTask(index, start, ask, str(out), config_hash, cache)
+                    task = ChunkTask(index, start, ask, str(out), config_hash, cache, local_cores(self.plan))
                     key = f"hopsweep-chunk-{index:05d}-{token}"
                     future = self.client.submit(run_task, job, task, key=key, pure=False)
                     pending[future] = (index, ask)

@@ -38,7 +38,17 @@ from results import constraints as cons
 from results import dataset, layout, lock, scenario_files
 from results.dataset import ChunkStatus, RunFolderError, RunStatus
 from sweep import signals
-from sweep.chunk import ChunkLoop, ChunkRun, Job, LoopEnd, now_utc, record_chunk, replay, simulate_chunk
+from sweep.chunk import (
+    ChunkLoop,
+    ChunkRun,
+    Job,
+    LoopEnd,
+    RowsOf,
+    now_utc,
+    record_chunk,
+    replay,
+    simulate_chunk,
+)
 from sweep.cluster import ClusterPlan
 from sweep.config import SweepConfig
 from sweep.plan import OptimisePlan, Provenance, RunPlan
@@ -167,8 +177,9 @@ def new_manifest(provenance: Provenance, engine: str, options: EngineOptions, co
     }
 
 
-def serial_chunks(run: ChunkRun) -> LoopEnd:
-    """Ask, simulate (or replay a finished chunk), write and tell, one chunk at a time in this process."""
+def serial_chunks(run: ChunkRun, rows_of: RowsOf | None = None) -> LoopEnd:
+    """Ask, simulate (or replay a finished chunk), write and tell, one chunk at a time in this process;
+    `rows_of` simulates each ask (default Job.rows here; sweep.distributed's splits it over Dask workers)."""
     searcher, progress = run.searcher, run.progress
     state, index, start, ran = searcher.init(), 0, 0, 0
     while True:
@@ -182,7 +193,7 @@ def serial_chunks(run: ChunkRun) -> LoopEnd:
             if progress is not None and ran == 0:
                 progress.phase("compiling" if run.job.compiles else "simulating the first chunk")
             record = functools.partial(record_chunk, run, index)
-            _, table_ = simulate_chunk(run.job, ask, index, start, run.out, run.config_hash, record)
+            _, table_ = simulate_chunk(run.job, ask, index, start, run.out, run.config_hash, record, rows_of)
             rows = table_.to_pandas()
             ran += 1
             if progress is not None:
@@ -375,6 +386,20 @@ def _chunk_loop(cluster: ClusterPlan | None) -> Iterator[ChunkLoop]:
         yield chunks
 
 
+@contextlib.contextmanager
+def _batch_loop(cluster: ClusterPlan | None) -> Iterator[tuple[ChunkLoop, dict[str, Any]]]:
+    """The chunk loop of a search (each batch's rows told back before the next is asked) and what the
+    session records of it: this process's, or the same loop with every batch simulated on the plan's
+    Dask cluster (connected for the block)."""
+    if cluster is None or not cluster.distributed:
+        yield serial_chunks, {}
+        return
+    from sweep import distributed
+
+    with distributed.connect_rows(cluster) as rows_of:
+        yield functools.partial(serial_chunks, rows_of=rows_of), rows_of.session_info()
+
+
 def optimise(
     plan: OptimisePlan | SweepConfig,
     *,
@@ -384,6 +409,7 @@ def optimise(
     progress: RunProgress | None = None,
     evaluator: opt.Evaluator | None = None,
     command: str | None = None,
+    cluster: ClusterPlan | None = None,
 ) -> opt.Outcome:
     """Search the plan's `optimise:` parameters, re-check the answers, and write `<output>/_optimise/`.
 
@@ -400,6 +426,8 @@ def optimise(
       progress: where to report progress (None: silent).
       evaluator: a direct evaluator for `gradient: jvp` (tests share one), or None.
       command: what to show a process refused the folder while this search holds it (default: argv).
+      cluster: where the batches run (None or a plan that is not distributed: this process; else each
+        batch split over the Dask workers, sweep.distributed.DaskRows, with the rows of one process).
 
     Returns:
       Outcome.
@@ -407,6 +435,7 @@ def optimise(
     Raises:
       ConfigError: (given a config) no `optimise:` section, or one the search engine cannot serve.
       RunFolderError: `--resume` on a search of another config, or another process holds the folder.
+      ClusterError: the cluster cannot be reached or started (ClusterLost: it failed mid-search).
     """
     plan = plan if isinstance(plan, OptimisePlan) else build_optimise_plan(plan)
     problem, provenance = plan.problem, plan.provenance
@@ -422,14 +451,15 @@ def optimise(
         max_batch=plan.chunk_size,
     )
     lock.make_folder(out)
-    with lock.acquire(folder, command) as held:
+    # The cluster first: one that cannot be reached stops the search before a search there is replaced.
+    with lock.acquire(folder, command) as held, _batch_loop(cluster) as (loop, where):
         manifest, finished = _prepare(folder, provenance, resume, not resume)
         if manifest is None:
             manifest = new_manifest(provenance, plan.check_engine, job.options, job.controller)
             manifest.update(search_engine=problem.engine, method=plan.spec.method)
         searcher = methods.searcher(problem, plan.spec, plan.seed, evaluator)
-        info = _lock_notes(held, progress)
-        state, _ = drive(searcher, job, folder, manifest, finished, progress, info)
+        info = {**_lock_notes(held, progress), **where}
+        state, _ = drive(searcher, job, folder, manifest, finished, progress, info, loop)
         chunks = [manifest["chunks"][str(i)] for i in range(manifest["n_chunks"])]
         checked = state.designs
         n_search = sum(c["rows"] for c in chunks) - len(checked)

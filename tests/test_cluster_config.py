@@ -74,8 +74,9 @@ def test_a_bad_cluster_section_exits_2_naming_the_key_and_line(tmp_path, case):
         ),
     ],
 )
-def test_bad_cluster_flags_exit_2(tmp_path, flags, phrase):
-    result = invoke("run", _config(tmp_path), "--output", tmp_path / "run", *flags)
+@pytest.mark.parametrize("command", ["run", "optimise"])
+def test_bad_cluster_flags_exit_2(tmp_path, flags, phrase, command):
+    result = invoke(command, _config(tmp_path), "--output", tmp_path / "run", *flags)
     assert result.exit_code == 2, result.output
     assert phrase in result.output
     assert not (tmp_path / "run").exists()
@@ -123,23 +124,37 @@ def test_a_slurm_section_becomes_the_job_script_dask_jobqueue_submits():
     assert plan.describe() == "8 slurm jobs (SLURMCluster)"
 
 
-def test_an_unreachable_scheduler_fails_within_its_timeout(tmp_path, monkeypatch):
+OPTIMISE = """\
+objectives:
+  - minimise: total_mass_kg
+optimise:
+  parameters: [body_mass_kg]
+  bounds: {body_mass_kg: [3.0, 6.0]}
+  starts: 2
+  steps: 1
+"""
+
+
+@pytest.mark.parametrize("command", ["run", "optimise"])
+def test_an_unreachable_scheduler_fails_within_its_timeout(tmp_path, monkeypatch, command):
     """Nothing listens on the port: exit 2 with what to check, after cluster.connect_timeout_s (2 s here),
-    not a hang; nothing is written but the (released) lock."""
+    not a hang; nothing is written but the (released) lock (for optimise: before any search there is
+    replaced)."""
     monkeypatch.setattr(runner, "get_engine", lambda name: FakeEngine())
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         address = f"tcp://127.0.0.1:{s.getsockname()[1]}"  # closed again: nothing listens there
+    path = _config(tmp_path, "connect_timeout_s: 2")
+    if command == "optimise":
+        path.write_text(path.read_text() + OPTIMISE)
     t0 = time.monotonic()
-    result = invoke(
-        "run", _config(tmp_path, "connect_timeout_s: 2"), "--output", tmp_path / "run", "--scheduler", address
-    )
+    result = invoke(command, path, "--output", tmp_path / "run", "--scheduler", address)
     elapsed = time.monotonic() - t0
     assert result.exit_code == 2, result.output
     assert f"cannot reach the Dask scheduler at {address} within 2 s" in result.stderr
     assert "Traceback" not in result.output
     assert elapsed < 60  # a bound against a hang (the wait itself is 2 s), not a speed check
-    assert not list((tmp_path / "run").glob("_manifest.json"))
+    assert not list((tmp_path / "run").rglob("_manifest.json"))
 
 
 def test_a_batch_queue_without_its_submit_command_says_so(tmp_path, monkeypatch):

@@ -1,5 +1,6 @@
-"""Sweeps on Dask (issue 13): `--workers`, `--scheduler` and `cluster:` give exactly a single-process run's
-rows, through a worker SIGKILLed mid-chunk, a client killed and resumed, and a bad or unreachable cluster.
+"""Sweeps on Dask: `--workers`, `--scheduler` and `cluster:` give exactly a single-process run's rows,
+through a worker SIGKILLed mid-chunk, a client killed and resumed, and a bad or unreachable cluster; a
+search (`optimise --workers`) gives one process's answer through an interruption and a resume.
 
 Workers here are processes on 127.0.0.1. The fast fake engine (tests/fake_engine.py, pickled to the
 workers, which import it from tests/) carries the kill and resume tests; the real thesis engine the
@@ -18,13 +19,15 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from fake_engine import FakeEngine
 from tiny_run import invoke
 
+from design.search import optimise as opt
 from results import dataset
-from sweep import config, runner
+from sweep import config, distributed, runner
 from sweep.cluster import ClusterPlan
 
 TESTS = Path(__file__).resolve().parent
@@ -154,8 +157,9 @@ def _tear_down(proc: subprocess.Popen) -> None:
 
 
 def test_workers_give_the_rows_of_one_process_on_the_thesis_engine(tmp_path):
-    """--workers 2 (LocalCluster) against a single-process run of the same config: the same rows, and each
-    worker compiles the engine at most once (its later chunks reuse the compiled function).
+    """--workers 2 (LocalCluster) against a single-process run of the same config: the same rows, each
+    worker compiles the engine at most once (its later chunks reuse the compiled function), and the
+    workers run on their own halves of the cores.
 
     Equal to float64 round-off, not bit for bit: a worker has one XLA device and steps a chunk of 8
     variants, this process splits it over 2 devices, 4 each, and XLA's vectorised loops round the last bit
@@ -174,6 +178,11 @@ def test_workers_give_the_rows_of_one_process_on_the_thesis_engine(tmp_path):
             assert c["engine_timings_s"]["compile_s"] == 0.0, c
         seen.add(c["worker_pid"])
     assert result.manifest["sessions"][-1]["cluster"] == "a local Dask cluster of 2 worker processes"
+    # ... each worker pinned to its own half of the cores (as one process's 2 host devices split them)
+    cores = {c["worker_pid"]: tuple(c["worker_cores"]) for c in chunks}
+    share = len(os.sched_getaffinity(0)) // 2
+    assert all(len(c) == share for c in cores.values()), cores
+    assert len(cores) == 1 or not set.intersection(*(set(c) for c in cores.values())), cores
 
 
 def test_a_worker_killed_mid_chunk_has_its_chunk_rerun(tmp_path, fake_reference):
@@ -279,3 +288,77 @@ def test_scheduler_resumes_a_single_process_run_to_the_same_rows(
     manifest = dataset.read_manifest(out)
     assert manifest["sessions"][-1]["cluster"] == f"the Dask scheduler at {dask_cluster}"
     assert {c.get("worker_pid") for i, c in manifest["chunks"].items() if i != "0"} - {None}
+
+
+OPTIMISE_CONFIG = """\
+name: two
+engine: thesis
+duration_s: 1.5
+design: {actuator: CARE33H, actuator_mass_kg: 0.0, leg_mass_kg: 0.0, drop_height_m: 0.05}
+controller: {kind: ramp}
+constraints:
+  stance_time_s: {min: 0.16}
+objectives:
+  - minimise: total_mass_kg
+optimise:
+  parameters: [body_mass_kg, spring_k_n_per_m]
+  bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}
+  starts: 3
+  steps: 4
+  pairs: 2
+"""
+"""tests/test_optimise.py's two-parameter search, cut to 3 starts x 4 steps of 3 x (1 + 2 x 2) = 15 designs
+(an odd batch: its last part is padded); 7 chunks: calibration, 4 steps, the final evaluation, the
+re-check."""
+
+
+def test_optimise_on_workers_gives_the_answer_of_one_process_and_resumes(tmp_path, monkeypatch):
+    """`optimise --workers 2` interrupted (^C as its fourth batch starts) and resumed with --workers 2: the
+    history of an uninterrupted search in one process, bit for bit, and its re-checked designs.
+
+    Each batch is split over the two workers, each part the variants one process's device steps, in the
+    same shape; a worker's one-device XLA program still rounds the last bit of a few float operations
+    differently from one process's two-device program (measured: 7 of the 7 re-checked rows, by at most
+    5e-11 relative), so the re-checked designs' floats are held to the run test's 1e-9 and every other
+    column exactly. The history here is exact: its objective (total mass) and penalty (stance time, whole
+    timesteps) are not moved by round-off, so neither is any step of the search."""
+    path = _write(tmp_path, OPTIMISE_CONFIG)
+    one = runner.optimise(config.load(path), output=tmp_path / "one")
+    out = tmp_path / "cluster"
+    calls = []
+    on_dask = distributed.DaskRows.__call__
+
+    def interrupting(self, *args):
+        calls.append(args)
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+        return on_dask(self, *args)
+
+    monkeypatch.setattr(distributed.DaskRows, "__call__", interrupting)
+    with pytest.raises(KeyboardInterrupt):
+        runner.optimise(config.load(path), output=out, cluster=ClusterPlan(workers=2))
+    monkeypatch.undo()
+    folder = out / opt.FOLDER
+    assert len(dataset.finished_chunks(folder)) == 3
+    result = invoke("optimise", path, "--output", out, "--resume", "--workers", "2")
+    assert result.exit_code == 0, result.output
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / "history.parquet"), one.history, check_exact=True)
+    designs = pd.read_parquet(folder / "designs.parquet")
+    floats = [c for c in designs.columns if designs[c].dtype.kind == "f"]
+    want = one.designs
+    pd.testing.assert_frame_equal(designs[floats], want[floats], check_exact=False, rtol=1e-9, atol=0.0)
+    pd.testing.assert_frame_equal(designs.drop(columns=floats), one.designs.drop(columns=floats))
+    manifest = dataset.read_manifest(folder)
+    assert [s["chunks_run"] for s in manifest["sessions"]] == [3, 4]
+    assert manifest["sessions"][-1]["cluster"] == "a local Dask cluster of 2 worker processes"
+
+
+def test_batch_parts_are_whole_device_slices_of_one_process():
+    """15 variants for 2 workers of 1 device: one process's 2 devices take 8 each (the last padded with a
+    copy of variant 14); 3 variants for 1 worker of 2 devices (2 in all): one part of 2 x 2."""
+    parts = distributed.batch_parts(15, devices=2, per_part=1)
+    assert [p.tolist() for p in parts] == [list(range(8)), [8, 9, 10, 11, 12, 13, 14, 14]]
+    assert [p.tolist() for p in distributed.batch_parts(3, devices=2, per_part=2)] == [[0, 1, 2, 2]]
+    four = distributed.batch_parts(5, devices=4, per_part=2)
+    assert [p.tolist() for p in four] == [[0, 1, 2, 3], [4, 4, 4, 4]]
+    assert all(isinstance(p, np.ndarray) for p in parts)
