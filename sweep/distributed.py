@@ -1,5 +1,6 @@
 """A run's chunks as Dask tasks: a LocalCluster (`--workers N`), an existing scheduler (`--scheduler`), or a
-dask-jobqueue cluster (`cluster: {kind: slurm, ...}`). Dask is imported only here, and only when used.
+dask-jobqueue cluster (`cluster: {kind: slurm, ...}`); a search's batches split over the workers
+(DaskRows). Dask is imported only here, and only when used.
 
 Who does what:
 - a worker simulates one chunk per task and writes its parquet file into the run folder itself, atomically
@@ -135,11 +136,11 @@ class EngineTask:
     """A LocalCluster worker's share of the cores (_pin); None elsewhere."""
 
 
-def engine_task(task: EngineTask) -> tuple[SimResult, int]:
-    """Run one part of a batch through the engine on a Dask worker: its result and the worker's devices."""
+def engine_task(task: EngineTask) -> SimResult:
+    """Run one part of a batch through the engine on a Dask worker."""
     with _one_chunk_at_a_time:
-        rt = _configure_worker(task.cache_dir, task.cores)
-        return task.engine(task.designs, task.controller, task.options), rt.host_devices
+        _configure_worker(task.cache_dir, task.cores)
+        return task.engine(task.designs, task.controller, task.options)
 
 
 # ---- on the client ------------------------------------------------------------------------------
@@ -359,7 +360,7 @@ class DaskEngine:
                 with signals.shielded():
                     client.cancel([f for f in futures if not f.done()])
         rows = [np.unique(take) for take in parts]
-        return gather(len(designs), [(r, res) for r, (res, _) in zip(rows, results, strict=True)])
+        return gather(len(designs), list(zip(rows, results, strict=True)))
 
 
 class DaskChunks:
