@@ -186,7 +186,7 @@ def paste(engine: str, m: dict) -> str:
     for case, c in m["cases"].items():
         pts = ", ".join(f"{x:.2g} at {b}" for b, x in zip(m["batches"], c["s_per_variant_step"], strict=True))
         comp = ", ".join(f"{x:.1f}" for x in c["compile_cold_each_s"])
-        lines.append(f"    # {case} ({c['steps']} steps): {pts}; compile {comp}")
+        lines += [f"    # {case} ({c['steps']} steps): {pts}", f"    #   compile {comp}"]
     lines.append(
         f"    # {m['compile_warm_s']:.1f} s from a full cache; build "
         f"{', '.join(f'{c:.2f}' for c in m['build_s'])} s"

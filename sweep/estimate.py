@@ -61,22 +61,30 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-16, load 1.3, 3000 steps at 0.5 ms, per variant-step:
-    # 2e-06 at batch 16, 7.7e-07 at batch 128, 7.9e-07 at batch 1024 s;
-    # compile (first minus fastest later call) 8.4, 8.3, 8.2 s
-    # at those batches, 0.5 s from a full cache; build 0.01, 0.02, 0.09 s
+    # 2026-12-24, load 1.6, at 0.5 ms, per variant-step (s) and compile (s):
+    # vertical:ideal (3000 steps): 5e-06 at 16, 1.9e-06 at 128, 1.6e-06 at 1024, 1.3e-06 at 4096
+    #   compile 16.8, 18.5, 21.7, 17.8
+    # vertical:dc_motor (3000 steps): 5.8e-06 at 16, 1.8e-06 at 128, 1.5e-06 at 1024, 1.7e-06 at 4096
+    #   compile 17.0, 17.4, 19.8, 24.1
+    # 3d:ideal (2000 steps): 2.2e-05 at 16, 1.1e-05 at 128, 9.8e-06 at 1024, 9.3e-06 at 4096
+    #   compile 32.4, 30.8, 27.7, 46.7
+    # 3d:dc_motor (2000 steps): 2.3e-05 at 16, 8.4e-06 at 128, 9.3e-06 at 1024, 8.9e-06 at 4096
+    #   compile 21.6, 22.3, 22.7, 27.6
+    # 1.3 s from a full cache; build 0.03, 0.07, 0.32, 0.73 s
     "mjx": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": (6.98e-07, 1.95e-05),
-            "vertical:dc_motor": (6.98e-07, 1.95e-05),
-            "3d:ideal": (5.08e-06, 1.42e-04),
-            "3d:dc_motor": (5.08e-06, 1.42e-04),
+            "vertical:ideal": (1.38e-06, 5.86e-05),
+            "vertical:dc_motor": (1.49e-06, 6.41e-05),
+            "3d:ideal": (9.5e-06, 0.0002),
+            "3d:dc_motor": (8.18e-06, 0.000223),
         },
-        compile_s={"vertical:ideal": 8.3, "vertical:dc_motor": 8.3, "3d:ideal": 12.3, "3d:dc_motor": 12.3},
-        compile_warm_s=0.5,
-        build_s=(0.0122, 7.77e-05),
-        overhead_s=2.5,
+        compile_s={"vertical:ideal": 18.2, "vertical:dc_motor": 18.6, "3d:ideal": 31.6, "3d:dc_motor": 22.5},
+        compile_warm_s=1.3,
+        build_s=(0.034, 0.000203),
+        overhead_s=5.7,
     ),
+    # native and thesis: measured 2026-12-16 as a vertical ideal rate with the 3D and DC motor costs as
+    # factors of it, written here per case
     # 2026-12-16, load 1.2, 2000 steps at 0.5 ms, per variant-step:
     # 2.6e-05 at batch 16, 6.5e-06 at batch 128, 3.1e-06 at batch 1024 s;
     # compile (first minus fastest later call) 0.2, 0.3, 1.0 s
