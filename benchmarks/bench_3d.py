@@ -19,17 +19,10 @@ import numpy as np
 from mjx_model import engine, runtime
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import THESIS_ROBOT
 from mjx_model.params import Design
 
-THESIS = dict(
-    body_mass_kg=5.1066,
-    actuator_mass_kg=0.0,
-    leg_mass_kg=0.0,
-    foot_mass_kg=0.3,
-    spring_k_n_per_m=3500.0,
-    drop_height_m=0.05,
-    initial_tilt_deg=1.0,
-)
+THESIS = {**THESIS_ROBOT, "initial_tilt_deg": 1.0}
 
 
 def batch(n: int) -> Design:

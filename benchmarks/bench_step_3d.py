@@ -29,20 +29,12 @@ import pandas as pd
 from mjx_model import mjcf, runtime, timestep
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import THESIS_ROBOT
 from mjx_model.engines import get_engine
 from mjx_model.params import Design
 from results import step_check as rsc
 from results import table
 
-THESIS = dict(
-    body_mass_kg=5.1066,
-    actuator_mass_kg=0.0,
-    leg_mass_kg=0.0,
-    foot_mass_kg=0.3,
-    spring_k_n_per_m=3500.0,
-    drop_height_m=0.05,
-)
-"""configs/thesis-design.yaml's robot on CARE33H (tests/test_raibert.py's `thesis`)."""
 RANGES = {
     "lead_m": (0.010, 0.030),
     "initial_tilt_deg": (0.0, 5.0),
@@ -72,10 +64,10 @@ def sample(n: int, seed: int) -> Design:
     rng = np.random.default_rng(seed)
     drawn = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in RANGES.items()}
     rows = [
-        Design.from_catalogue("CARE33H", **{**THESIS, **{k: float(v[i]) for k, v in drawn.items()}})
+        Design.from_catalogue("CARE33H", **{**THESIS_ROBOT, **{k: float(v[i]) for k, v in drawn.items()}})
         for i in range(n)
     ]
-    rows.append(Design.from_catalogue("CARE33H", **{**THESIS, **ISSUE_DESIGN}))
+    rows.append(Design.from_catalogue("CARE33H", **{**THESIS_ROBOT, **ISSUE_DESIGN}))
     return Design.stack(rows)
 
 

@@ -30,10 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_model.draws import THESIS_ROBOT
+
 ROOT = Path(__file__).resolve().parent.parent
-THESIS = dict(
-    body_mass_kg=5.1066, actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, drop_height_m=0.05
-)
 HOPSWEEP = [sys.executable, "-c", "from sweep.cli import main; main()"]
 """The CLI in a child process (as the `hopsweep` script runs it)."""
 MODES = {"mjx": ("vertical", "3d"), "native": ("vertical", "3d"), "thesis": ("vertical",)}
@@ -66,7 +65,7 @@ def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> l
     for case in cases:
         mode, actuator = case.split(":")
         extra = {"initial_tilt_deg": 1.0} if mode == "3d" else {}
-        base = Design.from_catalogue("CARE33H", **THESIS, **extra)
+        base = Design.from_catalogue("CARE33H", **THESIS_ROBOT, **extra)
         cols = {k: np.full(batch, v) for k, v in base.columns().items()}
         cols["spring_k_n_per_m"] = np.resize(np.linspace(2000.0, 6000.0, 5), batch)
         cols["body_mass_kg"] = np.resize(np.linspace(3.0, 8.0, 4), batch)

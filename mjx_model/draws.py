@@ -6,6 +6,17 @@ import numpy as np
 
 from mjx_model.params import Design
 
+THESIS_ROBOT = dict(
+    body_mass_kg=5.1066,
+    actuator_mass_kg=0.0,
+    leg_mass_kg=0.0,
+    foot_mass_kg=0.3,
+    spring_k_n_per_m=3500.0,
+    drop_height_m=0.05,
+)
+"""configs/thesis-design.yaml's robot (with the CARE33H actuator): the thesis's M = 5.1066 kg on its
+3500 N/m spring, the actuators and leg lumped into it, a 0.3 kg foot, released 5 cm up."""
+
 AROUND_THESIS = dict(
     body_mass_kg=(3.5, 6.5),
     foot_mass_kg=(0.2, 0.5),

@@ -8,13 +8,12 @@ import pytest
 
 from mjx_model import native
 from mjx_model.controller import Controller
+from mjx_model.draws import THESIS_ROBOT
 from mjx_model.engine import EngineOptions
 from mjx_model.mjcf import FOOT_RADIUS_M, build_xml
 from mjx_model.params import Design
 
 DT_S = 0.0005
-THESIS = dict(body_mass_kg=5.1066, actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3)
-"""configs/thesis-design.yaml: the thesis's M on the spring, a 0.3 kg foot, CARE33H."""
 
 
 def _stance_slips(designs: Design, controller: Controller, duration_s: float):
@@ -41,7 +40,7 @@ def test_foot_slips_under_a_millimetre_per_stance_hopping_in_place():
     # The thesis robot under the raibert controller from a 1-degree release tilt: every contact holds
     # its place to < 1 mm (the issue's bound; measured below 0.1 mm). With the normal-row impedance on
     # the friction rows (MuJoCo's pyramidal cone here) the foot slid centimetres per stance.
-    d = Design.from_catalogue("CARE33H", **THESIS, drop_height_m=0.05, initial_tilt_deg=1.0)
+    d = Design.from_catalogue("CARE33H", **THESIS_ROBOT, initial_tilt_deg=1.0)
     res, slips = _stance_slips(Design.stack([d]), Controller("raibert", target_apex_m=0.05), 2.0)
     assert res.metrics["status"][0] == 0 and res.metrics["n_hops"][0] >= 4
     assert len(slips[0]) >= 5
@@ -54,7 +53,7 @@ def _pushed_foot(mu: float, ratio: float):
     roll (as the foot on its leg), resting on the ground and
     pushed sideways by `ratio` x its weight from 0.1 s on: its slide over the next 0.2 s, and the
     contact's tangential over normal force at the end."""
-    d = Design.from_catalogue("CARE33H", **THESIS, foot_friction=mu)
+    d = Design.from_catalogue("CARE33H", **THESIS_ROBOT, foot_friction=mu)
     robot = mujoco.MjModel.from_xml_string(build_xml(d, "3d", DT_S))
     p = robot.pair("foot_ground").id
     v = lambda a: " ".join(f"{x:.17g}" for x in a)  # noqa: E731
@@ -99,7 +98,7 @@ def test_upright_3d_hop_has_the_frictionless_normal_spring():
     # contact (elliptic cone, impratio, friction rows) equal those on the same pair made frictionless
     # (condim 1: the normal row alone, as in vertical mode), so the normal row is still the K_G, B_G
     # spring. (The same hops are bit-identical to the earlier pyramidal 3D contact, measured.)
-    d = Design.from_catalogue("CARE33H", **THESIS, drop_height_m=0.05)
+    d = Design.from_catalogue("CARE33H", **THESIS_ROBOT)
     xml = build_xml(d, "3d", DT_S)
     frictionless = xml.replace('geom2="foot" condim="3"', 'geom2="foot" condim="1"')
     assert frictionless != xml

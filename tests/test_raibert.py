@@ -11,27 +11,19 @@ import pytest
 from mjx_model import native, params, tripod
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import THESIS_ROBOT
 from mjx_model.engine import model_indices
 from mjx_model.engines import get_engine
 from mjx_model.mjcf import build_xml
 from mjx_model.params import Design
 
 DT_S = 0.0005
-THESIS = dict(
-    body_mass_kg=5.1066,
-    actuator_mass_kg=0.0,
-    leg_mass_kg=0.0,
-    foot_mass_kg=0.3,
-    spring_k_n_per_m=3500.0,
-    drop_height_m=0.05,
-)
-"""configs/thesis-design.yaml's robot (CARE33H unless lead_m is given)."""
 IN_PLACE = Controller("raibert")
 """The defaults: hop height 5 cm (flight 0.2 s, cycle 0.35 s: about 29 hops in 10 s; 0.10 m gives 22)."""
 
 
 def thesis(**changes) -> Design:
-    return Design.from_catalogue("CARE33H", **{**THESIS, **changes})
+    return Design.from_catalogue("CARE33H", **{**THESIS_ROBOT, **changes})
 
 
 def _rows(res, i):

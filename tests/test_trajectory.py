@@ -12,20 +12,17 @@ from design.report import video
 from mjx_model import native, trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import THESIS_ROBOT
 from mjx_model.metrics import METRIC_NAMES
 from mjx_model.params import Design
-
-THESIS = dict(
-    body_mass_kg=5.1066, actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, drop_height_m=0.05
-)
 
 
 @pytest.fixture(scope="module")
 def run3d():
     designs = Design.stack(
         [
-            Design.from_catalogue("CARE33H", **THESIS, initial_tilt_deg=1.0),
-            Design.from_catalogue("CARE33H", **THESIS, initial_tilt_deg=1.0, lead_m=0.02),
+            Design.from_catalogue("CARE33H", **THESIS_ROBOT, initial_tilt_deg=1.0),
+            Design.from_catalogue("CARE33H", **THESIS_ROBOT, initial_tilt_deg=1.0, lead_m=0.02),
         ]
     )
     options = EngineOptions("3d", 0.6, 0.0005)

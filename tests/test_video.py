@@ -14,12 +14,8 @@ from design.report import video
 from mjx_model import trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
+from mjx_model.draws import THESIS_ROBOT
 from mjx_model.params import Design
-
-THESIS = dict(
-    body_mass_kg=5.1066, actuator_mass_kg=0.0, leg_mass_kg=0.0, foot_mass_kg=0.3, drop_height_m=0.05
-)
-"""configs/thesis-design.yaml's robot."""
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +32,7 @@ def gl() -> str:
 @pytest.fixture(scope="module")
 def hop(gl):
     """0.4 s of the thesis robot in 3D under raibert from a 1-degree tilt: release, landing, stance."""
-    designs = Design.stack([Design.from_catalogue("CARE33H", **THESIS, initial_tilt_deg=1.0)])
+    designs = Design.stack([Design.from_catalogue("CARE33H", **THESIS_ROBOT, initial_tilt_deg=1.0)])
     options = EngineOptions("3d", 0.4, 0.0005)
     return designs, options, trajectory.simulate(designs, Controller("raibert", target_apex_m=0.05), options)
 
@@ -82,7 +78,7 @@ def test_video_files_and_filmstrip(hop, tmp_path):
 
 def test_simulate_video_of_a_3d_design(gl, tmp_path):
     config = tmp_path / "thesis-3d.yaml"
-    design = "\n".join(f"  {k}: {v}" for k, v in THESIS.items())
+    design = "\n".join(f"  {k}: {v}" for k, v in THESIS_ROBOT.items())
     config.write_text(
         "name: thesis-3d\nmode: 3d\nengine: native\nduration_s: 0.4\ntimestep_s: 0.0005\n"
         f"design:\n  actuator: CARE33H\n{design}\n  initial_tilt_deg: 1.0\n"
