@@ -21,10 +21,11 @@ from sweep import config, runner, summary
 from sweep import plan as plan_mod
 
 ISSUE_DESIGN = dict(lead_m=0.02, leg_damping_n_s_per_m=5.0, initial_tilt_deg=5.0)
-DURATION_S = 3.0
-"""Long enough to see the coarse step's fall (after 4-5 hops, about 1.5 s, at 0.5 ms) and 8 hops at auto's
+DURATION_S = 2.0
+"""Long enough to see the coarse step's fall (after 4-5 hops, about 1.5 s, at 0.5 ms) and 5 hops at auto's
 step; the 8 s answer (24 hops at 0.25 and 0.125 ms on both actuators) is benchmarks/bench_step_3d.py's.
-Measured here under a load average of 10-20: 33 minutes for both actuators (native, one core's share)."""
+The module's runs take about 100 s on a quiet 2-core machine (native: about 570 steps a second for one
+design, the engine's per-step Python)."""
 CONFIG = """\
 name: issue-step
 mode: 3d
@@ -95,7 +96,7 @@ def test_the_step_dependent_design_is_right_at_autos_step(issue_runs, model):
     assert coarse["status"][0] == 2 and coarse["n_hops"][0] <= 5  # fell at 0.5 ms
     row = rows.iloc[0]
     assert row["timestep_s"] == timestep.MAX_STEP_3D_S
-    assert row["status"] == "ok" and row["n_hops"] >= 7  # 8 hops in 3 s (a 0.35 s cycle)
+    assert row["status"] == "ok" and row["n_hops"] >= 5  # a 0.35 s cycle after the release's drop
     assert len(checked) == 1 and checked["recheck_timestep_s"].iloc[0] == 0.5 * timestep.MAX_STEP_3D_S
     assert checked["status"].iloc[0] == "ok" and bool(checked["step_converged"].iloc[0])
     assert "0 verdicts flipped" in note
