@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from fake_engine import FakeEngine
+from test_optimise import TWO_PARAMETERS
 from tiny_run import invoke
 
 from design.search import optimise as opt
@@ -290,23 +291,9 @@ def test_scheduler_resumes_a_single_process_run_to_the_same_rows(
     assert {c.get("worker_pid") for i, c in manifest["chunks"].items() if i != "0"} - {None}
 
 
-OPTIMISE_CONFIG = """\
-name: two
-engine: thesis
-duration_s: 1.5
-design: {actuator: CARE33H, actuator_mass_kg: 0.0, leg_mass_kg: 0.0, drop_height_m: 0.05}
-controller: {kind: ramp}
-constraints:
-  stance_time_s: {min: 0.16}
-objectives:
-  - minimise: total_mass_kg
-optimise:
-  parameters: [body_mass_kg, spring_k_n_per_m]
-  bounds: {body_mass_kg: [1.0, 10.0], spring_k_n_per_m: [1000, 8000]}
-  starts: 3
-  steps: 4
-  pairs: 2
-"""
+OPTIMISE_CONFIG = TWO_PARAMETERS.replace(
+    "  starts: 4\n  steps: 40\n", "  starts: 3\n  steps: 4\n  pairs: 2\n"
+)
 """tests/test_optimise.py's two-parameter search, cut to 3 starts x 4 steps of 3 x (1 + 2 x 2) = 15 designs
 (an odd batch: its last part is padded); 7 chunks: calibration, 4 steps, the final evaluation, the
 re-check."""
