@@ -138,6 +138,25 @@ def converged_column(table: pd.DataFrame, variants: pd.Series) -> pd.Series:
     return pd.array([by_variant.get(int(v), pd.NA) for v in variants], dtype="boolean")
 
 
+def marks(table: pd.DataFrame) -> dict[int, str]:
+    """Variant -> the note on a best design's line, for each one the check did not settle: its verdict flips
+    at half the step (in any of its scenarios), or it keeps its verdict but moves a metric past tolerance."""
+    flipped = table[table["verdict_flipped"]]
+    moved = table[~table["step_converged"] & ~table["verdict_flipped"]]
+    out = {int(v): "its metrics move past tolerance at half the step (step check)" for v in moved["variant"]}
+    out |= {
+        int(v): f"NOT SETTLED: its verdict flips at half the step (rerun at timestep_s {dt:g} or finer)"
+        for v, dt in zip(flipped["variant"], flipped["recheck_timestep_s"], strict=True)
+    }
+    return out
+
+
+def read(folder: str | Path) -> pd.DataFrame | None:
+    """A run's step-check table (None: the run has none)."""
+    path = Path(folder) / layout.SEARCH_DIR / layout.table_name(TABLE)
+    return pd.read_parquet(path) if path.exists() else None
+
+
 def write(folder: str | Path, table: pd.DataFrame) -> Path:
     """Write the step check's table as `<folder>/_search/step_check.parquet` (atomically)."""
     out = Path(folder) / layout.SEARCH_DIR / layout.table_name(TABLE)

@@ -54,15 +54,7 @@ class StepCheck:
 
     def marks(self) -> dict[int, str]:
         """Variant -> the note on a best design's summary line, for each one the check did not settle."""
-        out = {
-            int(v): "its metrics move past tolerance at half the step (step check)"
-            for v in self.moved["variant"]
-        }
-        out |= {
-            int(v): f"NOT SETTLED: its verdict flips at half the step (rerun at timestep_s {dt:g} or finer)"
-            for v, dt in zip(self.flipped["variant"], self.flipped["recheck_timestep_s"], strict=True)
-        }
-        return out
+        return step_check.marks(self.table)
 
     def manifest_entry(self, n_rows: int) -> dict:
         """What the manifest records under `step_check`."""

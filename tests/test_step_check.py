@@ -214,3 +214,18 @@ def test_rows_of_each_step_run_at_half_their_own_step(tmp_path):
     t = got.table.set_index("variant")
     assert (t["recheck_timestep_s"] == 0.5 * rows.set_index("variant").loc[t.index, "timestep_s"]).all()
     assert {1, 2} <= set(t.index)
+
+
+def test_marks_name_the_unsettled_designs_once_each():
+    table = pd.DataFrame(
+        {
+            "variant": [1, 1, 2, 3],
+            "recheck_timestep_s": [0.00025] * 4,
+            "verdict_flipped": [False, True, False, False],
+            "step_converged": [False, False, False, True],
+        }
+    )
+    got = rsc.marks(table)
+    assert set(got) == {1, 2}  # 3 is settled; 1 flips in one of its scenarios, 2 only moved
+    assert got[1].startswith("NOT SETTLED") and "timestep_s 0.00025" in got[1]
+    assert got[2].startswith("its metrics move past tolerance")

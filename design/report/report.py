@@ -27,7 +27,7 @@ from mjx_model import timestep, trajectory
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.params import CATALOGUE_FIELDS, Design, DesignError
-from results import analyse
+from results import analyse, step_check
 from results import constraints as cons
 from results.analyse import Run, RunFolderError
 from results.layout import REPORT_DIR
@@ -323,7 +323,10 @@ def _reference_sentence(r: _Report) -> str:
 
 
 def _lead(r: _Report) -> None:
-    lines = [x for x in cons.format_summary(_summary(r)).splitlines() if not x.startswith("warning:")]
+    checked = step_check.read(r.run.path)
+    marks = step_check.marks(checked) if checked is not None else {}
+    text = cons.format_summary(_summary(r), marks)
+    lines = [x for x in text.splitlines() if not x.startswith("warning:")]
     r.doc.text(". ".join(lines) + ".", lead=True)  # the warnings are among the notes below
     if r.reference is not None:
         r.doc.text(_reference_sentence(r) + ".", lead=True)
