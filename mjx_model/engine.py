@@ -176,7 +176,18 @@ def _setup(st: ModelIndices, c: ctl.Controller, dc: bool, m, dz: Design):
     # The motor's measurement of each actuator's length and speed at the state it acts from.
     sense0 = (m.tendon_length0, jnp.zeros_like(m.tendon_length0)) if dc else None
     release = {f: getattr(d, f) for f in _STATE_FIELDS}
-    return (speed, geo, release), (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
+    consts, states = _in_precision(
+        d, (speed, geo, release), (cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
+    )
+    return consts, (d, *states)
+
+
+def _in_precision(d, *trees):
+    """Each tree's floating leaves in the data's precision: numpy's float64 constants (the tripod's
+    angles, the timestep) must not promote a float32 step."""
+    dtype = d.qpos.dtype
+    cast = lambda x: x.astype(dtype) if jnp.issubdtype(jnp.result_type(x), jnp.floating) else x  # noqa: E731
+    return tuple(jax.tree.map(cast, t) for t in trees)
 
 
 @functools.cache
@@ -202,7 +213,7 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
     """One variant's step: control, mjx.step, observation, hop logic, travel and parking."""
     speed, geo, release = consts
     d, cs, hs, tr, sense = carry
-    dt = m.opt.timestep
+    dt = m.opt.timestep.astype(d.qpos.dtype)
     three = geo is not None  # three lengths; in vertical mode its height law alone
     length_cmd = cs.ctrl_m if three else m.tendon_length0 + cs.extension_m
     # the duty in the data's precision (a float64 design must not promote a float32 step)
@@ -241,7 +252,8 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
     # A variant that has diverged or fallen is parked at its release state, so it costs no NaN
     # arithmetic; only the integrated state needs resetting (the rest is recomputed from it).
     park = hs.status != hopstate.STATUS_OK
-    d1 = jax.tree.map(lambda a, b: b.astype(a.dtype), d_in, d1)  # the carry's types (MJX: some int64)
+    # the carry's types (MJX returns some int64; the controller's float64 constants promote float32)
+    d1, cs, tr = jax.tree.map(lambda a, b: b.astype(a.dtype), (d_in, carry[1], carry[3]), (d1, cs, tr))
     d1 = d1.replace(**{f: jnp.where(park, release[f], getattr(d1, f)) for f in _STATE_FIELDS})
     return d1, cs, hs, tr, sense
 

@@ -199,8 +199,7 @@ def test_mjx_and_native_agree_on_min_energy(min_energy_runs):
 @pytest.mark.slow
 def test_float32_profile_suffices():
     """MJX's float32 option (the profile computed in float64, then cast) against float64 native MuJoCo, at
-    test_native's float32 tolerances. On the ideal servo: MJX float32 with dc_motor fails to trace for every
-    controller (the motor's sensed length comes back float64), which is not this law's to fix."""
+    test_native's float32 tolerances, on the ideal servo (float32 on the DC motor is test_native's)."""
     designs = random_designs(2, 9, AROUND_THESIS)
     opts = EngineOptions("vertical", 1.5, 0.0005)
     f32 = get_engine("mjx")(designs, MIN_ENERGY, EngineOptions("vertical", 1.5, 0.0005, precision="float32"))

@@ -40,6 +40,11 @@ WORK_RTOL_F32, WORK_ATOL_F32_J = 1e-3, 1e-3
 """A hop's work is the difference of two float32 running sums of about 5 J (ulp 5e-7 J) with about 400
 additions each, so up to 2e-4 J of round-off (measured 3e-5 relative); 1e-3 J + 1e-3 relative."""
 
+TILT_F32_DEG = 1e-3
+"""A float32 rotation carries an ulp of 6e-8 rad (3.4e-6 deg) per entry; a random walk of that over 3000
+steps is 2e-4 deg (raibert's attitude servo damps it: measured 1e-6 deg); five times the walk, far below
+the tenths of a degree that a wrong attitude law would give."""
+
 TILT_DEG = 0.02
 """Initial tilt bound in 3D. The uncontrolled tripod tips over like an inverted pendulum (e-folding time
 about 0.17 s), so from 0.02 deg it hops two or three times and falls (45 deg) within 1.5 s; the
@@ -134,6 +139,24 @@ def test_mjx_and_native_agree_3d(tilted_pair):
     _, mjx_res, nat_res = tilted_pair
     assert (nat_res.metrics["max_tilt_deg"] > 1.0).all(), "the tilt should grow: 3D dynamics at work"
     _assert_agree(mjx_res, nat_res, STANCE_TOL_F64_S, APEX_TOL_F64_M, WORK_RTOL_F64)
+
+
+def test_mjx_float32_and_native_agree_3d_under_raibert():
+    """The float32 option in 3D under raibert on the DC motor (the default actuator) against float64 MuJoCo
+    C: the controller's and the tripod's float64 constants stay in the data's precision, and every hop,
+    the tilt and the drift agree within float32 round-off."""
+    designs = _random_designs(7, 4, tilt_deg=1.0)
+    options = EngineOptions("3d", DURATION_S, DT_S, precision="float32", actuator_model="dc_motor")
+    raibert = Controller("raibert")
+    mjx_res = get_engine("mjx")(designs, raibert, options)
+    nat_res = get_engine("native")(designs, raibert, dataclasses.replace(options, precision="float64"))
+    _assert_agree(mjx_res, nat_res, STANCE_TOL_F32_S, APEX_TOL_F32_M, WORK_RTOL_F32, WORK_ATOL_F32_J)
+    np.testing.assert_allclose(
+        mjx_res.metrics["max_tilt_deg"], nat_res.metrics["max_tilt_deg"], atol=TILT_F32_DEG
+    )
+    np.testing.assert_allclose(
+        mjx_res.metrics["drift_m"], nat_res.metrics["drift_m"], rtol=0, atol=APEX_TOL_F32_M
+    )
 
 
 def _row_powers(m: mujoco.MjModel, d: mujoco.MjData, vm: np.ndarray) -> tuple[float, float]:
