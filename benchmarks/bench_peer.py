@@ -17,11 +17,13 @@ compile and model building apart:
   native   hopsweep's native engine (the same Batch, with the engine's observation and hop logic in numpy)
   rollout  open-loop mujoco.rollout of the same models (controls held at home: the physics alone)
 All at the MJX engine's solver settings (2 iterations, 1 line-search step), vertical mode, ramp control,
-1 s at 0.5 ms, body mass and spring drawn at random. --e2e adds the end-to-end comparison: a second
-`hopsweep run` of a 2048-variant 1 s config (child processes, everything counted) against the peer
-driving the MJCF that `hopsweep mjcf` exports, its own script from start-up to a parquet file.
+1 s at 0.5 ms, body mass and spring drawn at random. --e2e N adds the end-to-end comparison: a second
+`hopsweep run` of an N-variant 1 s config (child processes, everything counted) against the peer
+driving the MJCF that `hopsweep mjcf` exports, its own script from start-up to a parquet file, in each
+of --e2e-modes (3D: the tripod released upright, its three actuators ramped alike).
 
-    python benchmarks/bench_peer.py --sizes 1024 8192 --repeats 3 --e2e --mode3d-sizes 1024
+    python benchmarks/bench_peer.py --sizes 1024 8192 --repeats 3 --mode3d-sizes 1024 \\
+        --e2e 2048 --e2e-modes vertical 3d
 """
 
 from __future__ import annotations
@@ -268,7 +270,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
 
 E2E_CONFIG = """\
 name: bench-peer-e2e
-mode: vertical
+mode: {mode}
 engine: mjx
 duration_s: {duration}
 timestep_s: {timestep}
@@ -322,8 +324,9 @@ print(f"peer: {time.perf_counter() - t_start:.2f} s inside the script")
 """
 
 
-def end_to_end(n: int, repeats: int) -> list[str]:
-    """Second `hopsweep run` wall time against the peer script on the exported MJCF (child processes)."""
+def end_to_end(n: int, repeats: int, mode: str = "vertical") -> list[str]:
+    """Second `hopsweep run` wall time against the peer script on the exported MJCF (child processes), in
+    `mode` (3D: the tripod released upright under the ramp, its three actuators commanded alike)."""
     from mjx_model import params
     from mjx_model.mjcf import FOOT_RADIUS_M
 
@@ -335,7 +338,7 @@ def end_to_end(n: int, repeats: int) -> list[str]:
         tmp = Path(tmp)
         env["HOPSWEEP_CACHE_DIR"] = str(tmp / "jax-cache")  # an empty cache: the first run compiles
         cfg = tmp / "e2e.yaml"
-        cfg.write_text(E2E_CONFIG.format(duration=DURATION_S, timestep=TIMESTEP_S, n=n))
+        cfg.write_text(E2E_CONFIG.format(mode=mode, duration=DURATION_S, timestep=TIMESTEP_S, n=n))
         xml = tmp / "hopper.xml"
         cli = [python, "-c", "from sweep.cli import main; main()"]
         subprocess.run(cli + ["mjcf", str(cfg), "--out", str(xml)], check=True, env=env, capture_output=True)
@@ -356,8 +359,9 @@ def end_to_end(n: int, repeats: int) -> list[str]:
                 walls[name if r else name + "_first"].append(wall)
     med = {k: statistics.median(v) for k, v in walls.items()}
     row = (
-        f"| {n} x {round(DURATION_S / TIMESTEP_S)} | {med['hopsweep_first']:.1f} | {med['hopsweep']:.1f} "
-        f"| {med['peer']:.1f} | **{med['peer'] / med['hopsweep']:.2f}** |"
+        f"| {mode} | {n} x {round(DURATION_S / TIMESTEP_S)} | {med['hopsweep_first']:.1f} "
+        f"| {med['hopsweep']:.1f} "
+        f"| {med['peer']:.1f} | **{med['peer'] / med['hopsweep']:.2f}** | {os.getloadavg()[0]:.1f} |"
     )
     print(row, flush=True)
     return [row]
@@ -374,6 +378,7 @@ def main() -> None:
         default=["mjx", "mjx_lapack", "mjx_mlir", "peer", "peer_x", "peer1", "native", "rollout"],
     )
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
+    p.add_argument("--e2e-modes", nargs="+", default=["vertical"], choices=["vertical", "3d"])
     args = p.parse_args()
     import jax
 
@@ -395,9 +400,12 @@ def main() -> None:
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:
         print("\n## End to end, wall s (child processes; the peer's script on `hopsweep mjcf`'s MJCF)")
-        print("| variants x steps | first `hopsweep run` (empty cache) | second run | peer | peer / second |")
-        print("| --- | --- | --- | --- | --- |")
-        end_to_end(args.e2e, args.repeats)
+        print(
+            "| mode | variants x steps | first `hopsweep run` (empty cache) | second run | peer "
+            f"| peer / second | load |\n|{' --- |' * 7}"
+        )
+        for mode in args.e2e_modes:
+            end_to_end(args.e2e, args.repeats, mode)
 
 
 if __name__ == "__main__":
