@@ -83,37 +83,44 @@ ENGINES: dict[str, EngineConstants] = {
         build_s=(0.034, 0.000203),
         overhead_s=5.7,
     ),
-    # native and thesis: measured 2026-12-16 as a vertical ideal rate with the 3D and DC motor costs as
-    # factors of it, written here per case
-    # 2026-12-16, load 1.2, 2000 steps at 0.5 ms, per variant-step:
-    # 2.6e-05 at batch 16, 6.5e-06 at batch 128, 3.1e-06 at batch 1024 s;
-    # compile (first minus fastest later call) 0.2, 0.3, 1.0 s
-    # at those batches, 0.1 s from a full cache; build 0.01, 0.05, 0.33 s
+    # 2026-12-24, load 1.5, at 0.5 ms (batches 16-1024, 2 calls each), per variant-step (s) and compile (s)
+    # (the native engine compiles nothing: its 'compile' is the first call's noise):
+    # vertical:ideal (2000 steps): 7.7e-05 at 16, 1.3e-05 at 128, 7.3e-06 at 1024
+    #   compile -0.3, -0.3, 1.9
+    # vertical:dc_motor (2000 steps): 5.5e-05 at 16, 1.3e-05 at 128, 8.1e-06 at 1024
+    #   compile 0.1, 0.1, 2.1
+    # 3d:ideal (2000 steps): 0.00013 at 16, 3e-05 at 128, 1.5e-05 at 1024
+    #   compile 0.0, -1.0, 3.6
+    # 3d:dc_motor (2000 steps): 0.00014 at 16, 2.7e-05 at 128, 1.6e-05 at 1024
+    #   compile 0.7, 0.8, -0.5
+    # 0.2 s from a full cache; build 0.02, 0.07, 0.53 s
     "native": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": (2.85e-06, 0.000388),
-            "vertical:dc_motor": (3.33e-06, 0.000454),
-            "3d:ideal": (7.81e-06, 0.00106),
-            "3d:dc_motor": (9.14e-06, 0.00124),
+            "vertical:ideal": (5.86e-06, 0.00104),
+            "vertical:dc_motor": (7.3e-06, 0.000755),
+            "3d:ideal": (1.32e-05, 0.00196),
+            "3d:dc_motor": (1.34e-05, 0.00196),
         },
         compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         compile_warm_s=0.0,
-        build_s=(0.00371, 0.000336),
-        overhead_s=3.7,
+        build_s=(0.0086, 0.000497),
+        overhead_s=4.2,
     ),
-    # 2026-12-16, load 1.3, 6000 steps at 0.5 ms, per variant-step:
-    # 2.7e-07 at batch 16, 7.1e-08 at batch 128, 4.5e-08 at batch 1024 s;
-    # compile (first minus fastest later call) 1.5, 2.0, 1.8 s
-    # at those batches, 0.3 s from a full cache; build 0.00, 0.00, 0.00 s
+    # 2026-12-24, load 1.2, at 0.5 ms, per variant-step (s) and compile (s):
+    # vertical:ideal (6000 steps): 3.8e-07 at 16, 9.8e-08 at 128, 5.7e-08 at 1024, 4.9e-08 at 4096
+    #   compile 2.4, 2.8, 2.8, 3.4
+    # vertical:dc_motor (6000 steps): 4.8e-07 at 16, 1.7e-07 at 128, 6.3e-08 at 1024, 6.3e-08 at 4096
+    #   compile 3.3, 3.2, 3.0, 4.0
+    # 0.4 s from a full cache; build 0.00, 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": (4.15e-08, 3.63e-06),
-            "vertical:dc_motor": (4.77e-08, 4.17e-06),
+            "vertical:ideal": (5.04e-08, 5.44e-06),
+            "vertical:dc_motor": (6.14e-08, 7.47e-06),
         },
-        compile_s={"vertical:ideal": 1.8, "vertical:dc_motor": 2.25},
-        compile_warm_s=0.3,
+        compile_s={"vertical:ideal": 2.8, "vertical:dc_motor": 3.2},
+        compile_warm_s=0.4,
         build_s=(0.0, 0.0),
-        overhead_s=2.5,
+        overhead_s=3.5,
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
