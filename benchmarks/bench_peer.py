@@ -278,6 +278,7 @@ seed: 0
 samples: {n}
 chunk_size: {n}
 actuator_model: ideal  # the peer's ctrl = length0 + extension commands a position servo, not a duty
+step_check: false      # the peer re-simulates nothing at half the step
 design:
   body_mass_kg: {{uniform: [3.5, 6.5]}}
   spring_k_n_per_m: {{uniform: [2500, 6000]}}

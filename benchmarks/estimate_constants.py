@@ -102,8 +102,9 @@ def _child(cache: str, *args) -> dict:
 
 
 def _overhead(engine: str, cache: str) -> float:
-    """Wall of a 2-variant `hopsweep run` minus its chunks' wall: start-up, config, manifest, summary (with
-    constraints and two objectives, as the shipped configs have: the summary writes the Pareto front)."""
+    """Wall of a 2-variant `hopsweep run` minus its chunks' and its step check's walls: start-up, config,
+    manifest, summary (with constraints and two objectives, as the shipped configs have: the summary writes
+    the Pareto front). The step check is counted apart, as the engine calls it makes (sweep.estimate)."""
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "tiny.yaml"
         cfg.write_text(
@@ -118,8 +119,9 @@ def _overhead(engine: str, cache: str) -> float:
         wall = time.perf_counter() - t0
         if out.returncode != 0:
             raise RuntimeError(f"hopsweep run failed:\n{out.stderr[-3000:]}")
-        chunks = json.loads((Path(tmp) / "run" / "_manifest.json").read_text())["chunks"]
-        return wall - sum(c["wall_s"] for c in chunks.values())
+        manifest = json.loads((Path(tmp) / "run" / "_manifest.json").read_text())
+        check_s = manifest.get("step_check", {}).get("wall_s", 0.0)
+        return wall - sum(c["wall_s"] for c in manifest["chunks"].values()) - check_s
 
 
 def fit(x: list[float], y: list[float], inverse: bool) -> tuple[float, float]:
