@@ -295,24 +295,34 @@ from mujoco import batch as mjbatch
 
 xml, out, n, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 speed, stroke, foot_radius = float(sys.argv[5]), float(sys.argv[6]), float(sys.argv[7])
+expanded = sys.argv[8] == "expanded"
 rng = np.random.default_rng(0)
 mass, k = rng.uniform(3.5, 6.5, n), rng.uniform(2500.0, 6000.0, n)
 base = mujoco.MjModel.from_xml_path(xml)
 base.opt.iterations, base.opt.ls_iterations = 2, 1
-models = []
-for i in range(n):
-    m = copy.copy(base)
-    m.body("base").mass[0] = mass[i]
-    m.joint("spring").stiffness[0] = k[i]
-    mujoco.mj_setConst(m, mujoco.MjData(m))
-    models.append(m)
-sims = mjbatch.Batch(models[0], nsim=n)
-sims.set_models(models)
+body, spring = base.body("base").id, base.joint("spring").id
+if expanded:  # one model, the two varied fields per simulation, their constants from set_const
+    sims = mjbatch.Batch(base, nsim=n)
+    sims.expand("body_mass")[:, body] = mass
+    sims.expand("jnt_stiffness")[:, spring] = k
+    sims.set_const()
+    mujoco.mj_setConst(base, mujoco.MjData(base))
+    length0 = np.broadcast_to(base.tendon_length0, (n, base.ntendon))
+else:  # one model per design
+    models = []
+    for i in range(n):
+        m = copy.copy(base)
+        m.body_mass[body] = mass[i]
+        m.jnt_stiffness[spring] = k[i]
+        mujoco.mj_setConst(m, mujoco.MjData(m))
+        models.append(m)
+    sims = mjbatch.Batch(models[0], nsim=n)
+    sims.set_models(models)
+    length0 = np.stack([m.tendon_length0 for m in models])
 sims.reset()
 ctrl, gx, qpos = sims.bind("ctrl"), sims.bind("geom_xpos"), sims.bind("qpos")
-length0 = np.stack([m.tendon_length0 for m in models])
-foot = models[0].geom("foot").id
-ext, dv = np.zeros(n), speed * models[0].opt.timestep
+foot = base.geom("foot").id
+ext, dv = np.zeros(n), speed * base.opt.timestep
 peak = np.full(n, -np.inf)
 for _ in range(steps):
     ctrl[:] = length0 + ext[:, None]
@@ -352,8 +362,13 @@ def end_to_end(n: int, repeats: int, mode: str = "vertical") -> list[str]:
         peer_cmd += [repr(speed), repr(stroke), repr(FOOT_RADIUS_M)]
         run_cmd = cli + ["run", str(cfg), "--output", str(tmp / "run"), "--overwrite"]
         walls = defaultdict(list)
+        cmds = (
+            ("hopsweep", run_cmd),
+            ("peer", [*peer_cmd, "per-variant"]),
+            ("peer_x", [*peer_cmd, "expanded"]),
+        )
         for r in range(repeats + 1):
-            for name, cmd in (("hopsweep", run_cmd), ("peer", peer_cmd)):
+            for name, cmd in cmds:
                 t0 = time.perf_counter()
                 subprocess.run(cmd, check=True, env=env, capture_output=True)
                 wall = time.perf_counter() - t0
@@ -361,8 +376,8 @@ def end_to_end(n: int, repeats: int, mode: str = "vertical") -> list[str]:
     med = {k: statistics.median(v) for k, v in walls.items()}
     row = (
         f"| {mode} | {n} x {round(DURATION_S / TIMESTEP_S)} | {med['hopsweep_first']:.1f} "
-        f"| {med['hopsweep']:.1f} "
-        f"| {med['peer']:.1f} | **{med['peer'] / med['hopsweep']:.2f}** | {os.getloadavg()[0]:.1f} |"
+        f"| {med['hopsweep']:.1f} | {med['peer']:.1f} | {med['peer_x']:.1f} "
+        f"| **{min(med['peer'], med['peer_x']) / med['hopsweep']:.2f}** | {os.getloadavg()[0]:.1f} |"
     )
     print(row, flush=True)
     return [row]
@@ -402,8 +417,8 @@ def main() -> None:
     if args.e2e:
         print("\n## End to end, wall s (child processes; the peer's script on `hopsweep mjcf`'s MJCF)")
         print(
-            "| mode | variants x steps | first `hopsweep run` (empty cache) | second run | peer "
-            f"| peer / second | load |\n|{' --- |' * 7}"
+            "| mode | variants x steps | first `hopsweep run` (empty cache) | second run | peer, per-variant "
+            f"models | peer, expanded fields | faster peer / second | load |\n|{' --- |' * 8}"
         )
         for mode in args.e2e_modes:
             end_to_end(args.e2e, args.repeats, mode)
