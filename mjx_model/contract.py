@@ -28,8 +28,8 @@ class EngineOptions:
 
     Solver defaults from benchmarks/bench_engine.py: 2 Newton iterations with 1 line-search step agree
     with native MuJoCo at its own defaults (100/50) to 1e-14 on this model; 1 iteration runs about 2x
-    faster but is 0.3% off in apex and stance time. `precision="float32"` is about 10% faster in vertical mode
-    (no faster in 3D) and gains energy step by step (about 0.5% of the hop energy per hop at a 0.1 ms step).
+    faster but is 0.3% off in apex and stance time. `precision="float32"` rounds the model and the designs
+    to float32; MJX's data stays float64 under x64, so the step is no faster in 3D (docs/performance.md).
     """
 
     mode: Mode = "vertical"

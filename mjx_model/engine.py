@@ -176,18 +176,7 @@ def _setup(st: ModelIndices, c: ctl.Controller, dc: bool, m, dz: Design):
     # The motor's measurement of each actuator's length and speed at the state it acts from.
     sense0 = (m.tendon_length0, jnp.zeros_like(m.tendon_length0)) if dc else None
     release = {f: getattr(d, f) for f in _STATE_FIELDS}
-    consts, states = _in_precision(
-        d, (speed, geo, release), (cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
-    )
-    return consts, (d, *states)
-
-
-def _in_precision(d, *trees):
-    """Each tree's floating leaves in the data's precision: numpy's float64 constants (the tripod's
-    angles, the timestep) must not promote a float32 step."""
-    dtype = d.qpos.dtype
-    cast = lambda x: x.astype(dtype) if jnp.issubdtype(jnp.result_type(x), jnp.floating) else x  # noqa: E731
-    return tuple(jax.tree.map(cast, t) for t in trees)
+    return (speed, geo, release), (d, cs, hopstate.init(jnp, (), dz.drop_height_m), tr, sense0)
 
 
 @functools.cache
@@ -213,18 +202,17 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
     """One variant's step: control, mjx.step, observation, hop logic, travel and parking."""
     speed, geo, release = consts
     d, cs, hs, tr, sense = carry
-    dt = m.opt.timestep.astype(d.qpos.dtype)
+    dt = m.opt.timestep
     three = geo is not None  # three lengths; in vertical mode its height law alone
     length_cmd = cs.ctrl_m if three else m.tendon_length0 + cs.extension_m
-    # the duty in the data's precision (a float64 design must not promote a float32 step)
+    # the duty in the data's dtype: MJX writes its own float64 into ctrl's
     u = motor.duty(dz, length_cmd, sense[0], sense[1], dt, jnp).astype(d.ctrl.dtype) if dc else None
-    d_in, d = d, d.replace(ctrl=u if dc else length_cmd)
+    d = d.replace(ctrl=u if dc else length_cmd)
     d1 = _mjx_step(m, d)
     obs = observe(st, m, d, d1, dz.base_radius_m, dz.leg_damping_n_s_per_m)
     el = None
     if dc:
-        obs, measured, el = _motor_obs(st, obs, dz, u, d, d1, dt)
-        sense = tuple(x.astype(s.dtype) for x, s in zip(measured, sense, strict=True))
+        obs, sense, el = _motor_obs(st, obs, dz, u, d, d1, dt)
     hs, touchdown, in_stance = hopstate.update(hs, obs, dt, st.is_3d, jnp)
     if st.is_3d:
         com = d1.subtree_com[st.base_body]
@@ -252,8 +240,9 @@ def _step(st: ModelIndices, c: ctl.Controller, dc: bool, half_time_s: float, m, 
     # A variant that has diverged or fallen is parked at its release state, so it costs no NaN
     # arithmetic; only the integrated state needs resetting (the rest is recomputed from it).
     park = hs.status != hopstate.STATUS_OK
-    # the carry's types (MJX returns some int64; the controller's float64 constants promote float32)
-    d1, cs, tr = jax.tree.map(lambda a, b: b.astype(a.dtype), (d_in, carry[1], carry[3]), (d1, cs, tr))
+    # the carry keeps its types: MJX returns some int64, and its data is float64 under x64 whatever the
+    # model's precision, which promotes the states of float32 designs
+    d1, cs, hs, tr, sense = jax.tree.map(lambda a, b: b.astype(a.dtype), carry, (d1, cs, hs, tr, sense))
     d1 = d1.replace(**{f: jnp.where(park, release[f], getattr(d1, f)) for f in _STATE_FIELDS})
     return d1, cs, hs, tr, sense
 

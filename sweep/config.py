@@ -236,8 +236,8 @@ class SweepConfig(Strict):
     ls_iterations: Count = _ENGINE_DEFAULTS.ls_iterations
     """MJX line-search iterations per solver iteration."""
     precision: Literal[PRECISIONS] = _ENGINE_DEFAULTS.precision
-    """The engine's floating-point precision (float32 is faster in vertical mode, not in 3D, and gains energy
-    step by step)."""
+    """The engine's floating-point precision (float32 rounds the model and the designs; MJX's step still
+    computes in float64, docs/performance.md)."""
     actuator_model: Literal[ACTUATOR_MODELS] = DEFAULT_ACTUATOR_MODEL["vertical"]
     """ideal: the constant-speed position servo; dc_motor: the voltage-driven DC motor (the default, in both
     modes; in 3D one per tripod screw)."""

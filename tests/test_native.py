@@ -41,9 +41,9 @@ WORK_RTOL_F32, WORK_ATOL_F32_J = 1e-3, 1e-3
 additions each, so up to 2e-4 J of round-off (measured 3e-5 relative); 1e-3 J + 1e-3 relative."""
 
 TILT_F32_DEG = 1e-3
-"""A float32 rotation carries an ulp of 6e-8 rad (3.4e-6 deg) per entry; a random walk of that over 3000
-steps is 2e-4 deg (raibert's attitude servo damps it: measured 1e-6 deg); five times the walk, far below
-the tenths of a degree that a wrong attitude law would give."""
+"""A float32 rotation would carry an ulp of 6e-8 rad (3.4e-6 deg) per entry; a random walk of that over 3000
+steps is 2e-4 deg (raibert's attitude servo damps it: measured 1e-6 deg, the step itself running in
+float64 under x64); five times the walk, far below the tenths of a degree that a wrong attitude law gives."""
 
 TILT_DEG = 0.02
 """Initial tilt bound in 3D. The uncontrolled tripod tips over like an inverted pendulum (e-folding time
@@ -143,8 +143,8 @@ def test_mjx_and_native_agree_3d(tilted_pair):
 
 def test_mjx_float32_and_native_agree_3d_under_raibert():
     """The float32 option in 3D under raibert on the DC motor (the default actuator) against float64 MuJoCo
-    C: the controller's and the tripod's float64 constants stay in the data's precision, and every hop,
-    the tilt and the drift agree within float32 round-off."""
+    C: it compiles (the controller's states keep the carry's types), and every hop, the tilt and the drift
+    agree within the float32 tolerances."""
     designs = _random_designs(7, 4, tilt_deg=1.0)
     options = EngineOptions("3d", DURATION_S, DT_S, precision="float32", actuator_model="dc_motor")
     raibert = Controller("raibert")
