@@ -121,3 +121,15 @@ def test_importing_hopsweep_changes_no_jax_setting():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.split() == ["False", "-1", "False"], out.stderr
+
+
+def test_a_run_loads_none_of_the_searchers_the_reports_or_the_clusters_libraries():
+    # What `hopsweep run` imports is the start-up every run pays (docs/performance.md): the optimiser's,
+    # Optuna's, the report's and Dask's libraries load only where they are used.
+    lazy = ("optax", "optuna", "cmaes", "SALib", "matplotlib", "plotly", "distributed", "dask")
+    code = (
+        "import sys, sweep.cli, sweep.runner, sweep.config, mjx_model.engine; "
+        f"print([m for m in {lazy!r} if m in sys.modules])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -38,7 +38,6 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 import pandas as pd
 
 from design.search import problem as prob
@@ -229,6 +228,8 @@ class AdamSearcher:
     """Only for `gradient: jvp` (forward-mode tangents are not rows); built on first use."""
 
     def _adam(self):
+        import optax  # here, not at the top: `run` and the other searchers never load it
+
         schedule = optax.cosine_decay_schedule(self.spec.learning_rate, self.spec.steps, alpha=0.1)
         return optax.adam(schedule)
 
@@ -307,7 +308,7 @@ class AdamSearcher:
         g = g / (np.linalg.norm(g, axis=-1, keepdims=True) + 1e-30)
         t = jnp.asarray(state.t)
         updates, opt_state = self._adam().update(jnp.asarray(g), state.opt_state, t)
-        t_new = np.asarray(jnp.clip(optax.apply_updates(t, updates), 0.0, 1.0))
+        t_new = np.asarray(jnp.clip(t + updates, 0.0, 1.0))
         nxt = state.step + 1
         return replace(
             state,

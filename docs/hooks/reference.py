@@ -8,8 +8,13 @@ mkdocs.yml names this module under `hooks:`; tests/test_docs.py calls the page f
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
+import inspect
+import itertools
 import json
+import textwrap
 import types
 import typing
 from collections.abc import Callable, Iterator
@@ -158,9 +163,33 @@ def _design_key(model: type[BaseModel], path: str) -> Key:
     )
 
 
+@functools.cache
+def _field_docstrings(model: type[BaseModel]) -> dict[str, str]:
+    """Each field's docstring (the string literal under its annotation) in `model` and the models it
+    inherits from, read from their source."""
+    docs: dict[str, str] = {}
+    for cls in reversed([c for c in model.__mro__ if issubclass(c, BaseModel) and c is not BaseModel]):
+        try:
+            source = inspect.getsource(cls)
+        except OSError:  # made by pydantic's create_model: its fields carry description=
+            continue
+        body = ast.parse(textwrap.dedent(source)).body[0].body
+        for field, doc in itertools.pairwise(body):
+            if (
+                isinstance(field, ast.AnnAssign)
+                and isinstance(field.target, ast.Name)
+                and isinstance(doc, ast.Expr)
+                and isinstance(doc.value, ast.Constant)
+                and isinstance(doc.value.value, str)
+            ):
+                docs[field.target.id] = doc.value.value
+    return docs
+
+
 def _description(model: type[BaseModel], name: str, f: FieldInfo) -> str:
-    if f.description:
-        return " ".join(f.description.split())
+    text = f.description or _field_docstrings(model).get(name)
+    if text:
+        return " ".join(text.split())
     if name in Design.field_names():  # a Design field as a config key (a condition, a gain)
         doc = next(x.metadata["doc"] for x in dataclasses.fields(Design) if x.name == name)
         return f"the design field {name}: {doc}"
