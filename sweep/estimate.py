@@ -81,7 +81,7 @@ ENGINES: dict[str, EngineConstants] = {
         compile_s={"vertical:ideal": 18.2, "vertical:dc_motor": 18.6, "3d:ideal": 31.6, "3d:dc_motor": 22.5},
         compile_warm_s=1.3,
         build_s=(0.034, 0.000203),
-        overhead_s=5.5,  # the step check's wall apart (its calls are counted): 6.2 and 4.8 s, load 1.0
+        overhead_s=3.3,  # the step check's wall apart (its calls are counted): 3.1-3.5 s, load 0.5
     ),
     # 2026-12-24, load 1.5, at 0.5 ms (batches 16-1024, 2 calls each), per variant-step (s) and compile (s)
     # (the native engine compiles nothing: its 'compile' is the first call's noise):
@@ -104,7 +104,7 @@ ENGINES: dict[str, EngineConstants] = {
         compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         compile_warm_s=0.0,
         build_s=(0.0086, 0.000497),
-        overhead_s=5.0,  # the step check's wall apart: 5.1 and 4.9 s, load 1.0
+        overhead_s=3.7,  # the step check's wall apart: 3.6-4.0 s, load 0.5
     ),
     # 2026-12-24, load 1.2, at 0.5 ms, per variant-step (s) and compile (s):
     # vertical:ideal (6000 steps): 3.8e-07 at 16, 9.8e-08 at 128, 5.7e-08 at 1024, 4.9e-08 at 4096
@@ -120,7 +120,7 @@ ENGINES: dict[str, EngineConstants] = {
         compile_s={"vertical:ideal": 2.8, "vertical:dc_motor": 3.2},
         compile_warm_s=0.4,
         build_s=(0.0, 0.0),
-        overhead_s=4.2,  # the step check's wall apart: 4.7 and 3.8 s, load 1.0
+        overhead_s=2.5,  # the step check's wall apart: 2.4-2.6 s, load 0.5
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
