@@ -23,7 +23,7 @@ Count = Annotated[int, Field(ge=1, strict=True)]
 class Strict(BaseModel):
     """Frozen, and unknown keys are an error (sweep.config reports them with the allowed keys); a field's
     docstring is its description, which the docs' config reference reads from the source (pydantic's
-    use_attribute_docstrings would read it at every class definition, a fifth of a second of each start)."""
+    use_attribute_docstrings would read it at every class definition, at each start: docs/performance.md)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
