@@ -47,7 +47,9 @@ def _run_child(cache: str) -> dict:
     env = {**os.environ, "HOPSWEEP_CACHE_DIR": cache}
     t0 = time.perf_counter()
     cmd = [sys.executable, __file__, "--child"]
-    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{out.stderr[-3000:]}")
     return {"wall_s": time.perf_counter() - t0, **json.loads(out.stdout.strip().splitlines()[-1])}
 
 
