@@ -7,6 +7,8 @@ compile and model building apart:
            (engine.UNROLL_LINALG = False): the baseline of mjx_model.small_linalg's gain
   mjx_mlir the same compiled with XLA's default (MLIR) fusion emitters (engine.XLA_OPTIONS = {}): the
            baseline of the engine's choice of XLA's direct LLVM emitters
+  mjx_dots the same with MJX's small products left to XLA's dot and its YNNPACK fusions
+           (small_linalg.MAX_DOT_K = 0, YNNPACK on): the baseline of writing the products out
   peer     the lean native peer: mujoco.batch.Batch over hopsweep's own per-variant native models on every
            core, and per step only ctrl = length0 + extension, the extension ramped +/- rated speed x dt by
            the foot's height in numpy; no hop bookkeeping
@@ -46,6 +48,8 @@ from mjx_model.draws import PEER, random_designs
 from mjx_model.params import Design
 
 DURATION_S, TIMESTEP_S = 1.0, 0.0005
+DOTS_XLA = {"xla_cpu_use_fusion_emitters": False}
+"""mjx_dots' XLA options: the engine's emitters, XLA's default YNNPACK fusions."""
 
 
 def peer_designs(n: int, seed: int = 0) -> Design:
@@ -170,7 +174,8 @@ class OpenLoop:
 
 def _mjx_runner(designs: Design, ctl, opts, **settings):
     """engine.simulate after its model building: the compiled call, the copy to numpy and the metrics.
-    `settings`: engine module attributes (UNROLL_LINALG, XLA_OPTIONS) to trace and compile it under."""
+    `settings`: engine module attributes (UNROLL_LINALG, XLA_OPTIONS; MAX_N, MAX_DOT_K of small_linalg) to
+    trace and compile it under."""
     import jax
 
     from mjx_model import engine, metrics
@@ -191,17 +196,18 @@ def _call_with(designs: Design, ctl, opts, settings: dict):
     """engine._call under other engine settings, traced and compiled before they are restored."""
     import jax
 
-    from mjx_model import engine
+    from mjx_model import engine, small_linalg
 
-    saved = {k: getattr(engine, k) for k in settings}
+    where = {k: small_linalg if k in ("MAX_N", "MAX_DOT_K") else engine for k in settings}
+    saved = {k: getattr(where[k], k) for k in settings}
     try:
         for k, v in settings.items():
-            setattr(engine, k, v)
+            setattr(where[k], k, v)
         fn, args = engine._call(designs, ctl, opts, None)
         jax.block_until_ready(fn(*args))
     finally:
         for k, v in saved.items():
-            setattr(engine, k, v)
+            setattr(where[k], k, v)
     return fn, args
 
 
@@ -224,6 +230,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             "mjx": lambda d=designs: _mjx_runner(d, ctl, opts),
             "mjx_lapack": lambda d=designs: _mjx_runner(d, ctl, opts, UNROLL_LINALG=False),
             "mjx_mlir": lambda d=designs: _mjx_runner(d, ctl, opts, XLA_OPTIONS={}),
+            "mjx_dots": lambda d=designs: _mjx_runner(d, ctl, opts, MAX_DOT_K=0, XLA_OPTIONS=DOTS_XLA),
             "peer": lambda d=designs: functools.partial(Peer(d, mode), opts.n_steps),
             "peer_x": lambda d=designs: functools.partial(ExpandedPeer(d, mode), opts.n_steps),
             "peer1": lambda d=designs: functools.partial(Peer(d, mode, reduced=True), opts.n_steps),
@@ -262,6 +269,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             f"| {r['native'] / r['peer']:.2f} "
             f"| {r['mjx_lapack']:.3g} | {r['mjx'] / r['mjx_lapack']:.2f} "
             f"| {r['mjx_mlir']:.3g} | {r['mjx'] / r['mjx_mlir']:.2f} "
+            f"| {r['mjx_dots']:.3g} | {r['mjx'] / r['mjx_dots']:.2f} "
             f"| {first_s:.1f} | {spread:.0%} | {os.getloadavg()[0]:.1f} |",
             flush=True,
         )
@@ -391,7 +399,7 @@ def main() -> None:
     p.add_argument(
         "--engines",
         nargs="+",
-        default=["mjx", "mjx_lapack", "mjx_mlir", "peer", "peer_x", "peer1", "native", "rollout"],
+        default=["mjx", "mjx_lapack", "mjx_mlir", "mjx_dots", "peer", "peer_x", "peer1", "native", "rollout"],
     )
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
     p.add_argument("--e2e-modes", nargs="+", default=["vertical"], choices=["vertical", "3d"])
@@ -409,9 +417,10 @@ def main() -> None:
         "fields) | peer, reduced model | hopsweep native "
         "| mujoco.rollout open loop | MJX / faster peer | MJX / reduced peer | MJX / rollout | native / peer "
         "| MJX, LAPACK solves | MJX / MJX-LAPACK | MJX, MLIR emitters | MJX / MJX-MLIR "
+        "| MJX, XLA's products | MJX / MJX-products "
         "| MJX first call s (compile or load + one run) | worst wall spread | load |"
     )
-    print("|" + " --- |" * 19)
+    print("|" + " --- |" * 21)
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:

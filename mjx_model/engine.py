@@ -65,11 +65,16 @@ UNROLL_LINALG = True
 LAPACK's (benchmarks/bench_peer.py's mjx_lapack)."""
 
 
-XLA_OPTIONS: dict[str, bool] = {"xla_cpu_use_fusion_emitters": False}
+XLA_OPTIONS: dict[str, bool | str] = {
+    "xla_cpu_use_fusion_emitters": False,
+    "xla_cpu_experimental_ynn_fusion_type": "",
+}
 """XLA options of the engine's compile (jax.jit's compiler_options; part of the compile-cache key). XLA's
 CPU backend emits each fusion through its MLIR fusion emitters by default; its older emitters, which write
 LLVM IR directly, compile this program in about two thirds of the time, step it no slower and take half
-the peak memory, with the same metrics to round-off (benchmarks/bench_peer.py's mjx_mlir)."""
+the peak memory, with the same metrics to round-off (benchmarks/bench_peer.py's mjx_mlir). No YNNPACK
+fusions: XLA would hand the written-out products (small_linalg) to YNNPACK as one kernel each, which
+runs them at under half the rate of its own fused loops."""
 
 
 def _mjx_step(m, d):
@@ -314,12 +319,12 @@ def _compiled(
     n_steps: int,
     options: EngineOptions,
     n_dev: int,
-    unroll: bool,
-    xla: tuple[tuple[str, bool], ...],
+    unroll: tuple[bool, int, int],
+    xla: tuple[tuple[str, bool | str], ...],
 ):
     """The jitted batch function, one slice per device (`sharded.batch_jit`); jit's own cache keys it
-    further by batch shape. `unroll`: UNROLL_LINALG when it is traced (a key here, read by _mjx_step);
-    `xla`: XLA_OPTIONS' items."""
+    further by batch shape. `unroll`: UNROLL_LINALG and small_linalg's sizes when it is traced (a key
+    here, read by _mjx_step); `xla`: XLA_OPTIONS' items."""
     like = Design.stack([friction_template(st.friction)])  # in_axes of the batch's structure
     _, in_axes = batch_model(
         like,
@@ -370,7 +375,8 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
     )
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
     xla = tuple(sorted(XLA_OPTIONS.items()))
-    fn = _compiled(st, controller, options.n_steps, options, n_dev, UNROLL_LINALG, xla)
+    unroll = (UNROLL_LINALG, small_linalg.MAX_N, small_linalg.MAX_DOT_K)
+    fn = _compiled(st, controller, options.n_steps, options, n_dev, unroll, xla)
     mx = _cast(mx, options.precision)
     dz = _cast(jax.tree.map(np.asarray, designs) if dz is None else dz, options.precision)
     return fn, (mx, dz)

@@ -1,4 +1,4 @@
-"""Small dense Cholesky factorisations and triangular solves written out entry by entry.
+"""Small dense Cholesky factorisations, triangular solves and products written out as plain arithmetic.
 
 MJX factors the mass matrix and the Newton solver's Hessian with `jax.scipy.linalg.cho_factor` and
 `cho_solve` (three factorisations and six solves per step for the vertical hopper). On the CPU JAX lowers
@@ -9,11 +9,17 @@ included, so that every such operation on a matrix of at most MAX_N rows is the 
 (column-by-column Cholesky, forward and back substitution) in plain arithmetic, which vmap then batches.
 Same algorithm, same operation order as LAPACK's unblocked kernels up to the summation order of the
 dot products, so the results agree to round-off (tests/test_small_linalg.py).
+
+MJX's many small products (10x10 mass matrix times a vector, the constraint Jacobian's rows) are
+rewritten too, as a broadcast multiply and a sum over the contracted axes: XLA's CPU backend runs a
+batched `dot_general` as one library call per product (or a YNNPACK kernel), where a multiply-and-sum
+fuses with its neighbours into one pass over the batch.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -26,7 +32,11 @@ MAX_N = 8
 """Largest matrix written out: the vertical hopper's 3x3. The 3D hopper's 10x10 keeps the library call:
 written out, its step compiled to 873 XLA fusions against 632, for about 1.1x the speed."""
 
-_REWRITTEN = ("cholesky", "triangular_solve")
+MAX_DOT_K = 64
+"""Largest contraction (the product of the contracted dimensions) of a product written out: every
+product of the hopper's step contracts over at most its 10 degrees of freedom or 6 spatial components."""
+
+_REWRITTEN = ("cholesky", "triangular_solve", "dot_general")
 _CALLS = ("jit", "pjit", "closed_call", "core_call")
 
 
@@ -87,20 +97,50 @@ def triangular_solve(
     return jnp.stack(x, -2 if left_side else -1)
 
 
+def dot_general(
+    lhs: jax.Array,
+    rhs: jax.Array,
+    *,
+    dimension_numbers: Any,
+    preferred_element_type: Any = None,
+    **_precision_and_sharding: Any,
+) -> jax.Array:
+    """`jax.lax.dot_general` as a broadcast multiply and a sum over the contracted axes; the same output
+    layout (batch, lhs free, rhs free) and dtype."""
+    (lc, rc), (lb, rb) = dimension_numbers
+    lf = [i for i in range(lhs.ndim) if i not in (*lc, *lb)]
+    rf = [i for i in range(rhs.ndim) if i not in (*rc, *rb)]
+    nb, nl, nr, nc = len(lb), len(lf), len(rf), len(lc)
+    left = jnp.transpose(lhs, (*lb, *lf, *lc))
+    left = left.reshape(left.shape[: nb + nl] + (1,) * nr + left.shape[nb + nl :])
+    right = jnp.transpose(rhs, (*rb, *rf, *rc))
+    right = right.reshape(right.shape[:nb] + (1,) * nl + right.shape[nb:])
+    out = (left * right).sum(axis=tuple(range(nb + nl + nr, nb + nl + nr + nc)))
+    return out if preferred_element_type is None else out.astype(preferred_element_type)
+
+
 def _dot(u: list, v: list) -> Any:
     """sum_k u[k] v[k] in order (0 for empty lists), as LAPACK's unblocked kernels add."""
     return sum((p * q for p, q in zip(u, v, strict=True)), 0.0)
 
 
 def _small(eqn: Any) -> bool:
+    """Whether eqn is one of _REWRITTEN on floats small enough to write out (MAX_N, MAX_DOT_K)."""
+    if eqn.primitive.name not in _REWRITTEN:
+        return False
     aval = eqn.invars[0].aval
-    return jnp.issubdtype(aval.dtype, jnp.floating) and aval.shape[-1] <= MAX_N
+    if not jnp.issubdtype(aval.dtype, jnp.floating):
+        return False
+    if eqn.primitive.name == "dot_general":
+        (contracted, _), _ = eqn.params["dimension_numbers"]
+        return math.prod(aval.shape[i] for i in contracted) <= MAX_DOT_K
+    return aval.shape[-1] <= MAX_N
 
 
 def _contains(jaxpr: Any) -> bool:
     """Whether a jaxpr, nested ones included, holds an operation this module writes out."""
     for eqn in jaxpr.eqns:
-        if eqn.primitive.name in _REWRITTEN and _small(eqn):
+        if _small(eqn):
             return True
         if any(_contains(sub) for sub in _sub_jaxprs(eqn.params)):
             return True
@@ -146,6 +186,8 @@ def _eval(jaxpr: Any, consts: list, args: list) -> list:
             outs = [cholesky(invals[0])]
         elif name == "triangular_solve" and _small(eqn):
             outs = [triangular_solve(*invals, **params)]
+        elif name == "dot_general" and _small(eqn):
+            outs = [dot_general(*invals, **params)]
         elif name in _CALLS and nested:
             inner = params.get("jaxpr", params.get("call_jaxpr"))
             closed = inner if isinstance(inner, jcore.ClosedJaxpr) else jcore.ClosedJaxpr(inner, ())

@@ -118,3 +118,61 @@ def test_unrolled_derivative_matches():
     slow = jax.jacfwd(lambda s: f(_nested, s))(0.3)
     fast = jax.jacfwd(lambda s: f(small_linalg.unrolled(_nested), s))(0.3)
     assert _rel(fast, slow) < 1e-12  # a derivative of a 3-deep solve chain: a few hundred ulps more
+
+
+DOT_CASES = {
+    # name: (lhs shape, rhs shape, ((lhs contracted, rhs contracted), (lhs batch, rhs batch)))
+    "matrix-vector": ((10, 10), (10,), (((1,), (0,)), ((), ()))),
+    "vector-matrix": ((5,), (5, 10), (((0,), (0,)), ((), ()))),
+    "matrix-matrix": ((5, 10), (10, 3), (((1,), (0,)), ((), ()))),
+    "transposed": ((10, 5), (10, 3), (((0,), (0,)), ((), ()))),
+    "batched": ((4, 6, 3), (4, 3, 6), (((2,), (1,)), ((0,), (0,)))),
+    "batch in the middle": ((6, 4, 3), (3, 4), (((2,), (0,)), ((1,), (1,)))),
+    "two contracted": ((3, 6, 2), (2, 3, 5), (((0, 2), (1, 0)), ((), ()))),
+    "outer product": ((4,), (3,), (((), ()), ((), ()))),
+}
+
+
+@pytest.mark.parametrize("case", DOT_CASES)
+def test_dot_general_matches_xla(case):
+    """Against lax.dot_general on every layout of MJX's products. Bound: two sums of k products in any
+    order differ by at most 2 k eps sum |a_i b_i| (each is within k eps of the exact sum)."""
+    lhs_shape, rhs_shape, dims = DOT_CASES[case]
+    rng = np.random.default_rng(6)
+    lhs, rhs = rng.standard_normal(lhs_shape), rng.standard_normal(rhs_shape)
+    want = jax.lax.dot_general(jnp.asarray(lhs), jnp.asarray(rhs), dims)
+    got = small_linalg.dot_general(jnp.asarray(lhs), jnp.asarray(rhs), dimension_numbers=dims)
+    assert got.shape == want.shape and got.dtype == want.dtype
+    scale = jax.lax.dot_general(jnp.abs(jnp.asarray(lhs)), jnp.abs(jnp.asarray(rhs)), dims)
+    k = max(1, int(np.prod([lhs_shape[i] for i in dims[0][0]])))
+    assert np.all(np.abs(np.asarray(got - want)) <= 2 * k * np.finfo(float).eps * np.asarray(scale))
+
+
+def _products(a, m):
+    """Small and large products inside a jit and a scan, as MJX's step holds them."""
+
+    def body(x, _):
+        return jnp.tanh(a @ x) + (m @ jnp.ones(m.shape[1])) @ (m[:, : x.shape[0]].T @ x), None
+
+    return jax.jit(lambda x: jax.lax.scan(body, x, None, length=2)[0])(jnp.ones(a.shape[1]))
+
+
+def _eqns(jaxpr) -> list:
+    """Every equation of a jaxpr, nested bodies included."""
+    return [e for e in jaxpr.eqns] + [
+        s for e in jaxpr.eqns for sub in small_linalg._sub_jaxprs(e.params) for s in _eqns(sub)
+    ]
+
+
+def test_unrolled_writes_out_small_products_only():
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((10, 10)) / 10
+    m = rng.standard_normal((10, small_linalg.MAX_DOT_K + 1)) / 10  # its (10 x 65) @ (65,): kept
+    fast = small_linalg.unrolled(_products)
+    assert (
+        len([e for e in _eqns(jax.make_jaxpr(_products)(a, m).jaxpr) if e.primitive.name == "dot_general"])
+        == 4
+    )
+    kept = [e for e in _eqns(jax.make_jaxpr(fast)(a, m).jaxpr) if e.primitive.name == "dot_general"]
+    assert [e.invars[0].aval.shape[-1] for e in kept] == [small_linalg.MAX_DOT_K + 1]
+    assert _rel(fast(a, m), _products(a, m)) < TOL
