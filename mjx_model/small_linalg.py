@@ -30,11 +30,12 @@ from jax.extend.core import primitives as prims
 
 MAX_N = 8
 """Largest matrix written out: the vertical hopper's 3x3. The 3D hopper's 10x10 keeps the library call:
-written out, its step compiled to 873 XLA fusions against 632, for about 1.1x the speed."""
+written out, its engine steps about 1.15x faster but takes about twice as long to compile."""
 
 MAX_DOT_K = 64
-"""Largest contraction (the product of the contracted dimensions) of a product written out: every
-product of the hopper's step contracts over at most its 10 degrees of freedom or 6 spatial components."""
+"""Largest contraction (the product of the contracted dimensions) of a product written out: above every
+product of the hopper's step (at most its 10 degrees of freedom), where a multiply-and-sum is still one
+short elementwise pass per output."""
 
 _REWRITTEN = ("cholesky", "triangular_solve", "dot_general")
 _CALLS = ("jit", "pjit", "closed_call", "core_call")
