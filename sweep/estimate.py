@@ -61,27 +61,27 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-24, load 1.6, at 0.5 ms, per variant-step (s) and compile (s):
-    # vertical:ideal (3000 steps): 5e-06 at 16, 1.9e-06 at 128, 1.6e-06 at 1024, 1.3e-06 at 4096
-    #   compile 16.8, 18.5, 21.7, 17.8
-    # vertical:dc_motor (3000 steps): 5.8e-06 at 16, 1.8e-06 at 128, 1.5e-06 at 1024, 1.7e-06 at 4096
-    #   compile 17.0, 17.4, 19.8, 24.1
-    # 3d:ideal (2000 steps): 2.2e-05 at 16, 1.1e-05 at 128, 9.8e-06 at 1024, 9.3e-06 at 4096
-    #   compile 32.4, 30.8, 27.7, 46.7
-    # 3d:dc_motor (2000 steps): 2.3e-05 at 16, 8.4e-06 at 128, 9.3e-06 at 1024, 8.9e-06 at 4096
-    #   compile 21.6, 22.3, 22.7, 27.6
-    # 1.3 s from a full cache; build 0.03, 0.07, 0.32, 0.73 s
+    # 2026-12-24, load 1.2-1.8, at 0.5 ms, per variant-step (s) and compile (s):
+    # vertical:ideal (3000 steps): 2.7e-06 at 16, 1.1e-06 at 128, 7.8e-07 at 1024, 8.2e-07 at 4096
+    #   compile 11.1, 13.2, 12.4, 12.3
+    # vertical:dc_motor (3000 steps): 3e-06 at 16, 9.1e-07 at 128, 9.1e-07 at 1024, 8.8e-07 at 4096
+    #   compile 13.6, 14.9, 13.1, 13.0
+    # 3d:ideal (2000 steps): 1.2e-05 at 16, 6e-06 at 128, 6e-06 at 1024, 5.8e-06 at 4096
+    #   compile 19.1, 17.5, 16.4, 22.2
+    # 3d:dc_motor (2000 steps): 1.3e-05 at 16, 6.6e-06 at 128, 7.2e-06 at 1024, 6.9e-06 at 4096
+    #   compile 15.9, 16.7, 15.8, 26.5
+    # 0.9 s from a full cache; build 0.02, 0.03, 0.17, 0.60 s
     "mjx": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": (1.38e-06, 5.86e-05),
-            "vertical:dc_motor": (1.49e-06, 6.41e-05),
-            "3d:ideal": (9.5e-06, 0.0002),
-            "3d:dc_motor": (8.18e-06, 0.000223),
+            "vertical:ideal": (7.89e-07, 3.02e-05),
+            "vertical:dc_motor": (8.12e-07, 3.19e-05),
+            "3d:ideal": (5.63e-06, 9.73e-05),
+            "3d:dc_motor": (6.62e-06, 9.39e-05),
         },
-        compile_s={"vertical:ideal": 18.2, "vertical:dc_motor": 18.6, "3d:ideal": 31.6, "3d:dc_motor": 22.5},
-        compile_warm_s=1.3,
-        build_s=(0.034, 0.000203),
-        overhead_s=3.3,  # the step check's wall apart (its calls are counted): 3.1-3.5 s, load 0.5
+        compile_s={"vertical:ideal": 12.3, "vertical:dc_motor": 13.3, "3d:ideal": 18.3, "3d:dc_motor": 16.3},
+        compile_warm_s=0.9,
+        build_s=(0.0149, 0.000146),
+        overhead_s=2.7,  # the step check's wall apart (its calls are counted), load 1.8
     ),
     # 2026-12-24, load 1.5, at 0.5 ms (batches 16-1024, 2 calls each), per variant-step (s) and compile (s)
     # (the native engine compiles nothing: its 'compile' is the first call's noise):
