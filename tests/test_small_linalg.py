@@ -145,7 +145,7 @@ def test_dot_general_matches_xla(case):
     assert got.shape == want.shape and got.dtype == want.dtype
     scale = jax.lax.dot_general(jnp.abs(jnp.asarray(lhs)), jnp.abs(jnp.asarray(rhs)), dims)
     k = max(1, int(np.prod([lhs_shape[i] for i in dims[0][0]])))
-    assert np.all(np.abs(np.asarray(got - want)) <= 2 * k * np.finfo(float).eps * np.asarray(scale))
+    assert np.all(np.abs(np.asarray(got - want)) <= 2 * k * np.finfo(want.dtype).eps * np.asarray(scale))
 
 
 def _products(a, m):
