@@ -26,6 +26,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 from jax.extend import core as jcore
+from jax.extend import source_info_util
 from jax.extend.core import primitives as prims
 
 MAX_N = 8
@@ -180,28 +181,35 @@ def _eval(jaxpr: Any, consts: list, args: list) -> list:
     for v, x in zip(jaxpr.invars, args, strict=True):
         env[v] = x
     for eqn in jaxpr.eqns:
-        invals = [read(v) for v in eqn.invars]
-        name, params = eqn.primitive.name, eqn.params
-        nested = any(_contains(sub) for sub in _sub_jaxprs(params))
-        if name == "cholesky" and _small(eqn):
-            outs = [cholesky(invals[0])]
-        elif name == "triangular_solve" and _small(eqn):
-            outs = [triangular_solve(*invals, **params)]
-        elif name == "dot_general" and _small(eqn):
-            outs = [dot_general(*invals, **params)]
-        elif name in _CALLS and nested:
-            inner = params.get("jaxpr", params.get("call_jaxpr"))
-            closed = inner if isinstance(inner, jcore.ClosedJaxpr) else jcore.ClosedJaxpr(inner, ())
-            outs = _eval(closed.jaxpr, closed.consts, invals)
-        else:
-            if nested:
-                params = _rewritten_params(eqn.primitive, params)
-            with eqn.ctx.manager:
-                ans = eqn.primitive.bind(*invals, **eqn.primitive.get_bind_params(params))
-            outs = ans if eqn.primitive.multiple_results else [ans]
+        with source_info_util.user_context(
+            eqn.source_info.traceback,
+            name_stack=source_info_util.current_name_stack() + eqn.source_info.name_stack,
+        ):
+            outs = _eval_eqn(eqn, [read(v) for v in eqn.invars])
         for v, x in zip(eqn.outvars, outs, strict=True):
             env[v] = x
     return [read(v) for v in jaxpr.outvars]
+
+
+def _eval_eqn(eqn: Any, invals: list) -> list:
+    """One equation's outputs, rewritten where it is (or holds) a small factorisation, solve or product."""
+    name, params = eqn.primitive.name, eqn.params
+    nested = any(_contains(sub) for sub in _sub_jaxprs(params))
+    if name == "cholesky" and _small(eqn):
+        return [cholesky(invals[0])]
+    if name == "triangular_solve" and _small(eqn):
+        return [triangular_solve(*invals, **params)]
+    if name == "dot_general" and _small(eqn):
+        return [dot_general(*invals, **params)]
+    if name in _CALLS and nested:
+        inner = params.get("jaxpr", params.get("call_jaxpr"))
+        closed = inner if isinstance(inner, jcore.ClosedJaxpr) else jcore.ClosedJaxpr(inner, ())
+        return _eval(closed.jaxpr, closed.consts, invals)
+    if nested:
+        params = _rewritten_params(eqn.primitive, params)
+    with eqn.ctx.manager:
+        ans = eqn.primitive.bind(*invals, **eqn.primitive.get_bind_params(params))
+    return ans if eqn.primitive.multiple_results else [ans]
 
 
 def _rewritten_params(primitive: Any, params: dict) -> dict:
