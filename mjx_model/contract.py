@@ -108,3 +108,18 @@ class Engine(Protocol):
     """An engine: a batch of designs, one controller and the options -> every variant's metrics."""
 
     def __call__(self, designs: Design, controller: Controller, options: EngineOptions) -> SimResult: ...
+
+
+def in_calls(
+    engine: Engine, designs: Design, controller: Controller, options: EngineOptions, size: int
+) -> SimResult:
+    """The engine's result for `designs` from calls of exactly `size` variants each, the last padded with
+    copies of the last design: every call has one shape, so one compiled program serves them all."""
+    n = len(designs)
+    cols = designs.columns()
+    parts = []
+    for start in range(0, n, size):
+        rows = np.arange(start, min(start + size, n))
+        take = np.minimum(np.arange(start, start + size), n - 1)
+        parts.append((rows, engine(Design(**{f: v[take] for f, v in cols.items()}), controller, options)))
+    return gather(n, parts)

@@ -20,7 +20,7 @@ import pyarrow as pa
 
 from design.search import scenarios as scen
 from design.search.searchers import Ask, Searcher
-from mjx_model.contract import Engine, EngineOptions
+from mjx_model.contract import Engine, EngineOptions, in_calls
 from mjx_model.controller import Controller
 from mjx_model.engines import get_engine
 from results import constraints as cons
@@ -50,14 +50,24 @@ class Job:
     """Every design under every scenario: a chunk's rows are then robust rows (design.scenarios)."""
     max_batch: int | None = None
     """With scenarios: the most variants (design x scenario) per engine call (the config's chunk_size)."""
+    call_designs: int | None = None
+    """Asks on the job's own engine run in engine calls of exactly this many designs (the last padded):
+    a search's batch, when the search ran on this engine, so its re-check reuses the compiled program."""
 
     def engine_for(self, ask: Ask) -> Engine:
         """The engine of one ask (the ask's own, when it names one)."""
         return self.engine if ask.engine is None else get_engine(ask.engine)
 
+    def call_designs_of(self, ask: Ask) -> int | None:
+        """Designs per engine call of one ask (None: the whole ask, or the scenarios' batches)."""
+        return self.call_designs if ask.engine is None else None
+
     def simulate(self, ask: Ask):
         """The engine's result for one ask."""
-        return self.engine_for(ask)(ask.designs, self.controller, self.options)
+        size = self.call_designs_of(ask)
+        if size is None:
+            return self.engine_for(ask)(ask.designs, self.controller, self.options)
+        return in_calls(self.engine_for(ask), ask.designs, self.controller, self.options, size)
 
     def rows(self, ask: Ask, index: int, start: int) -> tuple[pa.Table, pa.Table | None, dict]:
         """Simulate one ask: (its rows, its per-scenario rows or None, the engine's timings)."""
@@ -67,8 +77,14 @@ class Job:
                 start, index, ask.designs, ask.actuator, result, self.constraints, self.options.timestep_s
             )
             return rows, None, result.timings_s
+        size = self.call_designs_of(ask)
         expanded, result = self.scenarios.simulate(
-            self.engine_for(ask), ask.designs, self.controller, self.options, self.max_batch
+            self.engine_for(ask),
+            ask.designs,
+            self.controller,
+            self.options,
+            self.max_batch,
+            None if size is None else size * self.scenarios.n,
         )
         rows, per = self.scenarios.chunk_tables(
             start, index, expanded, ask.actuator, result, self.constraints, self.options.timestep_s

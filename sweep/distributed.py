@@ -300,7 +300,9 @@ class DaskRows:
         return {"cluster": self.plan.describe(), "workers_at_start": workers}
 
     def __call__(self, job: Job, ask: Ask, index: int, start: int) -> tuple[pa.Table, pa.Table | None, dict]:
-        on_dask = dataclasses.replace(job, engine=DaskEngine(self, job.engine_for(ask), index))
+        on_dask = dataclasses.replace(
+            job, engine=DaskEngine(self, job.engine_for(ask), index), call_designs=job.call_designs_of(ask)
+        )
         return on_dask.rows(dataclasses.replace(ask, engine=None), index, start)
 
 

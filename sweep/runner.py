@@ -400,6 +400,13 @@ def _batch_loop(cluster: ClusterPlan | None) -> Iterator[tuple[ChunkLoop, dict[s
         yield functools.partial(serial_chunks, rows_of=rows_of), rows_of.session_info()
 
 
+def _recheck_calls(plan: OptimisePlan, engine: Engine | None) -> int | None:
+    """The re-check's engine calls in the search's batch size when the search ran on the re-check's
+    engine and that engine compiles per batch shape: the padding costs less than another compile."""
+    same = engine is None and plan.problem.engine == plan.check_engine != "native"
+    return plan.spec.starts if same else None
+
+
 def optimise(
     plan: OptimisePlan | SweepConfig,
     *,
@@ -449,6 +456,7 @@ def optimise(
         compiles=True,  # the search engine (the thesis model) is jitted
         scenarios=plan.scenarios,
         max_batch=plan.chunk_size,
+        call_designs=_recheck_calls(plan, engine),
     )
     lock.make_folder(out)
     # The cluster first: one that cannot be reached stops the search before a search there is replaced.

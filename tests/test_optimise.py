@@ -23,7 +23,7 @@ from typer.testing import CliRunner
 
 from design.search import optimise as opt
 from design.search import problem as prob
-from mjx_model import metrics
+from mjx_model import metrics, params
 from mjx_model.contract import EngineOptions
 from mjx_model.controller import Controller
 from mjx_model.engine import final_hopstate
@@ -427,3 +427,31 @@ def test_optimise_warns_when_re_checked_designs_are_too_stiff_for_their_step():
     assert warning is not None and "1 of 2 re-checked designs" in warning and "0.83" in warning
     assert "timestep_s: auto" in warning
     assert coarse_answer_warning(designs.assign(timestep_too_coarse=False)) is None
+
+
+RECHECK_SCENARIOS = "scenarios:\n  tolerance: {spring_k_n_per_m: 0.05}\n  count: 2\n"
+
+
+@pytest.mark.parametrize(
+    ("engine", "scenarios", "padded"),
+    [("thesis", "", True), ("thesis", RECHECK_SCENARIOS, True), ("mjx", "", False)],
+)
+def test_re_check_runs_in_the_search_batch_shape(monkeypatch, tmp_path, engine, scenarios, padded):
+    """When the search ran on the re-check's engine, the re-check's engine calls have the search's batch
+    shape (the candidates padded), so no second program compiles, and its rows are the candidates' own.
+    A search on another engine (the thesis model for an MJX config) leaves the re-check's batch whole."""
+    fake = FakeEngine()
+    monkeypatch.setattr(runner, "get_engine", lambda name: fake)
+    monkeypatch.setattr("sweep.chunk.get_engine", lambda name: fake)
+    text = TWO_PARAMETERS.replace("engine: thesis", f"engine: {engine}")
+    text = text.replace("starts: 4", "starts: 4\n  method: tpe").replace("steps: 40", "steps: 2") + scenarios
+    out = runner.optimise(config.parse(text), output=tmp_path)
+    per_design = 3 if scenarios else 1  # the nominal and 2 draws
+    n = len(out.designs)
+    assert fake.calls[:2] == [4 * per_design] * 2  # the search: 2 batches of 4 trials
+    expected = [4 * per_design] * -(-n // 4) if padded else [n * per_design]
+    assert fake.calls[2:] == expected
+    if not scenarios:  # the fake's stance time is a formula of the design: each row is its own design's
+        d = out.designs
+        designs = Design(**{f: d[f].to_numpy() for f in Design.field_names()})
+        np.testing.assert_array_equal(d["stance_time_s"], params.stance_time_gravity_s(designs))

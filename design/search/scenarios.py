@@ -39,7 +39,7 @@ from design.search.spec import (
     Uniform,
     Values,
 )
-from mjx_model.contract import Engine, EngineOptions, SimResult, gather
+from mjx_model.contract import Engine, EngineOptions, SimResult, in_calls
 from mjx_model.controller import Controller
 from mjx_model.params import Design, DesignError
 from results import constraints as cons
@@ -197,24 +197,23 @@ class Scenarios:
         controller: Controller,
         options: EngineOptions,
         max_batch: int | None,
+        call_size: int | None = None,
     ) -> tuple[Design, SimResult]:
         """Every design (padding included) under every scenario, in batches of at most `max_batch`
         variants (each padded to max_batch when there are several, so one compiled shape serves all).
+        `call_size`: every batch exactly this many variants (at most max_batch), even a single one.
 
         Returns:
           (the expanded designs, the engine's result for them).
         """
         expanded = self.expand(designs)
         total = len(expanded)
+        if call_size is not None:
+            size = call_size if max_batch is None else min(call_size, max_batch)
+            return expanded, in_calls(engine, expanded, controller, options, size)
         if max_batch is None or total <= max_batch:
             return expanded, engine(expanded, controller, options)
-        cols = expanded.columns()
-        parts = []
-        for start in range(0, total, max_batch):
-            rows = np.arange(start, min(start + max_batch, total))
-            idx = np.minimum(np.arange(start, start + max_batch), total - 1)
-            parts.append((rows, engine(Design(**{f: v[idx] for f, v in cols.items()}), controller, options)))
-        return expanded, gather(total, parts)
+        return expanded, in_calls(engine, expanded, controller, options, max_batch)
 
     def chunk_tables(
         self,
