@@ -79,13 +79,15 @@ def _nested(a, b):
     return jax.jit(lambda b: jax.lax.scan(body, b, None, length=3)[0])(b)
 
 
+def _eqns(jaxpr) -> list:
+    """Every equation of a jaxpr, nested bodies included."""
+    return list(jaxpr.eqns) + [
+        s for e in jaxpr.eqns for sub in small_linalg._sub_jaxprs(e.params) for s in _eqns(sub)
+    ]
+
+
 def _primitives(jaxpr) -> set[str]:
-    out = set()
-    for eqn in jaxpr.eqns:
-        out.add(eqn.primitive.name)
-        for sub in small_linalg._sub_jaxprs(eqn.params):
-            out |= _primitives(sub)
-    return out
+    return {e.primitive.name for e in _eqns(jaxpr)}
 
 
 @pytest.mark.parametrize("n", [3, small_linalg.MAX_N])
@@ -155,13 +157,6 @@ def _products(a, m):
         return jnp.tanh(a @ x) + (m @ jnp.ones(m.shape[1])) @ (m[:, : x.shape[0]].T @ x), None
 
     return jax.jit(lambda x: jax.lax.scan(body, x, None, length=2)[0])(jnp.ones(a.shape[1]))
-
-
-def _eqns(jaxpr) -> list:
-    """Every equation of a jaxpr, nested bodies included."""
-    return [e for e in jaxpr.eqns] + [
-        s for e in jaxpr.eqns for sub in small_linalg._sub_jaxprs(e.params) for s in _eqns(sub)
-    ]
 
 
 def test_unrolled_writes_out_small_products_only():
