@@ -58,29 +58,33 @@ that far and no further (without the stop, the leg would be pushed up to the bas
 ANGLES_RAD = tuple(2.0 * math.pi * i / params.N_ACTUATORS for i in range(params.N_ACTUATORS))
 
 
+Number = float | np.ndarray
+"""A Layout entry: a float for a scalar design, an (n,) array (or a float shared by all) for a batch."""
+
+
 @dataclass(frozen=True)
 class Layout:
-    """Numbers of the MJCF derived from one scalar design."""
+    """Numbers of the MJCF derived from a design: floats for a scalar design, (n,) arrays for a batch."""
 
-    base_mass_kg: float
-    base_inertia_kg_m2: tuple[float, float, float]
-    leg_inertia_kg_m2: tuple[float, float, float]
-    leg_com_z_m: float
-    foot_inertia_kg_m2: tuple[float, float, float]
-    foot_z_m: float
-    base_sites: tuple[tuple[float, float, float], ...]
-    leg_sites: tuple[tuple[float, float, float], ...]
-    home_length_m: float
-    servo_kp: float
-    servo_kv: float
-    force_n: float
-    armature_kg: float
-    ground_solref: tuple[float, float]
-    stop_solref: tuple[float, float]
-    end_stop_solref: tuple[float, float]
-    friction_solref: tuple[float, float]  # the foot's friction rows (3D): no stiffness, damping 1 / dt
-    base_height_m: float
-    base_quat: tuple[float, float, float, float]  # the 3D release tilt, about the world x axis
+    base_mass_kg: Number
+    base_inertia_kg_m2: tuple[Number, Number, Number]
+    leg_inertia_kg_m2: tuple[Number, Number, Number]
+    leg_com_z_m: Number
+    foot_inertia_kg_m2: tuple[Number, Number, Number]
+    foot_z_m: Number
+    base_sites: tuple[tuple[Number, Number, Number], ...]
+    leg_sites: tuple[tuple[Number, Number, Number], ...]
+    home_length_m: Number
+    servo_kp: Number
+    servo_kv: Number
+    force_n: Number
+    armature_kg: Number
+    ground_solref: tuple[Number, Number]
+    stop_solref: tuple[Number, Number]
+    end_stop_solref: tuple[Number, Number]
+    friction_solref: tuple[Number, Number]  # the foot's friction rows (3D): no stiffness, damping 1 / dt
+    base_height_m: Number
+    base_quat: tuple[Number, Number, Number, Number]  # the 3D release tilt, about the world x axis
 
 
 def servo_axial_stiffness_n_per_m(d: Design, timestep_s: float):
@@ -112,7 +116,8 @@ def servo_gains(d: Design, timestep_s: float):
 
 
 def layout(d: Design, timestep_s: float) -> Layout:
-    """Every design-dependent model number (scalar design) for a model stepped at timestep_s."""
+    """Every design-dependent model number for a model stepped at timestep_s, of a scalar design (the XML
+    writer) or a batch (mjx_model.variants writes a batch's numbers into one mujoco.batch.Batch)."""
     r_base, r_leg, depth = d.base_radius_m, d.leg_attach_radius_m, d.actuator_attach_depth_m
     n = params.N_ACTUATORS
     base_mass = d.body_mass_kg + n * d.actuator_mass_kg
@@ -123,18 +128,18 @@ def layout(d: Design, timestep_s: float) -> Layout:
     rod = d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M
     il = d.leg_mass_kg * rod**2 / 12.0 + 1e-6
     foot_i = 0.4 * d.foot_mass_kg * FOOT_RADIUS_M**2 + 1e-7
-    armature = float(params.reflected_inertia_kg(d))
-    axial_mass = float(axial_mass_kg(d))
-    servo_kp, servo_kv, force_n = (float(x) for x in servo_gains(d, timestep_s))
+    armature = params.reflected_inertia_kg(d)
+    axial_mass = axial_mass_kg(d)
+    servo_kp, servo_kv, force_n = servo_gains(d, timestep_s)
     # Negative solref = (-s, -b): MuJoCo's aref = -(b/d) v - (s/d^2) d r makes the constraint a spring m s
     # and damper m b on the effective mass m (see IMPEDANCE); so s = K / m and b = B / m.
-    sprung = float(params.sprung_mass_kg(d))
+    sprung = params.sprung_mass_kg(d)
     reduced = d.foot_mass_kg * sprung / (d.foot_mass_kg + sprung)
     ground = (-d.ground_k_n_per_m / d.foot_mass_kg, -d.ground_damping_n_s_per_m / d.foot_mass_kg)
     stop = (-d.stop_k_n_per_m / reduced, -d.stop_damping_n_s_per_m / reduced)
     # The actuators' end stops: the same stiffness and damping, on the axial chain's effective mass.
     end_stop = (-d.stop_k_n_per_m / axial_mass, -d.stop_damping_n_s_per_m / axial_mass)
-    tilt = math.radians(d.initial_tilt_deg)
+    tilt = np.radians(d.initial_tilt_deg)
     return Layout(
         base_mass_kg=base_mass,
         base_inertia_kg_m2=(ixx, ixx, izz),
@@ -144,7 +149,7 @@ def layout(d: Design, timestep_s: float) -> Layout:
         foot_z_m=-(d.leg_rest_length_m - FOOT_RADIUS_M),
         base_sites=tuple((r_base * math.cos(a), r_base * math.sin(a), 0.0) for a in ANGLES_RAD),
         leg_sites=tuple((r_leg * math.cos(a), r_leg * math.sin(a), -depth) for a in ANGLES_RAD),
-        home_length_m=math.hypot(r_base - r_leg, depth),
+        home_length_m=np.hypot(r_base - r_leg, depth),
         servo_kp=servo_kp,
         servo_kv=servo_kv,
         force_n=force_n,
@@ -153,8 +158,8 @@ def layout(d: Design, timestep_s: float) -> Layout:
         stop_solref=stop,
         end_stop_solref=end_stop,
         friction_solref=(0.0, -IMPEDANCE * FRICTION_RATE_DT / timestep_s),
-        base_height_m=d.drop_height_m + d.leg_rest_length_m * math.cos(tilt),
-        base_quat=(math.cos(tilt / 2.0), math.sin(tilt / 2.0), 0.0, 0.0),
+        base_height_m=d.drop_height_m + d.leg_rest_length_m * np.cos(tilt),
+        base_quat=(np.cos(tilt / 2.0), np.sin(tilt / 2.0), 0.0, 0.0),
     )
 
 

@@ -13,10 +13,12 @@ import contextlib
 import copy
 import functools
 import io
+import os
 
 import jax
 import mujoco
 import numpy as np
+from mujoco import batch as mjbatch
 
 from mjx_model import params
 from mjx_model.mjcf import (
@@ -87,105 +89,131 @@ def template(
     )
 
 
-def apply_design(
-    m: mujoco.MjModel,
-    d: Design,
-    mode: Mode,
-    actuator_model: str = "ideal",
-    scratch: mujoco.MjData | None = None,
-) -> None:
-    """Write scalar design d into native model m in place, then recompute its derived constants (m has
-    three actuators, or one standing for the three: mjcf.build_xml's reduced model). `scratch`: an MjData
-    of m's structure for mj_setConst to work in, reset first (making one costs 0.45 ms, 93% of the rest)."""
+def _cols(*values) -> np.ndarray:
+    """Per-variant vectors from a Layout tuple: (n, len(values)), scalars broadcast."""
+    return np.stack(np.broadcast_arrays(*values), axis=-1)
+
+
+def design_fields(
+    designs: Design, m: mujoco.MjModel, mode: Mode, actuator_model: str = "ideal"
+) -> dict[str, np.ndarray]:
+    """Field name -> (n, ...) values of every field of template m that a batch of designs writes, the
+    inputs mj_setConst derives the rest from (m has three actuators, or one standing for the three:
+    mjcf.build_xml's reduced model). Entries a design does not set keep the template's values."""
+    n = len(designs)
+    d = designs
     lay = layout(d, m.opt.timestep)
     copies = params.N_ACTUATORS // m.nu
-    base, leg, foot = m.body("base"), m.body("leg_upper"), m.body("foot")
-    base.mass[:] = lay.base_mass_kg
-    base.inertia[:] = lay.base_inertia_kg_m2
-    base.pos[:] = (0.0, 0.0, lay.base_height_m)
-    leg.mass[:] = d.leg_mass_kg + 1e-6
-    leg.inertia[:] = lay.leg_inertia_kg_m2
-    leg.ipos[:] = (0.0, 0.0, lay.leg_com_z_m)
-    foot.mass[:] = d.foot_mass_kg
-    foot.inertia[:] = lay.foot_inertia_kg_m2
-    foot.pos[:] = (0.0, 0.0, lay.foot_z_m)
+    out: dict[str, np.ndarray] = {}
+
+    def field(name: str) -> np.ndarray:
+        if name not in out:
+            out[name] = np.repeat(getattr(m, name)[None], n, axis=0)
+        return out[name]
+
+    base, leg, foot = (m.body(name).id for name in ("base", "leg_upper", "foot"))
+    base_pos = _cols(0.0, 0.0, lay.base_height_m)
+    field("body_mass")[:, base] = lay.base_mass_kg
+    field("body_inertia")[:, base] = _cols(*lay.base_inertia_kg_m2)
+    field("body_pos")[:, base] = base_pos
+    field("body_mass")[:, leg] = d.leg_mass_kg + 1e-6
+    field("body_inertia")[:, leg] = _cols(*lay.leg_inertia_kg_m2)
+    field("body_ipos")[:, leg] = _cols(0.0, 0.0, lay.leg_com_z_m)
+    field("body_mass")[:, foot] = d.foot_mass_kg
+    field("body_inertia")[:, foot] = _cols(*lay.foot_inertia_kg_m2)
+    field("body_pos")[:, foot] = _cols(0.0, 0.0, lay.foot_z_m)
     if mode == "3d":
-        base.quat[:] = lay.base_quat
+        quat = _cols(*lay.base_quat)
+        field("body_quat")[:, base] = quat
         adr = m.joint("base_free").qposadr[0]
-        m.qpos0[adr : adr + 3] = base.pos
-        m.qpos0[adr + 3 : adr + 7] = base.quat
-        m.qpos_spring[adr : adr + 7] = m.qpos0[adr : adr + 7]
-        pair = m.pair("foot_ground")
-        pair.friction[:2] = d.foot_friction
-        pair.solref[:] = lay.ground_solref
-        m.pair_solreffriction[pair.id] = lay.friction_solref
-    axial = m.joint("leg_axial")
-    axial.range[:] = (-ACTUATOR_END_MARGIN_M, d.actuator_max_stroke_m)
-    axial.solref[:] = lay.end_stop_solref
-    spring = m.joint("spring")
-    spring.stiffness[:] = d.spring_k_n_per_m
-    spring.range[:] = (0.0, d.spring_travel_m)
-    spring.solref[:] = lay.stop_solref
-    m.dof_damping[spring.dofadr[0]] = d.leg_damping_n_s_per_m
-    m.dof_frictionloss[spring.dofadr[0]] = d.leg_friction_n  # a row only where the template has one
+        for name in ("qpos0", "qpos_spring"):
+            field(name)[:, adr : adr + 3] = base_pos
+            field(name)[:, adr + 3 : adr + 7] = quat
+        pair = m.pair("foot_ground").id
+        field("pair_friction")[:, pair, :2] = d.foot_friction[:, None]
+        field("pair_solref")[:, pair] = _cols(*lay.ground_solref)
+        field("pair_solreffriction")[:, pair] = _cols(*lay.friction_solref)
+    axial, spring = m.joint("leg_axial"), m.joint("spring")
+    field("jnt_range")[:, axial.id] = _cols(-ACTUATOR_END_MARGIN_M, d.actuator_max_stroke_m)
+    field("jnt_solref")[:, axial.id] = _cols(*lay.end_stop_solref)
+    field("jnt_stiffness")[:, spring.id] = d.spring_k_n_per_m
+    field("jnt_range")[:, spring.id] = _cols(0.0, d.spring_travel_m)
+    field("jnt_solref")[:, spring.id] = _cols(*lay.stop_solref)
+    field("dof_damping")[:, spring.dofadr[0]] = d.leg_damping_n_s_per_m
+    field("dof_frictionloss")[:, spring.dofadr[0]] = d.leg_friction_n  # a row only where the template has one
     if mode == "vertical":
-        m.dof_frictionloss[m.joint("base_z").dofadr[0]] = d.planariser_friction_n
+        field("dof_frictionloss")[:, m.joint("base_z").dofadr[0]] = d.planariser_friction_n
     for name in ("ground", "foot"):
-        m.geom(name).solref[:] = lay.ground_solref
-    ring = m.geom("base_ring")
-    ring.size[0] = d.base_radius_m
-    tube = m.geom("leg_tube")
+        field("geom_solref")[:, m.geom(name).id] = _cols(*lay.ground_solref)
+    field("geom_size")[:, m.geom("base_ring").id, 0] = d.base_radius_m
+    tube = m.geom("leg_tube").id
     half = (d.leg_rest_length_m - 2.0 * 0.02) / 2.0
-    tube.size[1] = half
-    tube.pos[:] = (0.0, 0.0, -half)
-    for i in range(m.nu):
-        m.site(f"base_site{i}").pos[:] = lay.base_sites[i]
-        m.site(f"leg_site{i}").pos[:] = lay.leg_sites[i]
-        m.tendon_armature[m.tendon(f"actuator{i}").id] = copies * lay.armature_kg
-        act = m.actuator(f"actuator{i}")
-        act.gainprm[0] = copies * lay.servo_kp
-        act.biasprm[1] = -copies * lay.servo_kp
-        act.biasprm[2] = -copies * lay.servo_kv
-        act.forcerange[:] = (-copies * lay.force_n, copies * lay.force_n)
-        if actuator_model == "dc_motor":  # force = G u - B v (mjcf.dc_motor_actuators)
-            gain, damping = dc_motor_gains(d)
-            act.gainprm[0], act.biasprm[1], act.biasprm[2] = copies * gain, 0.0, -copies * damping
-            act.forcerange[:] = 0.0  # not force-limited: the current limit bounds the duty
-    if scratch is None:
-        scratch = mujoco.MjData(m)
+    field("geom_size")[:, tube, 1] = half
+    field("geom_pos")[:, tube] = _cols(0.0, 0.0, -half)
+    if actuator_model == "dc_motor":  # force = G u - B v (mjcf.dc_motor_actuators), no force limit
+        gain, damping = dc_motor_gains(d)
+        kp, bias_kp, bias_kv, force = copies * gain, 0.0, copies * damping, 0.0
     else:
-        mujoco.mj_resetData(m, scratch)
-    mujoco.mj_setConst(m, scratch)
+        kp, bias_kp, bias_kv, force = (
+            copies * x for x in (lay.servo_kp, lay.servo_kp, lay.servo_kv, lay.force_n)
+        )
+    for i in range(m.nu):
+        field("site_pos")[:, m.site(f"base_site{i}").id] = _cols(*lay.base_sites[i])
+        field("site_pos")[:, m.site(f"leg_site{i}").id] = _cols(*lay.leg_sites[i])
+        field("tendon_armature")[:, m.tendon(f"actuator{i}").id] = copies * lay.armature_kg
+        act = m.actuator(f"actuator{i}").id
+        field("actuator_gainprm")[:, act, 0] = kp
+        field("actuator_biasprm")[:, act, 1] = -bias_kp
+        field("actuator_biasprm")[:, act, 2] = -bias_kv
+        field("actuator_forcerange")[:, act] = _cols(-force, force)
+    return out
+
+
+def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str = "ideal") -> None:
+    """Write scalar design d into native model m in place (design_fields), then recompute its derived
+    constants."""
+    for name, values in design_fields(Design.stack([d]), m, mode, actuator_model).items():
+        getattr(m, name)[:] = values[0]
+    mujoco.mj_setConst(m, mujoco.MjData(m))
     m.tendon_lengthspring[:] = m.tendon_length0[:, None]  # the compiler's rest length; unused (no stiffness)
+
+
+def design_batch(
+    designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
+) -> mjbatch.Batch:
+    """The designs as one mujoco.batch.Batch of the shared template: design_fields written per simulation,
+    every derived constant recomputed by MuJoCo for each (Batch.set_const, on this process's cores)."""
+    m = template(mode, timestep_s, friction_key(designs), actuator_model, reduced)
+    sims = mjbatch.Batch(m, nsim=len(designs), nthread=len(os.sched_getaffinity(0)))
+    for name, values in design_fields(designs, m, mode, actuator_model).items():
+        sims.expand(name)[:] = values
+    sims.set_const()  # expands the derived fields whose values differ between the designs
+    sims.expand("tendon_lengthspring")[:] = per_simulation(sims, "tendon_length0")[..., None]  # unused
+    return sims
+
+
+def per_simulation(sims: mjbatch.Batch, name: str) -> np.ndarray:
+    """A model field's (nsim, ...) values in a batch, whether expanded or still shared."""
+    values = sims.expanded(name)
+    if values is None:
+        return np.repeat(getattr(sims.model, name)[None], sims.nsim, axis=0)
+    return np.array(values)
 
 
 def native_models(
     designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> list[mujoco.MjModel]:
-    """One native MjModel per variant, from the shared template (for the native engine and tests)."""
-    base = template(mode, timestep_s, friction_key(designs), actuator_model, reduced)
-    scratch = mujoco.MjData(base)  # one structure: any of the copies can work in it
-    out = []
-    for i in range(len(designs)):
-        m = copy.deepcopy(base)
-        apply_design(m, designs.row(i), mode, actuator_model, scratch)
-        out.append(m)
-    return out
+    """One native MjModel per variant (for the native engine and tests)."""
+    sims = design_batch(designs, mode, timestep_s, actuator_model, reduced)
+    return [sims.get_model(i) for i in range(len(designs))]
 
 
 def varied_arrays(
     designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> dict[str, np.ndarray]:
     """Field name -> (n_variants, ...) array for every VARIED_FIELDS entry."""
-    m = copy.deepcopy(template(mode, timestep_s, friction_key(designs), actuator_model, reduced))
-    n = len(designs)
-    out = {f: np.empty((n,) + getattr(m, f).shape) for f in VARIED_FIELDS}
-    scratch = mujoco.MjData(m)
-    for i in range(n):
-        apply_design(m, designs.row(i), mode, actuator_model, scratch)
-        for f in VARIED_FIELDS:
-            out[f][i] = getattr(m, f)
-    return out
+    sims = design_batch(designs, mode, timestep_s, actuator_model, reduced)
+    return {f: per_simulation(sims, f) for f in VARIED_FIELDS}
 
 
 def put_options(m: mujoco.MjModel, iterations: int, ls_iterations: int) -> None:

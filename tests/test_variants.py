@@ -11,7 +11,7 @@ import pytest
 from mjx_model.draws import WIDE, random_designs
 from mjx_model.mjcf import build_xml
 from mjx_model.params import Design
-from mjx_model.variants import VARIED_FIELDS, apply_design, batch_model, template
+from mjx_model.variants import VARIED_FIELDS, apply_design, batch_model, native_models, template
 
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
@@ -61,3 +61,18 @@ def test_batched_mjx_model_equals_put_model_of_each_xml(mode):
                 atol=1e-12,
                 err_msg=name,
             )
+
+
+@pytest.mark.parametrize(
+    ("mode", "actuator_model"), [("vertical", "dc_motor"), ("3d", "ideal"), ("3d", "dc_motor")]
+)
+def test_native_models_of_a_batch_equal_compiled_xml(mode, actuator_model):
+    # The native engine's models: one mujoco.batch.Batch of the template, its derived constants from
+    # Batch.set_const, a model per simulation; every numeric field, shared or per simulation.
+    designs = wide_designs(3, seed=4)
+    models = native_models(Design.stack(designs), mode, 0.0005, actuator_model)
+    for d, m in zip(designs, models, strict=True):
+        ref = numeric_fields(mujoco.MjModel.from_xml_string(build_xml(d, mode, 0.0005, actuator_model)))
+        got = numeric_fields(m)
+        for name, a in ref.items():
+            np.testing.assert_allclose(got[name], a, rtol=1e-9, atol=1e-12, err_msg=name)
