@@ -345,16 +345,14 @@ def _compiled(
 
 
 def _cast(tree, precision: str):
-    """Floating leaves of a pytree in the chosen precision (integer and static fields untouched). numpy
-    stays numpy: sharded.batch_jit places it on the devices without an XLA compile per array shape, which
-    jnp.asarray costs (44 of them, 0.8 s, in a 2048-variant run)."""
+    """Floating leaves of a pytree in the chosen precision (integer and static fields untouched). A leaf
+    to convert becomes numpy: sharded.batch_jit places numpy on the devices without the XLA compile per
+    array shape that a conversion by jnp.asarray costs (44 of them, 0.8 s, in a 2048-variant run)."""
     dtype = np.float32 if precision == "float32" else np.float64
 
     def cast(x):
-        if isinstance(x, np.ndarray) and np.issubdtype(x.dtype, np.floating):
+        if isinstance(x, np.ndarray | jax.Array) and np.issubdtype(x.dtype, np.floating) and x.dtype != dtype:
             return np.asarray(x, dtype=dtype)
-        if isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jnp.floating):
-            return jnp.asarray(x, dtype=dtype)
         return x
 
     return jax.tree.map(cast, tree)
