@@ -2,9 +2,10 @@
 
 Editing `body_mass` or sizes on an mjx.Model leaves the constants MuJoCo derives from them stale
 (`body_subtreemass`, `dof_invweight0`, `tendon_length0`, `geom_rbound`, ...; google-deepmind/mujoco#1607).
-So each variant is written into one native MjModel, `mj_setConst` recomputes every derived constant,
-and the fields that differ between variants are stacked. The result equals, field for field, a model
-compiled from each variant's own XML (tests/test_variants.py).
+So the designs' fields are written, as arrays over the batch, into one `mujoco.batch.Batch` of the
+shared template, whose `set_const` runs mj_setConst per simulation in MuJoCo's own threads, and the
+fields are read back per variant. The result equals, field for field, a model compiled from each
+variant's own XML (tests/test_variants.py).
 """
 
 from __future__ import annotations

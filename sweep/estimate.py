@@ -70,7 +70,8 @@ ENGINES: dict[str, EngineConstants] = {
     #   compile 19.1, 17.5, 16.4, 22.2
     # 3d:dc_motor (2000 steps): 1.3e-05 at 16, 6.6e-06 at 128, 7.2e-06 at 1024, 6.9e-06 at 4096
     #   compile 15.9, 16.7, 15.8, 26.5
-    # 0.9 s from a full cache; build 0.02, 0.03, 0.17, 0.60 s
+    # 0.9 s from a full cache; build 0.02, 0.03, 0.17, 0.60 s then; measured again on mujoco.batch (the same
+    # designs, the build alone, 2026-12-24, load 1.2): 0.011, 0.012, 0.023, 0.048 s
     "mjx": EngineConstants(
         s_per_variant_step={
             "vertical:ideal": (7.89e-07, 3.02e-05),
@@ -80,7 +81,7 @@ ENGINES: dict[str, EngineConstants] = {
         },
         compile_s={"vertical:ideal": 12.3, "vertical:dc_motor": 13.3, "3d:ideal": 18.3, "3d:dc_motor": 16.3},
         compile_warm_s=0.9,
-        build_s=(0.0149, 0.000146),
+        build_s=(0.0111, 9.38e-06),
         overhead_s=2.7,  # the step check's wall apart (its calls are counted), load 1.8
     ),
     # 2026-12-24, load 1.5, at 0.5 ms (batches 16-1024, 2 calls each), per variant-step (s) and compile (s)
@@ -93,7 +94,8 @@ ENGINES: dict[str, EngineConstants] = {
     #   compile 0.0, -1.0, 3.6
     # 3d:dc_motor (2000 steps): 0.00014 at 16, 2.7e-05 at 128, 1.6e-05 at 1024
     #   compile 0.7, 0.8, -0.5
-    # 0.2 s from a full cache; build 0.02, 0.07, 0.53 s
+    # 0.2 s from a full cache; build 0.02, 0.07, 0.53 s then; measured again on mujoco.batch (the same
+    # designs, the build alone, 2026-12-24, load 1.2): 0.007, 0.042, 0.33 s
     "native": EngineConstants(
         s_per_variant_step={
             "vertical:ideal": (5.86e-06, 0.00104),
@@ -103,7 +105,7 @@ ENGINES: dict[str, EngineConstants] = {
         },
         compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         compile_warm_s=0.0,
-        build_s=(0.0086, 0.000497),
+        build_s=(0.00187, 0.000319),
         overhead_s=3.7,  # the step check's wall apart: 3.6-4.0 s, load 0.5
     ),
     # 2026-12-24, load 1.2, at 0.5 ms, per variant-step (s) and compile (s):
