@@ -188,9 +188,11 @@ def init(xp: Any, shape: tuple = (), release_apex_m: Any = 0.0) -> HopState:
 
 
 def _put(xp, rec, idx, value, when):
-    """rec[..., idx] = value where `when` and idx is in range: one scatter (jax) or indexed write (numpy).
+    """rec[..., idx] = value where `when` and idx is in range: a one-hot select over the MAX_HOPS entries
+    (jax) or an indexed write (numpy).
 
-    A one-hot select over all MAX_HOPS entries costs ten times more per step, for every variant.
+    Not a scatter in jax: XLA's CPU backend runs a batched scatter as a loop over the variants, several
+    kernels each, where the select is one fused pass; `scan` flushes once per block of steps.
     """
     ok = when & (idx >= 0) & (idx < MAX_HOPS)
     i = xp.clip(idx, 0, MAX_HOPS - 1)
@@ -201,7 +203,7 @@ def _put(xp, rec, idx, value, when):
         where = np.nonzero(ok)
         rec[where + (i[where],)] = np.broadcast_to(value, ok.shape)[where]
         return rec
-    return rec.at[i].set(xp.where(ok, value, rec[i]))
+    return xp.where(ok[..., None] & (xp.arange(MAX_HOPS) == i[..., None]), value[..., None], rec)
 
 
 def update(s: HopState, o: Obs, dt: float, is_3d: bool, xp: Any) -> tuple[HopState, Any, Any]:
