@@ -24,6 +24,7 @@ from mujoco import batch as mjbatch
 from mjx_model import params
 from mjx_model.mjcf import (
     ACTUATOR_END_MARGIN_M,
+    FOOT_RADIUS_M,
     Mode,
     build_xml,
     dc_motor_gains,
@@ -96,13 +97,12 @@ def _cols(*values) -> np.ndarray:
 
 
 def design_fields(
-    designs: Design, m: mujoco.MjModel, mode: Mode, actuator_model: str = "ideal"
+    d: Design, m: mujoco.MjModel, mode: Mode, actuator_model: str = "ideal"
 ) -> dict[str, np.ndarray]:
-    """Field name -> (n, ...) values of every field of template m that a batch of designs writes, the
+    """Field name -> (n, ...) values of every field of template m that the batch of designs d writes, the
     inputs mj_setConst derives the rest from (m has three actuators, or one standing for the three:
     mjcf.build_xml's reduced model). Entries a design does not set keep the template's values."""
-    n = len(designs)
-    d = designs
+    n = len(d)
     lay = layout(d, m.opt.timestep)
     copies = params.N_ACTUATORS // m.nu
     out: dict[str, np.ndarray] = {}
@@ -148,7 +148,7 @@ def design_fields(
         field("geom_solref")[:, m.geom(name).id] = _cols(*lay.ground_solref)
     field("geom_size")[:, m.geom("base_ring").id, 0] = d.base_radius_m
     tube = m.geom("leg_tube").id
-    half = (d.leg_rest_length_m - 2.0 * 0.02) / 2.0
+    half = (d.leg_rest_length_m - 2.0 * FOOT_RADIUS_M) / 2.0  # the capsule from the hip to the foot's top
     field("geom_size")[:, tube, 1] = half
     field("geom_pos")[:, tube] = _cols(0.0, 0.0, -half)
     if actuator_model == "dc_motor":  # force = G u - B v (mjcf.dc_motor_actuators), no force limit
