@@ -171,20 +171,21 @@ def design_fields(
 
 
 def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str = "ideal") -> None:
-    """Write scalar design d into native model m in place (design_fields), then recompute its derived
-    constants."""
-    for name, values in design_fields(Design.stack([d]), m, mode, actuator_model).items():
-        getattr(m, name)[:] = values[0]
-    mujoco.mj_setConst(m, mujoco.MjData(m))
-    m.tendon_lengthspring[:] = m.tendon_length0[:, None]  # the compiler's rest length; unused (no stiffness)
+    """Write scalar design d into native model m in place, derived constants included (_batch_of)."""
+    _batch_of(m, Design.stack([d]), mode, actuator_model).get_model(0, m)
 
 
 def design_batch(
     designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> mjbatch.Batch:
-    """The designs as one mujoco.batch.Batch of the shared template: design_fields written per simulation,
-    every derived constant recomputed by MuJoCo for each (Batch.set_const, on this process's cores)."""
+    """The designs as one mujoco.batch.Batch of the shared template (_batch_of)."""
     m = template(mode, timestep_s, friction_key(designs), actuator_model, reduced)
+    return _batch_of(m, designs, mode, actuator_model)
+
+
+def _batch_of(m: mujoco.MjModel, designs: Design, mode: Mode, actuator_model: str) -> mjbatch.Batch:
+    """A mujoco.batch.Batch of model m with design_fields written per simulation and every derived
+    constant recomputed by MuJoCo for each (Batch.set_const, on this process's cores)."""
     sims = mjbatch.Batch(m, nsim=len(designs), nthread=len(os.sched_getaffinity(0)))
     for name, values in design_fields(designs, m, mode, actuator_model).items():
         sims.expand(name)[:] = values
