@@ -8,7 +8,7 @@ HOPSWEEP_CACHE_DIR): the thesis robot (CARE33H) with body mass 3-8 kg, spring 20
 5-20 mm mixed over the batch (a step's cost depends on the hopping: the solver iterates on contacts and
 stops), ramp control (raibert in 3D, from 1 degree), 0.5 ms. Per case (mode x actuator model), each batch
 of --batches in its own process: the time per variant-step of the fastest compiled call (--calls per
-case), fitted as a + b / batch (least squares in relative error), and the compile (first call minus the
+case; sweep.estimate joins the batches' points), and the compile (first call minus the
 fastest later one) with the cache empty; in a second process on the same cache, the compile with it full;
 model building per call; and the start-up and end-of-run overhead of a `hopsweep run` (its wall minus the
 chunks' wall, from the manifest) of a 2-variant config. The output is the `ENGINES` entries of
@@ -124,12 +124,12 @@ def _overhead(engine: str, cache: str) -> float:
         return wall - sum(c["wall_s"] for c in manifest["chunks"].values()) - check_s
 
 
-def fit(x: list[float], y: list[float], inverse: bool) -> tuple[float, float]:
-    """(a, b) >= 0 of y = a + b / x (inverse) or a + b x, least squares in relative error (each point
-    weighted by 1 / its value; a coefficient that would be negative is 0 and the other refitted)."""
+def fit(x: list[float], y: list[float]) -> tuple[float, float]:
+    """(a, b) >= 0 of y = a + b x, least squares in relative error (each point weighted by 1 / its value; a
+    coefficient that would be negative is 0 and the other refitted)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     w = 1.0 / np.maximum(np.abs(y), 1e-12)
-    cols = np.stack([np.ones_like(x), 1.0 / x if inverse else x], axis=1) * w[:, None]
+    cols = np.stack([np.ones_like(x), x], axis=1) * w[:, None]
     (a, b), *_ = np.linalg.lstsq(cols, y * w, rcond=None)
     if a < 0 or b < 0:  # one term alone: each fitted, the better kept
         alone = [np.linalg.lstsq(cols[:, [i]], y * w, rcond=None) for i in (0, 1)]
@@ -151,14 +151,13 @@ def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int) 
             out["cases"][case] = {
                 "steps": n,
                 "s_per_variant_step": s_per_vs,
-                "fit": fit(batches, s_per_vs, inverse=True),
                 "compile_s": float(np.median(compile_cold)) if engine in COMPILES else 0.0,
                 "compile_cold_each_s": compile_cold,
             }
             if case == "vertical:ideal":
                 builds = [r["second"]["build_s"] for r in rows]
                 out["build_s"] = builds
-                out["build_fit"] = fit(batches, builds, inverse=False) if max(builds) > 1e-3 else (0.0, 0.0)
+                out["build_fit"] = fit(batches, builds) if max(builds) > 1e-3 else (0.0, 0.0)
         (warm,) = _child(cache, engine, mid, steps["vertical"], calls, "vertical:ideal")  # the cache filled
     out["compile_warm_s"] = warm["first_s"] - warm["second_s"]
     with tempfile.TemporaryDirectory() as cache:
@@ -181,18 +180,21 @@ def paste(engine: str, m: dict) -> str:
     """The EngineConstants entry of sweep/estimate.py for one engine."""
     load = os.getloadavg()[0]
     compiles = engine in COMPILES
-    lines = [
-        f"    # {datetime.date.today()}, load {load:.1f}, at 0.5 ms, per variant-step (s) and compile (s):"
-    ]
+    lines = [f"    # {datetime.date.today()}, load {load:.1f}, at 0.5 ms, compile (s) per case:"]
     for case, c in m["cases"].items():
-        pts = ", ".join(f"{x:.2g} at {b}" for b, x in zip(m["batches"], c["s_per_variant_step"], strict=True))
         comp = ", ".join(f"{x:.1f}" for x in c["compile_cold_each_s"])
-        lines += [f"    # {case} ({c['steps']} steps): {pts}", f"    #   compile {comp}"]
+        lines.append(f"    # {case} ({c['steps']} steps): compile {comp}")
     lines.append(
         f"    # {m['compile_warm_s']:.1f} s from a full cache; build "
         f"{', '.join(f'{c:.2f}' for c in m['build_s'])} s"
     )
-    rates = ", ".join(f'"{k}": ({_g(c["fit"][0])}, {_g(c["fit"][1])})' for k, c in m["cases"].items())
+
+    def points(c: dict) -> str:
+        """One case's (batch, seconds per variant-step) points as a tuple literal's items."""
+        pairs = zip(m["batches"], c["s_per_variant_step"], strict=True)
+        return ", ".join(f"({b}, {_g(x)})" for b, x in pairs)
+
+    rates = ", ".join(f'"{k}": ({points(c)})' for k, c in m["cases"].items())
     comps = ", ".join(f'"{k}": {c["compile_s"]:.1f}' for k, c in m["cases"].items())
     lines += [
         f'    "{engine}": EngineConstants(',

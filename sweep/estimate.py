@@ -3,20 +3,22 @@
 The run-time constants (`ENGINES`) come from `python benchmarks/estimate_constants.py --engine mjx native
 thesis`, which prints the entries below ready to paste: per engine and per case (mode x actuator model, each
 its own: the DC motor and the 3D mode do not cost the same share at every batch) the time per variant-step
-of a call against its batch (a + b / batch: a call's fixed per-step cost is shared by its batch) and the
-compile per compiled shape from an empty compile cache; the compile from a full cache, model building,
-and the start-up and end-of-run overhead of `hopsweep run`. The end-of-run step check (sweep.step_check)
-is counted as the calls it makes. Measured on the 2-core development machine (2 XLA host devices),
-thesis robot designs, ramp control (raibert in 3D), float64, MJX at 2 iterations / 1 line-search step,
-0.5 ms. Other machines, solver settings, precisions and dry friction (the thesis engine's friction step is
-5x dearer) differ: the estimate is for planning, not a promise. benchmarks/bench_estimate.py compares it
-with measured runs (docs/performance.md).
+of a call at each measured batch (joined as a + b / batch between neighbours: a call's fixed per-step cost
+is shared by its batch) and the compile per compiled shape from an empty compile cache; the compile from a
+full cache, model building, and the start-up and end-of-run overhead of `hopsweep run`. The end-of-run
+step check (sweep.step_check) is counted as the calls it makes. Measured on the 2-core development machine
+(2 XLA host devices), thesis robot designs, ramp control (raibert in 3D), float64, MJX at 2 iterations / 1
+line-search step, 0.5 ms. Other machines, solver settings, precisions and dry friction (the thesis
+engine's friction step is 5x dearer) differ: the estimate is for planning, not a promise.
+benchmarks/bench_estimate.py compares it with measured runs (docs/performance.md).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from design.search.space import DesignSpace
 from design.settings import StepCheckSpec
@@ -38,9 +40,9 @@ def case(mode: str, actuator_model: str) -> str:
 class EngineConstants:
     """One engine's run-time constants, per case (`case(mode, actuator_model)`): each case costs its own."""
 
-    s_per_variant_step: dict[str, tuple[float, float]]
-    """Case -> (a, b): seconds per variant-step of a compiled call of `batch` variants = a + b / batch; a
-    case missing here is not run by the engine."""
+    s_per_variant_step: dict[str, tuple[tuple[int, float], ...]]
+    """Case -> ((batch, seconds per variant-step of a compiled call of that batch), ...), batches rising, at
+    least two; a case missing here is not run by the engine."""
     compile_s: dict[str, float]
     """Case -> compile per distinct (timestep, batch) shape with an empty compile cache (0: none)."""
     compile_warm_s: float
@@ -51,9 +53,19 @@ class EngineConstants:
     """`hopsweep run`'s wall beyond its chunks: start-up, imports, config, manifest, end-of-run summary."""
 
     def s_per_step(self, batch: int, mode: str = "vertical", actuator_model: str = "ideal") -> float:
-        """Seconds per variant-step of a call of `batch` variants of one case."""
-        a, b = self.s_per_variant_step[case(mode, actuator_model)]
-        return a + b / max(batch, 1)
+        """Seconds per variant-step of a call of `batch` variants of one case: the measured points joined by
+        straight lines in 1 / batch (a + b / batch between neighbours), the two smallest batches' line below
+        them (a per-step fixed cost that fewer variants share), the largest batch's rate above it (where a
+        bigger batch shares nothing more and its memory traffic grows: a fit of a + b / batch through every
+        point would sit below the largest batches, the ones a long run takes)."""
+        points = self.s_per_variant_step[case(mode, actuator_model)]
+        x = 1.0 / max(batch, 1)
+        (b0, y0), (b1, y1) = points[0], points[1]
+        if batch < b0:
+            slope = max((y0 - y1) / (1.0 / b0 - 1.0 / b1), 0.0)
+            return y0 + slope * (x - 1.0 / b0)
+        inverse = [1.0 / b for b, _ in reversed(points)]
+        return float(np.interp(x, inverse, [y for _, y in reversed(points)]))
 
     def runs(self, mode: str, actuator_model: str = "ideal") -> bool:
         """Whether the engine runs this case (and has constants for it)."""
@@ -61,63 +73,53 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-24, load 1.2-1.8, at 0.5 ms, per variant-step (s) and compile (s):
-    # vertical:ideal (3000 steps): 2.7e-06 at 16, 1.1e-06 at 128, 7.8e-07 at 1024, 8.2e-07 at 4096
-    #   compile 11.1, 13.2, 12.4, 12.3
-    # vertical:dc_motor (3000 steps): 3e-06 at 16, 9.1e-07 at 128, 9.1e-07 at 1024, 8.8e-07 at 4096
-    #   compile 13.6, 14.9, 13.1, 13.0
-    # 3d:ideal (2000 steps): 1.2e-05 at 16, 6e-06 at 128, 6e-06 at 1024, 5.8e-06 at 4096
-    #   compile 19.1, 17.5, 16.4, 22.2
-    # 3d:dc_motor (2000 steps): 1.3e-05 at 16, 6.6e-06 at 128, 7.2e-06 at 1024, 6.9e-06 at 4096
-    #   compile 15.9, 16.7, 15.8, 26.5
+    # 2026-12-24, load 1.2-1.8, at 0.5 ms, compile (s) per case:
+    # vertical:ideal (3000 steps): compile 11.1, 13.2, 12.4, 12.3
+    # vertical:dc_motor (3000 steps): compile 13.6, 14.9, 13.1, 13.0
+    # 3d:ideal (2000 steps): compile 19.1, 17.5, 16.4, 22.2
+    # 3d:dc_motor (2000 steps): compile 15.9, 16.7, 15.8, 26.5
     # 0.9 s from a full cache; build 0.02, 0.03, 0.17, 0.60 s then; measured again on mujoco.batch (the same
     # designs, the build alone, 2026-12-24, load 1.2): 0.011, 0.012, 0.023, 0.048 s
     "mjx": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": (7.89e-07, 3.02e-05),
-            "vertical:dc_motor": (8.12e-07, 3.19e-05),
-            "3d:ideal": (5.63e-06, 9.73e-05),
-            "3d:dc_motor": (6.62e-06, 9.39e-05),
+            "vertical:ideal": ((16, 2.7e-06), (128, 1.1e-06), (1024, 7.8e-07), (4096, 8.2e-07)),
+            "vertical:dc_motor": ((16, 3e-06), (128, 9.1e-07), (1024, 9.1e-07), (4096, 8.8e-07)),
+            "3d:ideal": ((16, 1.2e-05), (128, 6e-06), (1024, 6e-06), (4096, 5.8e-06)),
+            "3d:dc_motor": ((16, 1.3e-05), (128, 6.6e-06), (1024, 7.2e-06), (4096, 6.9e-06)),
         },
         compile_s={"vertical:ideal": 12.3, "vertical:dc_motor": 13.3, "3d:ideal": 18.3, "3d:dc_motor": 16.3},
         compile_warm_s=0.9,
         build_s=(0.0111, 9.38e-06),
         overhead_s=2.7,  # the step check's wall apart (its calls are counted), load 1.8
     ),
-    # 2026-12-24, load 1.5, at 0.5 ms (batches 16-1024, 2 calls each), per variant-step (s) and compile (s)
-    # (the native engine compiles nothing: its 'compile' is the first call's noise):
-    # vertical:ideal (2000 steps): 7.7e-05 at 16, 1.3e-05 at 128, 7.3e-06 at 1024
-    #   compile -0.3, -0.3, 1.9
-    # vertical:dc_motor (2000 steps): 5.5e-05 at 16, 1.3e-05 at 128, 8.1e-06 at 1024
-    #   compile 0.1, 0.1, 2.1
-    # 3d:ideal (2000 steps): 0.00013 at 16, 3e-05 at 128, 1.5e-05 at 1024
-    #   compile 0.0, -1.0, 3.6
-    # 3d:dc_motor (2000 steps): 0.00014 at 16, 2.7e-05 at 128, 1.6e-05 at 1024
-    #   compile 0.7, 0.8, -0.5
+    # 2026-12-24, load 1.5, at 0.5 ms (batches 16-1024, 2 calls each), compile (s) per case (the
+    # native engine compiles nothing: its 'compile' is the first call's noise):
+    # vertical:ideal (2000 steps): compile -0.3, -0.3, 1.9
+    # vertical:dc_motor (2000 steps): compile 0.1, 0.1, 2.1
+    # 3d:ideal (2000 steps): compile 0.0, -1.0, 3.6
+    # 3d:dc_motor (2000 steps): compile 0.7, 0.8, -0.5
     # 0.2 s from a full cache; build 0.02, 0.07, 0.53 s then; measured again on mujoco.batch (the same
     # designs, the build alone, 2026-12-24, load 1.2): 0.007, 0.042, 0.33 s
     "native": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": (5.86e-06, 0.00104),
-            "vertical:dc_motor": (7.3e-06, 0.000755),
-            "3d:ideal": (1.32e-05, 0.00196),
-            "3d:dc_motor": (1.34e-05, 0.00196),
+            "vertical:ideal": ((16, 7.7e-05), (128, 1.3e-05), (1024, 7.3e-06)),
+            "vertical:dc_motor": ((16, 5.5e-05), (128, 1.3e-05), (1024, 8.1e-06)),
+            "3d:ideal": ((16, 0.00013), (128, 3e-05), (1024, 1.5e-05)),
+            "3d:dc_motor": ((16, 0.00014), (128, 2.7e-05), (1024, 1.6e-05)),
         },
         compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         compile_warm_s=0.0,
         build_s=(0.00187, 0.000319),
         overhead_s=3.7,  # the step check's wall apart: 3.6-4.0 s, load 0.5
     ),
-    # 2026-12-24, load 1.2, at 0.5 ms, per variant-step (s) and compile (s):
-    # vertical:ideal (6000 steps): 3.8e-07 at 16, 9.8e-08 at 128, 5.7e-08 at 1024, 4.9e-08 at 4096
-    #   compile 2.4, 2.8, 2.8, 3.4
-    # vertical:dc_motor (6000 steps): 4.8e-07 at 16, 1.7e-07 at 128, 6.3e-08 at 1024, 6.3e-08 at 4096
-    #   compile 3.3, 3.2, 3.0, 4.0
+    # 2026-12-24, load 1.2, at 0.5 ms, compile (s) per case:
+    # vertical:ideal (6000 steps): compile 2.4, 2.8, 2.8, 3.4
+    # vertical:dc_motor (6000 steps): compile 3.3, 3.2, 3.0, 4.0
     # 0.4 s from a full cache; build 0.00, 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": (5.04e-08, 5.44e-06),
-            "vertical:dc_motor": (6.14e-08, 7.47e-06),
+            "vertical:ideal": ((16, 3.8e-07), (128, 9.8e-08), (1024, 5.7e-08), (4096, 4.9e-08)),
+            "vertical:dc_motor": ((16, 4.8e-07), (128, 1.7e-07), (1024, 6.3e-08), (4096, 6.3e-08)),
         },
         compile_s={"vertical:ideal": 2.8, "vertical:dc_motor": 3.2},
         compile_warm_s=0.4,

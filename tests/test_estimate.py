@@ -53,13 +53,24 @@ def test_engines_differ_and_native_has_no_compile():
 
 
 @pytest.mark.parametrize("engine", list(estimate.ENGINES))
-def test_time_per_variant_step_falls_with_the_batch(engine):
+def test_time_per_variant_step_joins_the_measured_points(engine):
     c = estimate.ENGINES[engine]
-    for key, ab in c.s_per_variant_step.items():
+    for key, points in c.s_per_variant_step.items():
         mode, actuator = key.split(":")
-        rates = [c.s_per_step(b, mode, actuator) for b in (1, 16, 128, 1024, 8192)]
-        assert all(x >= y for x, y in zip(rates, rates[1:], strict=False))  # never dearer in a bigger batch
-        assert rates[-1] > 0 and min(ab) >= 0
+        batches = [b for b, _ in points]
+        assert len(points) >= 2 and batches == sorted(set(batches)) and min(y for _, y in points) > 0
+        for b, y in points:  # each measured batch at its own rate, to round-off
+            assert c.s_per_step(b, mode, actuator) == pytest.approx(y, rel=1e-12)
+        (b0, y0), (b1, y1) = points[:2]
+        slope = (y0 - y1) / (1 / b0 - 1 / b1)  # between two batches: a + b / batch through both
+        mid = round(2 / (1 / b0 + 1 / b1))
+        assert c.s_per_step(mid, mode, actuator) == pytest.approx(y1 + slope * (1 / mid - 1 / b1), rel=1e-12)
+        assert min(y0, y1) <= c.s_per_step(mid, mode, actuator) <= max(y0, y1)
+        # fewer variants than measured share the per-step fixed cost less: dearer, along the same line
+        assert c.s_per_step(1, mode, actuator) == pytest.approx(y0 + slope * (1 - 1 / b0), rel=1e-12)
+        assert c.s_per_step(1, mode, actuator) > y0
+        big, rate = points[-1]
+        assert c.s_per_step(8 * big, mode, actuator) == rate  # beyond the largest: its rate, no cheaper
     # the same 1024 variants in bigger chunks: no more simulation, one compiled shape either way
     small, big = (_estimate(engine, chunk=ch, n=1024) for ch in (16, 1024))
     assert big.run_cached_s <= small.run_cached_s
