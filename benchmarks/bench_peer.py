@@ -18,6 +18,9 @@ compile and model building apart:
            mjcf.build_xml(reduced=True)): how much of MJX's lead is that model's (vertical rows only)
   native   hopsweep's native engine (the same Batch, with the engine's observation and hop logic in numpy)
   rollout  open-loop mujoco.rollout of the same models (controls held at home: the physics alone)
+  mjx_physics  MJX's step alone on the MJX engine's models, controls held at home, in one scan per device
+           as the engine runs: what MJX itself costs (against rollout), and what the engine adds to it
+           (its control, observation, hop records and travel)
 All at the MJX engine's solver settings (2 iterations, 1 line-search step), vertical mode, ramp control,
 1 s at 0.5 ms, body mass and spring drawn at random. --e2e N adds the end-to-end comparison: a second
 `hopsweep run` of an N-variant 1 s config (child processes, everything counted) against the peer
@@ -172,6 +175,51 @@ class OpenLoop:
         return state
 
 
+class MjxPhysics:
+    """mjx_physics: the MJX engine's batched models stepped by its mjx.step alone (controls held at home,
+    no observation or hop logic), sharded over the devices in sub-batches as engine.simulate runs."""
+
+    def __init__(self, designs: Design, opts) -> None:
+        import jax
+        import jax.numpy as jnp
+        from mujoco import mjx
+
+        from mjx_model import engine, sharded
+        from mjx_model.variants import batch_model
+
+        with jax.enable_x64(True):
+            self.m, in_axes = batch_model(
+                designs,
+                opts.mode,
+                opts.timestep_s,
+                opts.iterations,
+                opts.ls_iterations,
+                reduced=engine.reduced(opts.mode),
+            )
+        step = jax.vmap(engine._mjx_step, in_axes=(in_axes, 0))
+        make = jax.vmap(mjx.make_data, in_axes=(in_axes,))
+
+        def run(m):
+            d0 = make(m)
+            d0 = d0.replace(ctrl=jnp.broadcast_to(m.tendon_length0, d0.ctrl.shape).astype(d0.ctrl.dtype))
+            keep = lambda d: jax.tree.map(lambda a, b: b.astype(a.dtype), d, step(m, d))  # noqa: E731
+            d, _ = jax.lax.scan(lambda d, _: (keep(d), None), d0, None, length=opts.n_steps)
+            return d.qpos
+
+        n_dev = jax.local_device_count()
+        options = dict(engine.XLA_OPTIONS)
+        self.fn = sharded.batch_jit(
+            run, (in_axes,), n_dev, sub_batch=engine.SUB_BATCH, compiler_options=options
+        )
+        self()  # compile
+
+    def __call__(self) -> np.ndarray:
+        import jax
+
+        with jax.enable_x64(True):
+            return np.asarray(jax.block_until_ready(self.fn(self.m)))
+
+
 def _mjx_runner(designs: Design, ctl, opts, **settings):
     """engine.simulate after its model building: the compiled call, the copy to numpy and the metrics.
     `settings`: engine module attributes (UNROLL_LINALG, XLA_OPTIONS; MAX_N, MAX_DOT_K of small_linalg) to
@@ -236,6 +284,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             "peer1": lambda d=designs: functools.partial(Peer(d, mode, reduced=True), opts.n_steps),
             "native": lambda d=designs: functools.partial(native.simulate, d, ctl, opts),
             "rollout": lambda d=designs: functools.partial(OpenLoop(d, mode), opts.n_steps),
+            "mjx_physics": lambda d=designs: MjxPhysics(d, opts),
         }
         runners = {k: make[k]() for k in make if k in engines and (k != "peer1" or mode == "vertical")}
         t0 = time.perf_counter()
@@ -266,6 +315,8 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             f"| **{r['mjx'] / best:.2f}** ({rc['mjx'] / best_c:.2f}) "
             f"| {r['mjx'] / r['peer1']:.2f} ({rc['mjx'] / rc['peer1']:.2f}) "
             f"| {r['mjx'] / r['rollout']:.2f} ({rc['mjx'] / rc['rollout']:.2f}) "
+            f"| {r['mjx_physics']:.3g} | {r['mjx'] / r['mjx_physics']:.2f} "
+            f"| {r['mjx_physics'] / r['rollout']:.2f} "
             f"| {r['native'] / r['peer']:.2f} "
             f"| {r['mjx_lapack']:.3g} | {r['mjx'] / r['mjx_lapack']:.2f} "
             f"| {r['mjx_mlir']:.3g} | {r['mjx'] / r['mjx_mlir']:.2f} "
@@ -399,7 +450,18 @@ def main() -> None:
     p.add_argument(
         "--engines",
         nargs="+",
-        default=["mjx", "mjx_lapack", "mjx_mlir", "mjx_dots", "peer", "peer_x", "peer1", "native", "rollout"],
+        default=[
+            "mjx",
+            "mjx_lapack",
+            "mjx_mlir",
+            "mjx_dots",
+            "peer",
+            "peer_x",
+            "peer1",
+            "native",
+            "rollout",
+            "mjx_physics",
+        ],
     )
     p.add_argument("--e2e", type=int, default=0, metavar="N", help="end-to-end comparison at N variants")
     p.add_argument("--e2e-modes", nargs="+", default=["vertical"], choices=["vertical", "3d"])
@@ -415,12 +477,13 @@ def main() -> None:
     print(
         "| mode | variants | hopsweep MJX | lean native peer (per-variant models) | lean peer (expanded "
         "fields) | peer, reduced model | hopsweep native "
-        "| mujoco.rollout open loop | MJX / faster peer | MJX / reduced peer | MJX / rollout | native / peer "
+        "| mujoco.rollout open loop | MJX / faster peer | MJX / reduced peer | MJX / rollout "
+        "| MJX physics alone | MJX / MJX physics | MJX physics / rollout | native / peer "
         "| MJX, LAPACK solves | MJX / MJX-LAPACK | MJX, MLIR emitters | MJX / MJX-MLIR "
         "| MJX, XLA's products | MJX / MJX-products "
         "| MJX first call s (compile or load + one run) | worst wall spread | load |"
     )
-    print("|" + " --- |" * 21)
+    print("|" + " --- |" * 24)
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:
