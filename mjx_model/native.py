@@ -1,8 +1,9 @@
 """The native engine: the MJX engine's MJCF, controller and hop logic stepped by MuJoCo C (float64).
 
-The cross-check for `mjx_model.engine`: one `mujoco.batch.Batch` runs every variant on its own model
-(`variants.native_models`) on a thread pool, and each step feeds the same `engine.observe` quantities,
-computed in numpy over the whole batch, to `hopstate.update` and `controller.command`.
+The cross-check for `mjx_model.engine`: one `mujoco.batch.Batch` of the shared model runs every variant,
+its design's fields per simulation (`variants.batch_of`), on a thread pool, and each step feeds the same
+`engine.observe` quantities, computed in numpy over the whole batch, to `hopstate.update` and
+`controller.command`.
 
 mujoco.batch binds no efc_* field (their size changes every step), so the constraint power is split
 from `qfrc_constraint`, which is exact for this model (checked in `_check_structure`): the only
@@ -91,15 +92,22 @@ def _friction_qfrc(sims, datas: list[mujoco.MjData], ids: np.ndarray) -> np.ndar
     return out
 
 
+def _template(designs: Design, options: EngineOptions) -> mujoco.MjModel:
+    """The batch's shared model: the designs' MJCF template with the MJX engine's solver settings, the
+    energy computed and MuJoCo's auto-reset off."""
+    friction = mjcf.friction_key(designs)
+    m = variants.template(options.mode, options.timestep_s, friction, options.actuator_model)
+    variants.put_options(m, options.iterations, options.ls_iterations)
+    m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY  # potential + kinetic energy at state t
+    # MJX never resets a diverged state; neither may MuJoCo, or a blow-up would look like a restart.
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    return m
+
+
 def _models(designs: Design, options: EngineOptions) -> list[mujoco.MjModel]:
-    """Each variant's native model with the MJX engine's solver settings."""
-    models = variants.native_models(designs, options.mode, options.timestep_s, options.actuator_model)
-    for m in models:
-        variants.put_options(m, options.iterations, options.ls_iterations)
-        m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY  # potential + kinetic energy at state t
-        # MJX never resets a diverged state; neither may MuJoCo, or a blow-up would look like a restart.
-        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
-    return models
+    """Each variant's native model as the engine steps it (tests read one alone)."""
+    sims = variants.batch_of(_template(designs, options), designs, options.mode, options.actuator_model)
+    return [sims.get_model(i) for i in range(len(designs))]
 
 
 class Step(NamedTuple):
@@ -158,9 +166,9 @@ def simulate(
     t0 = time.perf_counter()
     st = model_indices(options.mode, options.timestep_s)
     n, dt = len(designs), options.timestep_s
-    models, sims, datas, friction = _batch(designs, options, st, nthread)
+    m, sims, datas, friction = _batch(designs, options, st, nthread)
     f = {name: sims.bind(name) for name in _BOUND}
-    length0 = np.stack([m.tendon_length0 for m in models])
+    length0 = variants.per_simulation(sims, "tendon_length0")
     # The root joint's translational dofs: x, y, z of the free joint (3D) or the base slide (vertical).
     root = slice(st.base_z_dof - 2 if st.is_3d else st.base_z_dof, st.base_z_dof + 1)
     radius = np.asarray(designs.base_radius_m, dtype=np.float64)
@@ -177,7 +185,7 @@ def simulate(
     cs, hs = (None if three else ctl.init(law, stroke, np, designs)), hopstate.init(np, (n,), release)
     tr = travel.init(np, (n,)) if st.is_3d else None
     if three:
-        ri, geo, rs = _raibert_setup(designs, controller, models, length0, speed, dc)
+        ri, geo, rs = _raibert_setup(designs, controller, m, sims, length0, speed, dc)
     t1 = time.perf_counter()
 
     with np.errstate(invalid="ignore", over="ignore"):
@@ -198,7 +206,7 @@ def simulate(
             obs = _observe(st, f, v0, t, root, radius, damping, length0, qfrc_fr)
             el = None
             if dc:
-                obs, sense, el = _motor_obs(st, obs, f, models[0], per_actuator, u, v0, damping, dt)
+                obs, sense, el = _motor_obs(st, obs, f, m, per_actuator, u, v0, damping, dt)
             hs, touchdown, on_ground = hopstate.update(hs, obs, dt, st.is_3d, np)
             hs = hopstate.flush(hs, np)
             if on_step is not None:
@@ -225,30 +233,37 @@ def simulate(
 
 def _batch(
     designs: Design, options: EngineOptions, st: Any, nthread: int
-) -> tuple[list[mujoco.MjModel], mjbatch.Batch, list[mujoco.MjData], bool]:
-    """Each variant's model in one reset `mujoco.batch.Batch`; where any design has dry friction, the batch
-    is persistent and each variant has an MjData to read its friction rows from (`_friction_qfrc`)."""
-    models = _models(designs, options)
-    _check_structure(models[0], st.spring_jnt, st.axial_jnt)
+) -> tuple[mujoco.MjModel, mjbatch.Batch, list[mujoco.MjData], bool]:
+    """The shared model and one reset `mujoco.batch.Batch` of it with each design's fields per simulation
+    (one model's memory, not one model per variant: MuJoCo steps it about 1.3x as fast); where any design
+    has dry friction, the batch is persistent and each variant has an MjData to read its friction rows
+    from (`_friction_qfrc`)."""
+    m = _template(designs, options)
+    _check_structure(m, st.spring_jnt, st.axial_jnt)
     friction = any(mjcf.friction_key(designs))  # then each step's friction rows are read (_friction_qfrc)
-    sims = mjbatch.Batch(models[0], nsim=len(designs), nthread=nthread, persistent=friction)
-    datas = [mujoco.MjData(m) for m in models] if friction else []
-    sims.set_models(models)
+    sims = variants.batch_of(m, designs, options.mode, options.actuator_model, nthread, persistent=friction)
+    datas = [mujoco.MjData(m) for _ in range(len(designs))] if friction else []
     sims.reset()
-    return models, sims, datas, friction
+    return m, sims, datas, friction
 
 
 def _raibert_setup(
-    designs: Design, controller: ctl.Controller, models: list[mujoco.MjModel], length0, speed, dc: bool
+    designs: Design,
+    controller: ctl.Controller,
+    m: mujoco.MjModel,
+    sims: mjbatch.Batch,
+    length0,
+    speed,
+    dc: bool,
 ) -> tuple[raibert.Indices, raibert.Geometry, raibert.State]:
-    """The raibert controller's addresses in the model, its geometry with the models' servo gains (`dc`:
+    """The raibert controller's addresses in the model, its geometry with the batch's servo gains (`dc`:
     the duty loop's, motor.servo_equivalent), and its initial state."""
-    ri = raibert.indices(models[0])
-    kp = np.stack([m.actuator_gainprm[:, 0] for m in models])[:, 0]
-    kv = -np.stack([m.actuator_biasprm[:, 2] for m in models])[:, 0]
+    ri = raibert.indices(m)
+    kp = variants.per_simulation(sims, "actuator_gainprm")[:, 0, 0]
+    kv = -variants.per_simulation(sims, "actuator_biasprm")[:, 0, 2]
     force = params.actuator_force_n(designs)
     if dc:
-        kp, kv, force = motor.servo_equivalent(designs, models[0].opt.timestep, np)
+        kp, kv, force = motor.servo_equivalent(designs, m.opt.timestep, np)
     f64 = lambda x: np.asarray(x, dtype=np.float64)  # noqa: E731
     geo = raibert.geometry(designs, length0, f64(kp), f64(kv), speed, f64(force), np)
     return ri, geo, raibert.init(controller, geo, params.stance_time_gravity_s(designs), np)

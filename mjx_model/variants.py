@@ -171,22 +171,32 @@ def design_fields(
 
 
 def apply_design(m: mujoco.MjModel, d: Design, mode: Mode, actuator_model: str = "ideal") -> None:
-    """Write scalar design d into native model m in place, derived constants included (_batch_of)."""
-    _batch_of(m, Design.stack([d]), mode, actuator_model).get_model(0, m)
+    """Write scalar design d into native model m in place, derived constants included (batch_of)."""
+    batch_of(m, Design.stack([d]), mode, actuator_model).get_model(0, m)
 
 
 def design_batch(
     designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> mjbatch.Batch:
-    """The designs as one mujoco.batch.Batch of the shared template (_batch_of)."""
+    """The designs as one mujoco.batch.Batch of the shared template (batch_of)."""
     m = template(mode, timestep_s, friction_key(designs), actuator_model, reduced)
-    return _batch_of(m, designs, mode, actuator_model)
+    return batch_of(m, designs, mode, actuator_model)
 
 
-def _batch_of(m: mujoco.MjModel, designs: Design, mode: Mode, actuator_model: str) -> mjbatch.Batch:
-    """A mujoco.batch.Batch of model m with design_fields written per simulation and every derived
-    constant recomputed by MuJoCo for each (Batch.set_const, on this process's cores)."""
-    sims = mjbatch.Batch(m, nsim=len(designs), nthread=len(os.sched_getaffinity(0)))
+def batch_of(
+    m: mujoco.MjModel,
+    designs: Design,
+    mode: Mode,
+    actuator_model: str,
+    nthread: int = 0,
+    persistent: bool = False,
+) -> mjbatch.Batch:
+    """A mujoco.batch.Batch of model m (a template of `designs`' structure, its options as the caller
+    wants them) with design_fields written per simulation and every derived constant recomputed by MuJoCo
+    for each (Batch.set_const). `nthread`: its pool's threads, 0 for this process's cores; `persistent`:
+    keep each simulation's whole MjData between steps (mujoco.batch)."""
+    threads = nthread or len(os.sched_getaffinity(0))
+    sims = mjbatch.Batch(m, nsim=len(designs), nthread=threads, persistent=persistent)
     for name, values in design_fields(designs, m, mode, actuator_model).items():
         sims.expand(name)[:] = values
     sims.set_const()  # expands the derived fields whose values differ between the designs
@@ -205,7 +215,7 @@ def per_simulation(sims: mjbatch.Batch, name: str) -> np.ndarray:
 def native_models(
     designs: Design, mode: Mode, timestep_s: float, actuator_model: str = "ideal", reduced: bool = False
 ) -> list[mujoco.MjModel]:
-    """One native MjModel per variant (for the native engine and tests)."""
+    """One native MjModel per variant (videos, tests, benchmarks; the native engine steps the batch)."""
     sims = design_batch(designs, mode, timestep_s, actuator_model, reduced)
     return [sims.get_model(i) for i in range(len(designs))]
 

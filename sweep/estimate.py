@@ -92,25 +92,25 @@ ENGINES: dict[str, EngineConstants] = {
         build_s=(0.0111, 9.38e-06),
         overhead_s=2.7,  # the step check's wall apart (its calls are counted), load 1.8
     ),
-    # 2026-12-24, load 1.5, at 0.5 ms (batches 16-1024, 2 calls each), compile (s) per case (the
-    # native engine compiles nothing: its 'compile' is the first call's noise):
-    # vertical:ideal (2000 steps): compile -0.3, -0.3, 1.9
-    # vertical:dc_motor (2000 steps): compile 0.1, 0.1, 2.1
-    # 3d:ideal (2000 steps): compile 0.0, -1.0, 3.6
-    # 3d:dc_motor (2000 steps): compile 0.7, 0.8, -0.5
-    # 0.2 s from a full cache; build 0.02, 0.07, 0.53 s then; measured again on mujoco.batch (the same
-    # designs, the build alone, 2026-12-24, load 1.2): 0.007, 0.042, 0.33 s
+    # 2026-12-24, load 0.3-1.5, at 0.5 ms (batches 16-1024, 2 calls each; the batch stepped with each
+    # design's fields expanded), compile (s) per case (the native engine compiles nothing: its 'compile'
+    # is the first call's noise):
+    # vertical:ideal (2000 steps): compile -0.4, 0.1, -0.3
+    # vertical:dc_motor (2000 steps): compile 0.9, -1.1, 3.9
+    # 3d:ideal (2000 steps): compile -1.0, -0.9, 2.0
+    # 3d:dc_motor (2000 steps): compile 0.1, -0.0, 2.1
+    # build 0.00, 0.01, 0.03 s
     "native": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": ((16, 7.7e-05), (128, 1.3e-05), (1024, 7.3e-06)),
-            "vertical:dc_motor": ((16, 5.5e-05), (128, 1.3e-05), (1024, 8.1e-06)),
-            "3d:ideal": ((16, 0.00013), (128, 3e-05), (1024, 1.5e-05)),
-            "3d:dc_motor": ((16, 0.00014), (128, 2.7e-05), (1024, 1.6e-05)),
+            "vertical:ideal": ((16, 8.46e-05), (128, 1.2e-05), (1024, 6.29e-06)),
+            "vertical:dc_motor": ((16, 6.99e-05), (128, 1.86e-05), (1024, 6.58e-06)),
+            "3d:ideal": ((16, 0.000173), (128, 4.1e-05), (1024, 1.43e-05)),
+            "3d:dc_motor": ((16, 0.000147), (128, 2.89e-05), (1024, 1.56e-05)),
         },
         compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         compile_warm_s=0.0,
-        build_s=(0.00187, 0.000319),
-        overhead_s=3.7,  # the step check's wall apart: 3.6-4.0 s, load 0.5
+        build_s=(0.00274, 2.35e-05),
+        overhead_s=3.4,  # the step check's wall apart, load 0.3-1.5
     ),
     # 2026-12-24, load 1.2, at 0.5 ms, compile (s) per case:
     # vertical:ideal (6000 steps): compile 2.4, 2.8, 2.8, 3.4
