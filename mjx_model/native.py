@@ -235,7 +235,7 @@ def _batch(
     designs: Design, options: EngineOptions, st: Any, nthread: int
 ) -> tuple[mujoco.MjModel, mjbatch.Batch, list[mujoco.MjData], bool]:
     """The shared model and one reset `mujoco.batch.Batch` of it with each design's fields per simulation
-    (one model's memory, not one model per variant: MuJoCo steps it about 1.3x as fast); where any design
+    (one model's memory, not one per variant: 1.3-1.5x as fast a step at 1024 3D variants); where any design
     has dry friction, the batch is persistent and each variant has an MjData to read its friction rows
     from (`_friction_qfrc`)."""
     m = _template(designs, options)
