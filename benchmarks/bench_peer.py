@@ -265,6 +265,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
     from mjx_model import native
     from mjx_model.contract import EngineOptions
     from mjx_model.controller import Controller
+    from mjx_model.engine import model_indices
 
     opts = EngineOptions(mode, DURATION_S, TIMESTEP_S)
     ctl = Controller(controller_kind)
@@ -272,7 +273,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
         designs = peer_designs(n)
         c0 = time.process_time()
         if "native" in engines:
-            native._models(designs, opts)
+            native._batch(designs, opts, model_indices(mode, opts.timestep_s), 0)  # what simulate builds
         native_build_cpu = time.process_time() - c0  # inside native.simulate's CPU time, taken out below
         make = {
             "mjx": lambda d=designs: _mjx_runner(d, ctl, opts),
