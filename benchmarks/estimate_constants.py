@@ -2,6 +2,7 @@
 
     python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (~30 min)
     python benchmarks/estimate_constants.py --engine thesis --steps 2000   # one engine, shorter calls
+    python benchmarks/estimate_constants.py --engine mjx --cases 3d:ideal 3d:dc_motor   # some cases
 
 Per engine, each case in its own process (a fresh XLA process) with an empty compile cache (a temporary
 HOPSWEEP_CACHE_DIR): the thesis robot (CARE33H) with body mass 3-8 kg, spring 2000-6000 N/m and lead
@@ -138,12 +139,13 @@ def fit(x: list[float], y: list[float]) -> tuple[float, float]:
     return max(float(a), 0.0), max(float(b), 0.0)
 
 
-def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int) -> dict:
-    """Every constant of one engine (see the module docstring): each case at each batch in its own process."""
+def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int, cases: list[str]) -> dict:
+    """The constants of one engine's `cases` (see the module docstring), each case at each batch in its own
+    process; model building with vertical:ideal, the warm compile and the overhead always."""
     mid = batches[len(batches) // 2]
     out: dict = {"batches": batches, "cases": {}}
     with tempfile.TemporaryDirectory() as cache:  # every (case, batch) is its own compiled shape: cold
-        for case in CASES[engine]:
+        for case in cases:
             n = steps[case.split(":")[0]]
             rows = [_child(cache, engine, b, n, calls, case)[0] for b in batches]
             s_per_vs = [r["second"]["run_s"] / (b * n) for r, b in zip(rows, batches, strict=True)]
@@ -184,10 +186,8 @@ def paste(engine: str, m: dict) -> str:
     for case, c in m["cases"].items():
         comp = ", ".join(f"{x:.1f}" for x in c["compile_cold_each_s"])
         lines.append(f"    # {case} ({c['steps']} steps): compile {comp}")
-    lines.append(
-        f"    # {m['compile_warm_s']:.1f} s from a full cache; build "
-        f"{', '.join(f'{c:.2f}' for c in m['build_s'])} s"
-    )
+    builds = ", ".join(f"{c:.2f}" for c in m.get("build_s", []))
+    lines.append(f"    # {m['compile_warm_s']:.1f} s from a full cache; build {builds or '(not measured)'} s")
 
     def points(c: dict) -> str:
         """One case's (batch, seconds per variant-step) points as a tuple literal's items."""
@@ -195,13 +195,15 @@ def paste(engine: str, m: dict) -> str:
         return ", ".join(f"({b}, {_g(x)})" for b, x in pairs)
 
     rates = ", ".join(f'"{k}": ({points(c)})' for k, c in m["cases"].items())
+    fitted = m.get("build_fit")
+    build = [f"        build_s=({_g(fitted[0])}, {_g(fitted[1])}),"] if fitted else []
     comps = ", ".join(f'"{k}": {c["compile_s"]:.1f}' for k, c in m["cases"].items())
     lines += [
         f'    "{engine}": EngineConstants(',
         f"        s_per_variant_step={{{rates}}},",
         f"        compile_s={{{comps}}},",
         f"        compile_warm_s={max(m['compile_warm_s'], 0.0) if compiles else 0.0:.1f},",
-        f"        build_s=({_g(m['build_fit'][0])}, {_g(m['build_fit'][1])}),",
+        *build,
         f"        overhead_s={m['overhead_s']:.1f},",
         "    ),",
     ]
@@ -217,11 +219,15 @@ def main() -> None:
     )
     ap.add_argument("--steps-3d", type=int, default=STEPS_3D, help="3D steps per call at 0.5 ms")
     ap.add_argument("--calls", type=int, default=3, help="calls per case: the fastest after the first")
+    ap.add_argument(
+        "--cases", nargs="+", metavar="MODE:ACTUATOR", help="only these cases (default: all of the engine's)"
+    )
     args = ap.parse_args()
     for engine in args.engine:
         t0, load0 = time.perf_counter(), os.getloadavg()[0]
         steps = {"vertical": args.steps or STEPS[engine], "3d": args.steps_3d}
-        m = measure(engine, args.batches, steps, args.calls)
+        cases = [c for c in CASES[engine] if args.cases is None or c in args.cases]
+        m = measure(engine, args.batches, steps, args.calls, cases)
         print(f"# {engine}: {time.perf_counter() - t0:.0f} s, load {load0:.1f} -> {os.getloadavg()[0]:.1f}")
         print(f"# raw: {json.dumps(m)}")
         print(paste(engine, m), flush=True)

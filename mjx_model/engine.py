@@ -9,9 +9,7 @@ nothing of files or configs.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import io
 import time
 from dataclasses import dataclass
 
@@ -23,14 +21,11 @@ from mjx_model import controller as ctl
 from mjx_model import hopstate, metrics, motor, params, raibert, sharded, small_linalg, timestep, travel
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import FOOT_RADIUS_M, Mode, friction_key, friction_template
+from mjx_model.mjx_import import mjx, support
 from mjx_model.params import Design
 from mjx_model.runtime import compile_counter, float64
 from mjx_model.tripod import matvec
 from mjx_model.variants import batch_model, template
-
-with contextlib.redirect_stdout(io.StringIO()):
-    from mujoco import mjx
-    from mujoco.mjx._src import support  # mul_m: M(q) v with armature and tendon armature
 
 
 @dataclass(frozen=True)

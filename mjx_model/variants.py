@@ -10,10 +10,8 @@ variant's own XML (tests/test_variants.py).
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import functools
-import io
 import os
 
 import jax
@@ -32,10 +30,8 @@ from mjx_model.mjcf import (
     friction_template,
     layout,
 )
+from mjx_model.mjx_import import mjx
 from mjx_model.params import Design
-
-with contextlib.redirect_stdout(io.StringIO()):  # mujoco.mjx prints a notice when Warp is absent
-    from mujoco import mjx
 
 # mjx.Model fields that a design can change, directly or through mj_setConst.
 VARIED_FIELDS: tuple[str, ...] = (

@@ -125,8 +125,10 @@ def test_importing_hopsweep_changes_no_jax_setting():
 
 def test_a_run_loads_none_of_the_searchers_the_reports_or_the_clusters_libraries():
     # What `hopsweep run` imports is the start-up every run pays (docs/performance.md): the optimiser's,
-    # Optuna's, the report's and Dask's libraries load only where they are used.
+    # Optuna's, the report's and Dask's libraries load only where they are used, and MJX's mesh
+    # libraries not at all (mjx_model.mjx_import).
     lazy = ("optax", "optuna", "cmaes", "SALib", "matplotlib", "plotly", "distributed", "dask")
+    lazy += ("trimesh", "scipy.spatial", "mujoco.mjx._src.mesh")
     code = (
         "import sys, sweep.cli, sweep.runner, sweep.config, mjx_model.engine; "
         f"print([m for m in {lazy!r} if m in sys.modules])"
