@@ -219,29 +219,20 @@ def build_xml(
         base_joint = (
             f'<joint name="base_z" type="slide" axis="0 0 1"{_frictionloss(d.planariser_friction_n)}/>'
         )
-        # The leg hangs from the base through a body of 1e-6 kg and no joints, fixed to it.
-        leg_open, leg_close = (
-            '<body name="leg" pos="0 0 0">\n'
-            '        <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/>\n      ',
-            "\n      </body>",
-        )
         hip = ""
         quat = "1 0 0 0"
     else:
         base_joint = '<freejoint name="base_free"/>'
-        # The hips on the leg's own body, before its slide (MuJoCo composes a body's joints in order): the
-        # same kinematics as a hip body of its own, and a third less of MJX's step in 3D.
-        leg_open, leg_close = "", ""
         hip = (
             '<joint name="hip_x" type="hinge" axis="1 0 0"/>\n'
-            '        <joint name="hip_y" type="hinge" axis="0 1 0"/>\n        '
+            '        <joint name="hip_y" type="hinge" axis="0 1 0"/>'
         )
         quat = _v(lay.base_quat)
     sites_base = "\n      ".join(
         f'<site name="base_site{i}" pos="{_v(p)}" size="0.008"/>'
         for i, p in enumerate(lay.base_sites[:n_act])
     )
-    sites_leg = "\n        ".join(
+    sites_leg = "\n          ".join(
         f'<site name="leg_site{i}" pos="{_v(p)}" size="0.006"/>' for i, p in enumerate(lay.leg_sites[:n_act])
     )
     tendons = "\n    ".join(
@@ -277,25 +268,29 @@ def build_xml(
       <geom name="base_ring" type="cylinder" size="{d.base_radius_m:.17g} {BASE_THICKNESS_M / 2}"
             contype="0" conaffinity="0" rgba="0.3 0.4 0.7 0.6"/>
       {sites_base}
-      {leg_open}<body name="leg_upper" pos="0 0 0">
-        {hip}<joint name="leg_axial" type="slide" axis="0 0 -1"
-               range="{-ACTUATOR_END_MARGIN_M} {d.actuator_max_stroke_m:.17g}"
-               solreflimit="{_v(lay.end_stop_solref)}" solimplimit="{solimp}"/>
-        <inertial pos="0 0 {lay.leg_com_z_m:.17g}" mass="{d.leg_mass_kg + 1e-6:.17g}"
-                  diaginertia="{_v(lay.leg_inertia_kg_m2)}"/>
-        <geom name="leg_tube" type="capsule" fromto="0 0 0 0 0 {rod_bottom:.17g}" size="0.012"
-              contype="0" conaffinity="0" rgba="0.6 0.6 0.6 1"/>
-        {sites_leg}
-        <body name="foot" pos="0 0 {lay.foot_z_m:.17g}">
-          <joint name="spring" type="slide" axis="0 0 1" stiffness="{d.spring_k_n_per_m:.17g}"
-                 springref="0" damping="{d.leg_damping_n_s_per_m:.17g}"{_frictionloss(d.leg_friction_n)}
-                 range="0 {d.spring_travel_m:.17g}" solreflimit="{_v(lay.stop_solref)}"
-                 solimplimit="{solimp}"/>
-          <inertial pos="0 0 0" mass="{d.foot_mass_kg:.17g}" diaginertia="{_v(lay.foot_inertia_kg_m2)}"/>
-          <geom name="foot" type="sphere" size="{FOOT_RADIUS_M}" condim="{condim}" rgba="0.2 0.2 0.2 1"
-                solref="{_v(lay.ground_solref)}" solimp="{solimp}"{collide}/>
+      <body name="leg" pos="0 0 0">
+        {hip}
+        <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9"/>
+        <body name="leg_upper" pos="0 0 0">
+          <joint name="leg_axial" type="slide" axis="0 0 -1"
+                 range="{-ACTUATOR_END_MARGIN_M} {d.actuator_max_stroke_m:.17g}"
+                 solreflimit="{_v(lay.end_stop_solref)}" solimplimit="{solimp}"/>
+          <inertial pos="0 0 {lay.leg_com_z_m:.17g}" mass="{d.leg_mass_kg + 1e-6:.17g}"
+                    diaginertia="{_v(lay.leg_inertia_kg_m2)}"/>
+          <geom name="leg_tube" type="capsule" fromto="0 0 0 0 0 {rod_bottom:.17g}" size="0.012"
+                contype="0" conaffinity="0" rgba="0.6 0.6 0.6 1"/>
+          {sites_leg}
+          <body name="foot" pos="0 0 {lay.foot_z_m:.17g}">
+            <joint name="spring" type="slide" axis="0 0 1" stiffness="{d.spring_k_n_per_m:.17g}"
+                   springref="0" damping="{d.leg_damping_n_s_per_m:.17g}"{_frictionloss(d.leg_friction_n)}
+                   range="0 {d.spring_travel_m:.17g}" solreflimit="{_v(lay.stop_solref)}"
+                   solimplimit="{solimp}"/>
+            <inertial pos="0 0 0" mass="{d.foot_mass_kg:.17g}" diaginertia="{_v(lay.foot_inertia_kg_m2)}"/>
+            <geom name="foot" type="sphere" size="{FOOT_RADIUS_M}" condim="{condim}" rgba="0.2 0.2 0.2 1"
+                  solref="{_v(lay.ground_solref)}" solimp="{solimp}"{collide}/>
+          </body>
         </body>
-      </body>{leg_close}
+      </body>
     </body>
   </worldbody>
   <contact>
