@@ -33,7 +33,9 @@ class Deferred(types.ModuleType):
 
 def _import_mjx() -> types.ModuleType:
     """`mujoco.mjx` with DEFERRED stood in while it imports (not if it is already imported)."""
-    stand_in = None if DEFERRED in sys.modules else sys.modules.setdefault(DEFERRED, Deferred(DEFERRED))
+    stand_in = None
+    if DEFERRED not in sys.modules:
+        stand_in = sys.modules[DEFERRED] = Deferred(DEFERRED)
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # mujoco.mjx prints a notice when Warp is absent
             from mujoco import mjx
