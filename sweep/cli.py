@@ -7,13 +7,15 @@ so each command imports what it needs when it runs, and `hopsweep --help` answer
 
 from __future__ import annotations
 
+import atexit
 import functools
 import os
 import shlex
 import sys
+import threading
 import warnings
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -505,12 +507,28 @@ def _plain_warnings() -> None:
     warnings.showwarning = showwarning
 
 
-def main() -> None:
-    """Console-script entry point.
+def _exit(code: int | str | None) -> NoReturn:
+    """End the process as the interpreter would, without its teardown: the threading module's exit
+    hooks and the join of non-daemon threads (CPython's own `threading._shutdown`, which wakes an
+    executor's idle workers), the atexit handlers, the streams flushed. Freeing every module and XLA's
+    compiled programs one by one costs 0.3-0.4 s at every exit, and a command closes what it writes."""
+    threading._shutdown()
+    atexit._run_exitfuncs()
+    if code is not None and not isinstance(code, int):  # sys.exit("message"), as Python reports it
+        print(code, file=sys.stderr)
+        code = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code or 0)
 
-    After an interrupt the process ends with os._exit once the manifest and the message are written:
-    interpreter teardown with XLA's compile threads still running is what crashed (exit 139) when ^C
-    landed in a compile.
+
+def main() -> None:
+    """Console-script entry point: the command, then `_exit`.
+
+    After an interrupt the process ends with os._exit once the manifest and the message are written,
+    without the atexit handlers: interpreter teardown with XLA's compile threads still running is what
+    crashed (exit 139) when ^C landed in a compile. An exception that is not a command's exit is left to
+    the interpreter (its traceback, its teardown).
     """
     _plain_warnings()
     try:
@@ -520,4 +538,5 @@ def main() -> None:
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(e.code)
-        raise
+        _exit(e.code)
+    _exit(0)

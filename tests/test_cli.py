@@ -50,6 +50,37 @@ def test_bad_config_from_the_installed_command_has_no_traceback(bad_config, tmp_
     assert f"{bad_config}:4: design.spring_k" in r.stderr and "Traceback" not in r.stderr
 
 
+EXIT_PROBE = """\
+import atexit, concurrent.futures, sys, threading, time
+from pathlib import Path
+from sweep.cli import main
+late = Path(sys.argv[1])
+threading.Thread(target=lambda: (time.sleep(0.3), late.write_text("written"))).start()
+concurrent.futures.ThreadPoolExecutor(1).submit(lambda: None).result()  # its idle worker, never shut down
+atexit.register(lambda: print("atexit ran"))
+sys.argv = ["hopsweep", *sys.argv[2:]]
+main()
+"""
+
+
+@pytest.mark.parametrize(("argv", "status"), [(["--help"], 0), (["run", "--no-such-flag"], 2)])
+def test_the_command_ends_as_the_interpreter_would_without_its_teardown(tmp_path, argv, status):
+    # main() ends with os._exit: its status, its piped output, atexit handlers, non-daemon threads and an
+    # executor left open must come out as a normal exit's would (the executor's worker: no hang)
+    late = tmp_path / "late.txt"
+    r = subprocess.run(
+        [sys.executable, "-c", EXIT_PROBE, str(late), *argv],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=60,
+    )
+    assert r.returncode == status, r.stderr
+    assert r.stdout.endswith("atexit ran\n"), r.stdout
+    assert ("Usage: hopsweep" in r.stdout) if status == 0 else ("No such option" in r.stderr)
+    assert late.read_text() == "written"
+
+
 def test_out_of_bounds_value_and_missing_file_exit_2(tmp_path):
     p = tmp_path / "neg.yaml"
     p.write_text("name: neg\ndesign:\n  foot_mass_kg: {values: [0.3, 0.0]}\n")
