@@ -507,13 +507,15 @@ def _plain_warnings() -> None:
     warnings.showwarning = showwarning
 
 
-def _exit(code: int | str | None) -> NoReturn:
-    """End the process as the interpreter would, without its teardown: the threading module's exit
-    hooks and the join of non-daemon threads (CPython's own `threading._shutdown`, which wakes an
-    executor's idle workers), the atexit handlers, the streams flushed. Freeing every module and XLA's
-    compiled programs one by one costs 0.3-0.4 s at every exit, and a command closes what it writes."""
-    threading._shutdown()
-    atexit._run_exitfuncs()
+def _exit(code: int | str | None, hooks: bool = True) -> NoReturn:
+    """End the process as the interpreter would, without its teardown: with `hooks`, the threading
+    module's exit hooks and the join of non-daemon threads (CPython's own `threading._shutdown`, which
+    wakes an executor's idle workers) and the atexit handlers; then the streams flushed. Freeing every
+    module and XLA's compiled programs one by one costs 0.3-0.4 s at every exit, and a command closes
+    what it writes."""
+    if hooks:
+        threading._shutdown()
+        atexit._run_exitfuncs()
     if code is not None and not isinstance(code, int):  # sys.exit("message"), as Python reports it
         print(code, file=sys.stderr)
         code = 1
@@ -525,18 +527,14 @@ def _exit(code: int | str | None) -> NoReturn:
 def main() -> None:
     """Console-script entry point: the command, then `_exit`.
 
-    After an interrupt the process ends with os._exit once the manifest and the message are written,
-    without the atexit handlers: interpreter teardown with XLA's compile threads still running is what
-    crashed (exit 139) when ^C landed in a compile. An exception that is not a command's exit is left to
-    the interpreter (its traceback, its teardown).
+    After an interrupt the process ends once the manifest and the message are written, without the exit
+    hooks: interpreter teardown with XLA's compile threads still running is what crashed (exit 139) when
+    ^C landed in a compile. An exception that is not a command's exit is left to the interpreter (its
+    traceback, its teardown).
     """
     _plain_warnings()
     try:
         app(prog_name="hopsweep")
     except SystemExit as e:
-        if e.code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(e.code)
-        _exit(e.code)
+        _exit(e.code, hooks=e.code not in (EXIT_INTERRUPTED, EXIT_TERMINATED))
     _exit(0)
