@@ -1,5 +1,8 @@
 """Where a step's time goes, stage by stage: MJX's step against MuJoCo's C step, one core each, one state.
 
+The process pins itself to one core (without it XLA's thread pool spreads a one-device program over 1.36
+cores here), so that both sides' times are one core's.
+
 Both sides step the same design (the thesis robot, CARE33H) from the same state, taken from a native drop
 once the foot has been in contact for a while, at a step where MuJoCo's Newton solver takes its full 2
 iterations. The stages are MuJoCo's own: position (kinematics, inertia, tendons, the mass matrix and its
@@ -25,13 +28,12 @@ The prefixes are timed in turn, `--repeats` rounds; each prefix's fastest round 
 difference of two prefixes, and on a shared machine one slow round in either would swamp it), printed with
 the load average.
 
-`--solver-split` adds MJX's solver alone at 0, 1 and 2 iterations (the model's `iterations`; one runs as
-straight code, two in MJX's while loop). Then, unless `--iterations-of 0`, MuJoCo's Newton iterations are
-counted over a sweep (bench_peer's designs under its ramp, 2000 steps): per variant, which is what MuJoCo
-runs, and as the most of each sub-batch of `--sub-batches` variants, which is what MJX's vmapped loop runs.
+Then, unless `--iterations-of 0`, MuJoCo's Newton iterations are counted over a sweep (bench_peer's designs
+under its ramp, 2000 steps): per variant, which is what MuJoCo runs, and as the most of each sub-batch of
+`--sub-batches` variants, which is what MJX's vmapped loop runs.
 
     python benchmarks/bench_step_stages.py --mode 3d --batch 512
-    python benchmarks/bench_step_stages.py --mode 3d --actuator-model dc_motor --solver-split
+    python benchmarks/bench_step_stages.py --mode 3d --actuator-model dc_motor --iterations-of 0
 """
 
 from __future__ import annotations
@@ -41,17 +43,15 @@ import copy
 import os
 import time
 
-os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from mjx_model import engine, runtime, small_linalg, variants  # noqa: E402
-from mjx_model.draws import THESIS_ROBOT  # noqa: E402
-from mjx_model.mjx_import import mjx  # noqa: E402
-from mjx_model.params import Design  # noqa: E402
+from mjx_model import engine, runtime, small_linalg, variants
+from mjx_model.draws import THESIS_ROBOT
+from mjx_model.mjx_import import mjx
+from mjx_model.params import Design
 
 STAGES = ("position", "velocity", "actuation + acceleration", "constraint solver", "integrator")
 """Stage names, in the step's order."""
@@ -97,18 +97,12 @@ def _stance_state(m: mujoco.MjModel, home: np.ndarray, after_contact_steps: int)
     raise RuntimeError("the foot never touched the ground")
 
 
-def mjx_times(
-    mx, in_axes, d_native: mujoco.MjData, m_native: mujoco.MjModel, batch: int, steps: int, prefixes=None
-):
-    """Compiled callables, one per prefix (those in `prefixes`, default all; None for the others), each
-    returning seconds per variant-step when called."""
+def mjx_times(mx, in_axes, d_native: mujoco.MjData, m_native: mujoco.MjModel, batch: int, steps: int):
+    """Compiled callables, one per prefix, each returning seconds per variant-step when called."""
     dx = mjx.put_data(m_native, d_native)
     dxb = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), dx)
     timers = []
     for k in range(len(STAGES)):
-        if prefixes is not None and k not in prefixes:
-            timers.append(None)
-            continue
         implicit = m_native.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         body_fn = small_linalg.unrolled(_mjx_prefix(k, implicit))
         step = jax.vmap(body_fn, in_axes=(in_axes, 0))
@@ -214,28 +208,6 @@ def iteration_counts(mode: str, n: int, sub_batches: list[int], n_steps: int) ->
         print(f"| {name} | {f[0]:.1%} | {f[1]:.1%} | {f[2]:.1%} | {f @ np.arange(3):.2f} |")
 
 
-def solver_split(designs: Design, args, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """MJX's solver on the same state at 0, 1 and 2 iterations (1 runs its iteration as straight code, 2 in
-    MJX's while loop): the warm start and first Hessian, and the cost of an iteration either way."""
-    timers = {}
-    for its in (0, 1, 2):
-        mx, in_axes = variants.batch_model(
-            designs, args.mode, args.timestep, its, 1, args.actuator_model, engine.reduced(args.mode)
-        )
-        timers[its] = mjx_times(mx, in_axes, d, m, args.batch, args.steps, prefixes=(2, 3))
-    rounds = {its: ([], []) for its in timers}
-    for _ in range(args.repeats):
-        for its, t in timers.items():
-            rounds[its][0].append(t[2]())
-            rounds[its][1].append(t[3]())
-    solver = {its: (min(b) - min(a)) * 1e6 for its, (a, b) in rounds.items()}
-    print(f"\n# MJX's solver alone, {args.mode}, the state above, us per variant-step\n")
-    print("| iterations | solver | per iteration |\n| --- | --- | --- |")
-    print(f"| 0 (warm start, first Hessian) | {solver[0]:.2f} | - |")
-    print(f"| 1 (straight code) | {solver[1]:.2f} | {solver[1] - solver[0]:.2f} |")
-    print(f"| 2 (MJX's while loop) | {solver[2]:.2f} | {(solver[2] - solver[0]) / 2:.2f} |")
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mode", choices=["vertical", "3d"], default="3d")
@@ -253,9 +225,10 @@ def main() -> None:
         help="N designs for the iteration counts (0: none)",
     )
     p.add_argument("--sub-batches", type=int, nargs="+", default=[16, 128, 256, 512], metavar="K")
-    p.add_argument("--solver-split", action="store_true", help="also MJX's solver at 0, 1 and 2 iterations")
     args = p.parse_args()
 
+    # one core for the whole process (XLA's thread pool too) and one XLA device on it, as MuJoCo's loop
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     runtime.configure(host_devices=1, quiet=True)
     robot = Design.from_catalogue("CARE33H", **THESIS_ROBOT)
     designs = Design.stack([robot] * args.batch)
@@ -310,8 +283,6 @@ def main() -> None:
         f"| **the step** | **{step_mjx:.2f}** | **{step_native:.2f}** | **{step_mjx / step_native:.2f}** "
         "| 100% | 100% |"
     )
-    if args.solver_split:
-        solver_split(designs, args, m, d)
     if args.iterations_of:
         iteration_counts(args.mode, args.iterations_of, args.sub_batches, 2000)
 
