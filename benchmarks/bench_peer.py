@@ -42,6 +42,7 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -91,7 +92,8 @@ class Peer:
         self.foot = self.models[0].geom("foot").id
         self.radius = FOOT_RADIUS_M
 
-    def __call__(self, n_steps: int) -> np.ndarray:
+    def __call__(self, n_steps: int, each_step: Callable[[], None] | None = None) -> np.ndarray:
+        """Run n_steps from the release; `each_step` (untimed uses: counting) is called after every step."""
         sims = self.sims
         sims.reset()
         ctrl, geom_xpos = sims.bind("ctrl"), sims.bind("geom_xpos")
@@ -99,6 +101,8 @@ class Peer:
         for _ in range(n_steps):
             ctrl[:] = self.length0 + ext[:, None]
             sims.step()
+            if each_step is not None:
+                each_step()
             down = geom_xpos[:, self.foot, 2] < self.radius
             ext = np.clip(ext + np.where(down, self.dv, -self.dv), 0.0, self.stroke)
         return sims.bind("qpos").copy()

@@ -102,8 +102,8 @@ def mjx_times(mx, in_axes, d_native: mujoco.MjData, m_native: mujoco.MjModel, ba
     dx = mjx.put_data(m_native, d_native)
     dxb = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), dx)
     timers = []
+    implicit = m_native.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     for k in range(len(STAGES)):
-        implicit = m_native.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         body_fn = small_linalg.unrolled(_mjx_prefix(k, implicit))
         step = jax.vmap(body_fn, in_axes=(in_axes, 0))
 
@@ -183,19 +183,15 @@ def iteration_counts(mode: str, n: int, sub_batches: list[int], n_steps: int) ->
     from bench_peer import Peer, peer_designs
 
     peer = Peer(peer_designs(n), mode)
-    sims = peer.sims
-    sims.reset()
-    ctrl, geom_xpos, niter = sims.bind("ctrl"), sims.bind("geom_xpos"), sims.bind("solver_niter")
-    ext = np.zeros(n)
+    niter = peer.sims.bind("solver_niter")
     counts = {size: np.zeros(3) for size in [1, *sub_batches]}
-    for _ in range(n_steps):
-        ctrl[:] = peer.length0 + ext[:, None]
-        sims.step()
+
+    def count() -> None:
         its = np.minimum(np.asarray(niter)[:, 0].astype(int), 2)
         for size, c in counts.items():
             c += np.bincount(its.reshape(-1, size).max(axis=1), minlength=3)
-        down = geom_xpos[:, peer.foot, 2] < peer.radius
-        ext = np.clip(ext + np.where(down, peer.dv, -peer.dv), 0.0, peer.stroke)
+
+    peer(n_steps, each_step=count)
     print(
         f"\n# Newton iterations per step, {mode}, {n} designs x {n_steps} steps under the ramp "
         "(MuJoCo's counts)\n"
@@ -241,8 +237,7 @@ def main() -> None:
     variants.put_options(m, 2, 1)
     home = m.tendon_length0[: m.nu].copy() if model == "ideal" else np.zeros(m.nu)  # at home, or no duty
     d = _stance_state(m, home, after_contact_steps=40)
-    mujoco.mj_forward(m, d)
-    mujoco.mj_fwdConstraint(m, d)
+    mujoco.mj_forward(m, d)  # the state's contacts, rows and solver iterations, for the line below
     print(
         f"{model}, state: t = {d.time:.4f} s, contacts {d.ncon}, constraint rows {d.nefc}, solver iterations "
         f"{int(d.solver_niter[0])}",
