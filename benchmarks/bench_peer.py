@@ -5,6 +5,8 @@ compile and model building apart:
   mjx      hopsweep's MJX engine (engine.simulate) with its full online metrics
   mjx_lapack  the same with MJX's Cholesky solves left to LAPACK, one call per variant
            (engine.UNROLL_LINALG = False): the baseline of mjx_model.small_linalg's gain
+  mjx_solver  the same with MJX's own Newton solve (engine.LOWRANK_NEWTON = False): the baseline of
+           mjx_model.newton's gain (3D; vertical mode's Hessian is written out and steps MJX's own)
   mjx_mlir the same compiled with XLA's default (MLIR) fusion emitters (engine.XLA_OPTIONS = {}): the
            baseline of the engine's choice of XLA's direct LLVM emitters
   mjx_dots the same with MJX's small products left to XLA's dot and its YNNPACK fusions
@@ -282,6 +284,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
         make = {
             "mjx": lambda d=designs: _mjx_runner(d, ctl, opts),
             "mjx_lapack": lambda d=designs: _mjx_runner(d, ctl, opts, UNROLL_LINALG=False),
+            "mjx_solver": lambda d=designs: _mjx_runner(d, ctl, opts, LOWRANK_NEWTON=False),
             "mjx_mlir": lambda d=designs: _mjx_runner(d, ctl, opts, XLA_OPTIONS={}),
             "mjx_dots": lambda d=designs: _mjx_runner(d, ctl, opts, MAX_DOT_K=0, XLA_OPTIONS=DOTS_XLA),
             "peer": lambda d=designs: functools.partial(Peer(d, mode), opts.n_steps),
@@ -324,6 +327,7 @@ def throughput(sizes: list[int], repeats: int, mode: str, controller_kind: str, 
             f"| {r['mjx_physics'] / r['rollout']:.2f} "
             f"| {r['native'] / r['peer']:.2f} "
             f"| {r['mjx_lapack']:.3g} | {r['mjx'] / r['mjx_lapack']:.2f} "
+            f"| {r['mjx_solver']:.3g} | {r['mjx'] / r['mjx_solver']:.2f} "
             f"| {r['mjx_mlir']:.3g} | {r['mjx'] / r['mjx_mlir']:.2f} "
             f"| {r['mjx_dots']:.3g} | {r['mjx'] / r['mjx_dots']:.2f} "
             f"| {first_s:.1f} | {spread:.0%} | {os.getloadavg()[0]:.1f} |",
@@ -484,11 +488,12 @@ def main() -> None:
         "fields) | peer, reduced model | hopsweep native "
         "| mujoco.rollout open loop | MJX / faster peer | MJX / reduced peer | MJX / rollout "
         "| MJX physics alone | MJX / MJX physics | MJX physics / rollout | native / peer "
-        "| MJX, LAPACK solves | MJX / MJX-LAPACK | MJX, MLIR emitters | MJX / MJX-MLIR "
+        "| MJX, LAPACK solves | MJX / MJX-LAPACK | MJX, MJX's solver | MJX / MJX-solver "
+        "| MJX, MLIR emitters | MJX / MJX-MLIR "
         "| MJX, XLA's products | MJX / MJX-products "
         "| MJX first call s (compile or load + one run) | worst wall spread | load |"
     )
-    print("|" + " --- |" * 24)
+    print("|" + " --- |" * 26)
     throughput(args.sizes, args.repeats, "vertical", "ramp", args.engines)
     throughput(args.mode3d_sizes, args.repeats, "3d", "ramp", args.engines)
     if args.e2e:

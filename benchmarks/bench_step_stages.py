@@ -10,11 +10,12 @@ factorisation, collision, the constraint rows), velocity (the velocity products,
 actuation with the unconstrained acceleration, the constraint solver, and the integrator (Euler for the
 ideal servo, implicitfast for the DC motor).
 
-MJX: cumulative prefixes of `mjx.step` (`fwd_position`; then `fwd_velocity`; then `fwd_actuation` and
-`fwd_acceleration`; then `solve`; then the integrator) on the engine's batched models (the varied fields
-per variant), vmapped over `--batch` variants and scanned over `--steps` steps on one XLA device (one
-core), the small factorisations and products written out and compiled with the engine's XLA options, as
-the engine's step is. Every variant holds the same state, so the solver's loop runs the state's own
+MJX: cumulative prefixes of the engine's step (`fwd_position`; then `fwd_velocity`; then `fwd_actuation`
+and `fwd_acceleration`; then the constraint solve, `mjx_model.newton`'s in 3D, MJX's own in vertical
+mode; then the integrator) on the engine's batched models (the varied fields per variant), vmapped over
+`--batch` variants and scanned over `--steps` steps on one XLA device (one core), the small
+factorisations and products written out and compiled with the engine's XLA options, as the engine's
+step is. Every variant holds the same state, so the solver's loop runs the state's own
 iterations (in a mixed batch it runs the most any variant needs). A stage's cost is the difference of
 neighbouring prefixes, per variant-step.
 
@@ -48,7 +49,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_model import engine, runtime, small_linalg, variants
+from mjx_model import engine, newton, runtime, small_linalg, variants
 from mjx_model.draws import THESIS_ROBOT
 from mjx_model.mjx_import import mjx
 from mjx_model.params import Design
@@ -68,8 +69,8 @@ def _mjx_prefix(k: int, implicit: bool):
         if k >= 2:
             d = mjx.fwd_actuation(m, d)
             d = mjx.fwd_acceleration(m, d)
-        if k >= 3:
-            d = mjx.solve(m, d)
+        if k >= 3:  # the engine's solve: mjx_model.newton's where it applies (3D), else MJX's
+            d = newton.solve(m, d) if engine.LOWRANK_NEWTON and newton.applies(m, d) else mjx.solve(m, d)
         if k >= 4:
             d = mjx.implicit(m, d) if implicit else mjx.euler(m, d)
         return d

@@ -18,7 +18,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_model import controller as ctl
-from mjx_model import hopstate, metrics, motor, params, raibert, sharded, small_linalg, timestep, travel
+from mjx_model import (
+    hopstate,
+    metrics,
+    motor,
+    newton,
+    params,
+    raibert,
+    sharded,
+    small_linalg,
+    timestep,
+    travel,
+)
 from mjx_model.contract import EngineOptions, SimResult
 from mjx_model.mjcf import FOOT_RADIUS_M, Mode, friction_key, friction_template
 from mjx_model.mjx_import import mjx, support
@@ -72,9 +83,17 @@ fusions: XLA would hand the written-out products (small_linalg) to YNNPACK as on
 runs them at under half the rate of its own fused loops."""
 
 
+LOWRANK_NEWTON = True
+"""MJX's step with its Newton solver's Hessian applied through the mass matrix's factor (mjx_model.newton)
+where the Hessian is too large to write out (3D): the same step to round-off, faster
+(benchmarks/bench_peer.py's mjx_solver)."""
+
+
 def _mjx_step(m, d):
-    """mjx.step, its small dense factorisations written out when UNROLL_LINALG (read at trace time)."""
-    return small_linalg.unrolled(mjx.step)(m, d) if UNROLL_LINALG else mjx.step(m, d)
+    """mjx.step, its Newton solve by mjx_model.newton when LOWRANK_NEWTON, its small dense factorisations
+    written out when UNROLL_LINALG (both read at trace time)."""
+    step = newton.step if LOWRANK_NEWTON else mjx.step
+    return small_linalg.unrolled(step)(m, d) if UNROLL_LINALG else step(m, d)
 
 
 def reduced(mode: Mode) -> bool:
@@ -314,12 +333,12 @@ def _compiled(
     n_steps: int,
     options: EngineOptions,
     n_dev: int,
-    unroll: tuple[bool, int, int],
+    unroll: tuple[bool, int, int, bool],
     xla: tuple[tuple[str, bool | str], ...],
 ):
     """The jitted batch function, one slice per device (`sharded.batch_jit`); jit's own cache keys it
-    further by batch shape. `unroll`: UNROLL_LINALG and small_linalg's sizes when it is traced (a key
-    here, read by _mjx_step); `xla`: XLA_OPTIONS' items."""
+    further by batch shape. `unroll`: UNROLL_LINALG, small_linalg's sizes and LOWRANK_NEWTON when it is
+    traced (a key here, read by _mjx_step); `xla`: XLA_OPTIONS' items."""
     like = Design.stack([friction_template(st.friction)])  # in_axes of the batch's structure
     _, in_axes = batch_model(
         like,
@@ -368,7 +387,7 @@ def _call(designs: Design, controller: ctl.Controller, options: EngineOptions, d
     )
     n_dev = jax.local_device_count() if dz is None else 1  # traced values stay on one device
     xla = tuple(sorted(XLA_OPTIONS.items()))
-    unroll = (UNROLL_LINALG, small_linalg.MAX_N, small_linalg.MAX_DOT_K)
+    unroll = (UNROLL_LINALG, small_linalg.MAX_N, small_linalg.MAX_DOT_K, LOWRANK_NEWTON)
     fn = _compiled(st, controller, options.n_steps, options, n_dev, unroll, xla)
     mx = _cast(mx, options.precision)
     dz = _cast(jax.tree.map(np.asarray, designs) if dz is None else dz, options.precision)

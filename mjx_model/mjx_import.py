@@ -46,6 +46,8 @@ def _import_mjx() -> types.ModuleType:
 
 
 mjx = _import_mjx()
+from mujoco.mjx._src import math as mjx_math  # noqa: E402  (after mjx; newton's norms)
+from mujoco.mjx._src import solver as mjx_solver  # noqa: E402  (newton: MJX's line search and constraint update)
 from mujoco.mjx._src import support  # noqa: E402  (after mjx: mul_m, M(q) v with armature and tendon armature)
 
-__all__ = ["mjx", "support"]
+__all__ = ["mjx", "mjx_math", "mjx_solver", "support"]
