@@ -3,17 +3,17 @@
 MJX's Newton solver (`mujoco.mjx._src.solver`) forms the Hessian H = M + J' C J (M the mass matrix, J the
 constraint rows' Jacobian, C their cost's curvature) and factors it at the start and after every
 iteration: for the 3D hopper a 10x10 Cholesky factorisation and two triangular solves, each one LAPACK
-call per variant, three a step at two iterations. With C = B B' (B of r <= 8 columns), Woodbury's identity
-solves H x = g as x = y - M^-1 J' B z with y = M^-1 g and (I + B' A B) z = B' J y, A = J M^-1 J': M^-1 and
-A once a step (one LAPACK solve with M's existing factor), then per iteration an r x r Cholesky that
-`mjx_model.small_linalg` writes out. Everything else is MJX's own solver: the warm start, the line
-search, the constraint update, the loop and its stopping test. The search direction is the same to
-round-off (tests/test_newton.py holds the step to `mjx.step`).
+call per variant, three a step at two iterations. With C = B B' (B square, a column per row), Woodbury's
+identity solves H x = g as x = y - M^-1 J' B z, y = M^-1 g, (I + B' A B) z = B' J y, A = J M^-1 J':
+M^-1 and A once a step from the factor of M that MJX already has, then per iteration a factorisation of
+the rows' size (5x5 for the 3D hopper) that `mjx_model.small_linalg` writes out. Everything else is MJX's
+own solver: the warm start, the line search, the constraint update, the loop and its stopping test. The
+direction is the same to round-off (tests/test_newton.py).
 
-C's columns: each quadratic row's sqrt(D) (active rows only), and each elliptic condim-3 contact in the
-cone's middle zone two rank-one columns, the curvature of (Dm / 2)(n - mu t)^2 along the cone's gradient
-and across its tangent: Dm g g' + Dm mu (mu t - n) / t w w' in the cone's scaled coordinates, which is
-MJX's cone Hessian written as a sum of squares. Other contact dimensions keep MJX's own factorisation.
+B: each active quadratic row's sqrt(D), and for an elliptic condim-3 contact in the cone's middle zone
+two rank-one columns, the curvature of (Dm / 2)(n - mu t)^2 along the cone's gradient and across its
+tangent (Dm g g' + Dm mu (mu t - n) / t w w' in the cone's scaled coordinates): MJX's cone Hessian as a
+sum of squares. Other contact dimensions keep MJX's own solver.
 """
 
 from __future__ import annotations
@@ -45,23 +45,26 @@ def applies(m, d) -> bool:
 
 
 def _columns(m, d, ctx) -> jax.Array:
-    """B of the constraint rows' curvature C = B B' (nefc x r), at the context's constraint state."""
+    """B of the constraint rows' curvature C = B B' (nefc x nefc), at the context's constraint state: a
+    contact's own three columns hold its rows' sqrt(D) when it sticks (the cone's bottom zone) and its
+    two rank-one columns when it slides (the middle zone, where MJX leaves its rows inactive)."""
     efc_d = d._impl.efc_D
-    cols = [jnp.diag(jnp.sqrt(efc_d * ctx.active))]
+    b = jnp.diag(jnp.sqrt(efc_d * ctx.active))
     if m.opt.cone == mjx.ConeType.ELLIPTIC:
         dim = d._impl.contact.dim
         for i, adr in enumerate(d._impl.contact.efc_address[dim > 1]):
-            fri, u = ctx.fri[i, :3], ctx.u[i, :3]  # MJX's scaled cone coordinates (normal, 2 tangents)
+            fri, u = ctx.fri[i, :3], ctx.u[i, :3]
             mu, n = fri[0], u[0]
             t = mjx_math.norm(u[1:])
             middle = (t > 0) & (n < mu * t) & (mu * n + t > 0)
             t = jnp.maximum(t, mujoco.mjMINVAL)
             along = jnp.stack([1.0, -mu * u[1] / t, -mu * u[2] / t])
             across = jnp.stack([0.0, -u[2] / t, u[1] / t])
-            scale = jnp.sqrt(jnp.maximum(ctx.dm[i] * jnp.stack([1.0, mu * (mu * t - n) / t]), 0.0)) * middle
-            block = (fri[:, None] * jnp.stack([along, across], axis=1)) * scale
-            cols.append(jnp.zeros((efc_d.shape[0], 2)).at[adr : adr + 3].set(block))
-    return jnp.concatenate(cols, axis=1)
+            scale = jnp.sqrt(jnp.maximum(ctx.dm[i] * jnp.stack([1.0, mu * (mu * t - n) / t]), 0.0))
+            cone = fri[:, None] * jnp.stack([along, across, jnp.zeros(3)], axis=1) * jnp.append(scale, 0.0)
+            rows = slice(adr, adr + 3)
+            b = b.at[rows, rows].set(jnp.where(middle, cone, b[rows, rows]))
+    return b
 
 
 class _Inverse:

@@ -11,7 +11,7 @@ cond(H) max|x|, with cond(H) computed per state from MJX's own Hessian (about 36
 The bound is a worst case; measured, the two agree to 1.2e-15 relative, well inside it on any CPU's
 vector code. The curvature's square root B B' is a few products of the
 same numbers as MJX's cone Hessian, so it is held to ULPS eps max|C|. A change in the method moves the
-results by far more: `test_a_wrong_curvature_is_seen` drops the cone's second column and fails.
+results by far more: `test_a_wrong_curvature_is_seen` drops the sliding cone's second column and fails.
 """
 
 from __future__ import annotations
@@ -169,7 +169,8 @@ def test_the_step_is_mjx_step():
 def test_a_wrong_curvature_is_seen(monkeypatch):
     mx, dx, g, _ = _case("ideal")
     full = newton._columns
-    monkeypatch.setattr(newton, "_columns", lambda m, d, ctx: full(m, d, ctx)[:, :-1])  # the cone's w w'
+    across = int(dx._impl.contact.efc_address[0]) + 1  # the sliding cone's column across its tangent
+    monkeypatch.setattr(newton, "_columns", lambda m, d, ctx: full(m, d, ctx).at[:, across].set(0.0))
     with jax.enable_x64(True):
         wrong = jax.tree.map(np.asarray, jax.jit(jax.vmap(_both_gradients, in_axes=(None, 0)))(mx, dx))
     cond = np.linalg.cond(g["hessian"])
