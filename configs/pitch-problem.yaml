@@ -22,7 +22,7 @@
 # servo's, actuator_model: ideal): the thesis design misses by 0.181 J per hop and draws 2.31 J per hop
 # from the battery (motor efficiency 0.41). 39 of the 360 grid designs are feasible (ideal: 68), on 5, 10
 # and 20 mm leads (9 / 18 / 12), drawing 3.2-12.8 J per hop; optimise finds 6 of 8 starts feasible on
-# 11-20 mm leads (lightest 2.3 kg, 17.4 mm, +0.156 J, 4.56 J per hop). No CARE33A/M/H as sold closes the
+# 11-20 mm leads (lightest 2.3 kg, 15.7 mm, +0.115 J, 3.93 J per hop). No CARE33A/M/H as sold closes the
 # balance; a CARE33H motor on a 7.5 mm or faster screw does (docs/findings/pitch-problem.md).
 #
 # Size: issue 3's example (2000 base-radius draws x 15 k values = 30,000 variants x 3 s) takes about

@@ -70,8 +70,9 @@ def _columns(m, d, ctx) -> jax.Array:
 class _Inverse:
     """M^-1, M^-1 J' and A = J M^-1 J' of one step (the constraint rows do not change within a solve).
     M^-1 = U^-1 U^-T from MJX's factor M = U'U, U^-1 by back substitution written out: as a LAPACK
-    triangular solve with a matrix right-hand side, two host devices of 256 variants each deadlock
-    in it (jaxlib 0.10 here), and as ten solves of one column each it costs more than it saves."""
+    triangular solve with a matrix right-hand side, two host devices of 256 variants each hung in
+    XLA's CPU thread pool (jaxlib 0.10), and as ten solves of one column each it costs more than it
+    saves."""
 
     def __init__(self, m, d) -> None:
         upper = d._impl.qLD
