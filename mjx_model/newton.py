@@ -136,8 +136,5 @@ def step(m, d):
     d = mjx.sensor_vel(m, d)
     d = mjx.fwd_actuation(m, d)
     d = mjx.fwd_acceleration(m, d)
-    if d._impl.efc_J.size == 0:
-        d = d.replace(qacc=d.qacc_smooth)
-    else:
-        d = mjx.sensor_acc(m, solve(m, d))
+    d = mjx.sensor_acc(m, solve(m, d))  # applies: there are constraint rows
     return _INTEGRATORS[m.opt.integrator](m, d)
