@@ -141,7 +141,8 @@ def fit(x: list[float], y: list[float]) -> tuple[float, float]:
 
 def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int, cases: list[str]) -> dict:
     """The constants of one engine's `cases` (see the module docstring), each case at each batch in its own
-    process; model building with vertical:ideal, the warm compile and the overhead always."""
+    process; model building with vertical:ideal, the warm compile (on the first case, whose shapes the
+    cache holds) and the overhead always."""
     mid = batches[len(batches) // 2]
     out: dict = {"batches": batches, "cases": {}}
     with tempfile.TemporaryDirectory() as cache:  # every (case, batch) is its own compiled shape: cold
@@ -160,7 +161,8 @@ def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int, 
                 builds = [r["second"]["build_s"] for r in rows]
                 out["build_s"] = builds
                 out["build_fit"] = fit(batches, builds) if max(builds) > 1e-3 else (0.0, 0.0)
-        (warm,) = _child(cache, engine, mid, steps["vertical"], calls, "vertical:ideal")  # the cache filled
+        first = cases[0]  # its `mid` shape is in the cache
+        (warm,) = _child(cache, engine, mid, steps[first.split(":")[0]], calls, first)
     out["compile_warm_s"] = warm["first_s"] - warm["second_s"]
     with tempfile.TemporaryDirectory() as cache:
         _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone

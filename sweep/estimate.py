@@ -73,24 +73,26 @@ class EngineConstants:
 
 
 ENGINES: dict[str, EngineConstants] = {
-    # 2026-12-24, load 1.2-1.8, at 0.5 ms, compile (s) per case:
-    # vertical:ideal (3000 steps): compile 11.1, 13.2, 12.4, 12.3
-    # vertical:dc_motor (3000 steps): compile 13.6, 14.9, 13.1, 13.0
-    # 3d:ideal (2000 steps): compile 19.1, 17.5, 16.4, 22.2
-    # 3d:dc_motor (2000 steps): compile 15.9, 16.7, 15.8, 26.5
-    # 0.9 s from a full cache; build 0.02, 0.03, 0.17, 0.60 s then; measured again on mujoco.batch (the same
-    # designs, the build alone, 2026-12-24, load 1.2): 0.011, 0.012, 0.023, 0.048 s
+    # 2026-12-25, at 0.5 ms, compile (s) per case, the 3D cases on the solver by Woodbury's identity
+    # (mjx_model.newton), two runs of `--cases`: the vertical cases at load 0.2-1.4 (a quiet hour), the 3D
+    # cases at load 1.6-1.8:
+    # vertical:ideal (3000 steps): compile 10.0, 11.5, 11.1, 11.4
+    # vertical:dc_motor (3000 steps): compile 9.1, 10.1, 13.5, 14.6
+    # 3d:ideal (2000 steps): compile 17.1, 19.3, 19.3, 19.7
+    # 3d:dc_motor (2000 steps): compile 17.0, 18.6, 17.5, 21.0
+    # 0.6 s from a full cache (vertical:ideal; a 3D program's load took 1.7 s once); build 0.01, 0.01,
+    # 0.02, 0.03 s; the start-up and end-of-run overhead 1.7 s in both runs
     "mjx": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": ((16, 2.7e-06), (128, 1.1e-06), (1024, 7.8e-07), (4096, 8.2e-07)),
-            "vertical:dc_motor": ((16, 3e-06), (128, 9.1e-07), (1024, 9.1e-07), (4096, 8.8e-07)),
-            "3d:ideal": ((16, 1.2e-05), (128, 6e-06), (1024, 6e-06), (4096, 5.8e-06)),
-            "3d:dc_motor": ((16, 1.3e-05), (128, 6.6e-06), (1024, 7.2e-06), (4096, 6.9e-06)),
+            "vertical:ideal": ((16, 1.62e-06), (128, 7.53e-07), (1024, 6.39e-07), (4096, 5.62e-07)),
+            "vertical:dc_motor": ((16, 1.96e-06), (128, 9.25e-07), (1024, 5.83e-07), (4096, 5.99e-07)),
+            "3d:ideal": ((16, 8.03e-06), (128, 3.78e-06), (1024, 4.26e-06), (4096, 5.04e-06)),
+            "3d:dc_motor": ((16, 7.95e-06), (128, 5.05e-06), (1024, 5.01e-06), (4096, 5.45e-06)),
         },
-        compile_s={"vertical:ideal": 12.3, "vertical:dc_motor": 13.3, "3d:ideal": 18.3, "3d:dc_motor": 16.3},
-        compile_warm_s=0.9,
-        build_s=(0.0111, 9.38e-06),
-        overhead_s=2.7,  # the step check's wall apart (its calls are counted), load 1.8
+        compile_s={"vertical:ideal": 11.2, "vertical:dc_motor": 11.8, "3d:ideal": 19.3, "3d:dc_motor": 18.0},
+        compile_warm_s=0.6,
+        build_s=(0.0116, 5.21e-06),
+        overhead_s=1.7,  # the step check's wall apart (its calls are counted)
     ),
     # 2026-12-24, load 0.3-1.5, at 0.5 ms (batches 16-1024, 2 calls each; the batch stepped with each
     # design's fields expanded), compile (s) per case (the native engine compiles nothing: its 'compile'

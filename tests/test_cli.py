@@ -243,19 +243,19 @@ def test_mjcf_set_takes_a_comma_list_as_simulate_design_does(tmp_path):
 def test_check_warns_in_hours_above_an_hour_and_counts_the_end_of_run_read(tmp_path):
     p = tmp_path / "big.yaml"
     p.write_text(
-        "name: big\nduration_s: 30.0\nsamples: 100000\nchunk_size: 1000\nstep_check: off\n"
+        "name: big\nduration_s: 60.0\nsamples: 100000\nchunk_size: 1000\nstep_check: off\n"
         "design:\n  spring_k_n_per_m: {uniform: [2000, 5000]}\n"
     )
     r = cli.invoke(app, ["check", str(p)])
     assert r.exit_code == 0, r.stderr
-    # 100 chunks of 1000 variants x 60,000 steps at the MJX engine's batch-1000 rate of the DC motor
+    # 100 chunks of 1000 variants x 120,000 steps at the MJX engine's batch-1000 rate of the DC motor
     # (the configs' default), plus model building, one compile and the start-up
     c = estimate.ENGINES["mjx"]
     hours = (
         c.overhead_s
         + c.compile_s["vertical:dc_motor"]
         + 100
-        * (1000 * 60_000 * c.s_per_step(1000, "vertical", "dc_motor") + c.build_s[0] + 1000 * c.build_s[1])
+        * (1000 * 120_000 * c.s_per_step(1000, "vertical", "dc_motor") + c.build_s[0] + 1000 * c.build_s[1])
     ) / 3600
     assert hours > 1 and f"estimated run time: {hours:.1f} h (" in r.stdout
     assert r.stderr.startswith(f"warning: the run would take about {hours:.1f} hours here")
