@@ -10,7 +10,8 @@ HOPSWEEP_CACHE_DIR): the thesis robot (CARE33H) with body mass 3-8 kg, spring 20
 stops), ramp control (raibert in 3D, from 1 degree), 0.5 ms. Per case (mode x actuator model), each batch
 of --batches in its own process: the time per variant-step of the fastest compiled call (--calls per
 case; sweep.estimate joins the batches' points), and the compile (first call minus the
-fastest later one) with the cache empty; in a second process on the same cache, the compile with it full;
+fastest later one) with the cache empty; in one more process per case on the same cache (its middle
+batch), the compile with the cache full (its first call's compile counter: the load);
 model building per call; and the start-up and end-of-run overhead of a `hopsweep run` (its wall minus the
 chunks' wall, from the manifest) of a 2-variant config. The output is the `ENGINES` entries of
 sweep/estimate.py, with the date, the batches and the load average: paste them over the old ones.
@@ -52,7 +53,8 @@ costs more: the solver iterates on the contact), about 10-30 s per call at batch
 def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> list[dict]:
     """Each case ("mode:actuator_model") called `calls` times on one batch in this process, interleaved
     (case A, case B, A, B, ...: a change of load hits both): per case the first call's wall, and the
-    wall and the engine's own timings of its fastest later call (the least disturbed)."""
+    wall and the engine's own timings of its fastest later call (the least disturbed), and the first call's
+    compile counter (tracing, lowering and XLA's compile, or the cache's load)."""
     from mjx_model import runtime
 
     runtime.configure()
@@ -85,7 +87,8 @@ def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> l
     out = []
     for w, t in zip(walls, timings, strict=True):
         best = min(range(1, calls), key=lambda i: w[i])
-        out.append({"first_s": w[0], "second_s": w[best], "second": t[best]})
+        first = {"first_s": w[0], "first_compile_s": t[0]["compile_s"]}
+        out.append({**first, "second_s": w[best], "second": t[best]})
     out[-1]["peak_rss_b"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     return out
 
@@ -141,8 +144,8 @@ def fit(x: list[float], y: list[float]) -> tuple[float, float]:
 
 def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int, cases: list[str]) -> dict:
     """The constants of one engine's `cases` (see the module docstring), each case at each batch in its own
-    process; model building with vertical:ideal, the warm compile (on the first case, whose shapes the
-    cache holds) and the overhead always."""
+    process, then each case's warm compile at the middle batch on the cache they filled; model building
+    with vertical:ideal, and the overhead always."""
     mid = batches[len(batches) // 2]
     out: dict = {"batches": batches, "cases": {}}
     with tempfile.TemporaryDirectory() as cache:  # every (case, batch) is its own compiled shape: cold
@@ -161,18 +164,13 @@ def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int, 
                 builds = [r["second"]["build_s"] for r in rows]
                 out["build_s"] = builds
                 out["build_fit"] = fit(batches, builds) if max(builds) > 1e-3 else (0.0, 0.0)
-        first = cases[0]  # its `mid` shape is in the cache
-        (warm,) = _child(cache, engine, mid, steps[first.split(":")[0]], calls, first)
-    out["compile_warm_s"] = warm["first_s"] - warm["second_s"]
+        for case in cases:  # each case's `mid` shape is in the cache now
+            (warm,) = _child(cache, engine, mid, steps[case.split(":")[0]], calls, case)
+            out["cases"][case]["compile_warm_s"] = warm["first_compile_s"]  # a difference of walls is noisier
     with tempfile.TemporaryDirectory() as cache:
         _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone
         out["overhead_s"] = _overhead(engine, cache)
     return out
-
-
-def _ratio(x: float, y: float) -> float:
-    """x / y, 1 where the engine does not compile (native: both are noise around zero)."""
-    return x / y if y > 0.5 else 1.0
 
 
 def _g(x: float) -> str:
@@ -187,9 +185,10 @@ def paste(engine: str, m: dict) -> str:
     lines = [f"    # {datetime.date.today()}, load {load:.1f}, at 0.5 ms, compile (s) per case:"]
     for case, c in m["cases"].items():
         comp = ", ".join(f"{x:.1f}" for x in c["compile_cold_each_s"])
-        lines.append(f"    # {case} ({c['steps']} steps): compile {comp}")
+        warm = f"; {c['compile_warm_s']:.1f} s from a full cache" if compiles else ""
+        lines.append(f"    # {case} ({c['steps']} steps): compile {comp}{warm}")
     builds = ", ".join(f"{c:.2f}" for c in m.get("build_s", []))
-    lines.append(f"    # {m['compile_warm_s']:.1f} s from a full cache; build {builds or '(not measured)'} s")
+    lines.append(f"    # build {builds or '(not measured)'} s")
 
     def points(c: dict) -> str:
         """One case's (batch, seconds per variant-step) points as a tuple literal's items."""
@@ -200,11 +199,14 @@ def paste(engine: str, m: dict) -> str:
     fitted = m.get("build_fit")
     build = [f"        build_s=({_g(fitted[0])}, {_g(fitted[1])}),"] if fitted else []
     comps = ", ".join(f'"{k}": {c["compile_s"]:.1f}' for k, c in m["cases"].items())
+    warms = ", ".join(
+        f'"{k}": {max(c["compile_warm_s"], 0.0) if compiles else 0.0:.1f}' for k, c in m["cases"].items()
+    )
     lines += [
         f'    "{engine}": EngineConstants(',
         f"        s_per_variant_step={{{rates}}},",
         f"        compile_s={{{comps}}},",
-        f"        compile_warm_s={max(m['compile_warm_s'], 0.0) if compiles else 0.0:.1f},",
+        f"        compile_warm_s={{{warms}}},",
         *build,
         f"        overhead_s={m['overhead_s']:.1f},",
         "    ),",

@@ -45,8 +45,9 @@ class EngineConstants:
     least two; a case missing here is not run by the engine."""
     compile_s: dict[str, float]
     """Case -> compile per distinct (timestep, batch) shape with an empty compile cache (0: none)."""
-    compile_warm_s: float
-    """The same when the cache holds the function (a second run): loading it."""
+    compile_warm_s: dict[str, float]
+    """Case -> the same when the cache holds the function (a second run): loading it (a 3D program, the
+    larger, loads slower)."""
     build_s: tuple[float, float]
     """(fixed, per variant): model building per call of `batch` variants = fixed + per variant x batch."""
     overhead_s: float
@@ -80,8 +81,9 @@ ENGINES: dict[str, EngineConstants] = {
     # vertical:dc_motor (3000 steps): compile 9.1, 10.1, 13.5, 14.6
     # 3d:ideal (2000 steps): compile 17.1, 19.3, 19.3, 19.7
     # 3d:dc_motor (2000 steps): compile 17.0, 18.6, 17.5, 21.0
-    # 0.6 s from a full cache (vertical:ideal; a 3D program's load took 1.7 s once); build 0.01, 0.01,
-    # 0.02, 0.03 s; the start-up and end-of-run overhead 1.7 s in both runs
+    # build 0.01, 0.01, 0.02, 0.03 s; the start-up and end-of-run overhead 1.7 s in both runs. From a full
+    # cache, each case's first call's compile counter at batch 1024 (`--batches 16 1024 --calls 2`, load
+    # 0.8-1.6): 1.0, 1.0, 1.3 and 1.5 s
     "mjx": EngineConstants(
         s_per_variant_step={
             "vertical:ideal": ((16, 1.62e-06), (128, 7.53e-07), (1024, 6.39e-07), (4096, 5.62e-07)),
@@ -90,7 +92,7 @@ ENGINES: dict[str, EngineConstants] = {
             "3d:dc_motor": ((16, 7.95e-06), (128, 5.05e-06), (1024, 5.01e-06), (4096, 5.45e-06)),
         },
         compile_s={"vertical:ideal": 11.2, "vertical:dc_motor": 11.8, "3d:ideal": 19.3, "3d:dc_motor": 18.0},
-        compile_warm_s=0.6,
+        compile_warm_s={"vertical:ideal": 1.0, "vertical:dc_motor": 1.0, "3d:ideal": 1.3, "3d:dc_motor": 1.5},
         build_s=(0.0116, 5.21e-06),
         overhead_s=1.7,  # the step check's wall apart (its calls are counted)
     ),
@@ -110,7 +112,7 @@ ENGINES: dict[str, EngineConstants] = {
             "3d:dc_motor": ((16, 0.000147), (128, 2.89e-05), (1024, 1.56e-05)),
         },
         compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
-        compile_warm_s=0.0,
+        compile_warm_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         build_s=(0.00274, 2.35e-05),
         overhead_s=3.4,  # the step check's wall apart, load 0.3-1.5
     ),
@@ -124,7 +126,7 @@ ENGINES: dict[str, EngineConstants] = {
             "vertical:dc_motor": ((16, 4.8e-07), (128, 1.7e-07), (1024, 6.3e-08), (4096, 6.3e-08)),
         },
         compile_s={"vertical:ideal": 2.8, "vertical:dc_motor": 3.2},
-        compile_warm_s=0.4,
+        compile_warm_s={"vertical:ideal": 0.4, "vertical:dc_motor": 0.4},
         build_s=(0.0, 0.0),
         overhead_s=2.5,  # the step check's wall apart: 2.4-2.6 s, load 0.5
     ),
@@ -223,7 +225,8 @@ def estimate(
         )
         for dt, n, count in every
     )
-    compile_s, compile_warm_s = shapes * c.compile_s[key], shapes * c.compile_warm_s * (c.compile_s[key] > 0)
+    compile_s = shapes * c.compile_s[key]
+    compile_warm_s = shapes * c.compile_warm_s[key] * (c.compile_s[key] > 0)
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     engine_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B[key]

@@ -36,7 +36,7 @@ def test_estimate_is_the_engines_own_constants(engine):
         64 * 2000 * c.s_per_step(64) + c.build_s[0] + 64 * c.build_s[1]
     )  # 4 chunks of 64, 1 s at 0.5 ms
     compile_s = c.compile_s["vertical:ideal"]
-    warm_s = c.compile_warm_s if compile_s else 0.0
+    warm_s = c.compile_warm_s["vertical:ideal"] if compile_s else 0.0
     assert est.run_s == pytest.approx(c.overhead_s + compile_s + sim, rel=1e-12)
     assert est.run_cached_s == pytest.approx(c.overhead_s + warm_s + sim, rel=1e-12)
     assert f"the {engine} engine" in est.basis
@@ -47,9 +47,16 @@ def test_engines_differ_and_native_has_no_compile():
     assert len({r.run_s for r in runs.values()}) == len(runs)  # not one engine's constants for all
     assert set(estimate.ENGINES["native"].compile_s.values()) == {0.0}
     assert runs["native"].run_s == runs["native"].run_cached_s and "no compile" in runs["native"].basis
-    for e in ("mjx", "thesis"):  # these compile, and a full cache saves some of it
-        assert 0 < estimate.ENGINES[e].compile_warm_s < min(estimate.ENGINES[e].compile_s.values())
+    for e in ("mjx", "thesis"):  # these compile, and a full cache saves some of it, in every case
+        c = estimate.ENGINES[e]
+        assert all(0 < c.compile_warm_s[k] < c.compile_s[k] for k in c.compile_s)
         assert runs[e].run_cached_s < runs[e].run_s
+
+
+@pytest.mark.parametrize("engine", list(estimate.ENGINES))
+def test_every_case_has_each_of_its_constants(engine):
+    c = estimate.ENGINES[engine]
+    assert set(c.compile_s) == set(c.compile_warm_s) == set(c.s_per_variant_step)
 
 
 @pytest.mark.parametrize("engine", list(estimate.ENGINES))
@@ -94,6 +101,7 @@ def test_each_mode_and_actuator_takes_its_own_constants(mode, actuator):
     sim = 4 * 64 * steps * c.s_per_step(64, mode, actuator)
     key = estimate.case(mode, actuator)
     assert est.run_s == pytest.approx(c.overhead_s + c.compile_s[key] + sim + build, rel=1e-12)
+    assert est.run_cached_s == pytest.approx(c.overhead_s + c.compile_warm_s[key] + sim + build, rel=1e-12)
     engine_b = 64 * estimate.RSS_PER_VARIANT_B[key]
     summary_b = 256 * n_columns * estimate.END_READ_B_PER_VALUE * (1 + estimate.FEASIBLE_COPY_SHARE)
     assert est.memory_bytes == pytest.approx(estimate.BASE_RSS_B[mode] + max(engine_b, summary_b), rel=1e-12)
