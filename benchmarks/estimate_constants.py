@@ -165,7 +165,7 @@ def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int, 
                 out["build_s"] = builds
                 out["build_fit"] = fit(batches, builds) if max(builds) > 1e-3 else (0.0, 0.0)
         for case in cases:  # each case's `mid` shape is in the cache now
-            (warm,) = _child(cache, engine, mid, steps[case.split(":")[0]], calls, case)
+            (warm,) = _child(cache, engine, mid, steps[case.split(":")[0]], 2, case)  # the first call's load
             out["cases"][case]["compile_warm_s"] = warm["first_compile_s"]  # a difference of walls is noisier
     with tempfile.TemporaryDirectory() as cache:
         _overhead(engine, cache)  # fills the cache: the overhead is then start-up alone
@@ -199,9 +199,7 @@ def paste(engine: str, m: dict) -> str:
     fitted = m.get("build_fit")
     build = [f"        build_s=({_g(fitted[0])}, {_g(fitted[1])}),"] if fitted else []
     comps = ", ".join(f'"{k}": {c["compile_s"]:.1f}' for k, c in m["cases"].items())
-    warms = ", ".join(
-        f'"{k}": {max(c["compile_warm_s"], 0.0) if compiles else 0.0:.1f}' for k, c in m["cases"].items()
-    )
+    warms = ", ".join(f'"{k}": {c["compile_warm_s"] if compiles else 0.0:.1f}' for k, c in m["cases"].items())
     lines += [
         f'    "{engine}": EngineConstants(',
         f"        s_per_variant_step={{{rates}}},",

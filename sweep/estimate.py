@@ -226,7 +226,7 @@ def estimate(
         for dt, n, count in every
     )
     compile_s = shapes * c.compile_s[key]
-    compile_warm_s = shapes * c.compile_warm_s[key] * (c.compile_s[key] > 0)
+    compile_warm_s = shapes * c.compile_warm_s[key]
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     engine_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B[key]
