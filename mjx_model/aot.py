@@ -1,12 +1,16 @@
-"""A jitted function saved once as a serialized `jax.export` artefact, so that later processes skip tracing.
+"""A jitted function saved once as a serialized `jax.export` artefact and as its compiled executable, so
+that later processes skip tracing, and lowering as well.
 
 JAX's persistent compilation cache holds XLA's output, but every process still traces the MJX engine
 (7-14 s on 2 cores) to find the cache key. Here the first process exports the traced function's
-StableHLO next to that cache (`runtime.cache_dir() / "export"`); a later one deserializes it and
-calls it, which lowers in milliseconds and then loads the compiled code from the persistent cache.
+StableHLO next to that cache (`runtime.cache_dir() / "export"`) and, when XLA compiled it afresh, saves
+the compiled executable too (`/ "executable"`, `jax.experimental.serialize_executable`). A later process
+loads that executable and calls it; without one, it deserializes the export, lowers it (a few tenths of a
+second: the lowering and the persistent cache's key) and loads XLA's code from the persistent cache.
 The key covers everything the traced function depends on: the argument structure, shapes, dtypes and
 shardings, the caller's key (engine settings), the JAX, jaxlib and MuJoCo versions and the source of
-every mjx_model module. A missing, stale or unreadable artefact means tracing as before.
+every mjx_model module; an executable's adds the compiler options, XLA_FLAGS and the devices. A missing,
+stale or unreadable artefact means the slower path as before.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import os
 import pickle
 import re
 import tempfile
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -31,6 +36,7 @@ import numpy as np
 from mjx_model.runtime import (
     ATIME_SUFFIX,
     ENTRY_SUFFIX,
+    EXECUTABLE_LOAD_EVENT,
     XLA_SHARE,
     cache_dir,
     cache_max_bytes,
@@ -39,6 +45,9 @@ from mjx_model.runtime import (
 
 FORMAT = 1
 """Bumped when the artefact's layout changes."""
+EXPORTS, EXECUTABLES = "export", "executable"
+"""The cache folder's subfolders for the traced exports and the compiled executables."""
+_CACHE_HIT_EVENT = "/jax/compilation_cache/cache_hits"
 
 
 @functools.cache
@@ -115,13 +124,18 @@ _XLA_WRITE_ERROR = "Error writing persistent compilation cache entry"
 process without the cap at the same time): the entries are stamped, and the next compile writes it."""
 
 
-def _first_call(run: Callable, flat: list, folder: Path) -> Any:
-    """The first call of a compiled function, which reads XLA's code from the cache. An entry JAX cannot
-    read it warns about and compiles again, but never replaces (it skips a key that exists), so every
-    later process would warn and compile again: the entry is deleted here and said once, in one line."""
+def _compile(run: Callable, flat: list, folder: Path) -> tuple[Any, bool]:
+    """`run` lowered and compiled for `flat`, XLA's code read from the persistent cache where it is there,
+    and whether XLA compiled it afresh (an executable loaded from the cache cannot be serialized again).
+
+    An entry JAX cannot read it warns about and compiles again, but never replaces (it skips a key that
+    exists), so every later process would warn and compile again: the entry is deleted here and said
+    once, in one line."""
+    hits = _cache_hits()
+    before = hits[0]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        out = run(*flat)
+        compiled = run.lower(*flat).compile()
     for w in caught:
         if issubclass(w.category, UserWarning) and str(w.message).startswith(_XLA_READ_ERROR):
             entry = _drop_last_read(folder)
@@ -131,13 +145,25 @@ def _first_call(run: Callable, flat: list, folder: Path) -> Any:
                 f"({reason}); compiled again"
                 + (" and the entry deleted (the next compile writes it anew)" if entry else ""),
                 CacheEntryWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
         elif str(w.message).startswith(_XLA_WRITE_ERROR) and ATIME_SUFFIX in str(w.message):
             stamp_unused_entries(folder)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
-    return out
+    return compiled, hits[0] == before
+
+
+@functools.cache
+def _cache_hits() -> list[int]:
+    """The process's count of persistent-cache hits (a jax.monitoring listener, registered on first use)."""
+    hits = [0]
+
+    def on_event(name: str, **_: object) -> None:
+        hits[0] += name == _CACHE_HIT_EVENT
+
+    jax.monitoring.register_event_listener(on_event)
+    return hits
 
 
 def _drop_last_read(folder: Path) -> Path | None:
@@ -157,10 +183,12 @@ def _drop_last_read(folder: Path) -> Path | None:
     return entry
 
 
-def _evict(folder: Path, max_bytes: int) -> None:
-    """Delete the least recently used artefacts (oldest mtime) until those left fit in max_bytes."""
+def _evict(folders: list[Path], max_bytes: int) -> None:
+    """Delete the least recently used artefacts (oldest mtime) of `folders` until those left fit in
+    max_bytes."""
     try:
-        entries = sorted((p.stat().st_mtime_ns, p.stat().st_size, p) for p in folder.glob("*.bin"))
+        paths = [p for folder in folders for p in folder.glob("*.bin")]
+        entries = sorted((p.stat().st_mtime_ns, p.stat().st_size, p) for p in paths)
     except OSError:
         return  # another process evicting at the same time: it makes the room
     total = sum(size for _, size, _ in entries)
@@ -172,17 +200,97 @@ def _evict(folder: Path, max_bytes: int) -> None:
         total -= size
 
 
-def _save(path: Path, blob: bytes, out_tree: Any) -> None:
-    """Write atomically (several workers may export the same function at once); errors are ignored."""
+def _save(path: Path, payload: Any) -> None:
+    """Pickle `payload` to path atomically (several workers may save the same function at once), then
+    evict past the cap's share for the artefacts; errors are ignored."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
-            f.write(pickle.dumps((blob, out_tree)))
+            f.write(pickle.dumps(payload))
         os.replace(tmp, path)
     except OSError:
         return
-    _evict(path.parent, cache_max_bytes() - int(cache_max_bytes() * XLA_SHARE))
+    root = path.parent.parent
+    _evict([root / EXPORTS, root / EXECUTABLES], cache_max_bytes() - int(cache_max_bytes() * XLA_SHARE))
+
+
+@functools.cache
+def _executables_supported() -> bool:
+    """Whether compiled executables are saved and loaded: on the CPU, where JAX's LAPACK kernels can be
+    registered as lowering an export registers them (`_ensure_lapack`)."""
+    try:
+        from jax._src.lax import linalg
+
+        return callable(linalg.initialize_lapack) and jax.default_backend() == "cpu"
+    except (ImportError, AttributeError):
+        return False
+
+
+def _ensure_lapack() -> None:
+    """Register XLA's CPU LAPACK kernels (the mass matrix's and the solver's factorisations). Lowering an
+    export does it (jax.export's _ensure_backends_initialized); a loaded executable skips the lowering, and
+    one that calls a kernel not yet registered would crash the process."""
+    from jax._src.lax import linalg
+
+    linalg.initialize_lapack()
+
+
+def _executable_path(folder: Path, name: str, compiler_options: dict[str, Any] | None) -> Path:
+    """Where the compiled executable of export `name` is saved: its key adds what the compile depends on
+    beyond the traced function (the compiler options, XLA_FLAGS, the devices)."""
+    devices = [(d.platform, d.device_kind, d.id) for d in jax.devices()]
+    parts = [name, sorted((compiler_options or {}).items()), os.environ.get("XLA_FLAGS", ""), devices]
+    return folder / EXECUTABLES / f"{hashlib.sha256(repr(parts).encode()).hexdigest()[:32]}.bin"
+
+
+def _load_executable(path: Path) -> tuple[Callable, Any] | None:
+    """The saved executable (called with the flat arguments) and the function's output tree, or None when
+    unreadable (said in a warning; the entry is deleted). A load marks it used, and is reported as
+    EXECUTABLE_LOAD_EVENT."""
+    from jax.experimental import serialize_executable
+
+    t0 = time.perf_counter()
+    try:
+        payload, in_tree, flat_out_tree, out_tree, device_ids = pickle.loads(path.read_bytes())
+        _ensure_lapack()
+        by_id = {d.id: d for d in jax.devices()}
+        devices = [by_id[i] for i in device_ids]
+        compiled = serialize_executable.deserialize_and_load(
+            payload, in_tree, flat_out_tree, execution_devices=devices
+        )
+    except Exception as e:  # noqa: BLE001  (any unreadable entry: the export's path instead)
+        _drop_executable(path, e)
+        return None
+    jax.monitoring.record_event_duration_secs(EXECUTABLE_LOAD_EVENT, time.perf_counter() - t0)
+    with contextlib.suppress(OSError):
+        os.utime(path)
+    return compiled, out_tree
+
+
+def _save_executable(path: Path, compiled: Any, out_tree: Any) -> None:
+    """Save a freshly compiled executable beside its export (errors are ignored: the export remains)."""
+    from jax.experimental import serialize_executable
+
+    try:
+        payload, in_tree, flat_out_tree = serialize_executable.serialize(compiled)
+    except Exception:  # noqa: BLE001  (an executable XLA cannot serialize: the export's path stays)
+        return
+    # The devices it runs on, in id order as the engine's mesh takes them (jax.devices()[:n]).
+    device_ids = sorted({d.id for s in jax.tree.leaves(compiled.input_shardings) for d in s.device_set})
+    _save(path, (payload, in_tree, flat_out_tree, out_tree, device_ids))
+
+
+def _drop_executable(path: Path, error: Exception) -> None:
+    """Delete a saved executable that could not be loaded or run, said once in a warning."""
+    with contextlib.suppress(OSError):
+        path.unlink()
+    warnings.warn(
+        f"hopsweep: the compile cache entry {path} could not be read ({type(error).__name__}); loaded "
+        "from its export instead, and the entry deleted (the next compile writes it anew)",
+        CacheEntryWarning,
+        stacklevel=4,
+    )
 
 
 def jit(fn: Callable, key: str | None, compiler_options: dict[str, Any] | None = None) -> Callable:
@@ -193,7 +301,7 @@ def jit(fn: Callable, key: str | None, compiler_options: dict[str, Any] | None =
 
 
 def call_cached(fn: Callable, key: str, compiler_options: dict[str, Any] | None = None) -> Callable:
-    """`fn` (jitted), called through a saved export when the cache directory is on.
+    """`fn` (jitted), called through its saved executable or export when the cache directory is on.
 
     Args:
       fn: a jitted function of pytrees of arrays, without compiler options (the export traces it inside
@@ -206,8 +314,37 @@ def call_cached(fn: Callable, key: str, compiler_options: dict[str, Any] | None 
       A callable with fn's signature and results.
     """
     direct = jax.jit(fn, compiler_options=compiler_options) if compiler_options else fn
-    loaded: dict[str, tuple[Callable, Any]] = {}
-    called: set[str] = set()
+    programs: dict[str, tuple[Callable, Any]] = {}
+    unproven: dict[str, Path] = {}  # loaded executables not yet run: a failed first run falls back
+
+    def program(name: str, in_tree: Any, flat: list, folder: Path, saved: bool) -> tuple[Callable, Any]:
+        """The compiled function of `flat`'s structure: from its saved executable where `saved`, else its
+        export (traced now if there is none), compiled or loaded from XLA's cache."""
+        exe = _executable_path(folder, name, compiler_options) if _executables_supported() else None
+        if saved and exe is not None and exe.exists():
+            got = _load_executable(exe)
+            if got is not None:
+                unproven[name] = exe
+                return got
+        path = folder / EXPORTS / f"{name}.bin"
+        got = _load(path, compiler_options) if path.exists() else None
+        if got is None:
+            out_tree = []
+
+            def flat_fn(*xs):
+                leaves, tree = jax.tree.flatten(fn(*jax.tree.unflatten(in_tree, xs)))
+                out_tree.append(tree)
+                return leaves
+
+            specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in flat]
+            exported = jax.export.export(jax.jit(flat_fn))(*specs)
+            _save(path, (exported.serialize(), out_tree[0]))
+            got = jax.jit(exported.call, compiler_options=compiler_options), out_tree[0]
+        run, tree = got
+        compiled, fresh = _compile(run, flat, folder)
+        if fresh and exe is not None:
+            _save_executable(exe, compiled, tree)
+        return compiled, tree
 
     def call(*args):
         flat, in_tree = jax.tree.flatten(args)
@@ -217,26 +354,19 @@ def call_cached(fn: Callable, key: str, compiler_options: dict[str, Any] | None 
         # numpy leaves onto the default device (a transfer, no compile): the key and export need shardings
         flat = [x if isinstance(x, jax.Array) else jax.device_put(x) for x in flat]
         name = _key(key, in_tree, flat)
-        if name not in loaded:
-            path = folder / "export" / f"{name}.bin"
-            got = _load(path, compiler_options) if path.exists() else None
-            if got is None:
-                out_tree = []
-
-                def flat_fn(*xs):
-                    leaves, tree = jax.tree.flatten(fn(*jax.tree.unflatten(in_tree, xs)))
-                    out_tree.append(tree)
-                    return leaves
-
-                specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in flat]
-                exported = jax.export.export(jax.jit(flat_fn))(*specs)
-                _save(path, exported.serialize(), out_tree[0])
-                got = jax.jit(exported.call, compiler_options=compiler_options), out_tree[0]
-            loaded[name] = got
-        run, out_tree = loaded[name]
-        if name not in called:  # the call that compiles, or loads XLA's code from the cache
-            called.add(name)
-            return jax.tree.unflatten(out_tree, _first_call(run, flat, folder))
+        if name not in programs:
+            programs[name] = program(name, in_tree, flat, folder, saved=True)
+        run, out_tree = programs[name]
+        if name in unproven:
+            try:
+                out = run(*flat)
+            except jax.errors.JaxRuntimeError as e:
+                _drop_executable(unproven.pop(name), e)
+                programs[name] = program(name, in_tree, flat, folder, saved=False)
+                run, out_tree = programs[name]
+                out = run(*flat)
+            unproven.pop(name, None)
+            return jax.tree.unflatten(out_tree, out)
         return jax.tree.unflatten(out_tree, run(*flat))
 
     return call

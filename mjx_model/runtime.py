@@ -34,7 +34,8 @@ DEFAULT_CACHE_MAX_BYTES = 2**30
 0.5 MB and its traced export 0.05-0.15 MB). Past it the least recently used entries are deleted."""
 XLA_SHARE = 0.75
 """The cap's share for XLA's compiled code (JAX's own LRU eviction, `jax_compilation_cache_max_size`);
-the rest is for the traced exports in `export/` (mjx_model.aot, least recently used first)."""
+the rest is for the traced exports in `export/` and the compiled executables in `executable/`
+(mjx_model.aot, least recently used first)."""
 ATIME_SUFFIX, ENTRY_SUFFIX = "-atime", "-cache"
 """JAX's names for an XLA entry (`<key>-cache`) and its last use (`<key>-atime`, nanoseconds)."""
 
@@ -157,15 +158,23 @@ def float64(fn: Callable[P, R]) -> Callable[P, R]:
     return wrapper
 
 
+EXECUTABLE_LOAD_EVENT = "/hopsweep/aot/executable_load_duration"
+"""The jax.monitoring event of a saved executable's load (mjx_model.aot), which stands in for a compile."""
+
+
 class CompileCounter:
-    """Counts XLA compilations and their seconds through jax.monitoring (public events, no private API)."""
+    """Counts XLA compilations (or their loads) and their seconds through jax.monitoring's events."""
 
     EVENTS = (
         "/jax/core/compile/jaxpr_trace_duration",
         "/jax/core/compile/jaxpr_to_mlir_module_duration",
         "/jax/core/compile/backend_compile_duration",
+        EXECUTABLE_LOAD_EVENT,
     )
-    """Tracing, lowering and XLA compilation: together, the wait before a new function first runs."""
+    """Tracing, lowering and XLA compilation, or a saved executable's load: together, the wait before a
+    new function first runs."""
+    COUNTED = EVENTS[2:]
+    """One of these per compiled function: XLA's compile (or its cache load), or the executable's load."""
 
     def __init__(self) -> None:
         self.count = 0
@@ -174,7 +183,7 @@ class CompileCounter:
 
     def _on_event(self, name: str, seconds: float, **_: object) -> None:
         if name in self.EVENTS:
-            self.count += name == self.EVENTS[-1]
+            self.count += name in self.COUNTED
             self.seconds += seconds
 
 

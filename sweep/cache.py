@@ -6,12 +6,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from mjx_model import runtime
+from mjx_model import aot, runtime
 
 
 @dataclass(frozen=True)
 class CacheInfo:
-    """What the compile cache holds: XLA's compiled functions and hopsweep's traced exports."""
+    """What the compile cache holds: XLA's compiled functions, hopsweep's traced exports and their saved
+    executables."""
 
     folder: Path | None
     """None: the cache is off (HOPSWEEP_CACHE_DIR=off)."""
@@ -20,25 +21,31 @@ class CacheInfo:
     exports: int
     exports_bytes: int
     max_bytes: int
+    executables: int = 0
+    executables_bytes: int = 0
 
     @property
     def entries(self) -> int:
-        return self.compiled + self.exports
+        return self.compiled + self.exports + self.executables
 
     @property
     def size_bytes(self) -> int:
-        return self.compiled_bytes + self.exports_bytes
+        return self.compiled_bytes + self.exports_bytes + self.executables_bytes
 
 
-def _files(folder: Path) -> tuple[list[Path], list[Path], list[Path]]:
-    """(XLA entries, their last-use stamps and JAX's lock file, exports): only the names the cache writes,
-    so a cache folder set to one that holds other files loses none of them."""
+def _artefacts(folder: Path) -> list[Path]:
+    """An artefact folder's entries and any half-written ones (mjx_model.aot's names)."""
+    return sorted(folder.glob("*.bin")) + sorted(folder.glob("*.bin*.tmp"))
+
+
+def _files(folder: Path) -> tuple[list[Path], list[Path], list[Path], list[Path]]:
+    """(XLA entries, their last-use stamps and JAX's lock file, exports, executables): only the names the
+    cache writes, so a cache folder set to one that holds other files loses none of them."""
     compiled = sorted(folder.glob(f"*{runtime.ENTRY_SUFFIX}"))
     stamps = sorted(folder.glob(f"*{runtime.ATIME_SUFFIX}")) + [
         p for p in [folder / ".lockfile"] if p.exists()
     ]
-    exports = sorted((folder / "export").glob("*.bin")) + sorted((folder / "export").glob("*.bin*.tmp"))
-    return compiled, stamps, exports
+    return compiled, stamps, _artefacts(folder / aot.EXPORTS), _artefacts(folder / aot.EXECUTABLES)
 
 
 def _size(paths: list[Path]) -> int:
@@ -61,8 +68,17 @@ def info() -> CacheInfo:
     cap = runtime.cache_max_bytes()
     if folder is None or not folder.is_dir():
         return CacheInfo(folder, 0, 0, 0, 0, cap)
-    compiled, _, exports = _files(folder)
-    return CacheInfo(folder, len(compiled), _size(compiled), len(exports), _size(exports), cap)
+    compiled, _, exports, executables = _files(folder)
+    return CacheInfo(
+        folder,
+        len(compiled),
+        _size(compiled),
+        len(exports),
+        _size(exports),
+        cap,
+        len(executables),
+        _size(executables),
+    )
 
 
 def clear() -> CacheInfo:
@@ -87,8 +103,9 @@ def describe(c: CacheInfo) -> str:
     return "\n".join(
         [
             f"compile cache: {c.folder} ({runtime.CACHE_DIR_ENV} sets it)",
-            f"  {c.entries} entries: {c.compiled} compiled functions (XLA, {_mib(c.compiled_bytes)}) and "
-            f"{c.exports} traced exports ({_mib(c.exports_bytes)})",
+            f"  {c.entries} entries: {c.compiled} compiled functions (XLA, {_mib(c.compiled_bytes)}), "
+            f"{c.exports} traced exports ({_mib(c.exports_bytes)}) and {c.executables} saved executables "
+            f"({_mib(c.executables_bytes)})",
             f"  {_mib(c.size_bytes)} of its cap {_mib(c.max_bytes)} ({runtime.CACHE_MAX_ENV} sets it, in "
             f"bytes; {share:.0%} for compiled functions): past it the least recently used entries are "
             "deleted",

@@ -1,8 +1,11 @@
-"""The saved export (mjx_model/aot.py): a later process calls it without tracing, with the same numbers;
-a corrupt artefact is traced again. A tiny function stands in for the engine (the round trip is the
-same; tests/test_same_numbers.py runs the engine itself through it)."""
+"""The saved export and executable (mjx_model/aot.py): a later process calls them without tracing, with the
+same numbers; a corrupt export is traced again, a corrupt executable loaded from the export. A tiny
+function stands in for the engine (the round trip is the same; tests/test_same_numbers.py runs the
+engine itself through it, tests/test_cache.py runs it in new processes)."""
 
 from __future__ import annotations
+
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -30,16 +33,44 @@ def test_second_process_loads_without_tracing_and_corrupt_artefact_is_retraced(t
     traces: list = []
     first = _fresh(traces)(x, pair)
     (artefact,) = (tmp_path / "export").iterdir()
+    (executable,) = (tmp_path / "executable").iterdir()
     assert len(traces) == 1
     second = _fresh(traces)(x, pair)
     assert len(traces) == 1  # loaded, not traced
     for k in want:
         np.testing.assert_array_equal(np.asarray(second[k]), np.asarray(first[k]))
         np.testing.assert_allclose(np.asarray(second[k]), want[k], rtol=1e-15)
+    executable.unlink()  # the export's path: deserialized and lowered, not traced
+    from_export = _fresh(traces)(x, pair)
+    assert len(traces) == 1
+    np.testing.assert_array_equal(np.asarray(from_export["sum"]), np.asarray(first["sum"]))
+    executable.unlink()  # written again: the tiny function is below XLA's cache's minimum compile time
     artefact.write_bytes(b"not an export")
     with pytest.warns(aot.CacheEntryWarning, match="could not be read"):
         third = _fresh(traces)(x, pair)
     assert len(traces) == 2  # traced again
+    np.testing.assert_array_equal(np.asarray(third["prod"]), np.asarray(first["prod"]))
+
+
+def test_a_corrupt_executable_is_said_once_and_the_export_runs(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOPSWEEP_CACHE_DIR", str(tmp_path))
+    x, pair = jnp.linspace(0.0, 1.0, 5), (jnp.ones(5), jnp.full(5, 3.0))
+    traces: list = []
+    first = _fresh(traces)(x, pair)
+    (executable,) = (tmp_path / "executable").iterdir()
+    executable.write_bytes(b"not an executable")
+    with pytest.warns(aot.CacheEntryWarning, match="could not be read.*loaded from its export") as caught:
+        second = _fresh(traces)(x, pair)
+    assert len(caught) == 1
+    assert len(traces) == 1  # the export's path: not traced
+    for k in first:
+        np.testing.assert_array_equal(np.asarray(second[k]), np.asarray(first[k]))
+    # The tiny function is below XLA's cache's minimum compile time, so it compiled afresh and its
+    # executable was written anew: a third process loads it, without a warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        third = _fresh(traces)(x, pair)
+    assert len(traces) == 1
     np.testing.assert_array_equal(np.asarray(third["prod"]), np.asarray(first["prod"]))
 
 

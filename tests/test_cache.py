@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -61,11 +62,16 @@ def _run(folder, n: int = 1, max_bytes: int | None = None, size: int = 1) -> dic
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("part", ["xla", "export"])
+@pytest.mark.parametrize("part", ["xla", "export", "executable"])
 def test_a_corrupted_entry_is_compiled_again_said_once_with_the_same_numbers(tmp_path, part):
     first = _run(tmp_path)
     assert first["warnings"] == []
-    (entry,) = tmp_path.glob("*-cache") if part == "xla" else (tmp_path / "export").glob("*.bin")
+    (executable,) = (tmp_path / aot.EXECUTABLES).glob("*.bin")
+    if part == "executable":
+        entry = executable
+    else:  # without the saved executable, which a later process loads first, the entry is read
+        executable.unlink()
+        (entry,) = tmp_path.glob("*-cache") if part == "xla" else (tmp_path / aot.EXPORTS).glob("*.bin")
     entry.write_bytes(b"\x00 not a cache entry \xff" * 8)
     second = _run(tmp_path)
     assert second["y"] == first["y"]
@@ -73,15 +79,51 @@ def test_a_corrupted_entry_is_compiled_again_said_once_with_the_same_numbers(tmp
     assert second["warnings"][0].startswith(f"CacheEntryWarning: hopsweep: the compile cache entry {entry}")
     assert "could not be read" in second["warnings"][0]
     third = _run(tmp_path)
-    assert third == first  # no warning again: the entry was replaced (export) or written anew (XLA)
-    assert entry.exists()
+    assert third == first  # no warning again
+    # The corrupted export is replaced; the corrupted XLA entry deleted, and the second run's compile, XLA's
+    # own, saved as an executable that the third loads; the corrupted executable deleted, and none saved
+    # again from code loaded from XLA's cache (it cannot be serialized again).
+    assert entry.exists() == (part == "export")
+    assert executable.exists() == (part == "xla")
+
+
+LAPACK_SCRIPT = """
+import json
+import numpy as np
+from mjx_model import aot, runtime
+runtime.configure(quiet=True)
+import jax, jax.numpy as jnp
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+a = np.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]])
+solve = jax.jit(lambda m, b: jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(m), b))
+f = aot.call_cached(solve, "lapack")
+print(json.dumps(np.asarray(f(a, np.ones(3))).tolist()))
+"""
+
+
+def test_a_saved_executable_that_calls_lapack_loads_in_a_new_process(tmp_path):
+    """A loaded executable skips the lowering that registers JAX's LAPACK kernels (the MJX step's 10x10
+    factorisations in 3D call them): without aot._ensure_lapack the second process crashes."""
+    env = {**os.environ, runtime.CACHE_DIR_ENV: str(tmp_path)}
+    outs = []
+    for _ in range(2):
+        proc = subprocess.run(
+            [sys.executable, "-c", LAPACK_SCRIPT], capture_output=True, text=True, timeout=300, env=env
+        )
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        outs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+        assert len(list((tmp_path / aot.EXECUTABLES).glob("*.bin"))) == 1
+    a = np.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]])
+    np.testing.assert_allclose(outs[0], np.linalg.solve(a, np.ones(3)), rtol=1e-14)  # a 3x3 at round-off
+    assert outs[1] == outs[0]  # the same executable
 
 
 @pytest.mark.slow
 def test_the_cap_evicts_the_least_recently_used_compiled_functions(tmp_path):
-    """A 1 MiB cap (768 KiB for XLA's code, 256 KiB for the exports): 12 functions, each holding a
-    10000-value constant (80 kB in its compiled code and in its export), overflow both; the least recently
-    used are deleted, and what stays fits the cap."""
+    """A 1 MiB cap (768 KiB for XLA's code, 256 KiB for the exports and executables): 12 functions, each
+    holding a 10000-value constant (80 kB in its compiled code, in its export and in its executable),
+    overflow both; the least recently used are deleted, and what stays fits the cap."""
     cap = 2**20
     first = _run(tmp_path, n=12, max_bytes=cap, size=10_000)
     assert first["warnings"] == []
@@ -90,7 +132,9 @@ def test_the_cap_evicts_the_least_recently_used_compiled_functions(tmp_path):
     sizes = [p.stat().st_size for p in tmp_path.glob("*-cache")]
     assert len(sizes) < 12, "nothing was evicted: the test no longer overflows the cap"
     assert sum(sizes) <= cap * runtime.XLA_SHARE
-    exports = sum(p.stat().st_size for p in (tmp_path / "export").glob("*.bin"))
+    exports = sum(
+        p.stat().st_size for d in (aot.EXPORTS, aot.EXECUTABLES) for p in (tmp_path / d).glob("*.bin")
+    )
     assert exports <= cap - int(cap * runtime.XLA_SHARE)
     again = _run(tmp_path, n=12, max_bytes=cap, size=10_000)
     assert again["y"] == first["y"]  # evicted functions are compiled again, to the same numbers
@@ -105,14 +149,18 @@ def test_old_entries_without_a_use_stamp_are_stamped(tmp_path):
     assert int.from_bytes(stamp.read_bytes(), "little") == entry.stat().st_mtime_ns
 
 
-def test_exports_are_evicted_least_recently_used_first(tmp_path):
-    for i, age_s in enumerate((300, 100, 200)):
-        p = tmp_path / f"{i}.bin"
+def test_exports_and_executables_are_evicted_least_recently_used_first(tmp_path):
+    folders = [tmp_path / aot.EXPORTS, tmp_path / aot.EXECUTABLES]
+    for i, age_s in enumerate((300, 100, 200, 400)):
+        folder = folders[i % 2]
+        folder.mkdir(exist_ok=True)
+        p = folder / f"{i}.bin"
         p.write_bytes(b"x" * 1000)
         t = 1_000_000 - age_s
         os.utime(p, (t, t))
-    aot._evict(tmp_path, 2000)
-    assert sorted(p.name for p in tmp_path.glob("*.bin")) == ["1.bin", "2.bin"]  # 0.bin was used longest ago
+    aot._evict(folders, 2000)
+    left = sorted(p.name for folder in folders for p in folder.glob("*.bin"))
+    assert left == ["1.bin", "2.bin"]  # 3.bin, then 0.bin, were used longest ago, one in each folder
 
 
 def test_hopsweep_cache_shows_and_clears_only_its_own_files(tmp_path, monkeypatch):
@@ -122,18 +170,21 @@ def test_hopsweep_cache_shows_and_clears_only_its_own_files(tmp_path, monkeypatc
     for name, size in (("jit_a-1-cache", 3 * 2**20), ("jit_a-1-atime", 8), ("jit_b-2-cache", 2**20)):
         (tmp_path / name).write_bytes(b"x" * size)
     (tmp_path / "export" / "e.bin").write_bytes(b"x" * 2**19)
+    (tmp_path / "executable").mkdir()
+    (tmp_path / "executable" / "x.bin").write_bytes(b"x" * 2**20)
     (tmp_path / "notes.txt").write_text("the user's own file")
     r = CliRunner().invoke(app, ["cache"])
     assert r.exit_code == 0, r.output
     assert r.stdout.splitlines() == [
         f"compile cache: {tmp_path} (HOPSWEEP_CACHE_DIR sets it)",
-        "  3 entries: 2 compiled functions (XLA, 4.0 MiB) and 1 traced exports (0.5 MiB)",
-        "  4.5 MiB of its cap 1.00 GiB (HOPSWEEP_CACHE_MAX_BYTES sets it, in bytes; 75% for compiled "
+        "  4 entries: 2 compiled functions (XLA, 4.0 MiB), 1 traced exports (0.5 MiB) and 1 saved "
+        "executables (1.0 MiB)",
+        "  5.5 MiB of its cap 1.00 GiB (HOPSWEEP_CACHE_MAX_BYTES sets it, in bytes; 75% for compiled "
         "functions): past it the least recently used entries are deleted",
     ]
     r = CliRunner().invoke(app, ["cache", "--clear"])
     assert r.exit_code == 0, r.output
-    assert r.stdout.startswith(f"cleared 3 entries (4.5 MiB) from {tmp_path}\n")
+    assert r.stdout.startswith(f"cleared 4 entries (5.5 MiB) from {tmp_path}\n")
     assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["notes.txt"]
     monkeypatch.setenv(runtime.CACHE_MAX_ENV, "lots")
     r = CliRunner().invoke(app, ["cache"])
@@ -167,6 +218,8 @@ def test_a_corrupted_engine_entry_gives_the_same_rows_and_one_warning_line(tmp_p
     assert "warning: the compile cache" not in run("first")
     entries = list((tmp_path / "cache").glob("*-cache"))
     assert entries
+    for executable in (tmp_path / "cache" / aot.EXECUTABLES).glob("*.bin"):
+        executable.unlink()  # loaded first where there is one: without it, XLA's entry is read
     for entry in entries:
         entry.write_bytes(b"garbage")
     warned = [line for line in run("second").splitlines() if "compile cache entry" in line]
