@@ -24,6 +24,7 @@ import re
 import tempfile
 import time
 import warnings
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -200,14 +201,14 @@ def _evict(folders: list[Path], max_bytes: int) -> None:
         total -= size
 
 
-def _save(path: Path, payload: Any) -> None:
-    """Pickle `payload` to path atomically (several workers may save the same function at once), then
-    evict past the cap's share for the artefacts; errors are ignored."""
+def _save(path: Path, data: bytes) -> None:
+    """Write `data` to path atomically (several workers may save the same function at once), then evict
+    past the cap's share for the artefacts; errors are ignored."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
-            f.write(pickle.dumps(payload))
+            f.write(data)
         os.replace(tmp, path)
     except OSError:
         return
@@ -252,7 +253,8 @@ def _load_executable(path: Path) -> tuple[Callable, Any] | None:
 
     t0 = time.perf_counter()
     try:
-        payload, in_tree, flat_out_tree, out_tree, device_ids = pickle.loads(path.read_bytes())
+        saved = pickle.loads(zlib.decompress(path.read_bytes()))
+        payload, in_tree, flat_out_tree, out_tree, device_ids = saved
         _ensure_lapack()
         by_id = {d.id: d for d in jax.devices()}
         devices = [by_id[i] for i in device_ids]
@@ -278,7 +280,8 @@ def _save_executable(path: Path, compiled: Any, out_tree: Any) -> None:
         return
     # The devices it runs on, in id order as the engine's mesh takes them (jax.devices()[:n]).
     device_ids = sorted({d.id for s in jax.tree.leaves(compiled.input_shardings) for d in s.device_set})
-    _save(path, (payload, in_tree, flat_out_tree, out_tree, device_ids))
+    # zlib's fastest level: a fifth of the size (the code's symbol tables and constants) for 20-40 ms
+    _save(path, zlib.compress(pickle.dumps((payload, in_tree, flat_out_tree, out_tree, device_ids)), 1))
 
 
 def _drop_executable(path: Path, error: Exception) -> None:
@@ -338,7 +341,7 @@ def call_cached(fn: Callable, key: str, compiler_options: dict[str, Any] | None 
 
             specs = [jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding) for x in flat]
             exported = jax.export.export(jax.jit(flat_fn))(*specs)
-            _save(path, (exported.serialize(), out_tree[0]))
+            _save(path, pickle.dumps((exported.serialize(), out_tree[0])))
             got = jax.jit(exported.call, compiler_options=compiler_options), out_tree[0]
         run, tree = got
         compiled, fresh = _compile(run, flat, folder)
