@@ -185,11 +185,15 @@ def _drop_last_read(folder: Path) -> Path | None:
 
 
 def _evict(folders: list[Path], max_bytes: int) -> None:
-    """Delete the least recently used artefacts (oldest mtime) of `folders` until those left fit in
-    max_bytes."""
+    """Delete artefacts until those of `folders` fit in max_bytes: the first folder's least recently used
+    (oldest mtime) first, then the next's. The executables go before the exports: an evicted executable
+    costs a later process a few tenths of a second, an evicted export its tracing (7-14 s)."""
     try:
-        paths = [p for folder in folders for p in folder.glob("*.bin")]
-        entries = sorted((p.stat().st_mtime_ns, p.stat().st_size, p) for p in paths)
+        entries = [
+            e
+            for f in folders
+            for e in sorted((p.stat().st_mtime_ns, p.stat().st_size, p) for p in f.glob("*.bin"))
+        ]
     except OSError:
         return  # another process evicting at the same time: it makes the room
     total = sum(size for _, size, _ in entries)
@@ -213,7 +217,7 @@ def _save(path: Path, data: bytes) -> None:
     except OSError:
         return
     root = path.parent.parent
-    _evict([root / EXPORTS, root / EXECUTABLES], cache_max_bytes() - int(cache_max_bytes() * XLA_SHARE))
+    _evict([root / EXECUTABLES, root / EXPORTS], cache_max_bytes() - int(cache_max_bytes() * XLA_SHARE))
 
 
 @functools.cache

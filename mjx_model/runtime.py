@@ -30,8 +30,9 @@ CACHE_DIR_ENV = "HOPSWEEP_CACHE_DIR"
 CACHE_MAX_ENV = "HOPSWEEP_CACHE_MAX_BYTES"
 """Environment variable overriding the compile cache's size cap, in bytes."""
 DEFAULT_CACHE_MAX_BYTES = 2**30
-"""The compile cache's default cap, 1 GiB: about 1500 compiled engines (an MJX engine's XLA code is about
-0.5 MB and its traced export 0.05-0.15 MB). Past it the least recently used entries are deleted."""
+"""The compile cache's default cap, 1 GiB: XLA's code of about 1000-1500 MJX engines (0.5-0.8 MB each) and
+the traced exports of as many (0.2-0.35 MB each) or the exports and saved executables (0.6-1.0 MB each) of
+about 200-250. Past it the least recently used entries are deleted, executables before exports."""
 XLA_SHARE = 0.75
 """The cap's share for XLA's compiled code (JAX's own LRU eviction, `jax_compilation_cache_max_size`);
 the rest is for the traced exports in `export/` and the compiled executables in `executable/`

@@ -149,18 +149,24 @@ def test_old_entries_without_a_use_stamp_are_stamped(tmp_path):
     assert int.from_bytes(stamp.read_bytes(), "little") == entry.stat().st_mtime_ns
 
 
-def test_exports_and_executables_are_evicted_least_recently_used_first(tmp_path):
-    folders = [tmp_path / aot.EXPORTS, tmp_path / aot.EXECUTABLES]
-    for i, age_s in enumerate((300, 100, 200, 400)):
-        folder = folders[i % 2]
-        folder.mkdir(exist_ok=True)
-        p = folder / f"{i}.bin"
-        p.write_bytes(b"x" * 1000)
-        t = 1_000_000 - age_s
-        os.utime(p, (t, t))
-    aot._evict(folders, 2000)
-    left = sorted(p.name for folder in folders for p in folder.glob("*.bin"))
-    assert left == ["1.bin", "2.bin"]  # 3.bin, then 0.bin, were used longest ago, one in each folder
+def test_executables_then_exports_are_evicted_least_recently_used_first(tmp_path):
+    """Past the cap, executables go first (an evicted one costs a later process a few tenths of a second,
+    an evicted export its tracing), each folder least recently used first."""
+    exports, executables = tmp_path / aot.EXPORTS, tmp_path / aot.EXECUTABLES
+    ages = {exports: (300, 100), executables: (50, 200, 20)}  # seconds since last use
+    for folder, folder_ages in ages.items():
+        folder.mkdir()
+        for i, age_s in enumerate(folder_ages):
+            p = folder / f"{i}.bin"
+            p.write_bytes(b"x" * 1000)
+            t = 1_000_000 - age_s
+            os.utime(p, (t, t))
+    aot._evict([executables, exports], 3000)
+    assert sorted(p.name for p in executables.glob("*.bin")) == ["2.bin"]  # the most recently used
+    assert sorted(p.name for p in exports.glob("*.bin")) == ["0.bin", "1.bin"]  # all kept
+    aot._evict([executables, exports], 1000)
+    assert list(executables.glob("*.bin")) == []
+    assert sorted(p.name for p in exports.glob("*.bin")) == ["1.bin"]  # 0.bin was used longest ago
 
 
 def test_hopsweep_cache_shows_and_clears_only_its_own_files(tmp_path, monkeypatch):
