@@ -221,24 +221,23 @@ def _save(path: Path, data: bytes) -> None:
 
 
 @functools.cache
-def _executables_supported() -> bool:
-    """Whether compiled executables are saved and loaded: on the CPU, where JAX's LAPACK kernels can be
-    registered as lowering an export registers them (`_ensure_lapack`)."""
+def _lapack_initializer() -> Callable[[], None] | None:
+    """JAX's registration of its CPU LAPACK kernels (the mass matrix's and the solver's factorisations), or
+    None where this JAX has none. Lowering an export calls it (jax.export's _ensure_backends_initialized);
+    a loaded executable skips the lowering, and one that called a kernel not yet registered would crash
+    the process, so a load calls it first."""
     try:
         from jax._src.lax import linalg
 
-        return callable(linalg.initialize_lapack) and jax.default_backend() == "cpu"
+        return linalg.initialize_lapack
     except (ImportError, AttributeError):
-        return False
+        return None
 
 
-def _ensure_lapack() -> None:
-    """Register XLA's CPU LAPACK kernels (the mass matrix's and the solver's factorisations). Lowering an
-    export does it (jax.export's _ensure_backends_initialized); a loaded executable skips the lowering, and
-    one that calls a kernel not yet registered would crash the process."""
-    from jax._src.lax import linalg
-
-    linalg.initialize_lapack()
+def _executables_supported() -> bool:
+    """Whether compiled executables are saved and loaded: on the CPU, where the LAPACK kernels can be
+    registered before a load."""
+    return jax.default_backend() == "cpu" and _lapack_initializer() is not None
 
 
 def _executable_path(folder: Path, name: str, compiler_options: dict[str, Any] | None) -> Path:
@@ -259,7 +258,7 @@ def _load_executable(path: Path) -> tuple[Callable, Any] | None:
     try:
         saved = pickle.loads(zlib.decompress(path.read_bytes()))
         payload, in_tree, flat_out_tree, out_tree, device_ids = saved
-        _ensure_lapack()
+        _lapack_initializer()()
         by_id = {d.id: d for d in jax.devices()}
         devices = [by_id[i] for i in device_ids]
         compiled = serialize_executable.deserialize_and_load(

@@ -5,7 +5,9 @@ engine itself through it, tests/test_cache.py runs it in new processes)."""
 
 from __future__ import annotations
 
+import pickle
 import warnings
+import zlib
 
 import jax
 import jax.numpy as jnp
@@ -118,3 +120,24 @@ def test_the_mjx_engine_compiles_with_its_xla_options(tmp_path, monkeypatch):
     designs, options = Design.stack([Design()] * 2), EngineOptions("vertical", 0.01, 0.0005)
     with pytest.raises(jax.errors.JaxRuntimeError, match="xla_no_such_option"):
         engine.simulate(designs, Controller("ramp"), options)
+
+
+def test_an_executable_whose_first_run_fails_is_said_once_and_the_export_runs(tmp_path, monkeypatch):
+    """An executable that loads but cannot run (here: recorded for both host devices, where it was compiled
+    for one) is deleted at its first call with one warning, and the same numbers come from the export."""
+    monkeypatch.setenv("HOPSWEEP_CACHE_DIR", str(tmp_path))
+    if jax.local_device_count() < 2:
+        pytest.skip("needs two host devices")
+    x, pair = jnp.linspace(0.0, 1.0, 5), (jnp.ones(5), jnp.full(5, 3.0))
+    traces: list = []
+    first = _fresh(traces)(x, pair)
+    (executable,) = (tmp_path / "executable").iterdir()
+    *rest, device_ids = pickle.loads(zlib.decompress(executable.read_bytes()))
+    assert device_ids == [0]
+    executable.write_bytes(zlib.compress(pickle.dumps((*rest, [0, 1]))))
+    with pytest.warns(aot.CacheEntryWarning, match="could not be read \\(JaxRuntimeError\\)") as caught:
+        second = _fresh(traces)(x, pair)
+    assert len(caught) == 1
+    assert len(traces) == 1  # from the export: not traced
+    for k in first:
+        np.testing.assert_array_equal(np.asarray(second[k]), np.asarray(first[k]))

@@ -104,7 +104,7 @@ print(json.dumps(np.asarray(f(a, np.ones(3))).tolist()))
 
 def test_a_saved_executable_that_calls_lapack_loads_in_a_new_process(tmp_path):
     """A loaded executable skips the lowering that registers JAX's LAPACK kernels (the MJX step's 10x10
-    factorisations in 3D call them): without aot._ensure_lapack the second process crashes."""
+    factorisations in 3D call them): without aot._lapack_initializer the second process crashes."""
     env = {**os.environ, runtime.CACHE_DIR_ENV: str(tmp_path)}
     outs = []
     for _ in range(2):
