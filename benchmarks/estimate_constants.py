@@ -3,6 +3,7 @@
     python benchmarks/estimate_constants.py --engine mjx native thesis     # every engine (~30 min)
     python benchmarks/estimate_constants.py --engine thesis --steps 2000   # one engine, shorter calls
     python benchmarks/estimate_constants.py --engine mjx --cases 3d:ideal 3d:dc_motor   # some cases
+    python benchmarks/estimate_constants.py --engine mjx thesis --controllers 128 --calls 2   # controllers
 
 Per engine, each case in its own process (a fresh XLA process) with an empty compile cache (a temporary
 HOPSWEEP_CACHE_DIR): the thesis robot (CARE33H) with body mass 3-8 kg, spring 2000-6000 N/m and lead
@@ -15,6 +16,8 @@ batch), the compile with the cache full (its first call's compile counter: the l
 model building per call; and the start-up and end-of-run overhead of a `hopsweep run` (its wall minus the
 chunks' wall, from the manifest) of a 2-variant config. The output is the `ENGINES` entries of
 sweep/estimate.py, with the date, the batches and the load average: paste them over the old ones.
+With --controllers, each controller kind against the one the constants were measured with, instead: its
+compile, load and time per variant-step as multiples, the `controllers` entry of the engine.
 """
 
 from __future__ import annotations
@@ -32,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_model.controller import KINDS, VERTICAL_ONLY
 from mjx_model.draws import THESIS_ROBOT
+from sweep.estimate import CONSTANTS_KIND
 
 ROOT = Path(__file__).resolve().parent.parent
 HOPSWEEP = [sys.executable, "-c", "from sweep.cli import main; main()"]
@@ -51,7 +56,8 @@ costs more: the solver iterates on the contact), about 10-30 s per call at batch
 
 
 def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> list[dict]:
-    """Each case ("mode:actuator_model") called `calls` times on one batch in this process, interleaved
+    """Each case ("mode:actuator_model", or "mode:actuator_model:kind" for another controller than the
+    mode's CONSTANTS_KIND) called `calls` times on one batch in this process, interleaved
     (case A, case B, A, B, ...: a change of load hits both): per case the first call's wall, and the
     wall and the engine's own timings of its fastest later call (the least disturbed), and the first call's
     compile counter (tracing, lowering and XLA's compile, or the cache's load)."""
@@ -66,7 +72,7 @@ def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> l
     simulate = get_engine(engine)
     runs = []
     for case in cases:
-        mode, actuator = case.split(":")
+        mode, actuator, *kind = case.split(":")
         extra = {"initial_tilt_deg": 1.0} if mode == "3d" else {}
         base = Design.from_catalogue("CARE33H", **THESIS_ROBOT, **extra)
         cols = {k: np.full(batch, v) for k, v in base.columns().items()}
@@ -75,7 +81,7 @@ def _one(engine: str, batch: int, steps: int, calls: int, cases: list[str]) -> l
         cols["lead_m"] = np.resize([0.005, 0.01, 0.02], batch)
         opts = EngineOptions(mode=mode, duration_s=steps * 0.0005, timestep_s=0.0005, actuator_model=actuator)
         runs.append(
-            (Design.from_columns(cols, batch), Controller("raibert" if mode == "3d" else "ramp"), opts)
+            (Design.from_columns(cols, batch), Controller(kind[0] if kind else CONSTANTS_KIND[mode]), opts)
         )
     walls, timings = [[] for _ in cases], [[] for _ in cases]
     for _ in range(calls):
@@ -173,6 +179,42 @@ def measure(engine: str, batches: list[int], steps: dict[str, int], calls: int, 
     return out
 
 
+def measure_controllers(engine: str, batch: int, steps: dict[str, int], calls: int) -> dict:
+    """Each controller kind's (compile, load, time per variant-step) against the mode's CONSTANTS_KIND, per
+    mode, DC motor, one batch: each kind in its own process on an empty cache, then twice again on the cache
+    it filled (the faster first call's compile counter: the load, about a second, varies by a third)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        for mode in MODES[engine]:
+            kinds = [k for k in KINDS if mode == "vertical" or k not in VERTICAL_ONLY]
+            got = {}
+            for kind in kinds:
+                case = f"{mode}:dc_motor:{kind}"
+                (cold,) = _child(cache, engine, batch, steps[mode], calls, case)
+                loads = [_child(cache, engine, batch, steps[mode], 2, case)[0] for _ in range(2)]
+                warm = min(r["first_compile_s"] for r in loads)
+                got[kind] = (cold["first_s"] - cold["second_s"], warm, cold["second"]["run_s"])
+            base = got[CONSTANTS_KIND[mode]]
+            for kind, values in got.items():
+                if kind != CONSTANTS_KIND[mode]:
+                    ratios = [v / b if b > 0 else 1.0 for v, b in zip(values, base, strict=True)]
+                    out[f"{mode}:{kind}"] = {"raw": values, "base": base, "x": ratios}
+    return out
+
+
+def paste_controllers(m: dict, compiles: bool) -> str:
+    """The `controllers` entry of an EngineConstants, every kind measured: keep those that a second run puts
+    off by the same side (sweep.estimate). An engine that compiles nothing gets the first call's extra
+    seconds over the base kind's instead of compile and load multiples."""
+    items = []
+    for key, c in m.items():
+        cx, lx, sx = c["x"]
+        extra = max(c["raw"][0] - c["base"][0], 0.0)
+        args = f"compile_x={cx:.2f}, load_x={lx:.2f}" if compiles else f"first_call_s={extra:.1f}"
+        items.append(f'            "{key}": ControllerCost({args}, step_x={sx:.2f}),')
+    return "\n".join(["        controllers={", *items, "        },"])
+
+
 def _g(x: float) -> str:
     """x to 3 significant digits as a float literal."""
     return repr(float(f"{x:.3g}"))
@@ -224,10 +266,25 @@ def main() -> None:
     ap.add_argument(
         "--cases", nargs="+", metavar="MODE:ACTUATOR", help="only these cases (default: all of the engine's)"
     )
+    ap.add_argument(
+        "--controllers",
+        type=int,
+        metavar="BATCH",
+        help="instead: each controller kind's factors against the mode's own, DC motor, at this batch",
+    )
     args = ap.parse_args()
     for engine in args.engine:
         t0, load0 = time.perf_counter(), os.getloadavg()[0]
         steps = {"vertical": args.steps or STEPS[engine], "3d": args.steps_3d}
+        if args.controllers:
+            m = measure_controllers(engine, args.controllers, steps, args.calls)
+            print(
+                f"# {engine}: {time.perf_counter() - t0:.0f} s, load {load0:.1f} -> {os.getloadavg()[0]:.1f}"
+            )
+            print(f"# raw: {json.dumps(m)}")
+            print(f"    # {engine}, {datetime.date.today()}, batch {args.controllers}:")
+            print(paste_controllers(m, engine in COMPILES), flush=True)
+            continue
         cases = [c for c in CASES[engine] if args.cases is None or c in args.cases]
         m = measure(engine, args.batches, steps, args.calls, cases)
         print(f"# {engine}: {time.perf_counter() - t0:.0f} s, load {load0:.1f} -> {os.getloadavg()[0]:.1f}")

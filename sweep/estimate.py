@@ -5,18 +5,20 @@ thesis`, which prints the entries below ready to paste: per engine and per case 
 its own: the DC motor and the 3D mode do not cost the same share at every batch) the time per variant-step
 of a call at each measured batch (joined as a + b / batch between neighbours: a call's fixed per-step cost
 is shared by its batch) and the compile per compiled shape from an empty compile cache; the compile from a
-full cache, model building, and the start-up and end-of-run overhead of `hopsweep run`. The end-of-run
-step check (sweep.step_check) is counted as the calls it makes. Measured on the 2-core development machine
-(2 XLA host devices), thesis robot designs, ramp control (raibert in 3D), float64, MJX at 2 iterations / 1
-line-search step, 0.5 ms. Other machines, solver settings, precisions and dry friction (the thesis
-engine's friction step is 5x dearer) differ: the estimate is for planning, not a promise.
+full cache, model building, the start-up and end-of-run overhead of `hopsweep run`, and what the other
+controller kinds cost (`--controllers`). The end-of-run step check (sweep.step_check) is counted as the
+calls it makes, its reported designs as the expected Pareto front (expected_front). Measured on the
+2-core development machine (2 XLA host devices), thesis robot designs, ramp control (raibert in 3D),
+float64, MJX at 2 iterations / 1 line-search step, 0.5 ms. Other machines, solver settings, precisions
+and dry friction (the thesis engine's friction step is 5x dearer) differ: the estimate is for planning,
+not a promise.
 benchmarks/bench_estimate.py compares it with measured runs (docs/performance.md).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,6 +31,25 @@ from mjx_model.params import Design
 from sweep import plan
 from sweep import step_check as check_run
 from sweep.config import ConfigError, SweepConfig
+
+CONSTANTS_KIND: dict[str, str] = {"vertical": "ramp", "3d": "raibert"}
+"""Mode -> the controller kind its constants are measured with (EngineConstants.controllers prices the
+others)."""
+
+
+@dataclass(frozen=True)
+class ControllerCost:
+    """What a controller kind costs against the mode's CONSTANTS_KIND, on one engine."""
+
+    compile_x: float = 1.0
+    """Compile per compiled shape, as a multiple."""
+    load_x: float = 1.0
+    """The same from a full compile cache."""
+    step_x: float = 1.0
+    """Time per variant-step, as a multiple."""
+    first_call_s: float = 0.0
+    """Seconds added to the first call of each shape, cache or not: work outside a compiled engine's program
+    (the native engine traces the min_energy profiles' JAX function in every process)."""
 
 
 def case(mode: str, actuator_model: str) -> str:
@@ -52,6 +73,14 @@ class EngineConstants:
     """(fixed, per variant): model building per call of `batch` variants = fixed + per variant x batch."""
     overhead_s: float
     """`hopsweep run`'s wall beyond its chunks: start-up, imports, config, manifest, end-of-run summary."""
+    controllers: dict[str, ControllerCost] = field(default_factory=dict)
+    """"mode:kind" -> what that controller kind costs against the one the cases were measured with
+    (CONSTANTS_KIND), from benchmarks/estimate_constants.py --controllers: only the kinds that two runs put
+    more than 20 % off on the same side (a second's load varies by a third); any other costs the same."""
+
+    def controller(self, mode: str, kind: str) -> ControllerCost:
+        """What controller `kind` costs in `mode` (see controllers)."""
+        return self.controllers.get(f"{mode}:{kind}", ControllerCost())
 
     def s_per_step(self, batch: int, mode: str = "vertical", actuator_model: str = "ideal") -> float:
         """Seconds per variant-step of a call of `batch` variants of one case: the measured points joined by
@@ -95,40 +124,69 @@ ENGINES: dict[str, EngineConstants] = {
         compile_warm_s={"vertical:ideal": 1.0, "vertical:dc_motor": 1.0, "3d:ideal": 1.3, "3d:dc_motor": 1.5},
         build_s=(0.0116, 5.21e-06),
         overhead_s=1.7,  # the step check's wall apart (its calls are counted)
+        # `--controllers 128`, two runs (2026-12-25, load 0.8-1.3): no kind outside the runs' spread
+        # (0.58-1.61 of ramp's or raibert's compile, load and step in one run, 0.90-1.35 in the other)
     ),
-    # 2026-12-24, load 0.3-1.5, at 0.5 ms (batches 16-1024, 2 calls each; the batch stepped with each
-    # design's fields expanded), compile (s) per case (the native engine compiles nothing: its 'compile'
-    # is the first call's noise):
-    # vertical:ideal (2000 steps): compile -0.4, 0.1, -0.3
-    # vertical:dc_motor (2000 steps): compile 0.9, -1.1, 3.9
-    # 3d:ideal (2000 steps): compile -1.0, -0.9, 2.0
-    # 3d:dc_motor (2000 steps): compile 0.1, -0.0, 2.1
-    # build 0.00, 0.01, 0.03 s
+    # 2026-12-25, load 0.7-1.3, at 0.5 ms (batches 1-1024, 2 calls each; the batch stepped with each design's
+    # fields expanded), compile (s) per case (the native engine compiles nothing: its 'compile' is the
+    # first call's noise):
+    # vertical:ideal (2000 steps): compile -0.1, 0.1, 0.3, 0.6
+    # vertical:dc_motor (2000 steps): compile -0.1, 0.1, 0.6, -0.1
+    # 3d:ideal (2000 steps): compile -0.7, -0.2, -0.4, 0.5
+    # 3d:dc_motor (2000 steps): compile -0.0, -0.0, 0.4, -1.1
+    # build 0.00, 0.00, 0.01, 0.01 s
     "native": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": ((16, 8.46e-05), (128, 1.2e-05), (1024, 6.29e-06)),
-            "vertical:dc_motor": ((16, 6.99e-05), (128, 1.86e-05), (1024, 6.58e-06)),
-            "3d:ideal": ((16, 0.000173), (128, 4.1e-05), (1024, 1.43e-05)),
-            "3d:dc_motor": ((16, 0.000147), (128, 2.89e-05), (1024, 1.56e-05)),
+            "vertical:ideal": ((1, 0.000443), (16, 3.51e-05), (128, 6.45e-06), (1024, 4.47e-06)),
+            "vertical:dc_motor": ((1, 0.000602), (16, 3.11e-05), (128, 7.22e-06), (1024, 5.65e-06)),
+            "3d:ideal": ((1, 0.00142), (16, 8.54e-05), (128, 2.63e-05), (1024, 8.96e-06)),
+            "3d:dc_motor": ((1, 0.00107), (16, 8.66e-05), (128, 2.05e-05), (1024, 1.2e-05)),
         },
         compile_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
         compile_warm_s={"vertical:ideal": 0.0, "vertical:dc_motor": 0.0, "3d:ideal": 0.0, "3d:dc_motor": 0.0},
-        build_s=(0.00274, 2.35e-05),
-        overhead_s=3.4,  # the step check's wall apart, load 0.3-1.5
+        build_s=(0.00341, 1.1e-05),
+        overhead_s=1.8,  # the step check's wall apart
+        # `--controllers 128`, two runs (2026-12-25, load 0.8-1.3): in 3D the kinds other than raibert step
+        # at 0.63 and 0.48 (ramp), 0.61 and 0.44 (energy), 0.65 and 0.65 (none) of its time (raibert's foot
+        # placement is numpy per step here); min_energy 2.91 and 2.46 s where ramp takes 1.85-1.87 s (the
+        # constants' and the second run's; the first run's 3.19 s was disturbed), and its profiles' JAX
+        # function traced in each process, 2.7-3.3 s (batch 3); every other vertical kind within 0.58-1.15
+        # of ramp in one run or the other
+        controllers={
+            "vertical:min_energy": ControllerCost(step_x=1.32, first_call_s=3.0),
+            "3d:ramp": ControllerCost(step_x=0.56),
+            "3d:energy": ControllerCost(step_x=0.53),
+            "3d:none": ControllerCost(step_x=0.65),
+        },
     ),
-    # 2026-12-24, load 1.2, at 0.5 ms, compile (s) per case:
-    # vertical:ideal (6000 steps): compile 2.4, 2.8, 2.8, 3.4
-    # vertical:dc_motor (6000 steps): compile 3.3, 3.2, 3.0, 4.0
-    # 0.4 s from a full cache; build 0.00, 0.00, 0.00, 0.00 s
+    # 2026-12-25, load 0.5-1.3, at 0.5 ms (batches 1-4096), compile (s) per case:
+    # vertical:ideal (6000 steps): compile 3.1, 3.1, 2.7, 3.0, 3.4; 0.4 s from a full cache
+    # vertical:dc_motor (6000 steps): compile 4.0, 3.0, 3.3, 3.7, 5.1; 0.3 s from a full cache
+    # build 0.00, 0.00, 0.00, 0.00, 0.00 s
     "thesis": EngineConstants(
         s_per_variant_step={
-            "vertical:ideal": ((16, 3.8e-07), (128, 9.8e-08), (1024, 5.7e-08), (4096, 4.9e-08)),
-            "vertical:dc_motor": ((16, 4.8e-07), (128, 1.7e-07), (1024, 6.3e-08), (4096, 6.3e-08)),
+            "vertical:ideal": (
+                (1, 1.12e-05),
+                (16, 4.2e-07),
+                (128, 1.03e-07),
+                (1024, 3.68e-08),
+                (4096, 3.36e-08),
+            ),
+            "vertical:dc_motor": (
+                (1, 1.86e-05),
+                (16, 3.97e-07),
+                (128, 1.12e-07),
+                (1024, 5.33e-08),
+                (4096, 4.87e-08),
+            ),
         },
-        compile_s={"vertical:ideal": 2.8, "vertical:dc_motor": 3.2},
-        compile_warm_s={"vertical:ideal": 0.4, "vertical:dc_motor": 0.4},
+        compile_s={"vertical:ideal": 3.1, "vertical:dc_motor": 3.7},
+        compile_warm_s={"vertical:ideal": 0.4, "vertical:dc_motor": 0.3},
         build_s=(0.0, 0.0),
-        overhead_s=2.5,  # the step check's wall apart: 2.4-2.6 s, load 0.5
+        overhead_s=2.9,  # the step check's wall apart
+        # `--controllers 128`, two runs (2026-12-25, load 0.8-1.3): compile 2.28 and 2.28, load 2.23 and
+        # 2.24, step 1.49 and 1.25; every other kind within 0.63-1.39 of ramp in one run or the other
+        controllers={"vertical:min_energy": ControllerCost(compile_x=2.28, load_x=2.24, step_x=1.37)},
     ),
 }
 """Engine name (mjx_model.engines) -> its constants, as benchmarks/estimate_constants.py prints them."""
@@ -177,6 +235,8 @@ def estimate(
     engine: str = "mjx",
     max_batch: int | None = None,
     check: StepCheckSpec | None = None,
+    controller: str | None = None,
+    n_objectives: int = 0,
 ) -> Estimate:
     """Estimate a run of `sp` on `engine` without simulating.
 
@@ -189,6 +249,8 @@ def estimate(
       engine: the run's engine, a key of ENGINES.
       max_batch: with scenarios, the most variants per engine call (the config's chunk_size).
       check: the run's step check (None: off), whose re-simulations at half the step are counted.
+      controller: the run's controller kind (None: the mode's CONSTANTS_KIND).
+      n_objectives: the run's objectives (how many designs it reports, step_check_calls).
 
     Returns:
       Estimate: the engine's overhead_s, plus per distinct compiled (step, batch) shape its compile_s
@@ -197,7 +259,8 @@ def estimate(
       and its variants x steps x s_per_step(batch) of the run's case; the mode's BASE_RSS_B plus the larger of
       one chunk's variants x RSS_PER_VARIANT_B of the case and the end-of-run summary (its read of every
       row and copy of the feasible ones, END_READ_B_PER_VALUE and FEASIBLE_COPY_SHARE, and the step check's
-      compile, CHECK_COMPILE_B); parquet at 8 bytes per value before compression.
+      compile, CHECK_COMPILE_B); parquet at 8 bytes per value before compression. The compiles and the
+      steps are priced by the controller's cost (EngineConstants.controllers).
 
     Raises:
       ValueError: the engine does not run options.mode (the thesis engine is vertical only).
@@ -211,34 +274,38 @@ def estimate(
             f"mode = {options.mode!r} is not allowed for engine {engine!r}: only {', '.join(modes)}"
         )
     key = case(options.mode, options.actuator_model)
+    kind = controller or CONSTANTS_KIND[options.mode]
+    cost = c.controller(options.mode, kind)
     ladder = _ladder(sp, options)
     calls = engine_calls(sp, options, scenarios, max_batch, ladder)
-    checked = step_check_calls(sp, options, check, scenarios, pad=c.compile_s[key] > 0, ladder=ladder)
+    checked = step_check_calls(
+        sp, options, check, scenarios, pad=c.compile_s[key] > 0, ladder=ladder, n_objectives=n_objectives
+    )
     every = calls + checked
     shapes = len({(dt, n) for dt, n, _ in every})
+
+    def rate(n: int) -> float:
+        """Seconds per variant-step of a call of n variants under the run's controller."""
+        return cost.step_x * c.s_per_step(n, options.mode, options.actuator_model)
+
     sim_s = sum(
-        count
-        * (
-            n * round(options.duration_s / dt) * c.s_per_step(n, options.mode, options.actuator_model)
-            + c.build_s[0]
-            + c.build_s[1] * n
-        )
+        count * (n * round(options.duration_s / dt) * rate(n) + c.build_s[0] + c.build_s[1] * n)
         for dt, n, count in every
     )
-    compile_s = shapes * c.compile_s[key]
-    compile_warm_s = shapes * c.compile_warm_s[key]
+    compile_s = shapes * (c.compile_s[key] * cost.compile_x + cost.first_call_s)
+    compile_warm_s = shapes * (c.compile_warm_s[key] * cost.load_x + cost.first_call_s)
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     engine_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B[key]
     summary_b = sp.n_variants * n_columns * END_READ_B_PER_VALUE * (1 + FEASIBLE_COPY_SHARE)
     summary_b += CHECK_COMPILE_B if checked else 0.0
     batches = sorted({n for _, n, _ in calls})
-    rates = ", ".join(_us(c.s_per_step(n, options.mode, options.actuator_model)) for n in batches)
+    rates = ", ".join(_us(rate(n)) for n in batches)
     compiled = (
         f"{compile_s:.0f} s compile ({compile_warm_s:.0f} s from the cache) for {shapes} compiled "
         f"shape{'s' if shapes > 1 else ''}"
         if c.compile_s[key]
-        else "no compile"
+        else "no compile" + (f", {compile_s:.0f} s of first calls ({kind} control)" if compile_s else "")
     )
     rechecked = sum(n * count for _, n, count in checked)
     check_part = f", the step check's {rechecked} rows at half the step included" if checked else ""
@@ -250,7 +317,7 @@ def estimate(
         disk_bytes=sp.n_variants * n_columns * 8.0 * (1 if scenarios == 1 else scenarios + 2),
         basis=f"rough: {c.overhead_s:.0f} s start-up + {compiled} + {sim_s:.0f} s simulating at "
         f"{rates} us per variant-step (batch {', '.join(map(str, batches))}){check_part}, measured for the "
-        f"{engine} engine, {options.mode} mode ({options.actuator_model}) on a 2-core CPU; "
+        f"{engine} engine, {options.mode} mode ({options.actuator_model}, {kind} control) on a 2-core CPU; "
         "see sweep/estimate.py",
     )
 
@@ -271,7 +338,15 @@ def for_config(cfg: SweepConfig) -> tuple[DesignSpace, Estimate]:
     n_scenarios = p.scenarios.n if p.scenarios is not None else 1
     try:
         est = estimate(
-            p.space, p.options, len(p.constraints), n_scenarios, p.engine, p.chunk_size, p.step_check
+            p.space,
+            p.options,
+            len(p.constraints),
+            n_scenarios,
+            p.engine,
+            p.chunk_size,
+            p.step_check,
+            p.controller.kind,
+            len(p.objectives),
         )
     except ValueError as e:
         raise ConfigError([f"{cfg.where(('engine',))}: {e}"]) from None
@@ -323,21 +398,21 @@ def step_check_calls(
     scenarios: int = 1,
     pad: bool = True,
     ladder: list[list[tuple[float, int]]] | None = None,
+    n_objectives: int = 0,
 ) -> list[tuple[float, int, int]]:
     """(timestep, batch, calls) of the step check (sweep.step_check): its rows at half their step.
 
-    The rows: the whole run up to check.whole_up_to, else the reported designs (at most max_reported: their
-    number is known only after the run, so the most is counted) and share x the run (at least min_rows).
+    The rows: the whole run up to check.whole_up_to, else the reported designs (reported_designs, at most
+    max_reported) and share x the run (at least min_rows).
     Under auto_timestep they are spread over the steps as the run's rows are. A run with scenarios
     re-checks each chosen design under every one of its scenarios. `pad`: calls padded to one size
     (sweep.step_check.run pads for a compiled engine)."""
     n = sp.n_variants
     if check is None or n == 0:
         return []
+    reported = reported_designs(n, n_objectives, check.max_reported)
     designs = (
-        n
-        if n <= check.whole_up_to
-        else min(n, check.max_reported + max(check.min_rows, math.ceil(check.share * n)))
+        n if n <= check.whole_up_to else min(n, reported + max(check.min_rows, math.ceil(check.share * n)))
     )
     rows = designs * scenarios
     per_step: dict[float, int] = {}
@@ -351,3 +426,23 @@ def step_check_calls(
         batch = size if pad else min(check_run.MAX_BATCH, k)
         out.append((0.5 * dt, batch, -(-k // batch)))
     return out
+
+
+def reported_designs(n: int, n_objectives: int, cap: int) -> int:
+    """How many of n designs a run is expected to report (the best by each objective, then the Pareto set),
+    at most `cap`: known only after the run, so counted as expected_front rounded up. With no objectives
+    every feasible design is reported: the cap is counted."""
+    if n_objectives == 0 or n <= 1:
+        return min(cap, n)
+    return min(cap, math.ceil(expected_front(n, n_objectives)))
+
+
+def expected_front(n: int, k: int) -> float:
+    """The expected Pareto front of n designs whose k objectives are independent and continuous: 1 for one
+    objective, the harmonic number H_n for two (6.5 of 360), M(n, k) = sum over i <= n of M(i, k - 1) / i
+    for k (Bentley, Kung, Schkolnick and Thompson, 1978). Designs that trade one objective against another
+    have a larger front, and only the feasible ones are on it."""
+    front = np.ones(n)
+    for _ in range(k - 1):
+        front = np.cumsum(front / np.arange(1, n + 1))
+    return float(front[-1])

@@ -8,6 +8,7 @@ batch the way its docstring says, whatever the measured numbers are.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
@@ -73,9 +74,9 @@ def test_time_per_variant_step_joins_the_measured_points(engine):
         mid = round(2 / (1 / b0 + 1 / b1))
         assert c.s_per_step(mid, mode, actuator) == pytest.approx(y1 + slope * (1 / mid - 1 / b1), rel=1e-12)
         assert min(y0, y1) <= c.s_per_step(mid, mode, actuator) <= max(y0, y1)
-        # fewer variants than measured share the per-step fixed cost less: dearer, along the same line
-        assert c.s_per_step(1, mode, actuator) == pytest.approx(y0 + slope * (1 - 1 / b0), rel=1e-12)
-        assert c.s_per_step(1, mode, actuator) > y0
+        if b0 > 1:  # fewer variants than measured share the per-step fixed cost less: dearer, on that line
+            assert c.s_per_step(1, mode, actuator) == pytest.approx(y0 + slope * (1 - 1 / b0), rel=1e-12)
+            assert c.s_per_step(1, mode, actuator) > y0
         big, rate = points[-1]
         assert c.s_per_step(8 * big, mode, actuator) == rate  # beyond the largest: its rate, no cheaper
     # the same 1024 variants in bigger chunks: no more simulation, one compiled shape either way
@@ -92,8 +93,9 @@ def test_mjx_per_variant_step_cost_falls_with_the_batch():
 @pytest.mark.parametrize("actuator", ["ideal", "dc_motor"])
 def test_each_mode_and_actuator_takes_its_own_constants(mode, actuator):
     c = estimate.ENGINES["mjx"]
-    cfg = config.parse(GRID.format(engine="mjx", mode=mode, chunk=64, n=256).replace("ideal", actuator))
-    est = estimate.for_config(cfg)[1]
+    text = GRID.format(engine="mjx", mode=mode, chunk=64, n=256).replace("ideal", actuator)
+    kind = estimate.CONSTANTS_KIND[mode]  # the controller the constants were measured with
+    est = estimate.for_config(config.parse(text + f"controller:\n  kind: {kind}\n"))[1]
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design())) + 1
     build = 4 * (c.build_s[0] + 64 * c.build_s[1])
     # timestep_s: auto takes 0.5 ms for these designs in vertical mode, and at most MAX_STEP_3D_S in 3D
@@ -105,7 +107,7 @@ def test_each_mode_and_actuator_takes_its_own_constants(mode, actuator):
     engine_b = 64 * estimate.RSS_PER_VARIANT_B[key]
     summary_b = 256 * n_columns * estimate.END_READ_B_PER_VALUE * (1 + estimate.FEASIBLE_COPY_SHARE)
     assert est.memory_bytes == pytest.approx(estimate.BASE_RSS_B[mode] + max(engine_b, summary_b), rel=1e-12)
-    assert f"{mode} mode ({actuator})" in est.basis
+    assert f"{mode} mode ({actuator}, {kind} control)" in est.basis
 
 
 def test_the_step_check_is_counted_at_half_the_step():
@@ -127,6 +129,73 @@ def test_the_step_check_is_counted_at_half_the_step():
     assert estimate.step_check_calls(sp, on.engine_options(), None) == []
     # with 3 scenarios each chosen design is re-checked under all three: 348 rows in calls of 256
     assert estimate.step_check_calls(sp, on.engine_options(), spec, scenarios=3) == [(0.00025, 256, 2)]
+
+
+CONTROLLED = [(e, key) for e, c in estimate.ENGINES.items() for key in c.controllers]
+
+
+@pytest.mark.parametrize(("engine", "key"), CONTROLLED)
+def test_a_controller_kind_is_priced_by_its_cost(engine, key):
+    mode, kind = key.split(":")
+    c = estimate.ENGINES[engine]
+    base, other = (
+        estimate.for_config(
+            config.parse(
+                GRID.format(engine=engine, mode=mode, chunk=64, n=256) + f"controller:\n  kind: {k}\n"
+            )
+        )[1]
+        for k in (estimate.CONSTANTS_KIND[mode], kind)
+    )
+    cost = c.controllers[key]
+    dt = timestep.MAX_STEP_3D_S if mode == "3d" else 0.0005  # auto's step for these designs
+    sim = 4 * 64 * round(1.0 / dt) * c.s_per_step(64, mode, "ideal")  # 4 chunks of 64, 1 s
+    build = 4 * (c.build_s[0] + 64 * c.build_s[1])
+    case = estimate.case(mode, "ideal")
+    assert base.run_s == pytest.approx(c.overhead_s + c.compile_s[case] + sim + build, rel=1e-12)
+    compiled = c.compile_s[case] * cost.compile_x + cost.first_call_s  # one compiled shape
+    loaded = c.compile_warm_s[case] * cost.load_x + cost.first_call_s
+    assert other.run_s == pytest.approx(c.overhead_s + compiled + cost.step_x * sim + build, rel=1e-12)
+    assert other.run_cached_s == pytest.approx(c.overhead_s + loaded + cost.step_x * sim + build, rel=1e-12)
+    assert f"{kind} control" in other.basis
+    assert cost != estimate.ControllerCost()  # an entry that costs the same as the base kind is noise
+
+
+def test_a_kind_without_a_cost_costs_what_the_measured_kind_does():
+    assert estimate.ENGINES["mjx"].controller("3d", "ramp") == estimate.ControllerCost()
+    assert estimate.ENGINES["thesis"].controller("vertical", "ramp") == estimate.ControllerCost()
+
+
+@pytest.mark.parametrize(("n", "k"), [(60, 2), (60, 3)])
+def test_reported_designs_is_the_expected_front_of_independent_objectives(n, k):
+    from results.analyse import pareto_mask
+
+    rng = np.random.default_rng(0)  # the mean front of 2000 draws of n designs with k independent objectives
+    sizes = [
+        pareto_mask(
+            pd.DataFrame(rng.random((n, k)), columns=[f"o{i}" for i in range(k)]),
+            [(f"o{i}", "minimise") for i in range(k)],
+        ).sum()
+        for _ in range(2000)
+    ]
+    se = np.std(sizes) / np.sqrt(len(sizes))  # 0.04 for two objectives, 0.06 for three
+    assert abs(np.mean(sizes) - estimate.expected_front(n, k)) < 4 * se  # 4 standard errors
+    assert estimate.reported_designs(n, k, cap=10**6) == np.ceil(estimate.expected_front(n, k))
+    assert estimate.reported_designs(n, 1, cap=64) == 1 and estimate.reported_designs(n, 0, cap=64) == 60
+    assert estimate.reported_designs(n, k, cap=3) == 3
+
+
+def test_the_step_check_counts_the_reported_designs_of_the_objectives():
+    text = GRID.format(engine="mjx", mode="vertical", chunk=64, n=1024).replace("step_check: off\n", "")
+    sp, _ = estimate.for_config(config.parse(text))
+    spec = config.parse(text).step_check_spec()
+    opts = config.parse(text).engine_options()
+    # one objective: its best design and a sample of 52: 53 rows, one call padded to 64
+    assert estimate.step_check_calls(sp, opts, spec, n_objectives=1) == [(0.00025, 64, 1)]
+    # two: H_1024 = 7.5, 8 reported; none: every feasible design may be reported, the cap of 64 counted
+    assert estimate.reported_designs(1024, 2, spec.max_reported) == 8
+    assert estimate.step_check_calls(sp, opts, spec, n_objectives=0) == [(0.00025, 128, 1)]
+    one = estimate.for_config(config.parse(text + "objectives:\n  - minimise: total_mass_kg\n"))[1]
+    assert "the step check's 64 rows at half the step included" in one.basis
 
 
 def test_thesis_engine_in_3d_is_refused_naming_engine_and_mode(tmp_path):
