@@ -48,8 +48,9 @@ class ControllerCost:
     step_x: float = 1.0
     """Time per variant-step, as a multiple."""
     first_call_s: float = 0.0
-    """Seconds added to the first call of each shape, cache or not: work outside a compiled engine's program
-    (the native engine traces the min_energy profiles' JAX function in every process)."""
+    """Seconds added to the first call of each batch size, cache or not: work outside a compiled engine's
+    program (the native engine traces the min_energy profiles' JAX function, whatever the step, in every
+    process)."""
 
 
 def case(mode: str, actuator_model: str) -> str:
@@ -292,8 +293,9 @@ def estimate(
         count * (n * round(options.duration_s / dt) * rate(n) + c.build_s[0] + c.build_s[1] * n)
         for dt, n, count in every
     )
-    compile_s = shapes * (c.compile_s[key] * cost.compile_x + cost.first_call_s)
-    compile_warm_s = shapes * (c.compile_warm_s[key] * cost.load_x + cost.first_call_s)
+    first_calls_s = len({n for _, n, _ in every}) * cost.first_call_s
+    compile_s = shapes * c.compile_s[key] * cost.compile_x + first_calls_s
+    compile_warm_s = shapes * c.compile_warm_s[key] * cost.load_x + first_calls_s
     n_columns = 3 + len(Design.field_names()) + len(METRIC_NAMES) + len(params.derived(Design()))
     n_columns += n_constraints + 1
     engine_b = sp.chunk_size * scenarios * RSS_PER_VARIANT_B[key]

@@ -160,6 +160,20 @@ def test_a_controller_kind_is_priced_by_its_cost(engine, key):
     assert cost != estimate.ControllerCost()  # an entry that costs the same as the base kind is noise
 
 
+def test_a_first_calls_cost_counts_each_batch_size_once(monkeypatch):
+    c = estimate.ENGINES[
+        "native"
+    ]  # the step check re-runs all 8 rows unpadded: the run's batch, half its step
+    text = GRID.format(engine="native", mode="vertical", chunk=8, n=8).replace("step_check: off\n", "")
+    cfg = config.parse(text + "controller:\n  kind: min_energy\n")
+    runs = {}
+    for first in (0.0, 100.0):
+        monkeypatch.setitem(c.controllers, "vertical:min_energy", estimate.ControllerCost(first_call_s=first))
+        runs[first] = estimate.for_config(cfg)[1]
+    assert "for 2 compiled shapes" not in runs[100.0].basis  # the native engine compiles nothing
+    assert runs[100.0].run_s - runs[0.0].run_s == pytest.approx(100.0, rel=1e-12)  # two steps, one batch
+
+
 def test_a_kind_without_a_cost_costs_what_the_measured_kind_does():
     assert estimate.ENGINES["mjx"].controller("3d", "ramp") == estimate.ControllerCost()
     assert estimate.ENGINES["thesis"].controller("vertical", "ramp") == estimate.ControllerCost()
