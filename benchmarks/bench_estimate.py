@@ -168,10 +168,18 @@ def main() -> None:
             for engine in args.engines:
                 r = row(path, engine, args.max_variants, Path(tmp))
                 rows.extend([r] if r else [])
-    ratios = [r["est_cold_s"] / r["cold_s"] for r in rows]
-    ratios += [r["est_warm_s"] / r["warm_s"] for r in rows if r["warm_s"]]
-    hits = sum(abs(x - 1) <= TARGET for x in ratios)
-    print(f"# within {TARGET:.0%}: {hits} of {len(ratios)} ratios; load now {os.getloadavg()}")
+    ratios = {e: [] for e in args.engines}
+    for r in rows:
+        ratios[r["engine"]] += [r["est_cold_s"] / r["cold_s"]]
+        ratios[r["engine"]] += [r["est_warm_s"] / r["warm_s"]] if r["warm_s"] else []
+    every = [x for xs in ratios.values() for x in xs]
+    per_engine = ", ".join(
+        f"{e} {sum(abs(x - 1) <= TARGET for x in xs)} of {len(xs)} ({min(xs):.2f}-{max(xs):.2f})"
+        for e, xs in ratios.items()
+        if xs
+    )
+    hits = sum(abs(x - 1) <= TARGET for x in every)
+    print(f"# within {TARGET:.0%}: {hits} of {len(every)} ratios ({per_engine}); load now {os.getloadavg()}")
     print("\n".join([HEADER, *map(_line, rows)]))
 
 

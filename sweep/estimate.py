@@ -184,7 +184,8 @@ ENGINES: dict[str, EngineConstants] = {
         compile_s={"vertical:ideal": 3.1, "vertical:dc_motor": 3.7},
         compile_warm_s={"vertical:ideal": 0.4, "vertical:dc_motor": 0.3},
         build_s=(0.0, 0.0),
-        overhead_s=2.9,  # the step check's wall apart
+        # the step check's wall apart: 1.68-2.33 s in four runs at load 0.9-1.0 (2.9 s in one at 1.3)
+        overhead_s=1.8,
         # `--controllers 128`, two runs (2026-12-25, load 0.8-1.3): compile 2.28 and 2.28, load 2.23 and
         # 2.24, step 1.49 and 1.25; every other kind within 0.63-1.39 of ramp in one run or the other
         controllers={"vertical:min_energy": ControllerCost(compile_x=2.28, load_x=2.24, step_x=1.37)},
