@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_model.controller import KINDS, VERTICAL_ONLY
+from mjx_model.controller import kinds_for
 from mjx_model.draws import THESIS_ROBOT
 from sweep.estimate import CONSTANTS_KIND
 
@@ -186,9 +186,8 @@ def measure_controllers(engine: str, batch: int, steps: dict[str, int], calls: i
     out = {}
     with tempfile.TemporaryDirectory() as cache:
         for mode in MODES[engine]:
-            kinds = [k for k in KINDS if mode == "vertical" or k not in VERTICAL_ONLY]
             got = {}
-            for kind in kinds:
+            for kind in kinds_for(mode):
                 case = f"{mode}:dc_motor:{kind}"
                 (cold,) = _child(cache, engine, batch, steps[mode], calls, case)
                 loads = [_child(cache, engine, batch, steps[mode], 2, case)[0] for _ in range(2)]

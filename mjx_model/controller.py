@@ -78,13 +78,18 @@ RAIBERT_APEX_M = 0.05
 about 0.35 s) gives the thesis robot about 29 hops in 10 s; 0.10 m gives only 22 (a 0.43 s cycle)."""
 
 
+def kinds_for(mode: str) -> tuple[str, ...]:
+    """The controller kinds `mode` runs (VERTICAL_ONLY not in 3D)."""
+    return tuple(k for k in KINDS if mode == "vertical" or k not in VERTICAL_ONLY)
+
+
 def check_mode(c: Controller, mode: str) -> None:
     """Refuse a kind that `mode` cannot run (VERTICAL_ONLY in 3D)."""
-    if c.kind in VERTICAL_ONLY and mode != "vertical":
+    if c.kind not in kinds_for(mode):
         raise ValueError(
             f"controller kind = {c.kind!r} is not allowed in mode {mode!r}: it runs in mode 'vertical' only "
             "(the thesis's minimum-energy stance model is vertical); in 3D one of "
-            + ", ".join(k for k in KINDS if k not in VERTICAL_ONLY)
+            + ", ".join(kinds_for("3d"))
         )
 
 

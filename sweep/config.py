@@ -36,7 +36,7 @@ from design.search.spec import (
 )
 from design.settings import OptimiseSpec, ReportSpec, StepCheckSpec, Strict
 from mjx_model.contract import MAX_TIMESTEP_S, PRECISIONS, EngineOptions
-from mjx_model.controller import KINDS, VERTICAL_ONLY, Controller, default_apex_m
+from mjx_model.controller import KINDS, VERTICAL_ONLY, Controller, default_apex_m, kinds_for
 from mjx_model.engines import ENGINE_NAMES
 from mjx_model.mjcf import MODES
 from mjx_model.motor import ACTUATOR_MODELS, DEFAULT_ACTUATOR_MODEL
@@ -529,7 +529,7 @@ def _controller_problems(cfg: SweepConfig) -> list[str]:
     """A controller kind that runs in vertical mode only (controller.VERTICAL_ONLY) under mode 3d."""
     if cfg.mode != "3d" or cfg.controller.kind not in VERTICAL_ONLY:
         return []
-    allowed = ", ".join(k for k in KINDS if k not in VERTICAL_ONLY)
+    allowed = ", ".join(kinds_for("3d"))
     return [
         f"{cfg.where(('controller', 'kind'))}: {cfg.controller.kind} is not allowed in mode 3d; "
         f"allowed: one of {allowed} (the thesis's minimum-energy stance model is vertical: run it with mode: "

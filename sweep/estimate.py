@@ -344,12 +344,12 @@ def for_config(cfg: SweepConfig) -> tuple[DesignSpace, Estimate]:
             p.space,
             p.options,
             len(p.constraints),
-            n_scenarios,
-            p.engine,
-            p.chunk_size,
-            p.step_check,
-            p.controller.kind,
-            len(p.objectives),
+            scenarios=n_scenarios,
+            engine=p.engine,
+            max_batch=p.chunk_size,
+            check=p.step_check,
+            controller=p.controller.kind,
+            n_objectives=len(p.objectives),
         )
     except ValueError as e:
         raise ConfigError([f"{cfg.where(('engine',))}: {e}"]) from None
